@@ -1,0 +1,1 @@
+//! The synthetic visual-audio-tactile dataset: catalogue, renderers, writer.
