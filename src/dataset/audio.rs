@@ -30,6 +30,8 @@ const MIN_FREQUENCY_HZ: f32 = 60.0;
 /// Output loudness per newton of normal force.
 const LOUDNESS_PER_N: f32 = 0.07;
 const MIC_NOISE: f32 = 0.0015;
+/// Relative spread of the per-strike detuning of all partials.
+const DETUNE_SIGMA: f32 = 0.04;
 
 /// The object's modes, below `nyquist_hz`.
 pub fn modes(object: &Object, nyquist_hz: f32) -> Vec<Mode> {
@@ -125,7 +127,17 @@ pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, durat
     let shape = &object.shape;
     let fs = sample_rate_hz as f64;
     let n_samples = (duration_s as f64 * fs).round() as usize;
-    let modes = modes(object, sample_rate_hz as f32 / 2.0);
+    // Per strike, how the object rests, what it holds and its temperature shift
+    // all partials together by a few percent; the microphone's distance and the
+    // room's noise vary too.
+    let detune = 1.0 + DETUNE_SIGMA * rng.normal();
+    let mic_gain = rng.range(0.6, 1.4);
+    let mic_noise = MIC_NOISE * rng.range(0.5, 4.0);
+    let modes: Vec<Mode> = modes(object, sample_rate_hz as f32 / 2.0)
+        .into_iter()
+        .map(|m| Mode { frequency_hz: m.frequency_hz * detune, ..m })
+        .filter(|m| m.frequency_hz < 0.95 * sample_rate_hz as f32 / 2.0)
+        .collect();
     let normal = shape.normal(&params.audio_point);
     let normal_force = params.force.dot(&-normal).abs();
     let gains: Vec<f32> = modes
@@ -133,7 +145,7 @@ pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, durat
         .map(|m| mode_shape(shape, m, &params.audio_point) / (m.frequency_hz / modes[0].frequency_hz).sqrt())
         .collect();
     let gain_sum: f32 = gains.iter().sum::<f32>().max(1e-6);
-    let amplitude = LOUDNESS_PER_N * normal_force;
+    let amplitude = LOUDNESS_PER_N * normal_force * mic_gain;
     // The strike lands a few milliseconds into the clip.
     let onset = (rng.range(0.002, 0.02) as f64 * fs) as usize;
     let mut out = vec![0.0f64; n_samples];
@@ -164,7 +176,7 @@ pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, durat
     }
     out.iter()
         .map(|&s| {
-            let s = s as f32 + MIC_NOISE * rng.noise();
+            let s = s as f32 + mic_noise * rng.noise();
             // Soft limiter: linear below 0.8, never beyond 1.
             if s.abs() <= 0.8 { s } else { s.signum() * (0.8 + 0.2 * ((s.abs() - 0.8) / 0.2).tanh()) }
         })

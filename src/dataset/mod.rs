@@ -25,7 +25,7 @@ use rng::Rng;
 
 /// Version of the generator, recorded in every manifest; bump it whenever the
 /// output for the same arguments changes.
-pub const GENERATOR_VERSION: &str = "1.0.0";
+pub const GENERATOR_VERSION: &str = "1.1.0";
 
 /// The three splits, in their canonical order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -33,6 +33,7 @@ pub fn indentation(object: &Object, params: &SampleParams, size: u32) -> Vec<f32
     let press = params.gel_depth_mm * 1e-3;
     let look = object.material.appearance();
     let seed = hash_str(object.id);
+    let relief = Relief::of(object);
     // Only surface heights above the pressed gel (h > -d) touch it, and the
     // tilt and curvature keep the surface within a few mm of the rest plane.
     let start = 0.004f32;
@@ -47,7 +48,9 @@ pub fn indentation(object: &Object, params: &SampleParams, size: u32) -> Vec<f32
             let origin = base + m * start;
             let Some(t) = shape.march(&origin, &-m, 0.0, start + press, 2e-6, 32) else { continue };
             let surface = origin - m * t;
-            let h = start - t + texture(&look.grain, look.texture_amplitude_m, look.texture_period_m, seed, &surface);
+            let h = start - t
+                + texture(&look.grain, look.texture_amplitude_m, look.texture_period_m, seed, &surface)
+                + relief.height(&surface);
             depth[j * n_px + i] = (h + press).clamp(0.0, GEL_THICKNESS_M);
         }
     }
@@ -88,6 +91,36 @@ pub fn render(object: &Object, params: &SampleParams, size: u32, rng: &mut Rng) 
         }
     }
     img
+}
+
+/// The object's own surface finish at fingertip scale (ribs, knurling,
+/// embossing, glaze ridges): a sinusoidal relief whose period, direction and
+/// depth are fixed per object, so touch carries the object's identity and not
+/// only its material.
+struct Relief {
+    amplitude_m: f32,
+    period_m: f32,
+    /// Direction of the ridges between the vertical axis (0) and around it (pi/2).
+    angle: f32,
+    radius_m: f32,
+}
+
+impl Relief {
+    fn of(object: &Object) -> Self {
+        let mut rng = Rng::keyed(&[hash_str(object.id), 0x7e11ef]);
+        Self {
+            amplitude_m: rng.range(20e-6, 70e-6),
+            period_m: rng.range(0.6e-3, 2.4e-3),
+            angle: rng.range(0.0, std::f32::consts::PI),
+            radius_m: object.shape.radius,
+        }
+    }
+
+    fn height(&self, p: &Vec3) -> f32 {
+        let around = p.z.atan2(p.x) * self.radius_m;
+        let s = self.angle.cos() * p.y + self.angle.sin() * around;
+        self.amplitude_m * (std::f32::consts::TAU * s / self.period_m).sin()
+    }
 }
 
 /// Micro-texture height (m) at a surface point, object-fixed.
