@@ -1,0 +1,22 @@
+//! Wire formats: serde mirrors of the ROS 2 messages the node reads and
+//! writes, their field tables, their interface text, and CDR. No ROS library
+//! is imported here; the node and the bag tools both sit on this module.
+
+pub mod audio_common;
+pub mod cdr;
+pub mod definitions;
+pub mod msg_def;
+pub mod ros_std;
+pub mod schema;
+pub mod sensor;
+pub mod vat_cmr_msgs;
+
+pub use audio_common::{AudioData, AudioDataStamped, AudioInfo};
+pub use cdr::CdrError;
+pub use ros_std::{CompressedImage, Header, Image, Time};
+pub use schema::{Field, WireField, WireMessage};
+pub use sensor::SensorMessage;
+pub use vat_cmr_msgs::{
+    AudioClip, EnrollRequest, EnrollResponse, Match, RetrievalResult, RetrieveRequest,
+    RetrieveResponse,
+};
