@@ -103,6 +103,50 @@ fn rosbags_sqlite3_bag_reads() {
 }
 
 #[test]
+fn rosbags_per_message_zstd_bags_read() {
+    for storage in ["mcap-message-zstd", "sqlite3-message-zstd"] {
+        let Some((_dir, bag, manifest)) = fixture("bag", storage) else { return };
+        assert_eq!(Bag::open(&bag).unwrap().info.unwrap().compression_mode, "message");
+        assert_eq!(rows(&read_all(&bag)), manifest, "{storage}");
+        check_sensor_decoding(&bag);
+    }
+}
+
+#[test]
+fn a_split_bag_reads_its_files_in_order() {
+    use vat_cmr::bag::metadata;
+    use vat_cmr::bag::{BagWriter, WriteOptions};
+    use vat_cmr::wire::AudioData;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut expected = Vec::new();
+    for part in 0..2u64 {
+        let mut writer = BagWriter::create(&tmp.path().join(format!("part{part}")), WriteOptions::default()).unwrap();
+        for i in 0..5u64 {
+            let t = part * 1_000 + i * 10;
+            writer.write("/audio", t, &AudioData { data: vec![t as u8; 8] }).unwrap();
+            expected.push(t);
+        }
+        writer.finish().unwrap();
+    }
+    // Assemble one bag whose metadata lists both files, as rosbag2 does when it splits.
+    let bag = tmp.path().join("split");
+    std::fs::create_dir(&bag).unwrap();
+    let mut info = metadata::read(&tmp.path().join("part0")).unwrap();
+    info.relative_file_paths.clear();
+    for part in 0..2 {
+        let name = format!("part{part}_0.mcap");
+        std::fs::rename(tmp.path().join(format!("part{part}")).join(&name), bag.join(&name)).unwrap();
+        info.relative_file_paths.push(name);
+    }
+    metadata::write(&bag, &info).unwrap();
+    let times: Vec<u64> = read_all(&bag).iter().map(|m| m.log_time_ns).collect();
+    assert_eq!(times, expected);
+    // A missing second file is named in the error.
+    std::fs::remove_file(bag.join("part1_0.mcap")).unwrap();
+    assert!(matches!(Bag::open(&bag), Err(BagError::MissingStorageFile { path }) if path.ends_with("part1_0.mcap")));
+}
+
+#[test]
 fn foxglove_mcap_files_with_lz4_zstd_and_no_compression_read() {
     for compression in ["lz4", "zstd", "none"] {
         let Some((_dir, file, manifest)) = fixture("mcap", compression) else { return };
