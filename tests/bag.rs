@@ -100,6 +100,8 @@ fn rosbags_sqlite3_bag_reads() {
     let Some((_dir, bag, manifest)) = fixture("bag", "sqlite3") else { return };
     assert_eq!(rows(&read_all(&bag)), manifest);
     check_sensor_decoding(&bag);
+    let file = std::fs::read_dir(&bag).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|e| e == "db3")).unwrap();
+    assert_eq!(rows(&read_all(&file)), manifest);
 }
 
 #[test]
