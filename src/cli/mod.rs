@@ -2,6 +2,8 @@
 //! Arguments are parsed and validated here; the work is done by the library.
 
 mod dataset;
+mod eval;
+mod gallery;
 
 use clap::{Parser, Subcommand};
 
@@ -17,10 +19,17 @@ pub enum Command {
     /// Generate or inspect the synthetic visual-audio-tactile dataset.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Build a gallery file from a dataset split, or show one.
+    #[command(subcommand)]
+    Gallery(gallery::GalleryCommand),
+    /// Evaluate MAP@k and mAP (test queries, train gallery) for every served configuration.
+    Eval(eval::EvalArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Dataset(cmd) => dataset::run(cmd),
+        Command::Gallery(cmd) => gallery::run(cmd),
+        Command::Eval(args) => eval::run(args),
     }
 }

@@ -1,0 +1,94 @@
+//! `vat-cmr gallery build|info`: encode a dataset split into a gallery file,
+//! or print what one holds.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Subcommand;
+
+use vat_cmr::bundle::BundleSet;
+use vat_cmr::gallery::{build::build, Gallery};
+
+#[derive(Debug, Subcommand)]
+pub enum GalleryCommand {
+    /// Encode a dataset split with the model bundles into a new gallery file.
+    Build {
+        /// Dataset directory (with manifest.json).
+        #[arg(long)]
+        data: PathBuf,
+        /// Split to encode.
+        #[arg(long, default_value = "train")]
+        split: String,
+        /// A bundle directory or a directory of bundles.
+        #[arg(long, default_value = "onnx/models")]
+        models: PathBuf,
+        /// Output file (must not exist).
+        #[arg(long, default_value = "gallery.db")]
+        out: PathBuf,
+    },
+    /// Print what a gallery file holds.
+    Info {
+        gallery: PathBuf,
+        /// Check it against these bundles too.
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
+    match cmd {
+        GalleryCommand::Build { data, split, models, out } => {
+            let bundles = BundleSet::load(&models).with_context(|| format!("loading bundles from {}", models.display()))?;
+            let bar = indicatif::ProgressBar::new(0);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({eta})")
+                    .expect("static template")
+                    .progress_chars("=> "),
+            );
+            bar.set_message(format!("encoding {split}"));
+            let g = build(&data, &split, &bundles, &out, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })
+            .with_context(|| format!("building gallery {}", out.display()))?;
+            bar.finish_and_clear();
+            print_info(&g, false);
+        }
+        GalleryCommand::Info { gallery, models, json } => {
+            let g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            if let Some(models) = models {
+                let bundles = BundleSet::load(&models).with_context(|| format!("loading bundles from {}", models.display()))?;
+                g.check_models(&bundles)?;
+            }
+            print_info(&g, json);
+        }
+    }
+    Ok(())
+}
+
+fn print_info(g: &Gallery, json: bool) {
+    let info = g.info();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info).expect("plain data"));
+        return;
+    }
+    println!("gallery {} ({} bytes, schema v{})", info.path.display(), info.file_bytes, info.schema_version);
+    println!("entries: {} ({} objects, {} labels)", info.entries, info.objects, info.labels);
+    for (k, v) in &info.meta {
+        println!("{k}: {v}");
+    }
+    for (name, files) in &info.bundles {
+        println!("bundle {name}:");
+        for (f, h) in files {
+            println!("  {f} sha256 {h}");
+        }
+    }
+    println!("sides:");
+    for s in &info.sides {
+        println!("  {s}");
+    }
+    println!("configurations: {}", info.configurations.join(", "));
+}

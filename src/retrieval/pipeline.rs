@@ -1,0 +1,135 @@
+//! The query pipeline: decoded sensor data -> per-bundle input tensors ->
+//! encoder features (once per bundle and modality) -> fusion for a pair ->
+//! projection -> Euclidean ranking of a gallery side.
+
+use std::collections::BTreeMap;
+
+use image::RgbImage;
+
+use super::config::{Configuration, Modality, Side};
+use super::search::{EmbeddingMatrix, Neighbour};
+use super::RetrievalError;
+use crate::bundle::{BundleError, BundleSet, InputSpec};
+use crate::preprocess::audio::WindowStart;
+use crate::preprocess::{self, PreprocessError};
+use crate::split::SampleBytes;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("{modality}: {source}")]
+    Preprocess { modality: Modality, source: PreprocessError },
+    #[error("the query needs {0} data, which was not given")]
+    MissingInput(Modality),
+    #[error(transparent)]
+    Bundle(#[from] BundleError),
+    #[error(transparent)]
+    Retrieval(#[from] RetrievalError),
+}
+
+/// A side in one bundle's embedding space (each bundle has its own space).
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct SideKey {
+    pub bundle: String,
+    pub side: Side,
+}
+
+impl std::fmt::Display for SideKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}", self.bundle, self.side)
+    }
+}
+
+/// The query and retrieval sides of a configuration, in the bundle that serves it.
+pub fn side_keys(bundles: &BundleSet, c: Configuration) -> Result<(SideKey, SideKey), BundleError> {
+    let b = bundles.for_configuration(c)?;
+    let key = |side| SideKey { bundle: b.name().to_string(), side };
+    Ok((key(c.query), key(c.retrieval)))
+}
+
+/// Decoded sensor data of one sample or query; any modality may be absent.
+#[derive(Debug, Clone, Default)]
+pub struct SensorData {
+    pub vision: Option<RgbImage>,
+    pub touch: Option<RgbImage>,
+    /// Mono samples in [-1, 1] and their rate.
+    pub audio: Option<(Vec<f32>, u32)>,
+}
+
+impl SensorData {
+    /// Decodes a stored sample (PNG, PNG, WAV).
+    pub fn from_bytes(s: &SampleBytes) -> Result<SensorData, PipelineError> {
+        let img = |m, b: &[u8]| preprocess::image::decode_compressed(b).map_err(|source| PipelineError::Preprocess { modality: m, source });
+        Ok(SensorData {
+            vision: Some(img(Modality::Vision, &s.vision_png)?),
+            touch: Some(img(Modality::Touch, &s.touch_png)?),
+            audio: Some(
+                preprocess::wav::decode_wav(&s.audio_wav)
+                    .map_err(|source| PipelineError::Preprocess { modality: Modality::Audio, source })?,
+            ),
+        })
+    }
+
+    /// The input tensor an encoder with this spec takes.
+    pub fn tensor(&self, m: Modality, spec: &InputSpec, start: WindowStart) -> Result<Vec<f32>, PipelineError> {
+        match (m, spec) {
+            (Modality::Vision | Modality::Touch, InputSpec::Image(s)) => {
+                let img = if m == Modality::Vision { &self.vision } else { &self.touch };
+                let img = img.as_ref().ok_or(PipelineError::MissingInput(m))?;
+                Ok(preprocess::image::to_tensor(img, s))
+            }
+            (Modality::Audio, InputSpec::Audio(s)) => {
+                let (x, rate) = self.audio.as_ref().ok_or(PipelineError::MissingInput(m))?;
+                preprocess::audio::to_tensor(x, *rate, s, start).map_err(|source| PipelineError::Preprocess { modality: m, source })
+            }
+            _ => Err(PipelineError::MissingInput(m)),
+        }
+    }
+}
+
+/// Embeds several sides of one sample. Encoder features are computed once
+/// per (bundle, modality) however many sides share them.
+pub fn embed_sides(bundles: &BundleSet, keys: &[SideKey], data: &SensorData, start: WindowStart) -> Result<Vec<Vec<f32>>, PipelineError> {
+    let mut features: BTreeMap<&str, BTreeMap<Modality, Vec<f32>>> = BTreeMap::new();
+    let mut out = Vec::with_capacity(keys.len());
+    for key in keys {
+        let bundle = bundles.get(&key.bundle).ok_or_else(|| BundleError::Unserved(Configuration {
+            query: key.side,
+            retrieval: key.side,
+        }))?;
+        let feats = features.entry(bundle.name()).or_default();
+        for m in key.side.modalities() {
+            if !feats.contains_key(&m) {
+                let spec = bundle.input_spec(m).ok_or_else(|| BundleError::CannotEmbed { bundle: bundle.name().into(), side: key.side })?;
+                let x = data.tensor(m, spec, start)?;
+                feats.insert(m, bundle.encode(m, &x)?);
+            }
+        }
+        out.push(bundle.embed_from_features(key.side, feats)?);
+    }
+    Ok(out)
+}
+
+/// Embeds the query side of a configuration; the encoders of a pair run
+/// concurrently.
+pub fn embed_query(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<Vec<f32>, PipelineError> {
+    let b = bundles.for_configuration(c)?;
+    let mut inputs = BTreeMap::new();
+    for m in c.query.modalities() {
+        let spec = b.input_spec(m).ok_or_else(|| BundleError::CannotEmbed { bundle: b.name().into(), side: c.query })?;
+        inputs.insert(m, data.tensor(m, spec, start)?);
+    }
+    Ok(b.embed(c.query, &inputs)?)
+}
+
+/// Encode, fuse, project, rank: the `k` nearest gallery rows with distances.
+pub fn query(
+    bundles: &BundleSet,
+    c: Configuration,
+    data: &SensorData,
+    start: WindowStart,
+    gallery_side: &EmbeddingMatrix,
+    k: usize,
+) -> Result<Vec<Neighbour>, PipelineError> {
+    let q = embed_query(bundles, c, data, start)?;
+    Ok(gallery_side.search(&q, k)?)
+}

@@ -1,0 +1,365 @@
+//! Integration tests of the retrieval core on the committed tiny bundles and
+//! a synthetic dataset: bundle loading and its errors, the query pipeline,
+//! the stored gallery (build, reopen, enrol, refusals) and evaluation.
+
+mod util;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use vat_cmr::bundle::{Bundle, BundleError, BundleSet};
+use vat_cmr::eval::{self, ap_at_k, average_precision};
+use vat_cmr::gallery::{build::build, Gallery, GalleryError};
+use vat_cmr::preprocess::audio::WindowStart;
+use vat_cmr::retrieval::config::{Configuration, Modality, Side};
+use vat_cmr::retrieval::pipeline::{embed_query, embed_sides, query, side_keys, SensorData};
+use vat_cmr::retrieval::search::EmbeddingMatrix;
+use vat_cmr::split::DatasetSplit;
+
+fn load_all() -> BundleSet {
+    BundleSet::load(&util::bundles_dir()).unwrap()
+}
+
+fn sensor(object: usize, seed: u64) -> SensorData {
+    SensorData {
+        vision: Some(util::image(object, seed, 48)),
+        touch: Some(util::image(object + 7, seed + 1, 48)),
+        audio: Some((util::audio(object, seed + 2, 22050, 0.3), 22050)),
+    }
+}
+
+// ---------- bundles ----------
+
+#[test]
+fn the_three_tiny_bundles_serve_all_twelve_configurations() {
+    let set = load_all();
+    assert_eq!(set.bundles.iter().map(|b| b.name()).collect::<Vec<_>>(), ["tiny_ta", "tiny_va", "tiny_vt"]);
+    assert_eq!(set.configurations(), Configuration::all());
+    let c: Configuration = "audio->vision+touch".parse().unwrap();
+    assert_eq!(set.for_configuration(c).unwrap().name(), "tiny_vt");
+    // single-modality configurations go to the first bundle in name order
+    let c: Configuration = "vision->touch".parse().unwrap();
+    assert_eq!(set.for_configuration(c).unwrap().name(), "tiny_ta");
+}
+
+#[test]
+fn embeddings_are_unit_length_and_depend_on_the_input() {
+    let set = load_all();
+    for c in Configuration::all() {
+        let a = embed_query(&set, c, &sensor(1, 1), WindowStart::Beginning).unwrap();
+        let b = embed_query(&set, c, &sensor(2, 5), WindowStart::Beginning).unwrap();
+        assert_eq!(a.len(), 200);
+        let norm = a.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-4, "{c}: norm {norm}");
+        let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+        assert!(diff > 1e-4, "{c}: the embedding ignores the input");
+        // the same input twice gives the same embedding (plans are reused)
+        let again = embed_query(&set, c, &sensor(1, 1), WindowStart::Beginning).unwrap();
+        assert_eq!(a, again);
+    }
+}
+
+#[test]
+fn a_query_without_its_modality_is_a_typed_error() {
+    let set = load_all();
+    let c: Configuration = "audio->vision".parse().unwrap();
+    let data = SensorData { audio: None, ..sensor(0, 0) };
+    let err = embed_query(&set, c, &data, WindowStart::Onset).unwrap_err();
+    assert!(err.to_string().contains("audio"), "{err}");
+}
+
+fn tmp_bundle(name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path().join(name);
+    util::copy_dir(&util::bundles_dir().join(name), &d);
+    (t, d)
+}
+
+#[test]
+fn a_missing_model_file_is_named() {
+    let (_t, d) = tmp_bundle("tiny_vt");
+    std::fs::remove_file(d.join("fusion.onnx")).unwrap();
+    match Bundle::load(&d) {
+        Err(BundleError::Missing { file }) => assert!(file.ends_with("fusion.onnx")),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_file_that_differs_from_its_manifest_hash_is_refused() {
+    let (_t, d) = tmp_bundle("tiny_vt");
+    let mut bytes = std::fs::read(d.join("audio.onnx")).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(d.join("audio.onnx"), bytes).unwrap();
+    let err = Bundle::load(&d).unwrap_err();
+    assert!(matches!(&err, BundleError::HashMismatch { file, .. } if file.ends_with("audio.onnx")), "{err:?}");
+    assert!(err.to_string().contains("audio.onnx"));
+}
+
+#[test]
+fn a_corrupt_model_is_a_model_error_naming_the_file() {
+    let (_t, d) = tmp_bundle("tiny_vt");
+    std::fs::write(d.join("touch.onnx"), b"this is not protobuf at all \xff\xff\xff").unwrap();
+    util::rehash(&d, "touch.onnx");
+    let err = Bundle::load(&d).unwrap_err();
+    assert!(matches!(&err, BundleError::Model { file, .. } if file.ends_with("touch.onnx")), "{err:?}");
+}
+
+#[test]
+fn a_model_whose_shapes_do_not_match_the_manifest_is_refused() {
+    // the projector outputs 200 values; the manifest claims 128
+    let (_t, d) = tmp_bundle("tiny_vt");
+    util::edit_manifest(&d, |v| v["embedding_dim"] = 128.into());
+    let err = Bundle::load(&d).unwrap_err();
+    assert!(matches!(&err, BundleError::OutputShape { file, .. } if file.ends_with("projector.onnx")), "{err:?}");
+    // a vision input of the wrong size
+    let (_t2, d2) = tmp_bundle("tiny_vt");
+    util::edit_manifest(&d2, |v| v["encoders"]["vision"]["input_shape"] = serde_json::json!([1, 3, 20, 24]));
+    let err = Bundle::load(&d2).unwrap_err();
+    assert!(matches!(&err, BundleError::Inputs { file, .. } if file.ends_with("vision.onnx")), "{err:?}");
+    // the fusion file as the projector: two inputs where one is expected
+    let (_t3, d3) = tmp_bundle("tiny_vt");
+    util::edit_manifest(&d3, |v| v["projector"]["file"] = "fusion.onnx".into());
+    assert!(matches!(Bundle::load(&d3), Err(BundleError::Inputs { file, .. }) if file.ends_with("fusion.onnx")));
+}
+
+#[test]
+fn manifest_errors_are_typed() {
+    let (_t, d) = tmp_bundle("tiny_vt");
+    util::edit_manifest(&d, |v| v["format_version"] = 2.into());
+    assert!(matches!(Bundle::load(&d), Err(BundleError::FormatVersion { found: 2, .. })));
+    let (_t, d) = tmp_bundle("tiny_vt");
+    util::edit_manifest(&d, |v| v["configurations"] = serde_json::json!(["touch->vision+audio"]));
+    assert!(matches!(Bundle::load(&d), Err(BundleError::Invalid { .. })));
+    let (_t, d) = tmp_bundle("tiny_vt");
+    std::fs::write(d.join("bundle.json"), b"{\"format_version\": 1,").unwrap();
+    assert!(matches!(Bundle::load(&d), Err(BundleError::Manifest { .. })));
+    let t = tempfile::tempdir().unwrap();
+    assert!(matches!(BundleSet::load(t.path()), Err(BundleError::NoBundles { .. })));
+}
+
+// ---------- pipeline ----------
+
+#[test]
+fn pipeline_ranking_matches_brute_force_over_independent_embeddings() {
+    let set = load_all();
+    for c in Configuration::all() {
+        let (_, r) = side_keys(&set, c).unwrap();
+        let mut rows = Vec::new();
+        for i in 0..30 {
+            rows.extend(embed_sides(&set, &[r.clone()], &sensor(i % 5, i as u64 * 3), WindowStart::Beginning).unwrap().remove(0));
+        }
+        let g = EmbeddingMatrix::from_rows(200, rows.clone()).unwrap();
+        let data = sensor(3, 777);
+        let hits = query(&set, c, &data, WindowStart::Beginning, &g, 7).unwrap();
+        let q = embed_query(&set, c, &data, WindowStart::Beginning).unwrap();
+        let mut want: Vec<(usize, f32)> = rows
+            .chunks(200)
+            .enumerate()
+            .map(|(i, g)| (i, g.iter().zip(&q).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt()))
+            .collect();
+        want.sort_by(|a, b| a.1.total_cmp(&b.1));
+        assert_eq!(hits.len(), 7);
+        for (h, w) in hits.iter().zip(&want) {
+            assert!((h.distance - w.1).abs() < 1e-4, "{c}: {h:?} {w:?}");
+        }
+        assert!(hits.windows(2).all(|w| w[0].distance <= w[1].distance));
+    }
+}
+
+// ---------- gallery ----------
+
+fn built_gallery(dir: &Path) -> (BundleSet, std::path::PathBuf, std::path::PathBuf) {
+    let data = dir.join("data");
+    util::write_dataset(&data, 4, 3);
+    let set = load_all();
+    let out = dir.join("gallery.db");
+    build(&data, "train", &set, &out, &|_, _| {}).unwrap();
+    (set, data, out)
+}
+
+#[test]
+fn gallery_build_stores_every_entry_side_and_configuration() {
+    let t = tempfile::tempdir().unwrap();
+    let (set, data, out) = built_gallery(t.path());
+    let g = Gallery::open_for(&out, &set).unwrap();
+    assert_eq!(g.len(), 12);
+    assert_eq!(g.configurations().len(), 12);
+    let info = g.info();
+    assert_eq!(info.objects, 4);
+    assert_eq!(info.meta["split"], "train");
+    let ds = DatasetSplit::open(&data, "train").unwrap();
+    assert_eq!(info.meta["dataset_manifest_sha256"], ds.manifest_sha256);
+    assert_eq!(info.bundles.len(), 3);
+    // the stored embedding of an entry equals embedding its stored samples again
+    let c: Configuration = "audio->vision+touch".parse().unwrap();
+    let (_, r) = side_keys(&set, c).unwrap();
+    let sample = g.sample(g.entries()[5].id).unwrap();
+    let again = embed_sides(&set, &[r], &SensorData::from_bytes(&sample).unwrap(), WindowStart::Beginning).unwrap().remove(0);
+    assert_eq!(g.side(c).unwrap().row(5), &again[..]);
+    // and searching with it finds that entry first, at distance ~0
+    let hits = g.search(c, &again, 3).unwrap();
+    assert_eq!(hits[0].entry.id, g.entries()[5].id);
+    assert!(hits[0].distance < 1e-3);
+    // the samples are the dataset's bytes
+    assert_eq!(sample.vision_png, std::fs::read(&ds.samples[5].vision).unwrap());
+    assert!(!out.with_extension("db.partial").exists());
+    // building over an existing file is refused
+    assert!(matches!(build(&data, "train", &set, &out, &|_, _| {}), Err(GalleryError::Exists { .. })));
+}
+
+#[test]
+fn enrolment_is_durable_and_searchable() {
+    let t = tempfile::tempdir().unwrap();
+    let (set, data, out) = built_gallery(t.path());
+    let mut g = Gallery::open_for(&out, &set).unwrap();
+    let test = DatasetSplit::open(&data, "test").unwrap();
+    let mut sample = test.samples[0].read().unwrap();
+    sample.object_id = "new_object".into();
+    sample.label = 42;
+    let id = g.enrol(&set, sample.clone(), WindowStart::Beginning).unwrap();
+    assert_eq!(g.len(), 13);
+    let c: Configuration = "vision->touch".parse().unwrap();
+    let row = g.side(c).unwrap().row(12).to_vec();
+    drop(g);
+    let g = Gallery::open_for(&out, &set).unwrap();
+    assert_eq!(g.len(), 13);
+    assert_eq!(g.entries()[12].object_id, "new_object");
+    assert_eq!(g.side(c).unwrap().row(12), &row[..]);
+    assert_eq!(g.search(c, &row, 1).unwrap()[0].entry.id, id);
+    // a failed enrolment stores nothing
+    let mut g = g;
+    let mut bad = sample.clone();
+    bad.audio_wav = b"RIFF....WAVEjunk".to_vec();
+    assert!(g.enrol(&set, bad, WindowStart::Beginning).is_err());
+    let wrong_dims = vec![vec![0.5f32; 200]; 2];
+    assert!(g.insert(&[(sample, wrong_dims)]).is_err());
+    drop(g);
+    assert_eq!(Gallery::open(&out).unwrap().len(), 13);
+}
+
+#[test]
+fn a_truncated_gallery_file_is_reported_as_truncated() {
+    let t = tempfile::tempdir().unwrap();
+    let (_set, _data, out) = built_gallery(t.path());
+    let len = std::fs::metadata(&out).unwrap().len();
+    let cut = t.path().join("cut.db");
+    std::fs::copy(&out, &cut).unwrap();
+    std::fs::OpenOptions::new().write(true).open(&cut).unwrap().set_len(len / 2).unwrap();
+    match Gallery::open(&cut) {
+        Err(GalleryError::Truncated { expected_bytes, actual_bytes, .. }) => {
+            assert_eq!(expected_bytes, len);
+            assert_eq!(actual_bytes, len / 2);
+        }
+        other => panic!("{other:?}"),
+    }
+    std::fs::OpenOptions::new().write(true).open(&cut).unwrap().set_len(50).unwrap();
+    assert!(matches!(Gallery::open(&cut), Err(GalleryError::NotAGallery { .. })));
+    std::fs::write(&cut, vec![7u8; 4096]).unwrap();
+    assert!(matches!(Gallery::open(&cut), Err(GalleryError::NotAGallery { .. })));
+}
+
+#[test]
+fn a_gallery_from_a_newer_schema_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let (_set, _data, out) = built_gallery(t.path());
+    let conn = rusqlite::Connection::open(&out).unwrap();
+    conn.execute("UPDATE schema_version SET version = 99", []).unwrap();
+    drop(conn);
+    let err = Gallery::open(&out).unwrap_err();
+    assert!(matches!(err, GalleryError::NewerSchema { found: 99, supported: 1, .. }), "{err:?}");
+    assert!(err.to_string().contains("newer"));
+}
+
+#[test]
+fn a_gallery_built_with_other_models_is_refused_with_a_message() {
+    let t = tempfile::tempdir().unwrap();
+    let (_set, _data, out) = built_gallery(t.path());
+    // same bundle names, but tiny_vt's projector replaced by tiny_va's
+    let models = t.path().join("models");
+    util::copy_dir(&util::bundles_dir(), &models);
+    std::fs::copy(models.join("tiny_va/projector.onnx"), models.join("tiny_vt/projector.onnx")).unwrap();
+    util::rehash(&models.join("tiny_vt"), "projector.onnx");
+    let other = BundleSet::load(&models).unwrap();
+    let err = Gallery::open_for(&out, &other).unwrap_err();
+    assert!(matches!(&err, GalleryError::ModelMismatch { bundle, .. } if bundle == "tiny_vt"), "{err:?}");
+    let msg = err.to_string();
+    assert!(msg.contains("other models") && msg.contains("projector.onnx"), "{msg}");
+    // and with a bundle missing altogether
+    std::fs::remove_dir_all(models.join("tiny_ta")).unwrap();
+    let fewer = BundleSet::load(&models).unwrap();
+    assert!(matches!(Gallery::open_for(&out, &fewer), Err(GalleryError::ModelMismatch { .. })));
+}
+
+// ---------- eval ----------
+
+/// Naive metrics straight from the definitions, on full distance lists.
+fn naive_scores(q: &[Vec<f32>], ql: &[u32], g: &[Vec<f32>], gl: &[u32], k: usize) -> (f64, f64) {
+    let mut mapk = 0.0;
+    let mut map = 0.0;
+    for (qv, &l) in q.iter().zip(ql) {
+        let mut d: Vec<(f64, usize)> = g
+            .iter()
+            .enumerate()
+            .map(|(i, gv)| (gv.iter().zip(qv).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>().sqrt(), i))
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let rel: Vec<bool> = d.iter().map(|&(_, i)| gl[i] == l).collect();
+        let precision = |i: usize| rel[..=i].iter().filter(|&&r| r).count() as f64 / (i + 1) as f64;
+        let in_top: usize = rel.iter().take(k).filter(|&&r| r).count();
+        let sk: f64 = (0..k.min(rel.len())).filter(|&i| rel[i]).map(precision).sum();
+        mapk += if in_top == 0 { 0.0 } else { sk / in_top as f64 };
+        let total = gl.iter().filter(|&&x| x == l).count();
+        let s: f64 = (0..rel.len()).filter(|&i| rel[i]).map(precision).sum();
+        map += s / total as f64;
+    }
+    (mapk / q.len() as f64, map / q.len() as f64)
+}
+
+#[test]
+fn fast_scores_equal_a_naive_reimplementation() {
+    let mut r = util::Rng::new(3);
+    let (n, m, d, labels) = (300, 40, 16, 6u32);
+    let centre: Vec<Vec<f32>> = (0..labels).map(|_| (0..d).map(|_| r.next_f32()).collect()).collect();
+    let mut make = |count: usize| -> (Vec<Vec<f32>>, Vec<u32>) {
+        (0..count)
+            .map(|i| {
+                let l = (i as u32 * 7) % labels;
+                (centre[l as usize].iter().map(|c| c + (r.next_f32() - 0.5) * 0.9).collect(), l)
+            })
+            .unzip()
+    };
+    let (g, gl) = make(n);
+    let (q, ql) = make(m);
+    let gm = EmbeddingMatrix::from_rows(d, g.concat()).unwrap();
+    for k in [1, 5, 10] {
+        let fast = eval::score(&q.concat(), &ql, &gm, &gl, k);
+        let (mapk, map) = naive_scores(&q, &ql, &g, &gl, k);
+        assert!((fast.map_at_k - mapk).abs() < 1e-9, "k={k}: {} vs {mapk}", fast.map_at_k);
+        assert!((fast.map - map).abs() < 1e-9, "{} vs {map}", fast.map);
+        // neither trivial: the clusters overlap
+        assert!(map > 0.2 && map < 0.999, "{map}");
+    }
+    // rankings with known answers
+    assert_eq!(ap_at_k(&[true, true, false], 5), 1.0);
+    assert!((average_precision(&[false, true], 1) - 0.5).abs() < 1e-12);
+}
+
+#[test]
+fn evaluate_covers_every_served_configuration() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    util::write_dataset(&data, 4, 3);
+    let set = load_all();
+    let scores = eval::evaluate(&set, &data, "train", "test", 5, &|_, _, _| {}).unwrap();
+    let mut all = Configuration::all();
+    all.sort();
+    assert_eq!(scores.keys().copied().collect::<Vec<_>>(), all);
+    for (c, s) in &scores {
+        assert!((0.0..=1.0).contains(&s.map_at_k) && (0.0..=1.0).contains(&s.map), "{c}: {s:?}");
+        // R = 3 relevant among 12: a random ranking has mAP well above 0
+        assert!(s.map > 0.1, "{c}: {s:?}");
+    }
+    let _ = (Modality::Vision, Side::Single(Modality::Vision), BTreeMap::<u8, u8>::new());
+}

@@ -1,0 +1,126 @@
+//! Shared test helpers: the committed tiny bundles, copies of them to break,
+//! and a small synthetic dataset in the generator's layout.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use vat_cmr::preprocess::wav::encode_wav_s16;
+
+pub fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+}
+
+/// The committed bundles: tiny_ta, tiny_va, tiny_vt.
+pub fn bundles_dir() -> PathBuf {
+    fixtures().join("bundles")
+}
+
+pub fn python() -> Option<PathBuf> {
+    let p = std::env::var_os("VAT_CMR_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/root/.cache/vat-cmr/venv/bin/python"));
+    p.is_file().then_some(p)
+}
+
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// Rewrites one key of a bundle.json.
+pub fn edit_manifest(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let p = dir.join("bundle.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(&p, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+}
+
+/// Sets a file's sha256 in its bundle.json to what it now is.
+pub fn rehash(dir: &Path, file: &str) {
+    let h = vat_cmr::bundle::sha256_hex(&std::fs::read(dir.join(file)).unwrap());
+    edit_manifest(dir, |v| v["files_sha256"][file] = serde_json::Value::String(h));
+}
+
+pub struct Rng(u64);
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed.wrapping_mul(2862933555777941757).wrapping_add(3037000493))
+    }
+    pub fn next_f32(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+/// An object-dependent image with per-sample noise (so retrieval has
+/// something to find).
+pub fn image(object: usize, seed: u64, size: u32) -> RgbImage {
+    let mut r = Rng::new(seed);
+    let base = [(object * 53 % 256) as f32, (object * 97 % 256) as f32, (object * 151 % 256) as f32];
+    RgbImage::from_fn(size, size, |x, y| {
+        let stripe = if ((x + y * object as u32) / 4) % 2 == 0 { 40.0 } else { -40.0 };
+        let mut px = [0u8; 3];
+        for c in 0..3 {
+            px[c] = (base[c] + stripe + (r.next_f32() - 0.5) * 30.0).clamp(0.0, 255.0) as u8;
+        }
+        image::Rgb(px)
+    })
+}
+
+pub fn audio(object: usize, seed: u64, rate: u32, secs: f32) -> Vec<f32> {
+    let mut r = Rng::new(seed);
+    let f = 300.0 + 150.0 * object as f32;
+    (0..(rate as f32 * secs) as usize)
+        .map(|i| {
+            let t = i as f32 / rate as f32;
+            0.6 * (-t * 8.0).exp() * (2.0 * std::f32::consts::PI * f * t).sin() + (r.next_f32() - 0.5) * 0.01
+        })
+        .collect()
+}
+
+pub fn png(img: &RgbImage) -> Vec<u8> {
+    let mut c = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut c, image::ImageFormat::Png).unwrap();
+    c.into_inner()
+}
+
+/// A dataset in the generator's layout: `objects` objects, `per_split`
+/// samples per object in train and test, 40 px images, 0.3 s at 22050 Hz.
+pub fn write_dataset(dir: &Path, objects: usize, per_split: usize) {
+    let mut objs = Vec::new();
+    for o in 0..objects {
+        objs.push(serde_json::json!({"id": format!("obj_{o:02}"), "label": o, "shape": "cube", "material": "wood", "size_m": 0.1}));
+    }
+    let manifest = serde_json::json!({"generator_version": "test", "seed": 1, "image_size": 40, "sample_rate_hz": 22050,
+        "duration_s": 0.3, "splits": {"train": objects * per_split, "test": objects * per_split}, "objects": objs});
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("manifest.json"), serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
+    for (si, split) in ["train", "test"].iter().enumerate() {
+        for o in 0..objects {
+            let id = format!("obj_{o:02}");
+            for m in ["vision", "touch", "audio"] {
+                std::fs::create_dir_all(dir.join(m).join(split).join(&id)).unwrap();
+            }
+            for i in 0..per_split {
+                let seed = (si * 1000 + o * 100 + i) as u64;
+                std::fs::write(dir.join("vision").join(split).join(&id).join(format!("{i}.png")), png(&image(o, seed, 40))).unwrap();
+                std::fs::write(dir.join("touch").join(split).join(&id).join(format!("{i}.png")), png(&image(o + 7, seed + 1, 40))).unwrap();
+                std::fs::write(
+                    dir.join("audio").join(split).join(&id).join(format!("{i}.wav")),
+                    encode_wav_s16(&audio(o, seed + 2, 22050, 0.3), 22050),
+                )
+                .unwrap();
+            }
+        }
+    }
+}
