@@ -1,0 +1,73 @@
+"""The fast retrieval metric against a naive per-query reference implementation."""
+import numpy as np
+import pytest
+
+from vatcmr.metrics import retrieval_map
+
+
+def naive_ap_at_k(dists, rel, k):
+    order = np.argsort(dists, kind="stable")
+    r = rel[order]
+    hits, score = 0, 0.0
+    for i in range(k):
+        if r[i]:
+            hits += 1
+            score += hits / (i + 1)
+    return score / min(k, rel.sum()) if rel.sum() else 0.0
+
+
+def naive_ap_full(dists, rel):
+    order = np.argsort(dists, kind="stable")
+    r = rel[order]
+    hits, score = 0, 0.0
+    for i in range(len(r)):
+        if r[i]:
+            hits += 1
+            score += hits / (i + 1)
+    return score / rel.sum() if rel.sum() else 0.0
+
+
+def naive_map(q, ql, g, gl, k=5):
+    a5, af = [], []
+    for i in range(len(q)):
+        d = np.linalg.norm(g - q[i], axis=1)
+        rel = gl == ql[i]
+        a5.append(naive_ap_at_k(d, rel, k))
+        af.append(naive_ap_full(d, rel))
+    return np.mean(a5), np.mean(af)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fast_matches_naive(seed):
+    rng = np.random.default_rng(seed)
+    centers = rng.normal(size=(6, 8))
+    gl = rng.integers(0, 6, 300)
+    ql = rng.integers(0, 6, 57)
+    g = centers[gl] + rng.normal(scale=1.2, size=(300, 8))
+    q = centers[ql] + rng.normal(scale=1.2, size=(57, 8))
+    fast5, fastf = retrieval_map(q, ql, g, gl, k=5, chunk=10)
+    n5, nf = naive_map(q, ql, g, gl)
+    assert abs(fast5 - n5) < 1e-9
+    assert abs(fastf - nf) < 1e-9
+    topk_only, none = retrieval_map(q, ql, g, gl, k=5, full=False)
+    assert none is None and abs(topk_only - n5) < 1e-9
+    assert 0.2 < n5 < 1.0  # informative but not perfect data: the test can fail
+
+
+def test_known_values():
+    # gallery on a line; query at 0 with label 1: ranking = labels [1,0,1,0,0,1]
+    g = np.array([[0.1], [0.2], [0.3], [0.4], [0.5], [0.6]])
+    gl = np.array([1, 0, 1, 0, 0, 1])
+    q, ql = np.array([[0.0]]), np.array([1])
+    m5, mf = retrieval_map(q, ql, g, gl, k=5)
+    assert m5 == pytest.approx((1 / 1 + 2 / 3) / 3)      # R = 3 < 5: normalise by 3
+    assert mf == pytest.approx((1 / 1 + 2 / 3 + 3 / 6) / 3)
+    # perfect and worst rankings
+    assert retrieval_map(g, gl, g, gl, k=1)[0] == pytest.approx(1.0)
+
+
+def test_bad_shapes_raise():
+    with pytest.raises(ValueError):
+        retrieval_map(np.zeros((3, 4)), np.zeros(3, int), np.zeros((5, 3)), np.zeros(5, int))
+    with pytest.raises(ValueError):
+        retrieval_map(np.zeros((3, 4)), np.zeros(2, int), np.zeros((5, 4)), np.zeros(5, int))

@@ -1,0 +1,68 @@
+"""Model shapes, the fusion formula, the projector norm, the triplet loss."""
+import numpy as np
+import pytest
+import torch
+
+from vatcmr.constants import PRESETS, bundle_configurations, BUNDLE_PAIRS, CONFIGURATIONS, parse_config, config_name
+from vatcmr.losses import dominant_ce, triplet_loss
+from vatcmr.model import AttentionFusion, AudioEncoder, Projector, ResNetEncoder, make_encoder
+
+
+def test_robot_encoders_shapes():
+    p = PRESETS["robot"]
+    v = make_encoder("vision", p).eval()
+    a = make_encoder("audio", p).eval()
+    assert v(torch.randn(2, 3, p.image_size, p.image_size)).shape == (2, 200)
+    assert a(torch.randn(2, 1, p.window_samples)).shape == (2, 200)
+
+
+def test_paper_backbone_is_resnet50():
+    enc = ResNetEncoder("resnet50")
+    n = sum(x.numel() for x in enc.parameters())
+    # torchvision resnet50 has 25,557,032 params incl. a 2048x1000 fc; ours ends in 2048x200
+    assert n == 25_557_032 - (2048 * 1000 + 1000) + (2048 * 200 + 200)
+    assert enc.eval()(torch.randn(1, 3, 246, 246)).shape == (1, 200)
+    assert AudioEncoder("reference").eval()(torch.randn(1, 1, 4000)).shape == (1, 200)
+
+
+def test_fusion_is_the_paper_formula():
+    torch.manual_seed(0)
+    fu = AttentionFusion().eval()
+    a, b = torch.randn(3, 200), torch.randn(3, 200)
+    mha = fu.attention
+    f1, _ = mha(a[:, None], b[:, None], b[:, None])
+    f2, _ = mha(b[:, None], a[:, None], a[:, None])
+    assert torch.allclose(fu(a, b), ((f1 + f2) / 2)[:, 0], atol=1e-6)
+    assert torch.allclose(fu(a, b), fu(b, a), atol=1e-5)  # symmetric by construction
+    assert mha.num_heads == 8
+
+
+def test_projector_unit_norm():
+    pr = Projector().eval()
+    y = pr(torch.randn(7, 200) * 5)
+    assert torch.allclose(y.norm(dim=1), torch.ones(7), atol=1e-5)
+
+
+def test_triplet_loss_values():
+    f = torch.tensor([[0.0, 0.0]])
+    p = torch.tensor([[1.0, 0.0]])
+    n = torch.tensor([[0.0, 2.0]])
+    assert triplet_loss(f, p, n).item() == pytest.approx(0.0)          # 1 - 4 + 0.5 < 0
+    assert triplet_loss(f, n, p).item() == pytest.approx(4 - 1 + 0.5)
+    logits = {"audio": torch.tensor([[10.0, 0.0]]), "vision": torch.tensor([[0.0, 10.0]])}
+    y = torch.tensor([0])
+    assert dominant_ce(logits, "audio", y) < dominant_ce(logits, "vision", y)
+    with pytest.raises(ValueError):
+        dominant_ce(logits, "touch", y)
+
+
+def test_bundles_cover_twelve_configurations():
+    served = [c for pair in BUNDLE_PAIRS.values() for c in bundle_configurations(pair)]
+    assert sorted(served) == sorted(CONFIGURATIONS) and len(set(served)) == 12
+    for c in CONFIGURATIONS:
+        q, r = parse_config(c)
+        assert config_name(q, r) == c
+    with pytest.raises(ValueError):
+        parse_config("touch+vision->audio")
+    with pytest.raises(ValueError):
+        parse_config("smell->audio")

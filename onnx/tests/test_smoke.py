@@ -1,0 +1,90 @@
+"""Smoke configuration: train (1 epoch per CE stage, 2 triplet epochs) -> export -> parity.
+
+Uses the small dataset (/root/.cache/vat-cmr/data/small, or $VATCMR_SMOKE_DATA) when
+present, otherwise a generated fake dataset in the same layout.
+"""
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fakedata import make_fake_dataset
+
+SMALL = Path(os.environ.get("VATCMR_SMOKE_DATA", "/root/.cache/vat-cmr/data/small"))
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("smoke")
+    os.environ["VATCMR_TENSOR_CACHE"] = str(tmp / "cache")
+    from vatcmr import data as D
+    D.CACHE_ROOT = tmp / "cache"
+    data = SMALL if (SMALL / "manifest.json").is_file() else make_fake_dataset(tmp / "fake", n=(10, 3, 3), size=64, sr=44100, duration=1.0)
+    from vatcmr_train import train, export
+    run = tmp / "run"
+    res = train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "1",
+                      "--ce-epochs", "1", "--triplet-epochs", "2", "--batch", "16", "--max-train", "300",
+                      "--bundles", "vt,ta", "--workers", "1"])
+    models = tmp / "models"
+    bjs = export.main(["--run", str(run), "--data", str(data), "--out", str(models)])
+    return data, run, res, models, bjs
+
+
+def test_training_resumes_without_retraining(smoke):
+    data, run, res, _, _ = smoke
+    from vatcmr_train import train
+    log_before = (run / "train.log").read_text().count("epoch 0:")
+    res2 = train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "1",
+                       "--ce-epochs", "1", "--triplet-epochs", "2", "--batch", "16", "--max-train", "300",
+                       "--bundles", "vt,ta", "--workers", "1"])
+    assert (run / "train.log").read_text().count("epoch 0:") == log_before  # nothing retrained
+    assert res2["bundles"]["vt"]["test"] == res["bundles"]["vt"]["test"]
+
+
+def test_bundle_contract(smoke):
+    data, run, res, models, bjs = smoke
+    for b in ("vt", "ta"):
+        d = models / f"robot_{b}"
+        bj = json.loads((d / "bundle.json").read_text())
+        assert bj["format_version"] == 1 and bj["feature_dim"] == 200 and bj["embedding_dim"] == 200
+        assert bj["encoders"]["vision"]["input_shape"] == [1, 3, 64, 64]
+        assert bj["encoders"]["audio"]["input_shape"] == [1, 1, 44100]
+        assert len(bj["configurations"]) == 4 and set(bj["map"]) == set(bj["configurations"])
+        assert bj["dataset_manifest_sha256"] == hashlib.sha256((Path(data) / "manifest.json").read_bytes()).hexdigest()
+        for f, h in bj["files_sha256"].items():
+            assert hashlib.sha256((d / f).read_bytes()).hexdigest() == h
+        assert max(bj["parity_max_abs"].values()) <= 1e-4
+        for f in bj["files_sha256"]:
+            assert (d / f).stat().st_size < 8 * 2**20
+
+
+def test_onnx_chain_reproduces_evaluation_embeddings(smoke):
+    """ORT encoders -> fusion -> projector equals the embeddings the evaluation ranks."""
+    import onnxruntime as ort
+    import torch
+    from vatcmr.constants import BUNDLE_PAIRS, PRESETS
+    from vatcmr.data import load_tensors
+    from vatcmr_train.stages import BundleHead, embed_split
+    data, run, res, models, _ = smoke
+    d = models / "robot_vt"
+    sess = {k: ort.InferenceSession(str(d / f"{k}.onnx"), providers=["CPUExecutionProvider"])
+            for k in ("vision", "touch", "audio", "fusion", "projector")}
+    t = load_tensors(data, PRESETS["robot"], workers=1)
+    feats = np.load(run / "features_shared.npz")
+    head = BundleHead(BUNDLE_PAIRS["vt"])
+    head.load_state_dict(torch.load(run / "head_vt.pt"))
+    ref_fused = embed_split(head, {"vision": feats["test_vision"][:3], "touch": feats["test_touch"][:3]},
+                            ("vision", "touch"))
+    ref_audio = embed_split(head, {"audio": feats["test_audio"][:3]}, ("audio",))
+    for i in range(3):
+        x = t.batch(t["test"], [i])
+        f = {m: sess[m].run(None, {"input": x[m].numpy()})[0] for m in ("vision", "touch", "audio")}
+        fused = sess["fusion"].run(None, {"a": f["vision"], "b": f["touch"]})[0]
+        e_f = sess["projector"].run(None, {"feature": fused})[0]
+        e_a = sess["projector"].run(None, {"feature": f["audio"]})[0]
+        assert np.abs(e_f - ref_fused[i]).max() < 1e-4
+        assert np.abs(e_a - ref_audio[i]).max() < 1e-4
+        assert abs(np.linalg.norm(e_f) - 1) < 1e-5

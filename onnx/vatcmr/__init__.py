@@ -1,0 +1,1 @@
+"""VAT-CMR: visual-audio-tactile cross-modal retrieval (model, data, losses, metrics)."""

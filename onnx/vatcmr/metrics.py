@@ -1,0 +1,61 @@
+"""Retrieval metrics: MAP@5 (the paper's) and full-ranking mAP (ObjectFolder's).
+
+Ranking: gallery items sorted by Euclidean distance to the query, ascending.
+Relevant: gallery item with the same object label as the query.
+
+AP@k (the paper's MAP@5, as in the reference evaluation.py and Rasiwasia et al.):
+    AP@k = 1/min(k, R) * sum_{i=1..k} rel_i * P@i,   P@i = (#relevant in top i) / i
+where R is the number of relevant gallery items. With R >= k (always the case
+here: every object has hundreds of gallery samples) the normaliser is k, so a
+query whose top-5 is all relevant scores 1 and one with only the 1st relevant
+scores 0.2.
+Full-ranking AP: 1/R * sum_{i=1..|G|} rel_i * P@i.
+MAP = mean of AP over all queries.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+def _sq_dist(q: torch.Tensor, g: torch.Tensor, g2: torch.Tensor) -> torch.Tensor:
+    q2 = (q * q).sum(1, keepdim=True)
+    return (q2 + g2[None, :] - 2.0 * q @ g.T).clamp_min_(0)
+
+
+@torch.no_grad()
+def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512):
+    """Returns (MAP@k, full mAP or None). Inputs: arrays [Nq, D], [Nq], [Ng, D], [Ng]."""
+    q = torch.as_tensor(np.asarray(query), dtype=torch.float64)
+    g = torch.as_tensor(np.asarray(gallery), dtype=torch.float64)
+    ql = torch.as_tensor(np.asarray(query_labels))
+    gl = torch.as_tensor(np.asarray(gallery_labels))
+    if q.ndim != 2 or g.ndim != 2 or q.shape[1] != g.shape[1]:
+        raise ValueError(f"bad shapes {tuple(q.shape)} / {tuple(g.shape)}")
+    if len(ql) != len(q) or len(gl) != len(g):
+        raise ValueError("labels do not match embeddings")
+    k = min(k, len(g))
+    g2 = (g * g).sum(1)
+    counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1)
+    ap_k, ap_full = [], []
+    ranks_k = torch.arange(1, k + 1, dtype=torch.float64)
+    ranks_all = torch.arange(1, len(g) + 1, dtype=torch.float64)
+    for s in range(0, len(q), chunk):
+        d = _sq_dist(q[s:s + chunk], g, g2)
+        lab = ql[s:s + chunk]
+        R = counts[lab].to(torch.float64)
+        if full:
+            order = torch.argsort(d, dim=1, stable=True)
+            rel = (gl[order] == lab[:, None]).to(torch.float64)
+            prec = rel.cumsum(1) / ranks_all
+            ap_full.append(torch.where(R > 0, (prec * rel).sum(1) / R.clamp_min(1), torch.zeros_like(R)))
+            relk = rel[:, :k]
+        else:
+            _, idx = torch.topk(d, k, dim=1, largest=False, sorted=True)
+            relk = (gl[idx] == lab[:, None]).to(torch.float64)
+        preck = relk.cumsum(1) / ranks_k
+        denom = torch.clamp(torch.minimum(R, torch.tensor(float(k))), min=1)
+        ap_k.append(torch.where(R > 0, (preck * relk).sum(1) / denom, torch.zeros_like(R)))
+    m_k = float(torch.cat(ap_k).mean())
+    m_full = float(torch.cat(ap_full).mean()) if full else None
+    return m_k, m_full

@@ -1,0 +1,59 @@
+"""Shared helpers: run directories, logging, atomic checkpoints, feature extraction."""
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+RUNS_ROOT = Path(os.environ.get("VATCMR_RUNS", "/root/.cache/vat-cmr/runs"))
+
+
+def run_dir(name_or_path) -> Path:
+    p = Path(name_or_path)
+    if not p.is_absolute() and "/" not in str(name_or_path):
+        p = RUNS_ROOT / name_or_path
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+class Logger:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def __call__(self, *msg):
+        line = time.strftime("%H:%M:%S ") + " ".join(str(m) for m in msg)
+        print(line, flush=True)
+        with open(self.path, "a") as f:
+            f.write(line + "\n")
+
+
+def save_atomic(obj, path: Path):
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, obj):
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def set_threads(n=None):
+    n = n or int(os.environ.get("VATCMR_THREADS", "2"))
+    torch.set_num_threads(n)
+
+
+@torch.no_grad()
+def extract_features(encoder, tensors, split_t, modality, batch=256):
+    encoder.eval()
+    out = []
+    for s in range(0, split_t.n, batch):
+        idx = np.arange(s, min(s + batch, split_t.n))
+        x = tensors.batch(split_t, idx, (modality,))[modality]
+        out.append(encoder(x).numpy())
+    return np.concatenate(out).astype(np.float32)

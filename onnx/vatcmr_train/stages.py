@@ -1,0 +1,209 @@
+"""Training stages: cross-entropy (per-modality or joint) and triplet, both resumable.
+
+Cross-entropy stage (`train_ce`): the modules listed are optimised with Adam on
+a cross-entropy loss; a checkpoint (modules, optimiser, epoch, position inside
+the epoch, history) is written at every epoch end and every `ckpt_s` seconds,
+and a restarted process continues from it.
+
+Triplet stage (`train_triplet`): encoders are frozen; their 200-d features are
+cached and the fusion module and the projector are trained with the paper's
+triplet loss between the query side and the retrieval sides of one bundle.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from vatcmr.constants import MODALITIES, third_modality
+from vatcmr.losses import triplet_loss
+from vatcmr.metrics import retrieval_map
+from vatcmr.model import Projector, make_fusion
+
+from .common import save_atomic
+
+
+def _load(path):
+    if path.is_file():
+        return torch.load(path, map_location="cpu", weights_only=False)
+    return None
+
+
+def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr, log, seed=0,
+             train_idx=None, val_fn=None, ckpt_s=180.0):
+    """Generic resumable cross-entropy loop. loss_fn(modules, inputs, labels) -> loss."""
+    params = [p for m in modules.values() for p in m.parameters()]
+    opt = torch.optim.Adam(params, lr=lr)
+    state = _load(ckpt_path)
+    epoch, step, history = 0, 0, []
+    if state is not None:
+        for k, m in modules.items():
+            m.load_state_dict(state["modules"][k])
+        opt.load_state_dict(state["opt"])
+        epoch, step, history = state["epoch"], state["step"], state["history"]
+        log(f"resume {ckpt_path.name}: epoch {epoch} step {step}")
+    tr = tensors["train"]
+    idx_all = np.arange(tr.n) if train_idx is None else np.asarray(train_idx)
+
+    def save(done=False):
+        save_atomic({"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(),
+                     "epoch": epoch, "step": step, "history": history, "done": done}, ckpt_path)
+
+    if state is not None and state.get("done") and epoch >= epochs:
+        return history
+    while epoch < epochs:
+        perm = np.random.default_rng(seed * 100003 + epoch).permutation(idx_all)
+        nsteps = (len(perm) + batch - 1) // batch
+        for m in modules.values():
+            m.train()
+        t0, last_ck, tot, cnt = time.time(), time.time(), 0.0, 0
+        while step < nsteps:
+            bi = perm[step * batch:(step + 1) * batch]
+            inp = tensors.batch(tr, bi, mods)
+            y = torch.from_numpy(tr.labels[bi])
+            loss = loss_fn(modules, inp, y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            tot += loss.item(); cnt += 1
+            step += 1
+            if step % 100 == 0:
+                log(f"  {ckpt_path.stem} ep {epoch} step {step}/{nsteps} loss {tot / cnt:.4f} "
+                    f"({(time.time() - t0) / cnt * 1000:.0f} ms/step)")
+            if time.time() - last_ck > ckpt_s:
+                save(); last_ck = time.time()
+        rec = {"epoch": epoch, "train_loss": tot / max(cnt, 1), "seconds": time.time() - t0,
+               "steps": cnt, "batch": batch}
+        if val_fn is not None:
+            for m in modules.values():
+                m.eval()
+            rec.update(val_fn(modules))
+        history.append(rec)
+        log(f"{ckpt_path.stem} epoch {epoch}: {rec}")
+        epoch, step = epoch + 1, 0
+        save(done=epoch >= epochs)
+    return history
+
+
+# ----------------------------------------------------------------- triplet stage
+class BundleHead(torch.nn.Module):
+    """Fusion + projector of one bundle, with the embedding of any side."""
+
+    def __init__(self, pair, fusion_kind="attention"):
+        super().__init__()
+        self.pair = tuple(pair)
+        self.fusion = make_fusion(fusion_kind)
+        self.projector = Projector()
+
+    def embed(self, side, feats):
+        """side: tuple of modalities; feats: {modality: tensor [B, 200]}."""
+        if len(side) == 1:
+            return self.projector(feats[side[0]])
+        a, b = side
+        return self.projector(self.fusion(feats[a], feats[b]))
+
+
+def bundle_sides(pair):
+    q = (third_modality(pair),)
+    x, y = (pair[0],), (pair[1],)
+    return q, [tuple(pair), x, y]
+
+
+@torch.no_grad()
+def embed_split(head, feats_split, side, batch=4096):
+    head.eval()
+    n = len(next(iter(feats_split.values())))
+    out = []
+    for s in range(0, n, batch):
+        f = {m: torch.from_numpy(feats_split[m][s:s + batch]) for m in side}
+        out.append(head.embed(side, f).numpy())
+    return np.concatenate(out)
+
+
+def evaluate_head(head, feats, labels, configs, query_split="test", gallery_split="train", full=True):
+    """{config: {"map_at_5", "map"}} with query_split queries against the gallery split."""
+    from vatcmr.constants import parse_config
+    res, cache = {}, {}
+    for c in configs:
+        q, r = parse_config(c)
+        for side, split in ((q, query_split), (r, gallery_split)):
+            if (side, split) not in cache:
+                cache[(side, split)] = embed_split(head, feats[split], side)
+        m5, mf = retrieval_map(cache[(q, query_split)], labels[query_split],
+                               cache[(r, gallery_split)], labels[gallery_split], k=5, full=full)
+        res[c] = {"map_at_5": m5, "map": mf}
+    return res
+
+
+def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
+                  fusion_kind="attention", ckpt_s=180.0, val_configs=None):
+    """Train fusion + projector of the bundle `pair` on frozen features.
+
+    feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
+    Each step takes `batch` anchors; for each retrieval side R of the bundle
+    (pair, pair[0], pair[1]) and both directions (query->R, R->query) the
+    anchor is the sample's embedding on one side, the positive a random
+    same-label sample on the other side, the negative a random other-label
+    sample on the other side.
+    """
+    from vatcmr.constants import bundle_configurations
+    torch.manual_seed(seed)
+    head = BundleHead(pair, fusion_kind)
+    opt = torch.optim.Adam(head.parameters(), lr=lr)
+    q, rsides = bundle_sides(pair)
+    val_configs = val_configs or bundle_configurations(pair)
+    state = _load(ckpt_path)
+    epoch, history, best = 0, [], None
+    if state is not None:
+        head.load_state_dict(state["head"]); opt.load_state_dict(state["opt"])
+        epoch, history, best = state["epoch"], state["history"], state["best"]
+        log(f"resume {ckpt_path.name}: epoch {epoch}")
+    tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
+    ytr = np.asarray(labels["train"])
+    n = len(ytr)
+    by_label = {int(c): np.flatnonzero(ytr == c) for c in np.unique(ytr)}
+    classes = np.array(sorted(by_label))
+    if best is None:
+        best = {"score": -1.0, "epoch": -1, "head": None}
+    while epoch < epochs:
+        rng = np.random.default_rng(seed * 7919 + epoch)
+        perm = rng.permutation(n)
+        head.train()
+        t0, tot, cnt = time.time(), 0.0, 0
+        for s in range(0, n, batch):
+            ai = perm[s:s + batch]
+            al = ytr[ai]
+            pi = np.array([rng.choice(by_label[int(c)]) for c in al])
+            nl = np.array([rng.choice(classes[classes != c]) for c in al])
+            ni = np.array([rng.choice(by_label[int(c)]) for c in nl])
+            need = set(q) | {m for r in rsides for m in r}
+            fa = {m: tr[m][ai] for m in need}
+            fp = {m: tr[m][pi] for m in need}
+            fn = {m: tr[m][ni] for m in need}
+            loss = 0.0
+            eq_a, eq_p, eq_n = head.embed(q, fa), head.embed(q, fp), head.embed(q, fn)
+            for r in rsides:
+                er_a, er_p, er_n = head.embed(r, fa), head.embed(r, fp), head.embed(r, fn)
+                loss = loss + triplet_loss(er_a, eq_p, eq_n) + triplet_loss(eq_a, er_p, er_n)
+            loss = loss / (2 * len(rsides))
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            tot += loss.item(); cnt += 1
+        val = evaluate_head(head, feats, labels, val_configs, query_split="val", full=False)
+        score = float(np.mean([v["map_at_5"] for v in val.values()]))
+        rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
+               "val_map_at_5": {k: v["map_at_5"] for k, v in val.items()}, "val_mean": score}
+        history.append(rec)
+        log(f"{ckpt_path.stem} epoch {epoch}: loss {rec['loss']:.4f} val {score:.4f} ({rec['seconds']:.0f}s)")
+        if score > best["score"]:
+            best = {"score": score, "epoch": epoch, "head": {k: v.clone() for k, v in head.state_dict().items()}}
+        epoch += 1
+        save_atomic({"head": head.state_dict(), "opt": opt.state_dict(), "epoch": epoch,
+                     "history": history, "best": best}, ckpt_path)
+    if best["head"] is not None:
+        head.load_state_dict(best["head"])
+    head.eval()
+    return head, history, best["epoch"]
