@@ -44,7 +44,7 @@ def write_json(path: Path, obj):
 
 
 def set_threads(n=None):
-    n = n or int(os.environ.get("VATCMR_THREADS", "2"))
+    n = n or int(os.environ.get("VATCMR_THREADS", "1"))
     torch.set_num_threads(n)
 
 

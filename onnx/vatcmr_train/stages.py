@@ -138,7 +138,7 @@ def evaluate_head(head, feats, labels, configs, query_split="test", gallery_spli
 
 
 def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
-                  fusion_kind="attention", ckpt_s=180.0, val_configs=None):
+                  fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None):
     """Train fusion + projector of the bundle `pair` on frozen features.
 
     feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
@@ -163,30 +163,35 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
     ytr = np.asarray(labels["train"])
     n = len(ytr)
-    by_label = {int(c): np.flatnonzero(ytr == c) for c in np.unique(ytr)}
-    classes = np.array(sorted(by_label))
+    order = np.argsort(ytr, kind="stable")
+    classes, start, count = np.unique(ytr[order], return_index=True, return_counts=True)
+    cls_pos = {int(c): i for i, c in enumerate(classes)}
+    ci_of = np.array([cls_pos[int(c)] for c in ytr])
+    nc = len(classes)
+    need = sorted(set(q) | {m for r in rsides for m in r}, key=MODALITIES.index)
     if best is None:
         best = {"score": -1.0, "epoch": -1, "head": None}
     while epoch < epochs:
         rng = np.random.default_rng(seed * 7919 + epoch)
-        perm = rng.permutation(n)
+        perm = rng.permutation(n)[:anchors_per_epoch or n]
         head.train()
         t0, tot, cnt = time.time(), 0.0, 0
-        for s in range(0, n, batch):
+        for s in range(0, len(perm), batch):
             ai = perm[s:s + batch]
-            al = ytr[ai]
-            pi = np.array([rng.choice(by_label[int(c)]) for c in al])
-            nl = np.array([rng.choice(classes[classes != c]) for c in al])
-            ni = np.array([rng.choice(by_label[int(c)]) for c in nl])
-            need = set(q) | {m for r in rsides for m in r}
-            fa = {m: tr[m][ai] for m in need}
-            fp = {m: tr[m][pi] for m in need}
-            fn = {m: tr[m][ni] for m in need}
+            ca = ci_of[ai]
+            pi = order[start[ca] + (rng.random(len(ai)) * count[ca]).astype(int)]
+            cn = (ca + rng.integers(1, nc, len(ai))) % nc
+            ni = order[start[cn] + (rng.random(len(ai)) * count[cn]).astype(int)]
+            b = len(ai)
+            # one projector pass over all sides of anchors, positives and negatives
+            rows = np.concatenate([ai, pi, ni])
+            f = {m: tr[m][rows] for m in need}
+            emb = {side: head.embed(side, f) for side in [q] + rsides}
             loss = 0.0
-            eq_a, eq_p, eq_n = head.embed(q, fa), head.embed(q, fp), head.embed(q, fn)
             for r in rsides:
-                er_a, er_p, er_n = head.embed(r, fa), head.embed(r, fp), head.embed(r, fn)
-                loss = loss + triplet_loss(er_a, eq_p, eq_n) + triplet_loss(eq_a, er_p, er_n)
+                eq, er = emb[q], emb[r]
+                loss = loss + triplet_loss(er[:b], eq[b:2 * b], eq[2 * b:]) \
+                    + triplet_loss(eq[:b], er[b:2 * b], er[2 * b:])
             loss = loss / (2 * len(rsides))
             opt.zero_grad(set_to_none=True)
             loss.backward()

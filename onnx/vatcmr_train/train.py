@@ -115,13 +115,15 @@ def parse_args(argv):
     p.add_argument("--ce-epochs", type=int, default=6)
     p.add_argument("--triplet-epochs", type=int, default=20)
     p.add_argument("--batch", type=int, default=None, help="CE batch (default: the preset's)")
-    p.add_argument("--triplet-batch", type=int, default=32)
+    p.add_argument("--triplet-batch", type=int, default=64)
+    p.add_argument("--triplet-anchors", type=int, default=4096, help="anchors per triplet epoch (0 = all)")
     p.add_argument("--lr-ce", type=float, default=1e-3)
     p.add_argument("--lr-triplet", type=float, default=1e-4)
     p.add_argument("--max-train", type=int, default=None, help="CE on a stratified subset of train")
     p.add_argument("--max-steps", type=int, default=None, help="stop each CE stage after this many steps (paper preset on CPU)")
     p.add_argument("--bundles", default="vt,va,ta")
     p.add_argument("--init-from", default=None, help="run whose pre_vision/pre_touch checkpoints to reuse")
+    p.add_argument("--only", default=None, help="comma list of CE stages to run (pre_vision, pre_touch, ce_audio, ...) then exit; for running stages as parallel processes")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--workers", type=int, default=2, help="decode processes for the tensor cache")
@@ -157,7 +159,8 @@ def main(argv=None):
     base = {}
     for m in MODALITIES:
         enc = seeded_encoder(m, preset, a.seed)
-        if m != "audio":
+        if m != "audio" and (a.only is None or f"pre_{m}" in a.only.split(",")
+                             or (f"ce_{m}" in a.only.split(",") and a.dominant == m)):
             head = Classifier().heads[m]
             t0 = time.time()
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
@@ -167,6 +170,8 @@ def main(argv=None):
 
     # ---- stage 1: dominant-modality CE
     sets = {}
+    if a.only is not None and f"ce_{a.dominant}" not in a.only.split(",") and "joint" not in a.only:
+        log("--only: done"); return None
     if a.dominant != "joint":
         encs = dict(base)
         d = a.dominant
@@ -192,6 +197,8 @@ def main(argv=None):
                                train_idx)
             timings[f"joint_{q}"] = sum(h["seconds"] for h in hist)
             sets[b] = (f"joint_{q}", encs)
+    if a.only is not None:
+        log("--only: done"); return None
 
     # ---- features + triplet stage per bundle
     labels = {s: tensors[s].labels for s in ("train", "val", "test")}
@@ -211,7 +218,7 @@ def main(argv=None):
         t0 = time.time()
         head, hist, best_epoch = train_triplet(feats, labels, pair, rd / f"triplet_{b}.pt", log,
                                                a.triplet_epochs, a.triplet_batch, a.lr_triplet, a.seed,
-                                               a.fusion)
+                                               a.fusion, anchors_per_epoch=a.triplet_anchors or None)
         timings[f"triplet_{b}"] = sum(h["seconds"] for h in hist)
         test = evaluate_head(head, feats, labels, bundle_configurations(pair))
         torch.save(head.state_dict(), rd / f"head_{b}.pt")
