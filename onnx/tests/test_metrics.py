@@ -45,11 +45,13 @@ def test_fast_matches_naive(seed):
     ql = rng.integers(0, 6, 57)
     g = centers[gl] + rng.normal(scale=1.2, size=(300, 8))
     q = centers[ql] + rng.normal(scale=1.2, size=(57, 8))
-    fast5, fastf = retrieval_map(q, ql, g, gl, k=5, chunk=10)
+    fast5, fastf = retrieval_map(q, ql, g, gl, k=5, chunk=10, dtype=np.float64)
     n5, nf = naive_map(q, ql, g, gl)
     assert abs(fast5 - n5) < 1e-9
     assert abs(fastf - nf) < 1e-9
-    topk_only, none = retrieval_map(q, ql, g, gl, k=5, full=False)
+    f32_5, f32_f = retrieval_map(q, ql, g, gl, k=5)   # float32 distances: near-ties only
+    assert abs(f32_5 - n5) < 5e-3 and abs(f32_f - nf) < 1e-3
+    topk_only, none = retrieval_map(q, ql, g, gl, k=5, full=False, dtype=np.float64)
     assert none is None and abs(topk_only - n5) < 1e-9
     assert 0.2 < n5 < 1.0  # informative but not perfect data: the test can fail
 

@@ -24,10 +24,13 @@ def _sq_dist(q: torch.Tensor, g: torch.Tensor, g2: torch.Tensor) -> torch.Tensor
 
 
 @torch.no_grad()
-def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512):
+def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
+                  dtype=np.float32):
     """Returns (MAP@k, full mAP or None). Inputs: arrays [Nq, D], [Nq], [Ng, D], [Ng]."""
-    q = torch.as_tensor(np.asarray(query), dtype=torch.float64)
-    g = torch.as_tensor(np.asarray(gallery), dtype=torch.float64)
+    # distances in `dtype` (float32: ranking only; near-ties may order differently
+    # from float64), precision sums in float64
+    q = torch.as_tensor(np.asarray(query, dtype=dtype))
+    g = torch.as_tensor(np.asarray(gallery, dtype=dtype))
     ql = torch.as_tensor(np.asarray(query_labels))
     gl = torch.as_tensor(np.asarray(gallery_labels))
     if q.ndim != 2 or g.ndim != 2 or q.shape[1] != g.shape[1]:

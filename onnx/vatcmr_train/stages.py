@@ -122,10 +122,18 @@ def embed_split(head, feats_split, side, batch=4096):
     return np.concatenate(out)
 
 
-def evaluate_head(head, feats, labels, configs, query_split="test", gallery_split="train", full=True):
-    """{config: {"map_at_5", "map"}} with query_split queries against the gallery split."""
+def evaluate_head(head, feats, labels, configs, query_split="test", gallery_split="train", full=True,
+                  max_queries=None):
+    """{config: {"map_at_5", "map"}} with query_split queries against the gallery split.
+    max_queries: evenly spaced subset of the queries (the validation curve uses 1500)."""
     from vatcmr.constants import parse_config
     res, cache = {}, {}
+    if max_queries is not None and len(labels[query_split]) > max_queries:
+        sel = np.linspace(0, len(labels[query_split]) - 1, max_queries).astype(int)
+        feats = dict(feats)
+        labels = dict(labels)
+        feats[query_split] = {m: v[sel] for m, v in feats[query_split].items()}
+        labels[query_split] = np.asarray(labels[query_split])[sel]
     for c in configs:
         q, r = parse_config(c)
         for side, split in ((q, query_split), (r, gallery_split)):
@@ -197,7 +205,8 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             loss.backward()
             opt.step()
             tot += loss.item(); cnt += 1
-        val = evaluate_head(head, feats, labels, val_configs, query_split="val", full=False)
+        val = evaluate_head(head, feats, labels, val_configs, query_split="val", full=False,
+                            max_queries=1500)
         score = float(np.mean([v["map_at_5"] for v in val.values()]))
         rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
                "val_map_at_5": {k: v["map_at_5"] for k, v in val.items()}, "val_mean": score}

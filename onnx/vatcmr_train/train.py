@@ -222,10 +222,15 @@ def main(argv=None):
         timings[f"triplet_{b}"] = sum(h["seconds"] for h in hist)
         test = evaluate_head(head, feats, labels, bundle_configurations(pair))
         torch.save(head.state_dict(), rd / f"head_{b}.pt")
-        result["bundles"][b] = {"pair": list(pair), "encoder_set": set_name, "best_epoch": best_epoch,
-                                "test": test, "val_history": hist}
+        binfo = {"pair": list(pair), "encoder_set": set_name, "best_epoch": best_epoch,
+                 "test": test, "val_history": hist, "triplet_seconds": timings[f"triplet_{b}"]}
+        write_json(rd / f"bundle_{b}.json", binfo)
         log(f"bundle {b} test: " + json.dumps({k: round(v['map_at_5'], 4) for k, v in test.items()}))
-    result["timings_s"] = timings
+    # merge the bundles of every invocation (bundles may be trained by parallel processes)
+    for p_ in sorted(rd.glob("bundle_*.json")):
+        result["bundles"][p_.stem[len("bundle_"):]] = json.loads(p_.read_text())
+    prev = json.loads((rd / "result.json").read_text()) if (rd / "result.json").is_file() else {}
+    result["timings_s"] = {**timings, **prev.get("timings_s", {})}  # first measurement of a stage wins
     result["wall_s_this_invocation"] = time.time() - t_start
     write_json(rd / "result.json", result)
     log("done")

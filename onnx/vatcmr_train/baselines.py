@@ -1,0 +1,187 @@
+"""Baselines on the same data and protocol (test queries vs train gallery, Euclidean).
+
+CCA (scikit-learn `CCA`, NIPALS, 20 components; Rasiwasia et al.): inputs are
+  - vision / touch: the preset-resized RGB image (the robot preset's 64x64 cache)
+    average-pooled 4x4 to 16x16x3 = 768 values, pixel/255;
+  - audio: the log-magnitude spectrum of the 1 s clip (|rfft| averaged in 256
+    equal-width bands 0-22.05 kHz, log1p);
+  each reduced by PCA (fit on train) to 64 dims and standardised. CCA is fit on
+  the paired train samples of the query and retrieval sides; a fused side is the
+  concatenation of its two modalities' PCA features (the paper reports no CCA
+  numbers for fused sides; ours are given for completeness).
+ObjectFolder-style (DSCMR, the cross-sensory retrieval model of ObjectFolder,
+  extended to multi-modal retrieval): on the same frozen encoder features as
+  VAT-CMR, one 2-layer MLP per modality into a 200-d common space, a shared
+  linear label classifier (label-space loss) plus the common-space invariance
+  loss between the paired samples' representations; a fused side is the mean
+  of its two modalities' common representations (late fusion). Adam 1e-3,
+  batch 256, 30 epochs.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS, parse_config
+from vatcmr.data import load_tensors
+from vatcmr.metrics import retrieval_map
+
+from .common import Logger, run_dir, set_threads, write_json
+
+
+def raw_features(tensors, split):
+    st = tensors[split]
+    out = {}
+    for m in ("vision", "touch"):
+        arr = getattr(st, m)
+        n, h, w, c = arr.shape
+        f = 4 if h % 4 == 0 else 1
+        feats = []
+        for s in range(0, n, 2048):
+            x = arr[s:s + 2048].astype(np.float32) / 255.0
+            x = x.reshape(len(x), h // f, f, w // f, f, c).mean(axis=(2, 4))
+            feats.append(x.reshape(len(x), -1))
+        out[m] = np.concatenate(feats)
+    feats = []
+    for s in range(0, st.n, 1024):
+        X = np.abs(np.fft.rfft(st.audio[s:s + 1024], axis=1))
+        nb = X.shape[1] // 256
+        feats.append(np.log1p(X[:, :nb * 256].reshape(len(X), 256, nb).mean(axis=2) * 10))
+    out["audio"] = np.concatenate(feats).astype(np.float32)
+    return out
+
+
+def pca_features(raw, dims=64):
+    from sklearn.decomposition import PCA
+    out = {s: {} for s in raw}
+    for m in MODALITIES:
+        p = PCA(dims, random_state=0).fit(raw["train"][m])
+        tr = p.transform(raw["train"][m])
+        mu, sd = tr.mean(0), tr.std(0) + 1e-6
+        for s in raw:
+            out[s][m] = ((p.transform(raw[s][m]) - mu) / sd).astype(np.float32)
+    return out
+
+
+def run_cca(feats, labels, configs=CONFIGURATIONS, n_components=20, max_iter=500, log=print):
+    from sklearn.cross_decomposition import CCA
+    res = {}
+    fits = {}
+    for c in configs:
+        q, r = parse_config(c)
+        key = tuple(sorted([q, r]))
+        side = lambda sd, split: np.concatenate([feats[split][m] for m in sd], axis=1)
+        if key not in fits:
+            t0 = time.time()
+            a, b = key
+            cca = CCA(n_components=n_components, max_iter=max_iter, scale=False)
+            cca.fit(side(a, "train"), side(b, "train"))
+            fits[key] = cca
+            log(f"CCA fit {a}|{b}: {time.time() - t0:.0f}s")
+        cca = fits[key]
+        a, b = key
+
+        def proj(sd, split):
+            x = side(sd, split)
+            if sd == a:
+                return cca.transform(x)
+            _, yb = cca.transform(np.zeros((len(x), sum(feats[split][m].shape[1] for m in a)), np.float32), x)
+            return yb
+        m5, mf = retrieval_map(proj(q, "test"), labels["test"], proj(r, "train"), labels["train"])
+        res[c] = {"map_at_5": m5, "map": mf}
+        log(f"CCA {c}: MAP@5 {m5:.4f} mAP {mf:.4f}")
+    return res
+
+
+class DSCMR(nn.Module):
+    def __init__(self, dim=200, common=200, classes=20):
+        super().__init__()
+        self.maps = nn.ModuleDict({m: nn.Sequential(nn.Linear(dim, 512), nn.ReLU(), nn.Linear(512, common))
+                                   for m in MODALITIES})
+        self.cls = nn.Linear(common, classes)
+
+    def side(self, sd, f):
+        return torch.stack([self.maps[m](f[m]) for m in sd]).mean(0)
+
+
+def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256, lr=1e-3, lam=0.1, seed=0,
+                     log=print):
+    torch.manual_seed(seed)
+    net = DSCMR()
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
+    y = torch.from_numpy(np.asarray(labels["train"]))
+    n = len(y)
+    rng = np.random.default_rng(seed)
+    for ep in range(epochs):
+        tot = 0.0
+        for s in range(0, n, batch):
+            idx = torch.from_numpy(rng.integers(0, n, batch))
+            u = {m: net.maps[m](tr[m][idx]) for m in MODALITIES}
+            loss = sum(F.cross_entropy(net.cls(u[m]), y[idx]) for m in MODALITIES)
+            for i, a in enumerate(MODALITIES):
+                for b in MODALITIES[i + 1:]:
+                    loss = loss + lam * (u[a] - u[b]).pow(2).sum(1).mean()
+            opt.zero_grad(); loss.backward(); opt.step()
+            tot += loss.item()
+        if ep % 10 == 9:
+            log(f"objectfolder epoch {ep}: loss {tot / (n // batch + 1):.4f}")
+    net.eval()
+    res = {}
+    with torch.no_grad():
+        emb = lambda sd, split: net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
+        for c in configs:
+            q, r = parse_config(c)
+            m5, mf = retrieval_map(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"])
+            res[c] = {"map_at_5": m5, "map": mf}
+            log(f"ObjectFolder {c}: MAP@5 {m5:.4f} mAP {mf:.4f}")
+    return res
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--out", required=True, help="JSON output path")
+    p.add_argument("--which", default="cca,objectfolder")
+    p.add_argument("--features-run", default=None, help="run whose features_shared.npz the ObjectFolder baseline uses")
+    p.add_argument("--cca-components", type=int, default=20)
+    p.add_argument("--pca-dims", type=int, default=64)
+    a = p.parse_args(argv)
+    set_threads()
+    from pathlib import Path
+    log = Logger(Path(a.out).with_suffix(".log"))
+    t0 = time.time()
+    tensors = load_tensors(a.data, PRESETS["robot"], log=log)
+    labels = {s: tensors[s].labels for s in ("train", "val", "test")}
+    out = {}
+    outp = Path(a.out)
+    if outp.is_file():
+        import json
+        out = json.loads(outp.read_text())
+    if "cca" in a.which:
+        t1 = time.time()
+        raw = {s: raw_features(tensors, s) for s in ("train", "test")}
+        feats = pca_features(raw, a.pca_dims)
+        out["cca"] = run_cca(feats, labels, n_components=a.cca_components, log=log)
+        out["cca_seconds"] = time.time() - t1
+        out["cca_setup"] = {"components": a.cca_components, "pca_dims": a.pca_dims,
+                            "image": "16x16x3 average-pooled robot-preset image", "audio": "256-band log |rfft|"}
+        write_json(outp, out)
+    if "objectfolder" in a.which:
+        t1 = time.time()
+        z = np.load(run_dir(a.features_run) / "features_shared.npz")
+        feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+        out["objectfolder"] = run_objectfolder(feats, labels, log=log)
+        out["objectfolder_seconds"] = time.time() - t1
+        write_json(outp, out)
+    log(f"baselines done in {time.time() - t0:.0f}s")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""Write onnx/results/: Tables I-III (Markdown + JSON) beside the paper's numbers, plots.
+
+Inputs are the result.json files of the runs and the baselines JSON; nothing is
+typed in except the paper's published numbers (PAPER_* below).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, third_modality
+
+from .common import run_dir, write_json
+
+# Paper Table I: (ours, CCA, ObjectFolder); None = not reported.
+PAPER_T1 = {
+    "vision->touch": (0.93, 0.44, 0.51), "vision->audio": (0.90, 0.54, 0.51), "vision->touch+audio": (0.96, None, 0.67),
+    "touch->vision": (0.87, 0.46, 0.58), "touch->audio": (0.84, 0.33, 0.73), "touch->vision+audio": (0.85, None, 0.75),
+    "audio->vision": (0.77, 0.37, 0.52), "audio->touch": (0.77, 0.51, 0.63), "audio->vision+touch": (0.81, None, 0.69),
+}
+# Paper Table II: dominant audio, vision, touch, joint.
+PAPER_T2 = {
+    "audio->vision+touch": (0.81, 0.04, 0.02, 0.76), "touch->vision+audio": (0.82, 0.85, 0.82, 0.81),
+    "vision->touch+audio": (0.90, 0.86, 0.96, 0.68), "vision+touch->audio": (0.94, 0.06, 0.08, 0.81),
+    "vision+audio->touch": (0.77, 0.93, 0.90, 0.69), "touch+audio->vision": (0.78, 0.82, 0.85, 0.71),
+}
+# Paper Table III: (attention, dominant) -> (audio, vision, touch query)
+PAPER_T3 = {(False, False): (0.69, 0.67, 0.75), (False, True): (0.77, 0.96, 0.78),
+            (True, False): (0.76, 0.68, 0.81), (True, True): (0.81, 0.96, 0.85)}
+T2_ROWS = list(PAPER_T2)
+DOMS = ("audio", "vision", "touch", "joint")
+
+
+def load_result(run):
+    p = run_dir(run) / "result.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def config_table(result):
+    out = {}
+    for b in result["bundles"].values():
+        out.update(b["test"])
+    return out
+
+
+def f2(x):
+    return "—" if x is None else f"{x:.2f}"
+
+
+def table1(head, base):
+    ours = config_table(head)
+    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | CCA (ours) | ObjectFolder (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) |",
+                    "|---|---|---|---|---|---|---|---|---|"]
+    for c in CONFIGURATIONS:
+        q, r = c.split("->")
+        p = PAPER_T1.get(c)
+        if p is None:  # the reverse fused configurations: best dominant of paper Table II
+            p = (max(PAPER_T2[c]), None, None)
+        cca = base.get("cca", {}).get(c, {}).get("map_at_5")
+        of = base.get("objectfolder", {}).get(c, {}).get("map_at_5")
+        row = {"config": c, "ours": ours.get(c, {}).get("map_at_5"), "ours_map": ours.get(c, {}).get("map"),
+               "cca": cca, "cca_map": base.get("cca", {}).get(c, {}).get("map"), "objectfolder": of,
+               "objectfolder_map": base.get("objectfolder", {}).get(c, {}).get("map"),
+               "paper_ours": p[0], "paper_cca": p[1], "paper_objectfolder": p[2]}
+        rows.append(row)
+        md.append(f"| {q} | {r} | {f2(row['ours'])} | {f2(row['ours_map'])} | {f2(cca)} | {f2(of)} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} |")
+    return rows, md
+
+
+def table2(t2):
+    rows, md = [], ["| Query | Retrieval | Audio | Vision | Touch | Joint | paper: Audio | Vision | Touch | Joint |",
+                    "|---|---|---|---|---|---|---|---|---|---|"]
+    tabs = {d: (config_table(t2[d]) if t2.get(d) else {}) for d in DOMS}
+    for c in T2_ROWS:
+        q, r = c.split("->")
+        vals = [tabs[d].get(c, {}).get("map_at_5") for d in DOMS]
+        rows.append({"config": c, **{d: v for d, v in zip(DOMS, vals)},
+                     **{f"paper_{d}": v for d, v in zip(DOMS, PAPER_T2[c])}})
+        md.append(f"| {q} | {r} | " + " | ".join(f2(v) for v in vals) + " | "
+                  + " | ".join(f2(v) for v in PAPER_T2[c]) + " |")
+    return rows, md
+
+
+def table3(t2, t3c):
+    """Columns: query audio (A->V+T), vision (V->T+A), touch (T->V+A)."""
+    cols = [("audio", "audio->vision+touch"), ("vision", "vision->touch+audio"), ("touch", "touch->vision+audio")]
+    tabs2 = {d: (config_table(t2[d]) if t2.get(d) else {}) for d in DOMS}
+    tabs3 = {d: (config_table(t3c[d]) if t3c.get(d) else {}) for d in DOMS}
+    rows, md = [], ["| Attention | Dominant modality | Audio query | Vision query | Touch query | paper: Audio | Vision | Touch |",
+                    "|---|---|---|---|---|---|---|---|"]
+    best_dom = {}
+    for q, c in cols:
+        cand = {d: tabs2[d].get(c, {}).get("map_at_5") for d in ("audio", "vision", "touch")}
+        cand = {d: v for d, v in cand.items() if v is not None}
+        best_dom[q] = max(cand, key=cand.get) if cand else None
+    for att in (False, True):
+        for dom in (False, True):
+            tabs = tabs2 if att else tabs3
+            vals = []
+            for q, c in cols:
+                d = best_dom[q] if dom else "joint"
+                vals.append(tabs.get(d, {}).get(c, {}).get("map_at_5") if d else None)
+            rows.append({"attention": att, "dominant": dom, "values": dict(zip([q for q, _ in cols], vals)),
+                         "paper": dict(zip([q for q, _ in cols], PAPER_T3[(att, dom)]))})
+            md.append(f"| {'✓' if att else ''} | {'✓' if dom else ''} | " + " | ".join(f2(v) for v in vals) + " | "
+                      + " | ".join(f2(v) for v in PAPER_T3[(att, dom)]) + " |")
+    return rows, md, best_dom
+
+
+def plot_curve(head, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    hist = head["bundles"]["vt"]["val_history"]
+    plt.figure(figsize=(7, 4))
+    for c in hist[0]["val_map_at_5"]:
+        plt.plot([h["epoch"] for h in hist], [h["val_map_at_5"][c] for h in hist], label=c,
+                 lw=2.5 if c == "audio->vision+touch" else 1)
+    plt.xlabel("triplet epoch"); plt.ylabel("validation MAP@5"); plt.grid(alpha=.3); plt.legend(fontsize=8)
+    plt.title("Validation MAP@5 during triplet training (bundle vision+touch)")
+    plt.tight_layout(); plt.savefig(out, dpi=110); plt.close()
+
+
+def plot_tsne(run, out, classes=(0, 4, 8, 12, 16), n_per=60, seed=0):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+    from sklearn.manifold import TSNE
+    from vatcmr_train.stages import BundleHead, embed_split
+    rd = run_dir(run)
+    z = np.load(rd / "features_shared.npz")
+    lab = {s: np.load(Path(json.loads((rd / "result.json").read_text())["tensor_cache"]) / f"{s}_labels.npy")
+           for s in ("train", "test")}
+    rng = np.random.default_rng(seed)
+    pick = {s: np.concatenate([rng.permutation(np.flatnonzero(lab[s] == c))[:n_per] for c in classes])
+            for s in ("train", "test")}
+    torch.manual_seed(seed)
+    init = BundleHead(BUNDLE_PAIRS["vt"]).eval()          # the fusion as the triplet stage starts
+    trained = BundleHead(BUNDLE_PAIRS["vt"])
+    trained.load_state_dict(torch.load(rd / "head_vt.pt"))
+    trained.eval()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    for ax, title, stage in ((axes[0], "after cross-entropy", "ce"), (axes[1], "after triplet", "triplet")):
+        qa = z["test_audio"][pick["test"]]
+        fv, ft = z["train_vision"][pick["train"]], z["train_touch"][pick["train"]]
+        with torch.no_grad():
+            if stage == "ce":
+                fused = init.fusion(torch.from_numpy(fv), torch.from_numpy(ft)).numpy()
+                pts = np.concatenate([qa, fused])
+            else:
+                pts = np.concatenate([embed_split(trained, {"audio": qa}, ("audio",)),
+                                      embed_split(trained, {"vision": fv, "touch": ft}, ("vision", "touch"))])
+        pts = (pts - pts.mean(0)) / (pts.std(0) + 1e-6)
+        y2 = TSNE(2, random_state=seed, init="pca", perplexity=30).fit_transform(pts)
+        nq = len(qa)
+        ll = np.concatenate([lab["test"][pick["test"]], lab["train"][pick["train"]]])
+        for i, c in enumerate(classes):
+            col = plt.cm.tab10(i)
+            m = ll[:nq] == c
+            ax.scatter(y2[:nq][m, 0], y2[:nq][m, 1], marker="^", s=14, color=col, label=f"class {c} audio query")
+            m = ll[nq:] == c
+            ax.scatter(y2[nq:][m, 0], y2[nq:][m, 1], marker="o", s=8, color=col, alpha=.5)
+        ax.set_title(f"{title}: audio test queries (^) vs vision+touch gallery (o)", fontsize=9)
+        ax.set_xticks([]); ax.set_yticks([])
+    axes[0].legend(fontsize=6, loc="best")
+    plt.tight_layout(); plt.savefig(out, dpi=110); plt.close()
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--head", required=True, help="headline run")
+    p.add_argument("--baselines", required=True)
+    p.add_argument("--t2", default="", help="dominant=run pairs, e.g. audio=t2_audio,vision=t2_vision,...")
+    p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
+    p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
+    p.add_argument("--no-plots", action="store_true")
+    a = p.parse_args(argv)
+    out = Path(a.out); out.mkdir(parents=True, exist_ok=True)
+    head = load_result(a.head)
+    base = json.loads(Path(a.baselines).read_text()) if Path(a.baselines).is_file() else {}
+    parse = lambda s: {k: load_result(v) for k, v in (kv.split("=") for kv in s.split(",") if kv)}
+    t2, t3c = parse(a.t2), parse(a.t3_concat)
+    r1, md1 = table1(head, base)
+    r2, md2 = table2(t2)
+    r3, md3, best = table3(t2, t3c)
+    write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
+                                     "headline_args": head["args"], "timings_s": head.get("timings_s")})
+    write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
+    write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
+                                     "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
+    (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n")
+    (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n")
+    (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
+                                   + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n")
+    if not a.no_plots:
+        plot_curve(head, out / "val_map_curve.png")
+        plot_tsne(a.head, out / "tsne.png")
+    print("\n".join(md1)); print(); print("\n".join(md2)); print(); print("\n".join(md3))
+
+
+if __name__ == "__main__":
+    main()
