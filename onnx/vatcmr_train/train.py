@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 import zlib
 
@@ -92,15 +93,38 @@ def train_joint(tensors, rd, q, encoders, fusion, joint, epochs, batch, lr, log,
                     train_idx, val_fn)
 
 
+def _state_hash(module) -> str:
+    import hashlib
+    h = hashlib.sha256()
+    for k, v in module.state_dict().items():
+        h.update(k.encode()); h.update(v.detach().cpu().numpy().tobytes())
+    return h.hexdigest()[:20]
+
+
 def features_for(tensors, encoders, path, log):
+    """Features of every split for every modality; per-encoder results are cached by the
+    hash of the encoder weights (runs that share an encoder share its features)."""
     if path.is_file():
         z = np.load(path)
         return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-    t0 = time.time()
-    out = {s: {m: extract_features(encoders[m], tensors, tensors[s], m) for m in MODALITIES}
-           for s in ("train", "val", "test")}
+    cache = path.parent.parent / "featcache" / tensors.dir.name
+    cache.mkdir(parents=True, exist_ok=True)
+    out = {s: {} for s in ("train", "val", "test")}
+    for m in MODALITIES:
+        cp = cache / f"{m}_{_state_hash(encoders[m])}.npz"
+        if cp.is_file():
+            z = np.load(cp)
+            for s in out:
+                out[s][m] = z[s]
+            continue
+        t0 = time.time()
+        for s in out:
+            out[s][m] = extract_features(encoders[m], tensors, tensors[s], m)
+        tmp = cp.with_suffix(".tmp.npz")
+        np.savez(tmp, **{s: out[s][m] for s in out})
+        os.replace(tmp, cp)
+        log(f"features {m} ({cp.name}): {time.time() - t0:.0f}s")
     np.savez(path, **{f"{s}_{m}": v for s, d in out.items() for m, v in d.items()})
-    log(f"features {path.name}: {time.time() - t0:.0f}s")
     return out
 
 
