@@ -194,7 +194,8 @@ def main(argv=None):
 
     # ---- stage 1: dominant-modality CE
     sets = {}
-    if a.only is not None and f"ce_{a.dominant}" not in a.only.split(",") and "joint" not in a.only:
+    if a.only is not None and f"ce_{a.dominant}" not in a.only.split(",") and "joint" not in a.only \
+            and a.only != "features":
         log("--only: done"); return None
     if a.dominant != "joint":
         encs = dict(base)
@@ -221,7 +222,7 @@ def main(argv=None):
                                train_idx)
             timings[f"joint_{q}"] = sum(h["seconds"] for h in hist)
             sets[b] = (f"joint_{q}", encs)
-    if a.only is not None:
+    if a.only is not None and a.only != "features":
         log("--only: done"); return None
 
     # ---- features + triplet stage per bundle
@@ -238,6 +239,8 @@ def main(argv=None):
             feat_cache[set_name] = features_for(tensors, encs, rd / f"features_{set_name}.npz", log)
             timings[f"features_{set_name}"] = time.time() - t0
         feats = feat_cache[set_name]
+        if a.only == "features":
+            continue
         pair = BUNDLE_PAIRS[b]
         t0 = time.time()
         head, hist, best_epoch = train_triplet(feats, labels, pair, rd / f"triplet_{b}.pt", log,
@@ -250,6 +253,8 @@ def main(argv=None):
                  "test": test, "val_history": hist, "triplet_seconds": timings[f"triplet_{b}"]}
         write_json(rd / f"bundle_{b}.json", binfo)
         log(f"bundle {b} test: " + json.dumps({k: round(v['map_at_5'], 4) for k, v in test.items()}))
+    if a.only == "features":
+        log("--only features: done"); return None
     # merge the bundles of every invocation (bundles may be trained by parallel processes)
     for p_ in sorted(rd.glob("bundle_*.json")):
         result["bundles"][p_.stem[len("bundle_"):]] = json.loads(p_.read_text())
