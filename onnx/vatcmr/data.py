@@ -30,7 +30,7 @@ from PIL import Image
 from .constants import MODALITIES, SPLITS
 
 CACHE_ROOT = Path(os.environ.get("VATCMR_TENSOR_CACHE", "/root/.cache/vat-cmr/tensors"))
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 class DatasetError(Exception):
@@ -178,7 +178,6 @@ class Tensors:
 def cache_key(data_dir, image_size, sample_rate_hz, window_samples) -> str:
     h = hashlib.sha256()
     h.update(manifest_sha256(data_dir).encode())
-    h.update(str(Path(data_dir).resolve()).encode())
     h.update(f"{image_size}/{sample_rate_hz}/{window_samples}/v{CACHE_VERSION}".encode())
     return h.hexdigest()[:16]
 
