@@ -1,0 +1,223 @@
+"""Training stages: cross-entropy (per-modality or joint) and triplet, both resumable.
+
+Cross-entropy stage (`train_ce`): the modules listed are optimised with Adam on
+a cross-entropy loss; a checkpoint (modules, optimiser, epoch, position inside
+the epoch, history) is written at every epoch end and every `ckpt_s` seconds,
+and a restarted process continues from it.
+
+Triplet stage (`train_triplet`): encoders are frozen; their 200-d features are
+cached and the fusion module and the projector are trained with the paper's
+triplet loss between the query side and the retrieval sides of one bundle.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from vatcmr.constants import MODALITIES, third_modality
+from vatcmr.losses import triplet_loss
+from vatcmr.metrics import retrieval_map
+from vatcmr.model import Projector, make_fusion
+
+from .common import save_atomic
+
+
+def _load(path):
+    if path.is_file():
+        return torch.load(path, map_location="cpu", weights_only=False)
+    return None
+
+
+def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr, log, seed=0,
+             train_idx=None, val_fn=None, ckpt_s=180.0):
+    """Generic resumable cross-entropy loop. loss_fn(modules, inputs, labels) -> loss."""
+    params = [p for m in modules.values() for p in m.parameters()]
+    opt = torch.optim.Adam(params, lr=lr)
+    state = _load(ckpt_path)
+    epoch, step, history = 0, 0, []
+    if state is not None:
+        for k, m in modules.items():
+            m.load_state_dict(state["modules"][k])
+        opt.load_state_dict(state["opt"])
+        epoch, step, history = state["epoch"], state["step"], state["history"]
+        log(f"resume {ckpt_path.name}: epoch {epoch} step {step}")
+    tr = tensors["train"]
+    idx_all = np.arange(tr.n) if train_idx is None else np.asarray(train_idx)
+
+    def save(done=False):
+        save_atomic({"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(),
+                     "epoch": epoch, "step": step, "history": history, "done": done}, ckpt_path)
+
+    if state is not None and state.get("done") and epoch >= epochs:
+        return history
+    while epoch < epochs:
+        perm = np.random.default_rng(seed * 100003 + epoch).permutation(idx_all)
+        nsteps = (len(perm) + batch - 1) // batch
+        for m in modules.values():
+            m.train()
+        t0, last_ck, tot, cnt = time.time(), time.time(), 0.0, 0
+        while step < nsteps:
+            bi = perm[step * batch:(step + 1) * batch]
+            inp = tensors.batch(tr, bi, mods)
+            y = torch.from_numpy(tr.labels[bi])
+            loss = loss_fn(modules, inp, y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            tot += loss.item(); cnt += 1
+            step += 1
+            if step % 100 == 0:
+                log(f"  {ckpt_path.stem} ep {epoch} step {step}/{nsteps} loss {tot / cnt:.4f} "
+                    f"({(time.time() - t0) / cnt * 1000:.0f} ms/step)")
+            if time.time() - last_ck > ckpt_s:
+                save(); last_ck = time.time()
+        rec = {"epoch": epoch, "train_loss": tot / max(cnt, 1), "seconds": time.time() - t0,
+               "steps": cnt, "batch": batch}
+        if val_fn is not None:
+            for m in modules.values():
+                m.eval()
+            rec.update(val_fn(modules))
+        history.append(rec)
+        log(f"{ckpt_path.stem} epoch {epoch}: {rec}")
+        epoch, step = epoch + 1, 0
+        save(done=epoch >= epochs)
+    return history
+
+
+# ----------------------------------------------------------------- triplet stage
+class BundleHead(torch.nn.Module):
+    """Fusion + projector of one bundle, with the embedding of any side."""
+
+    def __init__(self, pair, fusion_kind="attention"):
+        super().__init__()
+        self.pair = tuple(pair)
+        self.fusion = make_fusion(fusion_kind)
+        self.projector = Projector()
+
+    def embed(self, side, feats):
+        """side: tuple of modalities; feats: {modality: tensor [B, 200]}."""
+        if len(side) == 1:
+            return self.projector(feats[side[0]])
+        a, b = side
+        return self.projector(self.fusion(feats[a], feats[b]))
+
+
+def bundle_sides(pair):
+    q = (third_modality(pair),)
+    x, y = (pair[0],), (pair[1],)
+    return q, [tuple(pair), x, y]
+
+
+@torch.no_grad()
+def embed_split(head, feats_split, side, batch=4096):
+    head.eval()
+    n = len(next(iter(feats_split.values())))
+    out = []
+    for s in range(0, n, batch):
+        f = {m: torch.from_numpy(feats_split[m][s:s + batch]) for m in side}
+        out.append(head.embed(side, f).numpy())
+    return np.concatenate(out)
+
+
+def evaluate_head(head, feats, labels, configs, query_split="test", gallery_split="train", full=True,
+                  max_queries=None):
+    """{config: {"map_at_5", "map"}} with query_split queries against the gallery split.
+    max_queries: evenly spaced subset of the queries (the validation curve uses 1500)."""
+    from vatcmr.constants import parse_config
+    res, cache = {}, {}
+    if max_queries is not None and len(labels[query_split]) > max_queries:
+        sel = np.linspace(0, len(labels[query_split]) - 1, max_queries).astype(int)
+        feats = dict(feats)
+        labels = dict(labels)
+        feats[query_split] = {m: v[sel] for m, v in feats[query_split].items()}
+        labels[query_split] = np.asarray(labels[query_split])[sel]
+    for c in configs:
+        q, r = parse_config(c)
+        for side, split in ((q, query_split), (r, gallery_split)):
+            if (side, split) not in cache:
+                cache[(side, split)] = embed_split(head, feats[split], side)
+        m5, mf = retrieval_map(cache[(q, query_split)], labels[query_split],
+                               cache[(r, gallery_split)], labels[gallery_split], k=5, full=full)
+        res[c] = {"map_at_5": m5, "map": mf}
+    return res
+
+
+def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
+                  fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None):
+    """Train fusion + projector of the bundle `pair` on frozen features.
+
+    feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
+    Each step takes `batch` anchors; for each retrieval side R of the bundle
+    (pair, pair[0], pair[1]) and both directions (query->R, R->query) the
+    anchor is the sample's embedding on one side, the positive a random
+    same-label sample on the other side, the negative a random other-label
+    sample on the other side.
+    """
+    from vatcmr.constants import bundle_configurations
+    torch.manual_seed(seed)
+    head = BundleHead(pair, fusion_kind)
+    opt = torch.optim.Adam(head.parameters(), lr=lr)
+    q, rsides = bundle_sides(pair)
+    val_configs = val_configs or bundle_configurations(pair)
+    state = _load(ckpt_path)
+    epoch, history, best = 0, [], None
+    if state is not None:
+        head.load_state_dict(state["head"]); opt.load_state_dict(state["opt"])
+        epoch, history, best = state["epoch"], state["history"], state["best"]
+        log(f"resume {ckpt_path.name}: epoch {epoch}")
+    tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
+    ytr = np.asarray(labels["train"])
+    n = len(ytr)
+    order = np.argsort(ytr, kind="stable")
+    classes, start, count = np.unique(ytr[order], return_index=True, return_counts=True)
+    cls_pos = {int(c): i for i, c in enumerate(classes)}
+    ci_of = np.array([cls_pos[int(c)] for c in ytr])
+    nc = len(classes)
+    need = sorted(set(q) | {m for r in rsides for m in r}, key=MODALITIES.index)
+    if best is None:
+        best = {"score": -1.0, "epoch": -1, "head": None}
+    while epoch < epochs:
+        rng = np.random.default_rng(seed * 7919 + epoch)
+        perm = rng.permutation(n)[:anchors_per_epoch or n]
+        head.train()
+        t0, tot, cnt = time.time(), 0.0, 0
+        for s in range(0, len(perm), batch):
+            ai = perm[s:s + batch]
+            ca = ci_of[ai]
+            pi = order[start[ca] + (rng.random(len(ai)) * count[ca]).astype(int)]
+            cn = (ca + rng.integers(1, nc, len(ai))) % nc
+            ni = order[start[cn] + (rng.random(len(ai)) * count[cn]).astype(int)]
+            b = len(ai)
+            # one projector pass over all sides of anchors, positives and negatives
+            rows = np.concatenate([ai, pi, ni])
+            f = {m: tr[m][rows] for m in need}
+            emb = {side: head.embed(side, f) for side in [q] + rsides}
+            loss = 0.0
+            for r in rsides:
+                eq, er = emb[q], emb[r]
+                loss = loss + triplet_loss(er[:b], eq[b:2 * b], eq[2 * b:]) \
+                    + triplet_loss(eq[:b], er[b:2 * b], er[2 * b:])
+            loss = loss / (2 * len(rsides))
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            tot += loss.item(); cnt += 1
+        val = evaluate_head(head, feats, labels, val_configs, query_split="val", full=False,
+                            max_queries=1500)
+        score = float(np.mean([v["map_at_5"] for v in val.values()]))
+        rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
+               "val_map_at_5": {k: v["map_at_5"] for k, v in val.items()}, "val_mean": score}
+        history.append(rec)
+        log(f"{ckpt_path.stem} epoch {epoch}: loss {rec['loss']:.4f} val {score:.4f} ({rec['seconds']:.0f}s)")
+        if score > best["score"]:
+            best = {"score": score, "epoch": epoch, "head": {k: v.clone() for k, v in head.state_dict().items()}}
+        epoch += 1
+        save_atomic({"head": head.state_dict(), "opt": opt.state_dict(), "epoch": epoch,
+                     "history": history, "best": best}, ckpt_path)
+    if best["head"] is not None:
+        head.load_state_dict(best["head"])
+    head.eval()
+    return head, history, best["epoch"]
