@@ -1,12 +1,24 @@
 #!/usr/bin/env bash
-# The whole test suite. Build outputs and the Python virtual environment live
-# in a cache directory outside the clone (VAT_CMR_CACHE, default
-# ~/.cache/vat-cmr), so repeated runs are incremental and a cold run still works.
+# The whole test suite: Rust unit and integration tests (with the Python
+# reference implementations: onnxruntime, rosbags, Cyclone DDS), then the
+# Python training/export package in onnx/.
+# Build outputs and the virtual environment live in a cache directory outside
+# the clone (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are
+# incremental and a cold run still works.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export VAT_CMR_CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$VAT_CMR_CACHE/target}"
+export VAT_CMR_VENV="${VAT_CMR_VENV:-$VAT_CMR_CACHE/venv}"
+# A missing reference implementation fails the run instead of skipping tests.
+export VAT_CMR_REQUIRE_PYTHON=1
 mkdir -p "$VAT_CMR_CACHE"
+
+echo "== Python environment ($VAT_CMR_VENV)"
+scripts/setup.sh "$VAT_CMR_VENV"
 
 echo "== Rust: unit and integration tests (release profile: the renderers are slow unoptimised)"
 cargo test --release --locked
+
+echo "== Python: onnx/ (model, metrics, smoke train -> export -> parity)"
+(cd onnx && "$VAT_CMR_VENV/bin/python" -m pytest -q tests)

@@ -4,8 +4,12 @@
 //!
 //! Definitions (shared with the Python evaluation in onnx/):
 //! - `P(i)` is the precision of the top `i`, `rel(i)` is 1 if rank `i` is relevant.
-//! - AP@k = sum_{i<=k} P(i) rel(i) / max(1, number of relevant items within the top k);
-//!   MAP@k is its mean over queries.
+//! - AP@k = sum_{i<=k} P(i) rel(i) / min(k, R), with R all relevant items in the
+//!   gallery (0 when R = 0), as the VAT-CMR reference evaluation computes it: a
+//!   top 5 whose only relevant items sit at ranks 1 and 2 scores 2/5, not 1.
+//!   MAP@k is its mean over queries. (DSCMR's `fx_calc_map_label` divides by the
+//!   hits inside the top k instead, which scores that list 1; we follow the
+//!   reference implementation and onnx/vatcmr/metrics.py.)
 //! - AP (full ranking) = sum_{i<=n} P(i) rel(i) / R, with R all relevant items in
 //!   the gallery (0 when R = 0); mAP is its mean over queries.
 //! Ties in distance are broken by gallery order (stable sort).
@@ -23,8 +27,12 @@ use crate::retrieval::pipeline::{embed_sides, side_keys, SensorData, SideKey};
 use crate::retrieval::search::EmbeddingMatrix;
 use crate::split::DatasetSplit;
 
-/// AP@k of one ranking (`relevant[i]` for rank i+1).
-pub fn ap_at_k(relevant: &[bool], k: usize) -> f64 {
+/// AP@k of one ranking (`relevant[i]` for rank i+1) with `total_relevant`
+/// relevant items in the whole gallery.
+pub fn ap_at_k(relevant: &[bool], k: usize, total_relevant: usize) -> f64 {
+    if total_relevant == 0 || k == 0 {
+        return 0.0;
+    }
     let mut hits = 0usize;
     let mut sum = 0.0;
     for (i, &r) in relevant.iter().take(k).enumerate() {
@@ -33,7 +41,7 @@ pub fn ap_at_k(relevant: &[bool], k: usize) -> f64 {
             sum += hits as f64 / (i + 1) as f64;
         }
     }
-    sum / hits.max(1) as f64
+    sum / k.min(total_relevant) as f64
 }
 
 /// AP over the full ranking, normalised by all `total_relevant` items.
@@ -79,7 +87,8 @@ pub fn score(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, g
                 let mut order: Vec<usize> = (0..n).collect();
                 order.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
                 let rel: Vec<bool> = order.iter().map(|&i| gallery_labels[i] == label).collect();
-                (ap_at_k(&rel, k), average_precision(&rel, counts.get(&label).copied().unwrap_or(0)))
+                let total = counts.get(&label).copied().unwrap_or(0);
+                (ap_at_k(&rel, k, total), average_precision(&rel, total))
             }).collect::<Vec<_>>()
         })
         .collect();
@@ -163,12 +172,14 @@ mod tests {
     fn ap_definitions_on_hand_worked_rankings() {
         // relevant at ranks 1, 3: P(1)=1, P(3)=2/3
         let r = [true, false, true, false, false, false];
-        assert!((ap_at_k(&r, 5) - (1.0 + 2.0 / 3.0) / 2.0).abs() < 1e-12);
+        assert!((ap_at_k(&r, 5, 4) - (1.0 + 2.0 / 3.0) / 4.0).abs() < 1e-12);
+        assert!((ap_at_k(&r, 5, 40) - (1.0 + 2.0 / 3.0) / 5.0).abs() < 1e-12);
+        assert!((ap_at_k(&r, 5, 2) - (1.0 + 2.0 / 3.0) / 2.0).abs() < 1e-12);
         assert!((average_precision(&r, 4) - (1.0 + 2.0 / 3.0) / 4.0).abs() < 1e-12);
-        assert_eq!(ap_at_k(&[false; 5], 5), 0.0);
-        assert_eq!(ap_at_k(&[true; 10], 5), 1.0);
+        assert_eq!(ap_at_k(&[false; 5], 5, 9), 0.0);
+        assert_eq!(ap_at_k(&[true; 10], 5, 10), 1.0);
         assert_eq!(average_precision(&[false; 3], 0), 0.0);
         // only the top k count
-        assert_eq!(ap_at_k(&[false, false, false, false, false, true], 5), 0.0);
+        assert_eq!(ap_at_k(&[false, false, false, false, false, true], 5, 1), 0.0);
     }
 }

@@ -307,10 +307,9 @@ fn naive_scores(q: &[Vec<f32>], ql: &[u32], g: &[Vec<f32>], gl: &[u32], k: usize
         d.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let rel: Vec<bool> = d.iter().map(|&(_, i)| gl[i] == l).collect();
         let precision = |i: usize| rel[..=i].iter().filter(|&&r| r).count() as f64 / (i + 1) as f64;
-        let in_top: usize = rel.iter().take(k).filter(|&&r| r).count();
-        let sk: f64 = (0..k.min(rel.len())).filter(|&i| rel[i]).map(precision).sum();
-        mapk += if in_top == 0 { 0.0 } else { sk / in_top as f64 };
         let total = gl.iter().filter(|&&x| x == l).count();
+        let sk: f64 = (0..k.min(rel.len())).filter(|&i| rel[i]).map(precision).sum();
+        mapk += if total == 0 { 0.0 } else { sk / k.min(total) as f64 };
         let s: f64 = (0..rel.len()).filter(|&i| rel[i]).map(precision).sum();
         map += s / total as f64;
     }
@@ -342,7 +341,8 @@ fn fast_scores_equal_a_naive_reimplementation() {
         assert!(map > 0.2 && map < 0.999, "{map}");
     }
     // rankings with known answers
-    assert_eq!(ap_at_k(&[true, true, false], 5), 1.0);
+    assert!((ap_at_k(&[true, true, false], 5, 50) - 0.4).abs() < 1e-12);
+    assert_eq!(ap_at_k(&[true, true, false], 5, 2), 1.0);
     assert!((average_precision(&[false, true], 1) - 0.5).abs() < 1e-12);
 }
 
