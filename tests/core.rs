@@ -363,3 +363,51 @@ fn evaluate_covers_every_served_configuration() {
     }
     let _ = (Modality::Vision, Side::Single(Modality::Vision), BTreeMap::<u8, u8>::new());
 }
+
+// ---------- command line ----------
+
+fn vat_cmr(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_vat-cmr")).args(args).output().unwrap()
+}
+
+#[test]
+fn cli_eval_writes_json_keyed_by_canonical_configuration() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    util::write_dataset(&data, 3, 2);
+    let out = t.path().join("results.json");
+    let models = util::bundles_dir();
+    let o = vat_cmr(&["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let obj = v.as_object().unwrap();
+    let want: Vec<String> = Configuration::all().iter().map(|c| c.name()).collect();
+    let mut want_sorted = want.clone();
+    want_sorted.sort();
+    assert_eq!(obj.keys().cloned().collect::<Vec<_>>(), want_sorted);
+    for (k, s) in obj {
+        let (a, m) = (s["map_at_5"].as_f64().unwrap(), s["map"].as_f64().unwrap());
+        assert!((0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&m), "{k}");
+    }
+}
+
+#[test]
+fn cli_gallery_build_then_info_and_refusals() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    util::write_dataset(&data, 2, 2);
+    let db = t.path().join("g.db");
+    let models = util::bundles_dir();
+    let o = vat_cmr(&["gallery".as_ref(), "build".as_ref(), "--data".as_ref(), data.as_os_str(), "--split".as_ref(), "train".as_ref(),
+        "--models".as_ref(), models.as_os_str(), "--out".as_ref(), db.as_os_str()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = vat_cmr(&["gallery".as_ref(), "info".as_ref(), db.as_os_str()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("entries: 4 (2 objects, 2 labels)"), "{text}");
+    assert!(text.contains("audio->vision+touch"), "{text}");
+    // a second build onto the same file fails with a message, exit code 1
+    let o = vat_cmr(&["gallery".as_ref(), "build".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(),
+        "--out".as_ref(), db.as_os_str()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+}
