@@ -32,7 +32,7 @@ pub struct EmbeddingMatrix {
     norms: Vec<f32>,
 }
 
-#[inline]
+#[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -91,6 +91,24 @@ impl TopK {
         }
         self
     }
+}
+
+/// The scan's inner loop: one pass over the rows, `|g|^2 - 2 q.g` per row.
+#[inline(always)]
+fn scan_rows(q: &[f32], data: &[f32], norms: &[f32], first: usize, top: &mut TopK) {
+    for (j, (g, &n)) in data.chunks_exact(q.len()).zip(norms).enumerate() {
+        let s = n - 2.0 * dot(q, g);
+        if s < top.worst() {
+            top.push(s, first + j);
+        }
+    }
+}
+
+/// The same loop compiled for AVX2 (same operation order, so the same results).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scan_rows_avx2(q: &[f32], data: &[f32], norms: &[f32], first: usize, top: &mut TopK) {
+    scan_rows(q, data, norms, first, top)
 }
 
 impl EmbeddingMatrix {
@@ -159,12 +177,13 @@ impl EmbeddingMatrix {
         let d = self.dim;
         let data = &self.data[rows.start * d..rows.end * d];
         let norms = &self.norms[rows.clone()];
-        for (j, (g, &n)) in data.chunks_exact(d).zip(norms).enumerate() {
-            let s = n - 2.0 * dot(q, g);
-            if s < top.worst() {
-                top.push(s, rows.start + j);
-            }
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { scan_rows_avx2(q, data, norms, rows.start, &mut top) };
+            return top;
         }
+        scan_rows(q, data, norms, rows.start, &mut top);
         top
     }
 
