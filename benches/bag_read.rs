@@ -64,7 +64,7 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("{name}_{SECONDS}s_decode"), |b| {
             b.iter(|| {
                 let bag = Bag::open(&dir).unwrap();
-                let decoded = bag.sensor_messages().map(|m| m.unwrap()).count() as u64;
+                let decoded = bag.sensor_messages().try_fold(0u64, |n, m| m.map(|_| n + 1)).unwrap();
                 assert_eq!(decoded, count);
             })
         });

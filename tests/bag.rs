@@ -276,7 +276,7 @@ fn cdr_that_does_not_match_its_type_is_a_counted_skip() {
     }
     let bag = Bag::open(&bag).unwrap();
     let mut decoded = bag.sensor_messages();
-    let count = (&mut decoded).map(|m| m.unwrap()).count();
+    let count = decoded.try_fold(0, |n, m| m.map(|_| n + 1)).unwrap();
     let stats = decoded.stats();
     assert_eq!(count as u64, 135 - 3);
     assert_eq!(stats.malformed.get("/camera/image_raw"), Some(&3));

@@ -150,10 +150,7 @@ fn read_up_to(file: &mut std::fs::File, buf: &mut [u8]) -> std::io::Result<usize
     Ok(filled)
 }
 
-enum FileMessages {
-    Mcap(McapMessages),
-    Db3(Db3Messages),
-}
+type FileMessages = Box<dyn Iterator<Item = Result<RawMessage, BagError>> + Send>;
 
 /// The storage files one after another (rosbag2 splits files by time, so their
 /// concatenation is in order up to the reorder window).
@@ -170,19 +167,15 @@ impl Iterator for FileSources {
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             if let Some(current) = &mut self.current {
-                let next = match current {
-                    FileMessages::Mcap(m) => m.next(),
-                    FileMessages::Db3(m) => m.next(),
-                };
-                match next {
+                match current.next() {
                     Some(item) => return Some(item),
                     None => self.current = None,
                 }
             }
             let file = self.files.next()?;
             let opened = match self.storage {
-                Storage::Mcap => McapMessages::open(&file, self.record_length_limit).map(FileMessages::Mcap),
-                Storage::Sqlite3 => Db3Messages::open(&file).map(FileMessages::Db3),
+                Storage::Mcap => McapMessages::open(&file, self.record_length_limit).map(|m| Box::new(m) as FileMessages),
+                Storage::Sqlite3 => Db3Messages::open(&file).map(|m| Box::new(m) as FileMessages),
             };
             match opened {
                 Ok(source) => self.current = Some(source),
@@ -240,5 +233,18 @@ impl Iterator for Messages {
             }
         }
         Some(Ok(message))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn readers_can_move_to_another_thread() {
+        fn is_send<T: Send>() {}
+        is_send::<Messages>();
+        is_send::<SensorMessages<Messages>>();
+        is_send::<Bag>();
     }
 }

@@ -11,10 +11,13 @@ use rusqlite::{Connection, OpenFlags};
 
 use super::{BagError, RawMessage};
 
+/// (topic, type name, serialization format) of a topic row, shared by its messages.
+type TopicNames = (Arc<str>, Arc<str>, Arc<str>);
+
 pub struct Db3Messages {
     path: PathBuf,
     connection: Connection,
-    topics: HashMap<i64, (Arc<str>, Arc<str>, Arc<str>)>,
+    topics: HashMap<i64, TopicNames>,
     index: std::vec::IntoIter<(i64, i64, i64)>,
     failed: bool,
 }
