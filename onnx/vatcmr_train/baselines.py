@@ -1,6 +1,7 @@
 """Baselines on the same data and protocol (test queries vs train gallery, Euclidean).
 
-CCA (scikit-learn `CCA`, NIPALS, 20 components; Rasiwasia et al.): inputs are
+CCA (closed-form Hotelling CCA, 20 components, checked against scikit-learn's
+`CCA` in tests; Rasiwasia et al.): inputs are
   - vision / touch: the preset-resized RGB image (the robot preset's 64x64 cache)
     average-pooled 4x4 to 16x16x3 = 768 values, pixel/255;
   - audio: the log-magnitude spectrum of the 1 s clip (|rfft| averaged in 256
@@ -68,8 +69,58 @@ def pca_features(raw, dims=64):
     return out
 
 
+def map_at_k_hits(q, ql, g, gl, k=5):
+    """Variant of AP@k normalised by the number of hits in the top k (not by min(k, R));
+    reported beside MAP@5 for comparison with probes that use it."""
+    import torch
+    q, g = torch.as_tensor(np.asarray(q, np.float32)), torch.as_tensor(np.asarray(g, np.float32))
+    ql, gl = np.asarray(ql), np.asarray(gl)
+    out = []
+    for s in range(0, len(q), 1024):
+        d = torch.cdist(q[s:s + 1024], g)
+        idx = torch.topk(d, k, largest=False).indices.numpy()
+        rel = gl[idx] == ql[s:s + 1024, None]
+        prec = np.cumsum(rel, 1) / np.arange(1, k + 1)
+        out.append((prec * rel).sum(1) / np.maximum(rel.sum(1), 1))
+    return float(np.concatenate(out).mean())
+
+
+class ClosedFormCCA:
+    """Textbook CCA (Hotelling): whiten each side, SVD of the whitened cross-covariance.
+
+    Solves the same problem as sklearn's iterative NIPALS `CCA` (tests/test_baselines.py
+    checks the canonical correlations against it); sklearn took 1,283 s for one fit on the
+    25,500 x 64 train features on this shared machine, this takes well under a second.
+    reg: ridge added to each covariance (relative to its mean eigenvalue)."""
+
+    def __init__(self, n_components=20, reg=1e-4):
+        self.n_components, self.reg = n_components, reg
+
+    @staticmethod
+    def _inv_sqrt(c, reg):
+        w, v = np.linalg.eigh(c + reg * np.trace(c) / len(c) * np.eye(len(c)))
+        return (v / np.sqrt(np.maximum(w, 1e-12))) @ v.T
+
+    def fit(self, x, y):
+        x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+        self.mx, self.my = x.mean(0), y.mean(0)
+        xc, yc = x - self.mx, y - self.my
+        n = len(x)
+        wx = self._inv_sqrt(xc.T @ xc / n, self.reg)
+        wy = self._inv_sqrt(yc.T @ yc / n, self.reg)
+        u, sv, vt = np.linalg.svd(wx @ (xc.T @ yc / n) @ wy)
+        k = self.n_components
+        self.a, self.b, self.corr = wx @ u[:, :k], wy @ vt.T[:, :k], sv[:k]
+        return self
+
+    def transform(self, x, y=None):
+        xs = (np.asarray(x, np.float64) - self.mx) @ self.a
+        if y is None:
+            return xs
+        return xs, (np.asarray(y, np.float64) - self.my) @ self.b
+
+
 def run_cca(feats, labels, configs=CONFIGURATIONS, n_components=20, max_iter=500, log=print):
-    from sklearn.cross_decomposition import CCA
     res = {}
     fits = {}
     for c in configs:
@@ -79,7 +130,7 @@ def run_cca(feats, labels, configs=CONFIGURATIONS, n_components=20, max_iter=500
         if key not in fits:
             t0 = time.time()
             a, b = key
-            cca = CCA(n_components=n_components, max_iter=max_iter, scale=False)
+            cca = ClosedFormCCA(n_components=n_components)
             cca.fit(side(a, "train"), side(b, "train"))
             fits[key] = cca
             log(f"CCA fit {a}|{b}: {time.time() - t0:.0f}s")
@@ -88,13 +139,12 @@ def run_cca(feats, labels, configs=CONFIGURATIONS, n_components=20, max_iter=500
 
         def proj(sd, split):
             x = side(sd, split)
-            if sd == a:
-                return cca.transform(x)
-            _, yb = cca.transform(np.zeros((len(x), sum(feats[split][m].shape[1] for m in a)), np.float32), x)
-            return yb
-        m5, mf = retrieval_map(proj(q, "test"), labels["test"], proj(r, "train"), labels["train"])
-        res[c] = {"map_at_5": m5, "map": mf}
-        log(f"CCA {c}: MAP@5 {m5:.4f} mAP {mf:.4f}")
+            return (x - cca.mx) @ cca.a if sd == a else (x - cca.my) @ cca.b
+        qe, ge = proj(q, "test"), proj(r, "train")
+        m5, mf = retrieval_map(qe, labels["test"], ge, labels["train"])
+        m5h = map_at_k_hits(qe, labels["test"], ge, labels["train"])
+        res[c] = {"map_at_5": m5, "map": mf, "map_at_5_hits_normalised": m5h}
+        log(f"CCA {c}: MAP@5 {m5:.4f} mAP {mf:.4f} (AP@5 normalised by hits in top 5: {m5h:.4f})")
     return res
 
 

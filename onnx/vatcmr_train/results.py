@@ -178,6 +178,8 @@ def main(argv=None):
     p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--t1-note", default="", help="text under Table I (schedule, dataset)")
+    p.add_argument("--t23-note", default="", help="text under Tables II and III (schedule, dataset)")
     a = p.parse_args(argv)
     out = Path(a.out); out.mkdir(parents=True, exist_ok=True)
     head = load_result(a.head)
@@ -192,10 +194,11 @@ def main(argv=None):
     write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
     write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
                                      "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
-    (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n")
-    (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n")
+    (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n\n" + a.t1_note + "\n")
+    (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
     (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
-                                   + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n")
+                                   + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n\n"
+                                   + a.t23_note + "\n")
     if not a.no_plots:
         plot_curve(head, out / "val_map_curve.png")
         plot_tsne(a.head, out / "tsne.png")

@@ -101,29 +101,34 @@ def _state_hash(module) -> str:
     return h.hexdigest()[:20]
 
 
+def modality_features(tensors, encoder, m, cache_dir, log):
+    """{split: [N, 200]} features of one encoder, cached by the hash of its weights
+    (runs that share an encoder share its features)."""
+    cache = cache_dir / "featcache" / tensors.dir.name
+    cache.mkdir(parents=True, exist_ok=True)
+    cp = cache / f"{m}_{_state_hash(encoder)}.npz"
+    if cp.is_file():
+        z = np.load(cp)
+        return {s: z[s] for s in ("train", "val", "test")}
+    t0 = time.time()
+    out = {s: extract_features(encoder, tensors, tensors[s], m) for s in ("train", "val", "test")}
+    tmp = cp.with_suffix(f".tmp{os.getpid()}.npz")
+    np.savez(tmp, **out)
+    os.replace(tmp, cp)
+    log(f"features {m} ({cp.name}): {time.time() - t0:.0f}s")
+    return out
+
+
 def features_for(tensors, encoders, path, log):
-    """Features of every split for every modality; per-encoder results are cached by the
-    hash of the encoder weights (runs that share an encoder share its features)."""
+    """Features of every split for every modality (per-encoder cache, see modality_features)."""
     if path.is_file():
         z = np.load(path)
         return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-    cache = path.parent.parent / "featcache" / tensors.dir.name
-    cache.mkdir(parents=True, exist_ok=True)
     out = {s: {} for s in ("train", "val", "test")}
     for m in MODALITIES:
-        cp = cache / f"{m}_{_state_hash(encoders[m])}.npz"
-        if cp.is_file():
-            z = np.load(cp)
-            for s in out:
-                out[s][m] = z[s]
-            continue
-        t0 = time.time()
+        f = modality_features(tensors, encoders[m], m, path.parent.parent, log)
         for s in out:
-            out[s][m] = extract_features(encoders[m], tensors, tensors[s], m)
-        tmp = cp.with_suffix(".tmp.npz")
-        np.savez(tmp, **{s: out[s][m] for s in out})
-        os.replace(tmp, cp)
-        log(f"features {m} ({cp.name}): {time.time() - t0:.0f}s")
+            out[s][m] = f[s]
     np.savez(path, **{f"{s}_{m}": v for s, d in out.items() for m, v in d.items()})
     return out
 
@@ -190,6 +195,8 @@ def main(argv=None):
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
                                 a.seed, train_idx)
             timings[f"pre_{m}"] = sum(h["seconds"] for h in hist)
+            if a.only is not None and f"pre_{m}" in a.only.split(",") and a.dominant != m:
+                modality_features(tensors, enc, m, rd.parent, log)   # this process's encoder is final
         base[m] = enc
 
     # ---- stage 1: dominant-modality CE
@@ -208,6 +215,8 @@ def main(argv=None):
             hist = train_single(tensors, rd, f"ce_{d}", d, encs[d], head, a.ce_epochs, batch, a.lr_ce, log,
                                 a.seed, train_idx)
             timings[f"ce_{d}"] = sum(h["seconds"] for h in hist)
+            if a.only is not None:
+                modality_features(tensors, encs[d], d, rd.parent, log)
         for b in bundles:
             sets[b] = ("shared", encs)
     else:
