@@ -188,7 +188,7 @@ def main(argv=None):
     base = {}
     for m in MODALITIES:
         enc = seeded_encoder(m, preset, a.seed)
-        if m != "audio" and (a.only is None or f"pre_{m}" in a.only.split(",")
+        if m != "audio" and (a.only is None or a.only == "features" or f"pre_{m}" in a.only.split(",")
                              or (f"ce_{m}" in a.only.split(",") and a.dominant == m)):
             head = Classifier().heads[m]
             t0 = time.time()
