@@ -202,3 +202,16 @@ fn mcap_reader_survives_mutated_files() {
     }
     assert!(failed > 100 && partial > 10, "mutations too weak: {failed} failed, {partial} partial");
 }
+
+/// Found by `cargo fuzz run mcap_read`: a Header record whose string length says
+/// 4 GiB inside a 25-byte record. The mcap crate (0.26, via binrw) reserves the
+/// claimed length before it finds the bytes missing, so under a strict memory
+/// limit this is an allocation failure; with Linux's default overcommit it is a
+/// typed error. Guards that it stays an error, not a panic or a hang.
+#[test]
+fn mcap_header_with_a_huge_string_length_is_an_error() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/fuzz_regressions/mcap_header_string_len_4g.mcap");
+    let bytes = std::fs::read(path).unwrap();
+    let (messages, errors) = read_mcap(&bytes);
+    assert_eq!((messages, errors), (0, 1));
+}

@@ -1,14 +1,16 @@
 //! Any bytes decoded as every wire type: an error or a message that
-//! re-encodes to bytes that decode to the same message; never a panic.
+//! re-encodes to bytes that decode and re-encode to the same bytes (bytes,
+//! not `==`, since float fields may be NaN); never a panic.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use vat_cmr::wire::*;
 
-fn one<T: WireMessage + PartialEq + std::fmt::Debug>(bytes: &[u8]) {
+fn one<T: WireMessage>(bytes: &[u8]) {
     if let Ok(msg) = cdr::decode::<T>(bytes) {
         let again = cdr::encode(&msg).expect("re-encode");
-        assert_eq!(cdr::decode::<T>(&again).expect("decode re-encoded"), msg);
+        let twice = cdr::decode::<T>(&again).expect("decode re-encoded");
+        assert_eq!(cdr::encode(&twice).expect("re-encode twice"), again);
     }
 }
 
