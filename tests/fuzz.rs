@@ -215,3 +215,16 @@ fn mcap_header_with_a_huge_string_length_is_an_error() {
     let (messages, errors) = read_mcap(&bytes);
     assert_eq!((messages, errors), (0, 1));
 }
+
+/// Found by `cargo fuzz run mcap_read`: an uncompressed chunk holding a record longer
+/// than the chunk. mcap 0.26 underflows `compressed_remaining` (a panic with overflow
+/// checks on); the reader turns it into a typed error.
+#[test]
+fn mcap_chunk_record_overrunning_its_chunk_is_an_error() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/fuzz_regressions/mcap_chunk_record_overruns_chunk.mcap");
+    let bytes = std::fs::read(path).unwrap();
+    let reader = McapMessages::from_reader(Path::new("crash.mcap"), Cursor::new(&bytes[..]), 1 << 20);
+    let items: Vec<_> = reader.take(1000).collect();
+    assert!(items.len() < 1000);
+    assert!(matches!(items.last(), Some(Err(_))), "{items:?}");
+}

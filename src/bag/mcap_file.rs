@@ -55,7 +55,23 @@ impl<R: Read> Iterator for McapMessages<R> {
         if self.failed {
             return None;
         }
-        match self.reader.next()? {
+        // mcap 0.26 can panic on some corrupt chunks (an integer underflow when a record
+        // overruns its uncompressed chunk, found by cargo fuzz); the reader is not used
+        // again after a panic, so catching it keeps "bad input is an error" true.
+        let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.reader.next()));
+        let next = match next {
+            Ok(next) => next,
+            Err(panic) => {
+                self.failed = true;
+                let reason = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown".into());
+                return Some(Err(BagError::McapReaderPanic { path: self.path.clone(), reason }));
+            }
+        };
+        match next? {
             Ok(message) => {
                 let channel = &message.channel;
                 let (topic, type_name, encoding) = self

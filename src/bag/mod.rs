@@ -67,6 +67,8 @@ pub enum BagError {
         #[source]
         source: mcap::McapError,
     },
+    #[error("{path}: MCAP reader failed on corrupt data: {reason}")]
+    McapReaderPanic { path: PathBuf, reason: String },
     #[error("{path}: sqlite3: {source}")]
     Sqlite {
         path: PathBuf,
