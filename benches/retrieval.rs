@@ -6,7 +6,7 @@
 //!   $VAT_CMR_BENCH_SIZES), single query and batches of 64, vs faiss
 //!   IndexFlatL2 and vs the memory-bandwidth floor (a read loop over the
 //!   same bytes, measured here).
-//! Run: `cargo bench --bench retrieval`; a summary table is printed at the
+//! Run: `cargo bench --bench retrieval` (VAT_CMR_BENCH_ENCODERS=0 skips the encoders); a summary table is printed at the
 //! end and written to target/retrieval-bench.json.
 
 use std::path::{Path, PathBuf};
@@ -51,27 +51,41 @@ fn random_rows(n: usize, seed: u64) -> Vec<f32> {
         .collect()
 }
 
-/// Read bandwidth in bytes/s: a parallel sum over `data`.
-fn bandwidth(data: &[f32]) -> f64 {
-    let t = median(
-        || {
-            let s: f32 = data
-                .par_chunks(1 << 16)
-                .map(|c| {
-                    let mut acc = [0f32; 8];
-                    for x in c.chunks_exact(8) {
-                        for i in 0..8 {
-                            acc[i] += x[i];
-                        }
-                    }
-                    acc.iter().sum::<f32>()
-                })
-                .sum();
-            black_box(s);
-        },
-        7,
-    );
-    (data.len() * 4) as f64 / t
+/// One pass of a parallel read loop over `data` (the bandwidth floor).
+fn read_pass(data: &[f32]) {
+    let s: f32 = data
+        .par_chunks(1 << 16)
+        .map(|c| {
+            let mut acc = [0f32; 8];
+            for x in c.chunks_exact(8) {
+                let x: &[f32; 8] = x.try_into().unwrap();
+                for i in 0..8 {
+                    acc[i] += x[i];
+                }
+            }
+            acc.iter().sum::<f32>()
+        })
+        .sum();
+    black_box(s);
+}
+
+/// Medians of `a` and `b` timed alternately, so both see the same load
+/// from whatever else runs on the machine.
+fn interleaved(mut a: impl FnMut(), mut b: impl FnMut(), iters: usize) -> (f64, f64) {
+    a();
+    b();
+    let (mut ta, mut tb) = (Vec::new(), Vec::new());
+    for _ in 0..iters {
+        let s = Instant::now();
+        a();
+        ta.push(s.elapsed().as_secs_f64());
+        let s = Instant::now();
+        b();
+        tb.push(s.elapsed().as_secs_f64());
+    }
+    ta.sort_by(|x, y| x.total_cmp(y));
+    tb.sort_by(|x, y| x.total_cmp(y));
+    (ta[iters / 2], tb[iters / 2])
 }
 
 fn bench_models() -> Option<PathBuf> {
@@ -97,7 +111,8 @@ fn main() {
     println!("rayon threads: {threads}");
 
     // ---- encoders ----
-    if let Some(models) = bench_models() {
+    let encoders = std::env::var("VAT_CMR_BENCH_ENCODERS").map_or(true, |v| v != "0");
+    if let Some(models) = bench_models().filter(|_| encoders) {
         let set = BundleSet::load(&models).expect("bench bundles load");
         let b = &set.bundles[0];
         let mut paths = Vec::new();
@@ -142,7 +157,7 @@ fn main() {
             seq * 1e3, concurrent * 1e3, ort_sum * 1e3);
         summary.insert("encoders/all".into(), serde_json::json!({"tract_sequential_s": seq, "tract_concurrent_s": concurrent, "onnxruntime_sequential_s": ort_sum}));
     } else {
-        println!("encoder benchmark skipped: no VAT_CMR_BENCH_MODELS and no Python venv to export one");
+        println!("encoder benchmark skipped (VAT_CMR_BENCH_ENCODERS=0, or no VAT_CMR_BENCH_MODELS and no Python venv to export one)");
     }
 
     // ---- search ----
@@ -170,10 +185,9 @@ fn main() {
         group.bench_function("batch64", |bch| bch.iter(|| g.search_batch(black_box(&qb), K).unwrap()));
         group.finish();
         let iters = if n >= 1_000_000 { 15 } else { 50 };
-        let single = median(|| drop(g.search(&q, K).unwrap()), iters);
+        let (single, floor) = interleaved(|| drop(g.search(&q, K).unwrap()), || read_pass(g.as_slice()), iters);
         let batch = median(|| drop(g.search_batch(&qb, K).unwrap()), iters.min(15));
-        let bw = bandwidth(g.as_slice());
-        let floor = (n * DIM * 4) as f64 / bw;
+        let bw = (n * DIM * 4) as f64 / floor;
         let f = faiss.as_ref().map(|v| (v[n.to_string()]["single"].as_f64(), v[n.to_string()]["batch"].as_f64()));
         let (fs, fb) = f.unwrap_or((None, None));
         let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{:.3}", v * 1e3));

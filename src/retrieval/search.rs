@@ -11,11 +11,11 @@ use rayon::prelude::*;
 use super::RetrievalError;
 
 /// Rows per parallel task in the single-query scan.
-const SCAN_CHUNK_ROWS: usize = 16 * 1024;
+const SCAN_CHUNK_ROWS: usize = 1024;
 /// Rows per GEMM block in the batched search.
 const GEMM_BLOCK_ROWS: usize = 2048;
 /// Below this many rows the scan stays on one thread.
-const PARALLEL_MIN_ROWS: usize = 32 * 1024;
+const PARALLEL_MIN_ROWS: usize = 8 * 1024;
 
 /// A neighbour: the row index and the Euclidean distance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +38,8 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
+        // fixed-size arrays: no bounds checks, so the loop vectorises
+        let (x, y): (&[f32; 8], &[f32; 8]) = (x.try_into().unwrap(), y.try_into().unwrap());
         for i in 0..8 {
             acc[i] += x[i] * y[i];
         }
