@@ -3,20 +3,20 @@
 #   onnx/run_ablation.sh [DATA_DIR] [VENV_DIR]
 # Every cell starts from the headline run's pre_vision/pre_touch encoders and a
 # randomly initialised audio encoder (as the reference implementation starts from
-# ImageNet ResNets), then gets the same stage-1 CE schedule (1 epoch, batch 5, on
-# a stratified 4,000-sample subset of train) and the same triplet schedule
-# (10 epochs x 2,048 anchors). The gallery is always the full train split.
+# ImageNet ResNets), then gets the same stage-1 CE schedule (1 epoch, batch 32, on
+# a stratified 6,000-sample subset of train) and the same triplet schedule
+# (5 epochs x 2,048 anchors). The gallery is always the full train split.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 DATA="${1:-/root/.cache/vat-cmr/data/default}"
 VENV="${2:-/root/.cache/vat-cmr/venv}"
 PY="$VENV/bin/python"
-EPOCHS="${VATCMR_EPOCHS:-6}"
+EPOCHS="${VATCMR_EPOCHS:-2}"
 HEAD="${VATCMR_RUN:-robot_default}"
 RUNS="${VATCMR_RUNS:-/root/.cache/vat-cmr/runs}"
 cd "$here"
-T="$PY -m vatcmr_train.train --data $DATA --preset robot --batch 5 --pre-epochs $EPOCHS --init-from $HEAD \
-  --max-train 4000 --ce-epochs 1 --triplet-epochs 10 --triplet-anchors 2048"
+T="$PY -m vatcmr_train.train --data $DATA --preset robot --batch 32 --pre-epochs $EPOCHS --init-from $HEAD \
+  --max-train 6000 --ce-epochs 1 --triplet-epochs 5 --triplet-anchors 2048"
 # Table II: dominant audio / vision / touch / joint (attention fusion)
 $T --run t2_audio --dominant audio & $T --run t2_vision --dominant vision & $T --run t2_touch --dominant touch &
 $T --run t2_joint --dominant joint & wait

@@ -11,10 +11,10 @@ DATA="${1:-/root/.cache/vat-cmr/data/default}"
 VENV="${2:-/root/.cache/vat-cmr/venv}"
 PY="$VENV/bin/python"
 RUN="${VATCMR_RUN:-robot_default}"
-EPOCHS="${VATCMR_EPOCHS:-6}"
-TRIPLET_EPOCHS="${VATCMR_TRIPLET_EPOCHS:-30}"
+EPOCHS="${VATCMR_EPOCHS:-2}"
+TRIPLET_EPOCHS="${VATCMR_TRIPLET_EPOCHS:-5}"
 cd "$here"
-T="$PY -m vatcmr_train.train --data $DATA --run $RUN --preset robot --dominant audio --batch 5 \
+T="$PY -m vatcmr_train.train --data $DATA --run $RUN --preset robot --dominant audio --batch 32 \
   --pre-epochs $EPOCHS --ce-epochs $EPOCHS --triplet-epochs $TRIPLET_EPOCHS --triplet-anchors 4096"
 $T --only cache                       # decode the dataset into the tensor cache once
 $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
@@ -22,4 +22,6 @@ $T --only features
 $T --bundles vt & $T --bundles va & $T --bundles ta & wait
 $T                                     # merge: everything is cached, writes result.json
 $PY -m vatcmr_train.export --run "$RUN" --data "$DATA" --out "${VATCMR_MODELS_OUT:-$here/models}" --bench
-$PY -m vatcmr_train.baselines --data "$DATA" --out "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --features-run "$RUN"
+$PY -m vatcmr_train.baselines --data "$DATA" --out "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --which cca
+$PY -m vatcmr_train.baselines --data "$DATA" --out "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --which objectfolder --features-run "$RUN" --no-full-map
+$PY -m vatcmr_train.results --head "$RUN" --baselines "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --out "${VATCMR_RESULTS_OUT:-$here/results}"

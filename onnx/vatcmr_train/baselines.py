@@ -160,7 +160,7 @@ class DSCMR(nn.Module):
 
 
 def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256, lr=1e-3, lam=0.1, seed=0,
-                     log=print):
+                     log=print, full=True):
     torch.manual_seed(seed)
     net = DSCMR()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -187,9 +187,9 @@ def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256
         emb = lambda sd, split: net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
         for c in configs:
             q, r = parse_config(c)
-            m5, mf = retrieval_map(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"])
+            m5, mf = retrieval_map(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"], full=full)
             res[c] = {"map_at_5": m5, "map": mf}
-            log(f"ObjectFolder {c}: MAP@5 {m5:.4f} mAP {mf:.4f}")
+            log(f"ObjectFolder {c}: MAP@5 {m5:.4f} mAP {mf}")
     return res
 
 
@@ -201,6 +201,7 @@ def main(argv=None):
     p.add_argument("--features-run", default=None, help="run whose features_shared.npz the ObjectFolder baseline uses")
     p.add_argument("--cca-components", type=int, default=20)
     p.add_argument("--pca-dims", type=int, default=64)
+    p.add_argument("--no-full-map", action="store_true", help="MAP@5 only (skip the full-ranking mAP sort)")
     a = p.parse_args(argv)
     set_threads()
     from pathlib import Path
@@ -226,7 +227,7 @@ def main(argv=None):
         t1 = time.time()
         z = np.load(run_dir(a.features_run) / "features_shared.npz")
         feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-        out["objectfolder"] = run_objectfolder(feats, labels, log=log)
+        out["objectfolder"] = run_objectfolder(feats, labels, log=log, full=not a.no_full_map)
         out["objectfolder_seconds"] = time.time() - t1
         write_json(outp, out)
     log(f"baselines done in {time.time() - t0:.0f}s")

@@ -251,6 +251,11 @@ def main(argv=None):
         if a.only == "features":
             continue
         pair = BUNDLE_PAIRS[b]
+        bj = rd / f"bundle_{b}.json"
+        if bj.is_file() and (rd / f"head_{b}.pt").is_file() and \
+                len(json.loads(bj.read_text())["val_history"]) >= a.triplet_epochs:
+            log(f"bundle {b}: already trained and evaluated ({bj.name})")
+            continue
         t0 = time.time()
         head, hist, best_epoch = train_triplet(feats, labels, pair, rd / f"triplet_{b}.pt", log,
                                                a.triplet_epochs, a.triplet_batch, a.lr_triplet, a.seed,
