@@ -48,7 +48,7 @@ struct Case {
 
 #[test]
 fn tract_matches_onnxruntime_on_every_model() {
-    let Some(python) = util::python() else {
+    let Some(python) = util::venv_python() else {
         eprintln!("SKIPPED tract_matches_onnxruntime_on_every_model: no Python venv (set VAT_CMR_VENV or run onnx/install.sh)");
         return;
     };

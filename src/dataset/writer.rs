@@ -182,10 +182,6 @@ fn write_all(opts: &GenerateOptions, objects: &[Object], root: &Path, progress: 
             keys.extend((0..per_object).map(|index| Key { split, object, index }));
         }
     }
-    for modality in ["vision", "touch", "audio"] {
-        let dir = root.join(modality);
-        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-    }
     let rows: Vec<String> = keys
         .par_iter()
         .map(|key| {

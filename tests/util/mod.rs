@@ -88,9 +88,6 @@ pub fn bundles_dir() -> PathBuf {
     fixtures().join("bundles")
 }
 
-pub fn python() -> Option<PathBuf> {
-    venv_python()
-}
 
 pub fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
