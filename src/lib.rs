@@ -6,7 +6,7 @@
 //! pipeline (`retrieval`), the stored gallery (`gallery`), dataset splits as
 //! the gallery and evaluation read them (`split`), the evaluation protocol
 //! (`eval`), the ROS 2 wire formats (`wire`) and rosbag2 reading and writing
-//! (`bag`). Only `ros` (the node) talks DDS. The binary (`src/main.rs`) turns
+//! (`bag`), and the ROS 2 node (`ros`), the only module that talks DDS. The binary (`src/main.rs`) turns
 //! its errors into exit codes in one place.
 
 pub mod bag;
@@ -16,5 +16,6 @@ pub mod eval;
 pub mod gallery;
 pub mod preprocess;
 pub mod retrieval;
+pub mod ros;
 pub mod split;
 pub mod wire;

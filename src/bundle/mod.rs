@@ -188,6 +188,20 @@ impl Bundle {
     }
 }
 
+/// A models directory as a user names it: as given, or, for a relative path
+/// that does not exist from here, the same path inside the source tree this
+/// binary was built from (so the shipped `onnx/models` is found from anywhere).
+pub fn resolve_models_dir(name: &str) -> PathBuf {
+    let p = PathBuf::from(name);
+    if p.is_relative() && !p.exists() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
+        if shipped.exists() {
+            return shipped;
+        }
+    }
+    p
+}
+
 /// All bundles of a models directory, in name order.
 #[derive(Debug)]
 pub struct BundleSet {

@@ -1,5 +1,5 @@
-//! `vat-cmr gallery build|info`: encode a dataset split into a gallery file,
-//! or print what one holds.
+//! `vat-cmr gallery build|info`: encode a dataset split (or samples straight
+//! from the generator) into a gallery file, or print what one holds.
 
 use std::path::PathBuf;
 
@@ -7,15 +7,24 @@ use anyhow::Context;
 use clap::Subcommand;
 
 use vat_cmr::bundle::BundleSet;
-use vat_cmr::gallery::{build::build, Gallery};
+use vat_cmr::gallery::build::{build, synthetic, SyntheticSpec};
+use vat_cmr::gallery::Gallery;
 
 #[derive(Debug, Subcommand)]
 pub enum GalleryCommand {
     /// Encode a dataset split with the model bundles into a new gallery file.
     Build {
-        /// Dataset directory (with manifest.json).
+        /// Dataset directory (with manifest.json). Without it the samples come
+        /// straight from the generator (--per-object train samples of each of
+        /// the 20 catalogue objects, as `dataset generate --seed` renders them).
         #[arg(long)]
-        data: PathBuf,
+        data: Option<PathBuf>,
+        /// Generator samples per object (without --data).
+        #[arg(long, default_value_t = 5)]
+        per_object: u32,
+        /// Generator seed (without --data).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         /// Split to encode.
         #[arg(long, default_value = "train")]
         split: String,
@@ -40,7 +49,7 @@ pub enum GalleryCommand {
 
 pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
     match cmd {
-        GalleryCommand::Build { data, split, models, out } => {
+        GalleryCommand::Build { data, per_object, seed, split, models, out } => {
             let bundles = BundleSet::load(&models).with_context(|| format!("loading bundles from {}", models.display()))?;
             let bar = indicatif::ProgressBar::new(0);
             bar.set_style(
@@ -49,10 +58,18 @@ pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
                     .progress_chars("=> "),
             );
             bar.set_message(format!("encoding {split}"));
-            let g = build(&data, &split, &bundles, &out, &|done, total| {
+            let progress = |done: usize, total: usize| {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
-            })
+            };
+            let g = match data {
+                Some(data) => build(&data, &split, &bundles, &out, &progress),
+                None => {
+                    anyhow::ensure!(per_object > 0, "--per-object must be at least 1");
+                    anyhow::ensure!(split == "train", "--split applies to --data; generator samples are train samples");
+                    synthetic(&SyntheticSpec { seed, per_object, ..Default::default() }, &bundles, &out, &progress)
+                }
+            }
             .with_context(|| format!("building gallery {}", out.display()))?;
             bar.finish_and_clear();
             print_info(&g, false);

@@ -1,9 +1,13 @@
 //! Command-line surface: one clap subcommand per area, each in its own file.
 //! Arguments are parsed and validated here; the work is done by the library.
 
+mod call;
 mod dataset;
+mod demo;
 mod eval;
 mod gallery;
+mod node;
+mod sim;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +28,15 @@ pub enum Command {
     Gallery(gallery::GalleryCommand),
     /// Evaluate MAP@k and mAP (test queries, train gallery) for every served configuration.
     Eval(eval::EvalArgs),
+    /// Run the ROS 2 node (ROS 2 arguments: --params-file F --ros-args -r a:=b -p n:=v).
+    Node(node::NodeArgs),
+    /// Publish simulated camera, tactile and microphone streams of objects.
+    Sim(sim::SimArgs),
+    /// Call a running node's /retrieve or /enroll.
+    #[command(subcommand)]
+    Call(call::CallCommand),
+    /// Node + simulated sensors + client in a private network namespace, with a live accuracy table.
+    Demo(demo::DemoArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -31,5 +44,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Gallery(cmd) => gallery::run(cmd),
         Command::Eval(args) => eval::run(args),
+        Command::Node(args) => node::run(args),
+        Command::Sim(args) => sim::run(args),
+        Command::Call(cmd) => call::run(cmd),
+        Command::Demo(args) => demo::run(args),
     }
 }

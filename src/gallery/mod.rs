@@ -6,6 +6,7 @@
 //! exact search; enrolment adds an entry in one transaction.
 
 pub mod build;
+pub mod default;
 pub mod schema;
 
 use std::collections::BTreeMap;
@@ -50,6 +51,8 @@ pub enum GalleryError {
     Split(#[from] SplitError),
     #[error(transparent)]
     Retrieval(#[from] RetrievalError),
+    #[error("rendering a synthetic sample: {message}")]
+    Sample { message: String },
 }
 
 /// What one entry is, without its samples.

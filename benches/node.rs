@@ -1,0 +1,82 @@
+//! Node benchmark through real DDS, inside a private network namespace (the
+//! binary re-executes itself under `unshare -rn`):
+//!
+//!   cargo bench --bench node -- [SECONDS]
+//!
+//! The engine is the shipped models over the default gallery.
+//!
+//! 1. Latency: sample published -> ~/retrieval result received (result
+//!    `header.stamp` is the triggering sample's stamp), for vision queries at
+//!    up to 30 Hz on 640x480 rgb8 frames, with p50/p99.
+//! 2. Sustained input: 30 Hz camera + 30 Hz tactile + 16 kHz audio for SECONDS
+//!    (default 60) while results flow, with RSS sampled every second.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use vat_cmr::ros::{self, netns, peer, simulate, NodeParams, RosArgs};
+
+fn rss_mib() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    s.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0) / 1024.0
+}
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * p).round() as usize]
+}
+
+fn main() {
+    netns::enter_private_netns().expect("private network namespace");
+    let argv: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let seconds: f64 = argv.first().and_then(|s| s.parse().ok()).unwrap_or(60.0);
+    let args = RosArgs::default();
+    let mut params = NodeParams::resolve(&args).unwrap();
+    params.vision_rate_hz = 30.0;
+    let models = vat_cmr::bundle::resolve_models_dir(&params.models);
+    let engine: Arc<dyn ros::Engine> = Arc::new(ros::core_engine::CoreEngine::open(&models, &params.gallery).expect("core engine"));
+    let stop = Arc::new(AtomicBool::new(false));
+    let node = {
+        let (a, p, s) = (args.clone(), params.clone(), stop.clone());
+        std::thread::spawn(move || ros::run(&a, p, engine, s))
+    };
+    let mut peer = peer::Peer::new("bench_peer", args.clone()).unwrap();
+    let results = peer.results("/vat_cmr").unwrap();
+    let pubs = simulate::SimPublishers::new(&mut peer).unwrap();
+    assert!(pubs.wait_for_node(&peer, Duration::from_secs(30)));
+    let o = simulate::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
+    let sim = {
+        let s = stop.clone();
+        std::thread::spawn(move || simulate::run(&pubs, &o, &s, None))
+    };
+    let rss_start = rss_mib();
+    let mut lat: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
+    let mut rss = Vec::new();
+    let t0 = Instant::now();
+    let mut next_rss = 1.0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
+            let now = ros::services::now_stamp().as_nanos();
+            lat.entry(format!("{}->{}", r.query, r.retrieval)).or_default().push((now - r.header.stamp.as_nanos()) as f64 / 1e6);
+        }
+        if t0.elapsed().as_secs_f64() >= next_rss {
+            next_rss += 1.0;
+            rss.push(rss_mib());
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    let _ = sim.join();
+    let _ = node.join();
+    println!("vat-cmr node bench: {seconds:.0} s, shipped models, default gallery, 30 Hz 640x480 rgb8 camera + 30 Hz 320x240 tactile + 16 kHz S16LE audio");
+    for (k, v) in lat.iter_mut() {
+        let n = v.len();
+        println!("  {k:<22} results {n:>5}  latency p50 {:>7.1} ms  p99 {:>7.1} ms  max {:>7.1} ms", pct(v, 0.5), pct(v, 0.99), pct(v, 1.0));
+    }
+    let first = rss.iter().take(5).cloned().fold(f64::NAN, f64::max);
+    let last = rss.iter().rev().take(5).cloned().fold(f64::NAN, f64::max);
+    println!("  RSS start {rss_start:.1} MiB, first 5 s max {first:.1} MiB, last 5 s max {last:.1} MiB");
+}

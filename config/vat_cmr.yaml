@@ -1,0 +1,45 @@
+# Parameters of the vat-cmr node (ROS 2 params-file format).
+# Use: vat-cmr node --params-file config/vat_cmr.yaml  (or --ros-args --params-file ...)
+# Command-line -p name:=value overrides these.
+vat_cmr:
+  ros__parameters:
+    # Directory of model bundles (onnx/models/<name>/bundle.json).
+    models: "onnx/models"
+    # Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
+    gallery: ""
+    # Default number of matches (a request's k = 0 uses this).
+    top_k: 5
+    # Latest topic samples older than this are not used for queries.
+    max_sample_age_s: 2.0
+    # Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds.
+    rmw: "auto"
+    # Sample rate of /audio (AudioData carries none); /audio_info overrides it.
+    audio_sample_rate_hz: 16000
+    # Channels of /audio (interleaved); /audio_info overrides it.
+    audio_channels: 1
+    # PCM format of /audio: S16LE or F32LE; /audio_info overrides it.
+    audio_encoding: "S16LE"
+    # Seconds of recent audio kept (bounded ring buffer).
+    audio_buffer_s: 3.0
+    # Seconds of audio from the impact onset used as a query.
+    audio_window_s: 1.0
+    # Retrieved on tactile contact onset; empty disables.
+    touch_configuration: "touch->vision+audio"
+    # Retrieved on audio impact onset; empty disables.
+    audio_configuration: "audio->vision+touch"
+    # Retrieved from the camera at vision_rate_hz; empty disables.
+    vision_configuration: "vision->touch+audio"
+    # Cap on continuous vision retrievals per second (0 disables).
+    vision_rate_hz: 1.0
+    # Continuous results on ~/retrieval carry the matches' stored samples.
+    include_samples: false
+    # Contact onset: mean absolute difference from the resting background (0..1).
+    touch_onset_threshold: 0.03
+    # Adaptation rate of the tactile resting background while not in contact.
+    touch_background_alpha: 0.05
+    # Impact onset: short-term energy over the background energy.
+    audio_onset_ratio: 6.0
+    # Impact onset: minimum short-term RMS (full scale 1.0).
+    audio_onset_min_rms: 0.01
+    # Minimum time between two onsets of the same modality.
+    onset_refractory_s: 1.0

@@ -1,0 +1,70 @@
+//! `vat-cmr node`: the ROS 2 node. Arguments follow ROS 2 conventions
+//! (`--params-file F`, `--ros-args -r a:=b -p n:=v`), parsed by `ros::params`.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use anyhow::Context;
+use vat_cmr::ros::{self, core_engine::CoreEngine, netns, Engine, NodeParams, RosArgs};
+
+#[derive(Debug, clap::Args)]
+pub struct NodeArgs {
+    /// ROS 2 arguments: [--params-file F] [--ros-args -r from:=to -r __ns:=/ns -p name:=value ...]
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    pub ros: Vec<String>,
+}
+
+/// The retrieval core on the `models` and `gallery` parameters.
+pub fn engine(p: &NodeParams) -> anyhow::Result<Arc<dyn Engine>> {
+    let models = vat_cmr::bundle::resolve_models_dir(&p.models);
+    let e = CoreEngine::open(&models, &p.gallery).with_context(|| format!("loading the retrieval core (models {})", models.display()))?;
+    log::info!("models {}, gallery {} ({} entries)", models.display(), e.gallery_path().display(), e.gallery_len());
+    Ok(Arc::new(e))
+}
+
+pub fn run(a: NodeArgs) -> anyhow::Result<()> {
+    init_logging();
+    let args = RosArgs::parse(&a.ros)?;
+    let params = NodeParams::resolve(&args)?;
+    if !netns::inside() && std::env::var_os("VAT_CMR_ALLOW_NETWORK").is_none() {
+        eprintln!("vat-cmr node: not in a private network namespace (set VAT_CMR_ALLOW_NETWORK=1 on a robot)");
+    }
+    let engine = engine(&params)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    ros::run(&args, params, engine, stop)?;
+    Ok(())
+}
+
+/// A minimal stderr logger: `vat_cmr` messages at RUST_LOG's level (default
+/// info), everything else (RustDDS, ros2-client) at warn.
+struct StderrLog(log::LevelFilter);
+
+impl log::Log for StderrLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        if m.target().starts_with("vat_cmr") {
+            m.level() <= self.0
+        } else {
+            m.level() <= log::Level::Warn
+        }
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!("[{} {}] {}", r.level(), r.target(), r.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
+pub fn init_logging() {
+    let level = match std::env::var("RUST_LOG").unwrap_or_default().as_str() {
+        "trace" => log::LevelFilter::Trace,
+        "debug" => log::LevelFilter::Debug,
+        "warn" => log::LevelFilter::Warn,
+        "error" => log::LevelFilter::Error,
+        "off" => log::LevelFilter::Off,
+        _ => log::LevelFilter::Info,
+    };
+    if log::set_boxed_logger(Box::new(StderrLog(level))).is_ok() {
+        log::set_max_level(log::LevelFilter::Trace);
+    }
+}

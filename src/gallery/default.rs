@@ -1,0 +1,78 @@
+//! Where galleries come from when the user names none: the default gallery
+//! (the generator's catalogue, encoded with the loaded models on first use
+//! and cached), and an empty gallery created for a path that does not exist
+//! yet, ready for enrolment. No ROS here; the node and the CLI share it.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use sha2::Digest;
+
+use super::build::{synthetic, SyntheticSpec};
+use super::{Gallery, GalleryError};
+use crate::bundle::BundleSet;
+
+/// The cache directory: `$VAT_CMR_CACHE`, else `$XDG_CACHE_HOME/vat-cmr`,
+/// else `~/.cache/vat-cmr`, else `./.vat-cmr-cache`.
+pub fn cache_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("VAT_CMR_CACHE").filter(|d| !d.is_empty()) {
+        return PathBuf::from(d);
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME").filter(|d| !d.is_empty()) {
+        return PathBuf::from(d).join("vat-cmr");
+    }
+    match std::env::var_os("HOME").filter(|d| !d.is_empty()) {
+        Some(h) => PathBuf::from(h).join(".cache/vat-cmr"),
+        None => PathBuf::from(".vat-cmr-cache"),
+    }
+}
+
+/// A short fingerprint of the loaded models (every bundle's name and file hashes).
+pub fn models_fingerprint(bundles: &BundleSet) -> String {
+    let mut h = sha2::Sha256::new();
+    for b in &bundles.bundles {
+        h.update(b.name().as_bytes());
+        for (f, sha) in b.files_sha256() {
+            h.update(f.as_bytes());
+            h.update(sha.as_bytes());
+        }
+    }
+    h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect()
+}
+
+/// The default gallery's file for these models: one per model set, so new
+/// models never meet a gallery encoded by old ones.
+pub fn default_path(bundles: &BundleSet) -> PathBuf {
+    cache_dir().join("galleries").join(format!("default-{}.db", models_fingerprint(bundles)))
+}
+
+/// Opens the default gallery, building it from the generator first when it
+/// is missing (`progress(done, total)` while it builds).
+pub fn open_default(bundles: &BundleSet, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Gallery, GalleryError> {
+    let path = default_path(bundles);
+    if !path.exists() {
+        let dir = path.parent().expect("a file under the cache directory");
+        std::fs::create_dir_all(dir).map_err(|source| GalleryError::Io { path: dir.to_path_buf(), source })?;
+        match synthetic(&SyntheticSpec::default(), bundles, &path, progress) {
+            // another process built it meanwhile
+            Err(GalleryError::Exists { .. }) => {}
+            other => drop(other?),
+        }
+    }
+    Gallery::open_for(&path, bundles)
+}
+
+/// Opens `path` for these models, or creates an empty gallery there (serving
+/// every configuration the models serve) when no file exists yet.
+pub fn open_or_create(path: &Path, bundles: &BundleSet) -> Result<(Gallery, bool), GalleryError> {
+    if path.exists() {
+        return Ok((Gallery::open_for(path, bundles)?, false));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| GalleryError::Io { path: dir.to_path_buf(), source })?;
+    }
+    let mut meta = BTreeMap::new();
+    meta.insert("source".to_string(), "enrolment".to_string());
+    meta.insert("built_by".to_string(), format!("vat-cmr {}", env!("CARGO_PKG_VERSION")));
+    Ok((Gallery::create(path, bundles, &bundles.configurations(), &meta)?, true))
+}

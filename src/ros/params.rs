@@ -1,0 +1,569 @@
+//! The node's parameters, declared in ONE place (`PARAMS`), and the ROS 2
+//! command-line conventions that set them: `--params-file FILE`,
+//! `--ros-args -r from:=to -r __ns:=/ns -r __node:=name -p name:=value`.
+//!
+//! Raw arguments are parsed without I/O into `RosArgs`; `NodeParams::resolve`
+//! then reads the params file and applies the overrides in ROS 2 order
+//! (declared default < params file < `-p`). Nothing here imports DDS.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A parameter value as ROS 2 knows it (the subset the node uses).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamValue {
+    Bool(bool),
+    Int(i64),
+    Double(f64),
+    Str(String),
+}
+
+impl ParamValue {
+    /// Parses a `-p name:=value` value the way `rcl` does (YAML scalar).
+    pub fn parse_scalar(s: &str) -> ParamValue {
+        let t = s.trim();
+        match t {
+            "true" | "True" | "TRUE" => return ParamValue::Bool(true),
+            "false" | "False" | "FALSE" => return ParamValue::Bool(false),
+            _ => {}
+        }
+        if let Ok(i) = t.parse::<i64>() {
+            return ParamValue::Int(i);
+        }
+        if let Ok(f) = t.parse::<f64>() {
+            return ParamValue::Double(f);
+        }
+        let unquoted = t.strip_prefix('"').and_then(|x| x.strip_suffix('"')).or_else(|| t.strip_prefix('\'').and_then(|x| x.strip_suffix('\'')));
+        ParamValue::Str(unquoted.unwrap_or(t).to_string())
+    }
+
+    fn from_yaml(v: &serde_yaml::Value) -> Option<ParamValue> {
+        match v {
+            serde_yaml::Value::Bool(b) => Some(ParamValue::Bool(*b)),
+            serde_yaml::Value::Number(n) => n.as_i64().map(ParamValue::Int).or_else(|| n.as_f64().map(ParamValue::Double)),
+            serde_yaml::Value::String(s) => Some(ParamValue::Str(s.clone())),
+            _ => None,
+        }
+    }
+
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            ParamValue::Bool(_) => "bool",
+            ParamValue::Int(_) => "integer",
+            ParamValue::Double(_) => "double",
+            ParamValue::Str(_) => "string",
+        }
+    }
+}
+
+impl std::fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParamValue::Bool(b) => write!(f, "{b}"),
+            ParamValue::Int(i) => write!(f, "{i}"),
+            ParamValue::Double(d) => write!(f, "{d}"),
+            ParamValue::Str(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    #[error("unknown parameter `{0}` (see config/vat_cmr.yaml for the declared ones)")]
+    Unknown(String),
+    #[error("parameter `{name}` must be {expected}, got {got}")]
+    Type { name: String, expected: &'static str, got: String },
+    #[error("parameter `{name}`: {message}")]
+    Invalid { name: String, message: String },
+    #[error("bad ROS argument `{0}`: expected name:=value")]
+    BadRosArg(String),
+    #[error("`{0}` needs a value")]
+    MissingValue(String),
+    #[error("cannot read params file {path}: {source}")]
+    ReadFile { path: PathBuf, source: std::io::Error },
+    #[error("params file {path} is not ROS 2 parameters YAML: {message}")]
+    BadFile { path: PathBuf, message: String },
+    #[error("bad name `{0}`: ROS names are [A-Za-z0-9_/~] and must not end with `/`")]
+    BadName(String),
+}
+
+/// One declared parameter: name, default, and its one-line description (also
+/// the comment in config/vat_cmr.yaml).
+pub struct ParamDecl {
+    pub name: &'static str,
+    pub default: fn() -> ParamValue,
+    pub description: &'static str,
+}
+
+macro_rules! decl {
+    ($name:literal, $default:expr, $desc:literal) => {
+        ParamDecl { name: $name, default: || $default, description: $desc }
+    };
+}
+
+/// Every parameter of the node, with its default. The single declaration.
+pub const PARAMS: &[ParamDecl] = &[
+    decl!("models", ParamValue::Str("onnx/models".into()), "Directory of model bundles (onnx/models/<name>/bundle.json)."),
+    decl!("gallery", ParamValue::Str("".into()), "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery."),
+    decl!("top_k", ParamValue::Int(5), "Default number of matches (a request's k = 0 uses this)."),
+    decl!("max_sample_age_s", ParamValue::Double(2.0), "Latest topic samples older than this are not used for queries."),
+    decl!("rmw", ParamValue::Str("auto".into()), "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds."),
+    decl!("audio_sample_rate_hz", ParamValue::Int(16000), "Sample rate of /audio (AudioData carries none); /audio_info overrides it."),
+    decl!("audio_channels", ParamValue::Int(1), "Channels of /audio (interleaved); /audio_info overrides it."),
+    decl!("audio_encoding", ParamValue::Str("S16LE".into()), "PCM format of /audio: S16LE or F32LE; /audio_info overrides it."),
+    decl!("audio_buffer_s", ParamValue::Double(3.0), "Seconds of recent audio kept (bounded ring buffer)."),
+    decl!("audio_window_s", ParamValue::Double(1.0), "Seconds of audio from the impact onset used as a query."),
+    decl!("touch_configuration", ParamValue::Str("touch->vision+audio".into()), "Retrieved on tactile contact onset; empty disables."),
+    decl!("audio_configuration", ParamValue::Str("audio->vision+touch".into()), "Retrieved on audio impact onset; empty disables."),
+    decl!("vision_configuration", ParamValue::Str("vision->touch+audio".into()), "Retrieved from the camera at vision_rate_hz; empty disables."),
+    decl!("vision_rate_hz", ParamValue::Double(1.0), "Cap on continuous vision retrievals per second (0 disables)."),
+    decl!("include_samples", ParamValue::Bool(false), "Continuous results on ~/retrieval carry the matches' stored samples."),
+    decl!("touch_onset_threshold", ParamValue::Double(0.03), "Contact onset: mean absolute difference from the resting background (0..1)."),
+    decl!("touch_background_alpha", ParamValue::Double(0.05), "Adaptation rate of the tactile resting background while not in contact."),
+    decl!("audio_onset_ratio", ParamValue::Double(6.0), "Impact onset: short-term energy over the background energy."),
+    decl!("audio_onset_min_rms", ParamValue::Double(0.01), "Impact onset: minimum short-term RMS (full scale 1.0)."),
+    decl!("onset_refractory_s", ParamValue::Double(1.0), "Minimum time between two onsets of the same modality."),
+];
+
+/// The node's parameters as typed values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeParams {
+    pub models: String,
+    pub gallery: String,
+    pub top_k: u32,
+    pub max_sample_age_s: f64,
+    pub rmw: String,
+    pub audio_sample_rate_hz: u32,
+    pub audio_channels: u8,
+    pub audio_encoding: String,
+    pub audio_buffer_s: f64,
+    pub audio_window_s: f64,
+    pub touch_configuration: String,
+    pub audio_configuration: String,
+    pub vision_configuration: String,
+    pub vision_rate_hz: f64,
+    pub include_samples: bool,
+    pub touch_onset_threshold: f64,
+    pub touch_background_alpha: f64,
+    pub audio_onset_ratio: f64,
+    pub audio_onset_min_rms: f64,
+    pub onset_refractory_s: f64,
+}
+
+impl Default for NodeParams {
+    fn default() -> Self {
+        let values: BTreeMap<String, ParamValue> = PARAMS.iter().map(|d| (d.name.to_string(), (d.default)())).collect();
+        NodeParams::from_values(&values).expect("declared defaults are valid")
+    }
+}
+
+fn get_str(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<String, ParamsError> {
+    match v.get(n) {
+        Some(ParamValue::Str(s)) => Ok(s.clone()),
+        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a string", got: o.to_string() }),
+        None => Err(ParamsError::Unknown(n.into())),
+    }
+}
+fn get_f64(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<f64, ParamsError> {
+    match v.get(n) {
+        Some(ParamValue::Double(d)) if d.is_finite() && *d >= 0.0 => Ok(*d),
+        Some(ParamValue::Int(i)) if *i >= 0 => Ok(*i as f64),
+        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a finite number >= 0", got: o.to_string() }),
+        None => Err(ParamsError::Unknown(n.into())),
+    }
+}
+fn get_uint(v: &BTreeMap<String, ParamValue>, n: &str, max: u64) -> Result<u64, ParamsError> {
+    match v.get(n) {
+        Some(ParamValue::Int(i)) if *i >= 0 && (*i as u64) <= max => Ok(*i as u64),
+        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a non-negative integer in range", got: o.to_string() }),
+        None => Err(ParamsError::Unknown(n.into())),
+    }
+}
+fn get_bool(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<bool, ParamsError> {
+    match v.get(n) {
+        Some(ParamValue::Bool(b)) => Ok(*b),
+        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a bool", got: o.to_string() }),
+        None => Err(ParamsError::Unknown(n.into())),
+    }
+}
+
+impl NodeParams {
+    /// Builds typed parameters from a complete name -> value map.
+    pub fn from_values(v: &BTreeMap<String, ParamValue>) -> Result<Self, ParamsError> {
+        let p = NodeParams {
+            models: get_str(v, "models")?,
+            gallery: get_str(v, "gallery")?,
+            top_k: get_uint(v, "top_k", 10_000)? as u32,
+            max_sample_age_s: get_f64(v, "max_sample_age_s")?,
+            rmw: get_str(v, "rmw")?,
+            audio_sample_rate_hz: get_uint(v, "audio_sample_rate_hz", 384_000)? as u32,
+            audio_channels: get_uint(v, "audio_channels", 16)? as u8,
+            audio_encoding: get_str(v, "audio_encoding")?,
+            audio_buffer_s: get_f64(v, "audio_buffer_s")?,
+            audio_window_s: get_f64(v, "audio_window_s")?,
+            touch_configuration: get_str(v, "touch_configuration")?,
+            audio_configuration: get_str(v, "audio_configuration")?,
+            vision_configuration: get_str(v, "vision_configuration")?,
+            vision_rate_hz: get_f64(v, "vision_rate_hz")?,
+            include_samples: get_bool(v, "include_samples")?,
+            touch_onset_threshold: get_f64(v, "touch_onset_threshold")?,
+            touch_background_alpha: get_f64(v, "touch_background_alpha")?,
+            audio_onset_ratio: get_f64(v, "audio_onset_ratio")?,
+            audio_onset_min_rms: get_f64(v, "audio_onset_min_rms")?,
+            onset_refractory_s: get_f64(v, "onset_refractory_s")?,
+        };
+        let invalid = |name: &str, message: &str| ParamsError::Invalid { name: name.into(), message: message.into() };
+        if p.top_k == 0 {
+            return Err(invalid("top_k", "must be at least 1"));
+        }
+        if p.audio_sample_rate_hz == 0 || p.audio_channels == 0 {
+            return Err(invalid("audio_sample_rate_hz/audio_channels", "must be at least 1"));
+        }
+        if !matches!(p.audio_encoding.as_str(), "S16LE" | "F32LE") {
+            return Err(invalid("audio_encoding", "must be S16LE or F32LE"));
+        }
+        if !matches!(p.rmw.as_str(), "auto" | "fastrtps" | "enhanced" | "cyclonedds" | "cyclone") {
+            return Err(invalid("rmw", "must be auto, fastrtps or cyclonedds"));
+        }
+        if p.audio_window_s <= 0.0 || p.audio_buffer_s < p.audio_window_s {
+            return Err(invalid("audio_buffer_s", "must be >= audio_window_s > 0"));
+        }
+        if p.touch_background_alpha > 1.0 {
+            return Err(invalid("touch_background_alpha", "must be in 0..1"));
+        }
+        Ok(p)
+    }
+
+    /// Declared defaults, then the params file, then `-p` overrides.
+    pub fn resolve(args: &RosArgs) -> Result<Self, ParamsError> {
+        let mut values: BTreeMap<String, ParamValue> = PARAMS.iter().map(|d| (d.name.to_string(), (d.default)())).collect();
+        let fq = args.fully_qualified_node_name();
+        for file in &args.params_files {
+            for (name, value) in read_params_file(file, &args.node_name(), &fq)? {
+                set_checked(&mut values, &name, value)?;
+            }
+        }
+        for (name, value) in &args.params {
+            set_checked(&mut values, name, value.clone())?;
+        }
+        NodeParams::from_values(&values)
+    }
+
+    /// The service mapping the node uses: `rmw` unless `auto`, else from
+    /// RMW_IMPLEMENTATION as rmw would pick it (Fast DDS when unset).
+    pub fn use_cyclone_mapping(&self, rmw_env: Option<&str>) -> bool {
+        match self.rmw.as_str() {
+            "cyclonedds" | "cyclone" => true,
+            "fastrtps" | "enhanced" => false,
+            _ => rmw_env.is_some_and(|s| s.contains("cyclonedds")),
+        }
+    }
+
+    /// All parameters as name -> value, in declaration order.
+    pub fn values(&self) -> Vec<(&'static str, ParamValue)> {
+        use ParamValue::*;
+        vec![
+            ("models", Str(self.models.clone())),
+            ("gallery", Str(self.gallery.clone())),
+            ("top_k", Int(self.top_k as i64)),
+            ("max_sample_age_s", Double(self.max_sample_age_s)),
+            ("rmw", Str(self.rmw.clone())),
+            ("audio_sample_rate_hz", Int(self.audio_sample_rate_hz as i64)),
+            ("audio_channels", Int(self.audio_channels as i64)),
+            ("audio_encoding", Str(self.audio_encoding.clone())),
+            ("audio_buffer_s", Double(self.audio_buffer_s)),
+            ("audio_window_s", Double(self.audio_window_s)),
+            ("touch_configuration", Str(self.touch_configuration.clone())),
+            ("audio_configuration", Str(self.audio_configuration.clone())),
+            ("vision_configuration", Str(self.vision_configuration.clone())),
+            ("vision_rate_hz", Double(self.vision_rate_hz)),
+            ("include_samples", Bool(self.include_samples)),
+            ("touch_onset_threshold", Double(self.touch_onset_threshold)),
+            ("touch_background_alpha", Double(self.touch_background_alpha)),
+            ("audio_onset_ratio", Double(self.audio_onset_ratio)),
+            ("audio_onset_min_rms", Double(self.audio_onset_min_rms)),
+            ("onset_refractory_s", Double(self.onset_refractory_s)),
+        ]
+    }
+
+    /// Applies one runtime change (`ros2 param set`), validating it as a whole.
+    pub fn with(&self, name: &str, value: ParamValue) -> Result<NodeParams, ParamsError> {
+        let mut values: BTreeMap<String, ParamValue> = self.values().into_iter().map(|(n, v)| (n.to_string(), v)).collect();
+        set_checked(&mut values, name, value)?;
+        NodeParams::from_values(&values)
+    }
+}
+
+/// Sets a declared parameter; an integer given for a double is widened, as rcl does
+/// for YAML written `2` instead of `2.0`.
+fn set_checked(values: &mut BTreeMap<String, ParamValue>, name: &str, value: ParamValue) -> Result<(), ParamsError> {
+    let Some(old) = values.get(name) else { return Err(ParamsError::Unknown(name.into())) };
+    let value = match (old, value) {
+        (ParamValue::Double(_), ParamValue::Int(i)) => ParamValue::Double(i as f64),
+        (_, v) => v,
+    };
+    if std::mem::discriminant(old) != std::mem::discriminant(&value) {
+        return Err(ParamsError::Type { name: name.into(), expected: old.type_name(), got: value.to_string() });
+    }
+    values.insert(name.into(), value);
+    Ok(())
+}
+
+/// Reads `node: ros__parameters: {...}` entries that apply to this node:
+/// its plain name, its fully qualified name, or the `/**` wildcard.
+pub fn read_params_file(path: &Path, node_name: &str, fq_name: &str) -> Result<Vec<(String, ParamValue)>, ParamsError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ParamsError::ReadFile { path: path.into(), source })?;
+    let bad = |message: String| ParamsError::BadFile { path: path.into(), message };
+    let doc: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let top = doc.as_mapping().ok_or_else(|| bad("top level is not a mapping".into()))?;
+    let mut out = Vec::new();
+    for (key, body) in top {
+        let key = key.as_str().unwrap_or_default();
+        let applies = key == "/**" || key == node_name || key == fq_name || key.trim_start_matches('/') == fq_name.trim_start_matches('/');
+        if !applies {
+            continue;
+        }
+        let params = body
+            .get("ros__parameters")
+            .and_then(|p| p.as_mapping())
+            .ok_or_else(|| bad(format!("`{key}` has no `ros__parameters` mapping")))?;
+        flatten("", params, &mut out).map_err(bad)?;
+    }
+    Ok(out)
+}
+
+fn flatten(prefix: &str, m: &serde_yaml::Mapping, out: &mut Vec<(String, ParamValue)>) -> Result<(), String> {
+    for (k, v) in m {
+        let name = format!("{prefix}{}", k.as_str().ok_or("non-string parameter name")?);
+        match v {
+            serde_yaml::Value::Mapping(sub) => flatten(&format!("{name}."), sub, out)?,
+            other => out.push((name.clone(), ParamValue::from_yaml(other).ok_or(format!("parameter `{name}` has an unsupported value"))?)),
+        }
+    }
+    Ok(())
+}
+
+/// Raw ROS 2 command-line arguments, parsed without I/O.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RosArgs {
+    pub namespace: Option<String>,
+    pub node: Option<String>,
+    /// `from:=to` topic/service remaps, in order.
+    pub remaps: Vec<(String, String)>,
+    pub params: Vec<(String, ParamValue)>,
+    pub params_files: Vec<PathBuf>,
+}
+
+pub const DEFAULT_NODE_NAME: &str = "vat_cmr";
+
+impl RosArgs {
+    /// Parses `[--params-file F] [--ros-args (-r a:=b | --remap a:=b | -p n:=v |
+    /// --param n:=v | --params-file F)... [--]]`. Unknown flags outside
+    /// `--ros-args` are an error; inside they are rejected too, so a typo is seen.
+    pub fn parse<S: AsRef<str>>(args: &[S]) -> Result<RosArgs, ParamsError> {
+        let mut out = RosArgs::default();
+        let mut in_ros = false;
+        let mut it = args.iter().map(|s| s.as_ref());
+        while let Some(a) = it.next() {
+            match a {
+                "--ros-args" => in_ros = true,
+                "--" if in_ros => in_ros = false,
+                "--params-file" => {
+                    let f = it.next().ok_or_else(|| ParamsError::MissingValue(a.into()))?;
+                    out.params_files.push(PathBuf::from(f));
+                }
+                "-r" | "--remap" if in_ros => {
+                    let rule = it.next().ok_or_else(|| ParamsError::MissingValue(a.into()))?;
+                    let (from, to) = split_assign(rule)?;
+                    match from {
+                        "__ns" => out.namespace = Some(check_namespace(to)?),
+                        "__node" | "__name" => out.node = Some(check_base(to)?),
+                        _ => {
+                            check_name(from)?;
+                            check_name(to)?;
+                            out.remaps.push((from.into(), to.into()))
+                        }
+                    }
+                }
+                "-p" | "--param" if in_ros => {
+                    let rule = it.next().ok_or_else(|| ParamsError::MissingValue(a.into()))?;
+                    let (name, value) = split_assign(rule)?;
+                    out.params.push((name.into(), ParamValue::parse_scalar(value)));
+                }
+                other => return Err(ParamsError::BadRosArg(other.into())),
+            }
+        }
+        Ok(out)
+    }
+
+    pub fn node_name(&self) -> String {
+        self.node.clone().unwrap_or_else(|| DEFAULT_NODE_NAME.to_string())
+    }
+
+    pub fn namespace(&self) -> String {
+        self.namespace.clone().unwrap_or_else(|| "/".to_string())
+    }
+
+    pub fn fully_qualified_node_name(&self) -> String {
+        let ns = self.namespace();
+        if ns == "/" {
+            format!("/{}", self.node_name())
+        } else {
+            format!("{ns}/{}", self.node_name())
+        }
+    }
+
+    /// Expands a name as rcl does: `~/x` -> node's private name, `x` -> under the
+    /// namespace, `/x` unchanged.
+    pub fn expand(&self, name: &str) -> String {
+        let ns = self.namespace();
+        let join = |a: &str, b: &str| if a == "/" { format!("/{b}") } else { format!("{a}/{b}") };
+        if let Some(rest) = name.strip_prefix("~/") {
+            join(&self.fully_qualified_node_name(), rest)
+        } else if name == "~" {
+            self.fully_qualified_node_name()
+        } else if name.starts_with('/') {
+            name.to_string()
+        } else {
+            join(&ns, name)
+        }
+    }
+
+    /// The resolved name of a topic or service: expanded, then the first
+    /// matching remap rule (matched on expanded names) applied.
+    pub fn resolve(&self, name: &str) -> String {
+        let full = self.expand(name);
+        for (from, to) in &self.remaps {
+            if self.expand(from) == full {
+                return self.expand(to);
+            }
+        }
+        full
+    }
+}
+
+/// Splits a resolved absolute name into ros2-client's (namespace, base):
+/// `/robot/camera/image_raw` -> (`/robot/camera`, `image_raw`).
+pub fn split_name(full: &str) -> (String, String) {
+    match full.rfind('/') {
+        Some(0) => ("/".into(), full[1..].into()),
+        Some(i) => (full[..i].into(), full[i + 1..].into()),
+        None => ("/".into(), full.into()),
+    }
+}
+
+fn split_assign(rule: &str) -> Result<(&str, &str), ParamsError> {
+    rule.split_once(":=").filter(|(a, _)| !a.is_empty()).ok_or_else(|| ParamsError::BadRosArg(rule.into()))
+}
+
+fn valid_chars(s: &str) -> bool {
+    s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/' || c == '~')
+}
+
+fn check_name(s: &str) -> Result<(), ParamsError> {
+    if s.is_empty() || !valid_chars(s) || (s.len() > 1 && s.ends_with('/')) || s.contains("//") {
+        return Err(ParamsError::BadName(s.into()));
+    }
+    Ok(())
+}
+
+fn check_namespace(s: &str) -> Result<String, ParamsError> {
+    check_name(s)?;
+    if s.contains('~') {
+        return Err(ParamsError::BadName(s.into()));
+    }
+    Ok(if s.starts_with('/') { s.to_string() } else { format!("/{s}") })
+}
+
+fn check_base(s: &str) -> Result<String, ParamsError> {
+    if s.is_empty() || s.contains('/') || !valid_chars(s) || s.contains('~') {
+        return Err(ParamsError::BadName(s.into()));
+    }
+    Ok(s.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ros_args_remaps_namespace_and_params() {
+        let a = RosArgs::parse(&["--ros-args", "-r", "__ns:=/robot", "-r", "/camera/image_raw:=/my/cam", "-p", "top_k:=3", "-p", "rmw:=cyclonedds"])
+            .unwrap();
+        assert_eq!(a.namespace.as_deref(), Some("/robot"));
+        assert_eq!(a.resolve("/camera/image_raw"), "/my/cam");
+        // Relative names land under the namespace; private names under the node.
+        assert_eq!(a.resolve("audio"), "/robot/audio");
+        assert_eq!(a.resolve("~/retrieval"), "/robot/vat_cmr/retrieval");
+        let p = NodeParams::resolve(&a).unwrap();
+        assert_eq!(p.top_k, 3);
+        assert!(p.use_cyclone_mapping(None));
+        assert_eq!(split_name("/robot/camera/image_raw"), ("/robot/camera".into(), "image_raw".into()));
+        assert_eq!(split_name("/retrieve"), ("/".into(), "retrieve".into()));
+    }
+
+    #[test]
+    fn remap_matches_relative_from_after_expansion() {
+        let a = RosArgs::parse(&["--ros-args", "-r", "__ns:=robot", "-r", "camera/image_raw:=cam", "-r", "__node:=v2"]).unwrap();
+        assert_eq!(a.resolve("camera/image_raw"), "/robot/cam");
+        assert_eq!(a.fully_qualified_node_name(), "/robot/v2");
+    }
+
+    #[test]
+    fn bad_arguments_are_typed_errors() {
+        assert!(matches!(RosArgs::parse(&["--ros-args", "-p", "top_k"]), Err(ParamsError::BadRosArg(_))));
+        assert!(matches!(RosArgs::parse(&["--ros-args", "-r"]), Err(ParamsError::MissingValue(_))));
+        assert!(matches!(RosArgs::parse(&["--bogus"]), Err(ParamsError::BadRosArg(_))));
+        assert!(matches!(RosArgs::parse(&["--ros-args", "-r", "a b:=c"]), Err(ParamsError::BadName(_))));
+        let a = RosArgs::parse(&["--ros-args", "-p", "no_such:=1"]).unwrap();
+        assert!(matches!(NodeParams::resolve(&a), Err(ParamsError::Unknown(_))));
+        let a = RosArgs::parse(&["--ros-args", "-p", "top_k:=many"]).unwrap();
+        assert!(matches!(NodeParams::resolve(&a), Err(ParamsError::Type { .. })));
+        let a = RosArgs::parse(&["--ros-args", "-p", "audio_encoding:=MP3"]).unwrap();
+        assert!(matches!(NodeParams::resolve(&a), Err(ParamsError::Invalid { .. })));
+    }
+
+    #[test]
+    fn rmw_auto_follows_environment() {
+        let p = NodeParams::default();
+        assert!(!p.use_cyclone_mapping(None));
+        assert!(!p.use_cyclone_mapping(Some("rmw_fastrtps_cpp")));
+        assert!(p.use_cyclone_mapping(Some("rmw_cyclonedds_cpp")));
+    }
+
+    #[test]
+    fn shipped_params_file_declares_every_parameter_with_its_default() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/vat_cmr.yaml");
+        let entries = read_params_file(&path, "vat_cmr", "/vat_cmr").unwrap();
+        let names: Vec<&str> = entries.iter().map(|(n, _)| n.as_str()).collect();
+        let declared: Vec<&str> = PARAMS.iter().map(|d| d.name).collect();
+        assert_eq!(names, declared, "config/vat_cmr.yaml must list every declared parameter in order");
+        for ((_, v), d) in entries.iter().zip(PARAMS) {
+            let dv = (d.default)();
+            let same = match (v, &dv) {
+                (ParamValue::Int(i), ParamValue::Double(x)) => *i as f64 == *x,
+                _ => *v == dv,
+            };
+            assert!(same, "{} = {v} in the file, default {dv}", d.name);
+        }
+        // And each line has a comment (the description).
+        let text = std::fs::read_to_string(&path).unwrap();
+        for d in PARAMS {
+            assert!(text.contains(d.description), "no comment for {}", d.name);
+        }
+    }
+
+    #[test]
+    fn params_file_then_command_line_override() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("p.yaml");
+        std::fs::write(&f, "/**:\n  ros__parameters:\n    top_k: 7\n    max_sample_age_s: 4\nother_node:\n  ros__parameters:\n    top_k: 1\n").unwrap();
+        let a = RosArgs::parse(&["--params-file".to_string(), f.display().to_string()]).unwrap();
+        let p = NodeParams::resolve(&a).unwrap();
+        assert_eq!((p.top_k, p.max_sample_age_s), (7, 4.0));
+        let a = RosArgs::parse(&["--params-file".to_string(), f.display().to_string(), "--ros-args".into(), "-p".into(), "top_k:=2".into()]).unwrap();
+        assert_eq!(NodeParams::resolve(&a).unwrap().top_k, 2);
+        assert!(NodeParams::default().with("top_k", ParamValue::Int(0)).is_err());
+        assert_eq!(NodeParams::default().with("vision_rate_hz", ParamValue::Int(3)).unwrap().vision_rate_hz, 3.0);
+    }
+}

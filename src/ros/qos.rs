@@ -1,0 +1,23 @@
+//! Named QoS profiles, in one place.
+
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::QosProfile;
+
+/// Sensor topics: best-effort, keep-last 1. A best-effort reader matches both
+/// best-effort and reliable writers, and never builds a backlog.
+pub fn sensor_qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_best_effort().durability(Durability::Volatile).history(History::KeepLast { depth: 1 })
+}
+
+/// Results and services: reliable, keep-last 10 (the ROS 2 default profile).
+pub fn reliable_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// Latched-style info topics such as /audio_info.
+pub fn info_qos() -> QosProfile {
+    QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 1 })
+}

@@ -1,0 +1,190 @@
+//! Latest-sample slots: only the newest message of each modality is kept (with
+//! its arrival time, for the max-age rule), plus a bounded ring of recent audio
+//! for onset-aligned windows. Memory is bounded under any input rate. No DDS.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use super::engine::{EngineError, Modality};
+use super::sample::{self, AudioSamples, RgbFrame, SampleError};
+use crate::wire::{CompressedImage, Header, Image};
+
+/// The newest camera message, raw or compressed (decoded only when used).
+#[derive(Clone, Debug)]
+pub enum VisionMsg {
+    Raw(Image),
+    Compressed(CompressedImage),
+}
+
+impl VisionMsg {
+    pub fn header(&self) -> &Header {
+        match self {
+            VisionMsg::Raw(i) => &i.header,
+            VisionMsg::Compressed(c) => &c.header,
+        }
+    }
+
+    pub fn decode(&self) -> Result<RgbFrame, SampleError> {
+        match self {
+            VisionMsg::Raw(i) => sample::image_from_msg(i),
+            VisionMsg::Compressed(c) => sample::image_from_compressed(c),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Stamped<T> {
+    pub at: Instant,
+    pub value: T,
+}
+
+/// A bounded ring of mono audio with absolute sample positions.
+pub struct AudioRing {
+    pub sample_rate_hz: u32,
+    capacity: usize,
+    samples: VecDeque<f32>,
+    /// Absolute position of `samples[0]`.
+    start: u64,
+    pub last_at: Option<Instant>,
+    pub last_header: Header,
+}
+
+impl AudioRing {
+    pub fn new(sample_rate_hz: u32, seconds: f64) -> Self {
+        let capacity = ((sample_rate_hz as f64 * seconds).ceil() as usize).max(1);
+        AudioRing { sample_rate_hz, capacity, samples: VecDeque::with_capacity(capacity), start: 0, last_at: None, last_header: Header::default() }
+    }
+
+    /// Appends samples; a rate change restarts the ring (positions restart too).
+    pub fn push(&mut self, a: &AudioSamples, at: Instant, header: Header) {
+        if a.sample_rate_hz != self.sample_rate_hz {
+            let secs = self.capacity as f64 / self.sample_rate_hz as f64;
+            *self = AudioRing::new(a.sample_rate_hz, secs);
+        }
+        self.samples.extend(a.samples.iter().copied());
+        let excess = self.samples.len().saturating_sub(self.capacity);
+        self.samples.drain(..excess);
+        self.start += excess as u64;
+        self.last_at = Some(at);
+        self.last_header = header;
+    }
+
+    /// Absolute position one past the newest sample.
+    pub fn end(&self) -> u64 {
+        self.start + self.samples.len() as u64
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// `n` samples from absolute position `from` (clipped to what is held).
+    pub fn window(&self, from: u64, n: usize) -> Option<AudioSamples> {
+        let from = from.max(self.start);
+        if from >= self.end() {
+            return None;
+        }
+        let i = (from - self.start) as usize;
+        let j = (i + n).min(self.samples.len());
+        Some(AudioSamples { sample_rate_hz: self.sample_rate_hz, samples: self.samples.range(i..j).copied().collect() })
+    }
+
+    /// The whole held audio.
+    pub fn all(&self) -> AudioSamples {
+        AudioSamples { sample_rate_hz: self.sample_rate_hz, samples: self.samples.iter().copied().collect() }
+    }
+}
+
+/// The node's latest samples.
+pub struct Slots {
+    pub vision: Option<Stamped<VisionMsg>>,
+    pub touch: Option<Stamped<Image>>,
+    /// The newest complete clip from /audio_clip.
+    pub clip: Option<Stamped<AudioSamples>>,
+    pub audio: AudioRing,
+    /// Onset (absolute position) of the newest impact in the ring.
+    pub last_audio_onset: Option<u64>,
+}
+
+impl Slots {
+    pub fn new(sample_rate_hz: u32, buffer_s: f64) -> Self {
+        Slots { vision: None, touch: None, clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
+    }
+
+    fn fresh(at: Instant, now: Instant, max_age: Duration) -> bool {
+        now.saturating_duration_since(at) <= max_age
+    }
+
+    /// The latest vision frame, decoded, if not older than `max_age`.
+    pub fn latest_vision(&self, now: Instant, max_age: Duration) -> Result<RgbFrame, EngineError> {
+        let s = self.vision.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Vision.name()))?;
+        s.value.decode().map_err(|e| EngineError::Input(format!("latest vision frame: {e}")))
+    }
+
+    pub fn latest_touch(&self, now: Instant, max_age: Duration) -> Result<RgbFrame, EngineError> {
+        let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Touch.name()))?;
+        sample::image_from_msg(&s.value).map_err(|e| EngineError::Input(format!("latest tactile frame: {e}")))
+    }
+
+    /// The latest audio: the newest /audio_clip, or `window` samples of the ring
+    /// from its newest impact onset (or from the onset found in the held audio).
+    pub fn latest_audio(&self, now: Instant, max_age: Duration, window: usize) -> Result<AudioSamples, EngineError> {
+        let ring_fresh = self.audio.last_at.filter(|t| Self::fresh(*t, now, max_age));
+        let clip_fresh = self.clip.as_ref().filter(|c| Self::fresh(c.at, now, max_age));
+        match (clip_fresh, ring_fresh) {
+            (Some(c), r) if r.is_none_or(|r| c.at >= r) => Ok(crop_at_onset(&c.value, window)),
+            (_, Some(_)) if !self.audio.is_empty() => match self.last_audio_onset.and_then(|o| self.audio.window(o, window)) {
+                Some(w) => Ok(w),
+                None => Ok(crop_at_onset(&self.audio.all(), window)),
+            },
+            _ => Err(EngineError::MissingInput(Modality::Audio.name())),
+        }
+    }
+}
+
+/// `window` samples from the impact onset found by energy (the core's detector).
+pub fn crop_at_onset(a: &AudioSamples, window: usize) -> AudioSamples {
+    let onset = crate::preprocess::audio::detect_onset(&a.samples, a.sample_rate_hz).min(a.samples.len().saturating_sub(1));
+    let end = (onset + window).min(a.samples.len());
+    AudioSamples { sample_rate_hz: a.sample_rate_hz, samples: a.samples[onset..end].to_vec() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_is_bounded_and_positions_are_absolute() {
+        let mut r = AudioRing::new(100, 1.0);
+        let now = Instant::now();
+        for k in 0..10 {
+            let chunk = AudioSamples { sample_rate_hz: 100, samples: (0..37).map(|i| (k * 37 + i) as f32).collect() };
+            r.push(&chunk, now, Header::default());
+        }
+        assert_eq!(r.len(), 100);
+        assert_eq!(r.end(), 370);
+        let w = r.window(300, 5).unwrap();
+        assert_eq!(w.samples, vec![300.0, 301.0, 302.0, 303.0, 304.0]);
+        // Positions that fell out of the ring are clipped to the oldest held.
+        assert_eq!(r.window(0, 1).unwrap().samples, vec![270.0]);
+        assert!(r.window(370, 1).is_none());
+    }
+
+    #[test]
+    fn stale_or_missing_samples_are_refused() {
+        let s = Slots::new(16000, 2.0);
+        let now = Instant::now();
+        assert!(matches!(s.latest_vision(now, Duration::from_secs(1)), Err(EngineError::MissingInput("vision"))));
+        assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 100), Err(EngineError::MissingInput("audio"))));
+        let mut s = s;
+        let img = Image { width: 1, height: 1, encoding: "rgb8".into(), step: 3, data: vec![1, 2, 3], ..Default::default() };
+        s.touch = Some(Stamped { at: now, value: img });
+        assert!(s.latest_touch(now, Duration::from_secs(1)).is_ok());
+        let later = now + Duration::from_secs(3);
+        assert!(matches!(s.latest_touch(later, Duration::from_secs(1)), Err(EngineError::MissingInput("touch"))));
+    }
+}

@@ -1,0 +1,77 @@
+//! The DDS names and types of everything the node reads, writes and serves,
+//! and the `ros2_client::Message` marker for the wire mirrors.
+
+use ros2_client::{Message, MessageTypeName, Name, ServiceTypeName};
+
+use super::params::{split_name, RosArgs};
+use crate::wire::{
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Image, RetrievalResult,
+    RetrieveRequest, RetrieveResponse,
+};
+
+impl Message for Image {}
+impl Message for CompressedImage {}
+impl Message for AudioData {}
+impl Message for AudioDataStamped {}
+impl Message for AudioInfo {}
+impl Message for AudioClip {}
+impl Message for RetrievalResult {}
+impl Message for RetrieveRequest {}
+impl Message for RetrieveResponse {}
+impl Message for EnrollRequest {}
+impl Message for EnrollResponse {}
+
+/// Relative (ROS) names of the node's endpoints before namespace and remaps.
+pub const CAMERA: &str = "camera/image_raw";
+pub const CAMERA_COMPRESSED: &str = "camera/image_raw/compressed";
+pub const TACTILE: &str = "tactile/image_raw";
+pub const AUDIO: &str = "audio";
+pub const AUDIO_STAMPED: &str = "audio_stamped";
+pub const AUDIO_INFO: &str = "audio_info";
+pub const AUDIO_CLIP: &str = "audio_clip";
+pub const RETRIEVAL: &str = "~/retrieval";
+pub const RETRIEVE: &str = "retrieve";
+pub const ENROLL: &str = "enroll";
+
+pub fn image_type() -> MessageTypeName {
+    MessageTypeName::new("sensor_msgs", "Image")
+}
+pub fn compressed_type() -> MessageTypeName {
+    MessageTypeName::new("sensor_msgs", "CompressedImage")
+}
+pub fn audio_type() -> MessageTypeName {
+    MessageTypeName::new("audio_common_msgs", "AudioData")
+}
+pub fn audio_stamped_type() -> MessageTypeName {
+    MessageTypeName::new("audio_common_msgs", "AudioDataStamped")
+}
+pub fn audio_info_type() -> MessageTypeName {
+    MessageTypeName::new("audio_common_msgs", "AudioInfo")
+}
+pub fn audio_clip_type() -> MessageTypeName {
+    MessageTypeName::new("vat_cmr_msgs", "AudioClip")
+}
+pub fn result_type() -> MessageTypeName {
+    MessageTypeName::new("vat_cmr_msgs", "RetrievalResult")
+}
+pub fn retrieve_type() -> ServiceTypeName {
+    ServiceTypeName::new("vat_cmr_msgs", "Retrieve")
+}
+pub fn enroll_type() -> ServiceTypeName {
+    ServiceTypeName::new("vat_cmr_msgs", "Enroll")
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("name {name}: {message}")]
+pub struct NameError {
+    pub name: String,
+    pub message: String,
+}
+
+/// The ros2-client `Name` of a relative endpoint after namespace and remaps:
+/// `/robot/camera/image_raw` becomes `Name::new("/robot/camera", "image_raw")`.
+pub fn resolved(args: &RosArgs, relative: &str) -> Result<Name, NameError> {
+    let full = args.resolve(relative);
+    let (ns, base) = split_name(&full);
+    Name::new(&ns, &base).map_err(|e| NameError { name: full, message: format!("{e:?}") })
+}

@@ -1,0 +1,415 @@
+//! End-to-end tests through real DDS: the `vat-cmr node` binary (shipped
+//! models, a synthetic gallery) is started as a child process and driven by a
+//! ros2-client peer, and by an Eclipse Cyclone DDS peer (Python).
+//!
+//! This test binary has its own `main` (harness = false): it first re-executes
+//! itself inside a private network namespace (`unshare -rn`, loopback with
+//! multicast), so a plain `cargo test` never sends DDS traffic outside it. The
+//! node child inherits the namespace.
+
+mod util;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use vat_cmr::dataset::{catalogue, RenderOptions, Split};
+use vat_cmr::gallery::build::{synthetic, SyntheticSpec};
+use vat_cmr::ros::peer::{self, Peer};
+use vat_cmr::ros::qos::sensor_qos;
+use vat_cmr::ros::sample::{image_to_msg, pcm_s16le};
+use vat_cmr::ros::simulate::generator_sample;
+use vat_cmr::ros::{netns, simulate, topics, RosArgs};
+use vat_cmr::wire::{AudioClip, EnrollRequest, Image, RetrievalResult, RetrieveRequest};
+
+struct NodeProc(Child);
+
+impl Drop for NodeProc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Gallery samples per object of the shared synthetic gallery.
+const PER_OBJECT: u32 = 2;
+
+/// The shared synthetic gallery (train samples of the 20 catalogue objects,
+/// seed 0, encoded with the shipped models), built once per test run.
+fn shared_gallery() -> &'static Path {
+    static G: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &G.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("gallery.db");
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+        let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+        synthetic(&SyntheticSpec { per_object: PER_OBJECT, ..Default::default() }, &bundles, &path, &|_, _| {}).unwrap();
+        (dir, path)
+    })
+    .1
+}
+
+/// A private copy of the shared gallery (enrolments stay in the test).
+fn gallery_copy(dir: &Path) -> String {
+    let p = dir.join("gallery.db");
+    std::fs::copy(shared_gallery(), &p).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+fn start_node(extra: &[&str]) -> NodeProc {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
+    // an empty cache: a test never builds or touches the user's default gallery
+    c.arg("node").args(extra).env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-dds-test-cache")).stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
+    let mut child = c.spawn().expect("start vat-cmr node");
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if line.contains("vat-cmr node ready") {
+                let _ = tx.send(());
+            }
+            if std::env::var_os("VAT_CMR_TEST_VERBOSE").is_some() || line.contains("WARN") || line.contains("error") {
+                eprintln!("    node| {line}");
+            }
+        }
+    });
+    rx.recv_timeout(Duration::from_secs(120)).expect("node did not become ready");
+    NodeProc(child)
+}
+
+thread_local! {
+    static CLIENT: std::cell::RefCell<Option<ros2_client::Client<RetrieveRequest, vat_cmr::wire::RetrieveResponse>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Calls /retrieve; one client per test (created on first use, matched before
+/// the sensor streams start, so discovery does not race the image traffic).
+fn retrieve(p: &mut Peer, req: RetrieveRequest) -> vat_cmr::wire::RetrieveResponse {
+    CLIENT.with(|c| {
+        let mut c = c.borrow_mut();
+        if c.is_none() {
+            let client = p.retrieve_client(peer::mapping(false)).unwrap();
+            assert!(p.wait_for_service(&client, Duration::from_secs(20)), "no /retrieve server");
+            *c = Some(client);
+        }
+        peer::call(c.as_ref().unwrap(), req, Duration::from_secs(30)).expect("/retrieve answered")
+    })
+}
+
+fn reset_client() {
+    CLIENT.with(|c| *c.borrow_mut() = None);
+}
+
+fn req(q: &str, r: &str, k: u32) -> RetrieveRequest {
+    RetrieveRequest { query: q.into(), retrieval: r.into(), k, ..Default::default() }
+}
+
+fn gallery_arg(path: &str) -> String {
+    format!("gallery:={path}")
+}
+
+fn clip_of(q: &vat_cmr::ros::QueryInputs) -> AudioClip {
+    let a = q.audio.as_ref().unwrap();
+    AudioClip { sample_rate: a.sample_rate_hz, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&a.samples), ..Default::default() }
+}
+
+/// Simulated 640x480 camera, tactile sensor and PCM microphone of steel_pan
+/// test samples (never in the gallery) -> node -> ~/retrieval results and
+/// /retrieve answers naming steel_pan.
+fn sensors_to_results_and_retrieve() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = gallery_copy(dir.path());
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=1.0"]);
+    let mut p = Peer::new("test_peer", RosArgs::default()).unwrap();
+
+    // Before any sample: a clear refusal, not a hang or a crash.
+    let r = retrieve(&mut p, req("audio", "vision+touch", 1));
+    assert!(!r.success && r.message.contains("no audio sample"), "{}", r.message);
+
+    let results = p.results("/vat_cmr").unwrap();
+    let pubs = simulate::SimPublishers::new(&mut p).unwrap();
+    assert!(pubs.wait_for_node(&p, Duration::from_secs(20)), "node did not subscribe");
+    let o = simulate::SimOptions {
+        objects: vec!["steel_pan".into()],
+        seed: 2026,
+        split: Split::Test,
+        period_s: 3.0,
+        camera_hz: 10.0,
+        duration_s: Some(6.5),
+        ..Default::default()
+    };
+    let sim = std::thread::spawn(move || simulate::run(&pubs, &o, &AtomicBool::new(false), None).unwrap());
+    let mut got: Vec<RetrievalResult> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(6) {
+        if let Some(r) = peer::next(&results, Duration::from_millis(300)) {
+            got.push(r);
+        }
+    }
+    // While the sim still publishes, ask /retrieve from the latest topic samples.
+    let r = retrieve(&mut p, req("vision", "touch+audio", 3));
+    assert!(r.success, "{}", r.message);
+    assert_eq!(r.result.matches.len(), 3);
+    assert_eq!(r.result.matches[0].object_id, "steel_pan");
+    let r = retrieve(&mut p, RetrieveRequest { include_samples: true, ..req("tactile", "audio+visual", 0) });
+    assert!(r.success, "{}", r.message);
+    assert_eq!((r.result.query.as_str(), r.result.retrieval.as_str()), ("touch", "vision+audio"));
+    assert_eq!(r.result.matches.len(), 5, "k = 0 uses top_k = 5");
+    assert_eq!(r.result.matches[0].object_id, "steel_pan");
+    assert!(r.result.matches[0].vision.width > 0 && !r.result.matches[0].audio.data.is_empty(), "samples were asked for");
+    assert!(r.result.matches[0].touch.data.is_empty(), "only retrieval modalities are sent back");
+    sim.join().unwrap();
+
+    let kinds: Vec<String> = got.iter().map(|r| format!("{}->{}", r.query, r.retrieval)).collect();
+    let tops: Vec<&str> = got.iter().map(|r| r.matches.first().map_or("-", |m| m.object_id.as_str())).collect();
+    eprintln!("    ~/retrieval: {kinds:?} -> {tops:?}");
+    for want in ["touch->vision+audio", "audio->vision+touch", "vision->touch+audio"] {
+        assert!(kinds.iter().any(|k| k == want), "no {want} result in {kinds:?}");
+    }
+    // Two contact onsets and two impacts in 6 s (one per 3 s cycle), not one per frame.
+    let touch_n = kinds.iter().filter(|k| k.starts_with("touch->")).count();
+    let audio_n = kinds.iter().filter(|k| k.starts_with("audio->")).count();
+    assert!((1..=3).contains(&touch_n) && (1..=3).contains(&audio_n), "touch {touch_n}, audio {audio_n}");
+    let right = tops.iter().filter(|t| **t == "steel_pan").count();
+    assert!(right * 4 >= got.len() * 3, "{right}/{} results name steel_pan", got.len());
+}
+
+/// /enroll into a new, empty gallery (request samples and the latest topic
+/// samples), retrieval of the enrolled objects from unseen test samples, and
+/// a node restart that keeps them.
+fn enroll_then_restart_keeps_objects() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = dir.path().join("robot.db").to_str().unwrap().to_string();
+    let cat = catalogue();
+    let opts = RenderOptions::default();
+    let objects = [("pan_on_shelf", "steel_pan"), ("blue_bowl", "ceramic_bowl"), ("the_bottle", "glass_bottle")];
+    let sample = |id: &str, split: Split, i: u64| generator_sample(cat.iter().find(|o| o.id == id).unwrap(), 0, split, i, &opts);
+    let queries: Vec<(String, RetrieveRequest)> = objects
+        .iter()
+        .map(|(name, id)| (name.to_string(), RetrieveRequest { audio: clip_of(&sample(id, Split::Test, 7)), ..req("audio", "vision+touch", 1) }))
+        .collect();
+    let mut answers = Vec::new();
+    {
+        let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
+        assert!(Path::new(&g).is_file(), "the node creates the gallery file");
+        let mut p = Peer::new("enroll_peer", RosArgs::default()).unwrap();
+        let r = retrieve(&mut p, RetrieveRequest { audio: queries[0].1.audio.clone(), ..req("audio", "vision", 1) });
+        assert!(!r.success && r.message.contains("larger than the gallery"), "empty gallery: {}", r.message);
+        let enroll = p.enroll_client(peer::mapping(false)).unwrap();
+        assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
+        // The first object from the topics (empty request samples = the latest on each topic).
+        let cam = p.publisher::<Image>(topics::CAMERA, topics::image_type(), sensor_qos()).unwrap();
+        let tac = p.publisher::<Image>(topics::TACTILE, topics::image_type(), sensor_qos()).unwrap();
+        let clip = p.publisher::<AudioClip>(topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos()).unwrap();
+        assert!(p.wait_for_reader(&cam, Duration::from_secs(20)) && p.wait_for_reader(&tac, Duration::from_secs(20)) && p.wait_for_reader(&clip, Duration::from_secs(20)));
+        let s0 = sample(objects[0].1, Split::Train, 0);
+        for _ in 0..3 {
+            cam.publish(image_to_msg(s0.vision.as_ref().unwrap(), Default::default())).unwrap();
+            tac.publish(image_to_msg(s0.touch.as_ref().unwrap(), Default::default())).unwrap();
+            clip.publish(clip_of(&s0)).unwrap();
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let e = peer::call(&enroll, EnrollRequest { object_id: objects[0].0.into(), ..Default::default() }, Duration::from_secs(30)).unwrap();
+        assert!(e.success, "{}", e.message);
+        let mut ids = vec![e.gallery_id];
+        // The rest from request samples, two train samples each (and one more of the first).
+        for (i, (name, id)) in objects.iter().enumerate() {
+            for k in if i == 0 { 1..2 } else { 0..2 } {
+                let s = sample(id, Split::Train, k);
+                let r = EnrollRequest {
+                    object_id: name.to_string(),
+                    vision: image_to_msg(s.vision.as_ref().unwrap(), Default::default()),
+                    touch: image_to_msg(s.touch.as_ref().unwrap(), Default::default()),
+                    audio: clip_of(&s),
+                };
+                let e = peer::call(&enroll, r, Duration::from_secs(30)).unwrap();
+                assert!(e.success, "{}", e.message);
+                ids.push(e.gallery_id);
+            }
+        }
+        ids.dedup();
+        assert_eq!(ids.len(), 6, "distinct gallery ids {ids:?}");
+        for (name, q) in &queries {
+            let r = retrieve(&mut p, q.clone());
+            assert!(r.success, "{}", r.message);
+            assert_eq!(&r.result.matches[0].object_id, name, "{:?}", r.result.matches);
+            answers.push((r.result.matches[0].object_id.clone(), r.result.matches[0].gallery_id));
+        }
+    }
+    reset_client();
+    // Restarted on the same file: the same six entries, the same answers.
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
+    let mut p = Peer::new("enroll_peer2", RosArgs::default()).unwrap();
+    let r = retrieve(&mut p, RetrieveRequest { k: 7, ..queries[0].1.clone() });
+    assert!(!r.success && r.message.contains("(6 entries)"), "{}", r.message);
+    for ((_, q), want) in queries.iter().zip(&answers) {
+        let r = retrieve(&mut p, q.clone());
+        assert!(r.success, "{}", r.message);
+        assert_eq!((r.result.matches[0].object_id.clone(), r.result.matches[0].gallery_id), want.clone());
+    }
+}
+
+/// Bad input on every topic and service: warnings or success:false, and the node keeps serving.
+fn bad_input_keeps_serving() {
+    let node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap())]);
+    let mut p = Peer::new("bad_peer", RosArgs::default()).unwrap();
+    let cam = p.publisher::<Image>(topics::CAMERA, topics::image_type(), sensor_qos()).unwrap();
+    let tac = p.publisher::<Image>(topics::TACTILE, topics::image_type(), sensor_qos()).unwrap();
+    let clip = p.publisher::<AudioClip>(topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos()).unwrap();
+    let audio = p.publisher::<vat_cmr::wire::AudioData>(topics::AUDIO, topics::audio_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&cam, Duration::from_secs(20)) && p.wait_for_reader(&clip, Duration::from_secs(20)));
+    let bad_images = [
+        Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 10], ..Default::default() },
+        Image { width: 0, height: 0, encoding: "rgb8".into(), step: 0, data: vec![1, 2, 3], ..Default::default() },
+        Image { width: 2, height: 2, encoding: "yuv422_weird".into(), step: 4, data: vec![0; 8], ..Default::default() },
+    ];
+    for _ in 0..3 {
+        for b in &bad_images {
+            cam.publish(b.clone()).unwrap();
+            tac.publish(b.clone()).unwrap();
+        }
+        clip.publish(AudioClip { sample_rate: 16000, channels: 1, encoding: "F32LE".into(), data: f32::NAN.to_le_bytes().repeat(64), ..Default::default() }).unwrap();
+        clip.publish(AudioClip { sample_rate: 16000, channels: 1, encoding: "S16LE".into(), data: vec![], ..Default::default() }).unwrap();
+        clip.publish(AudioClip { sample_rate: 16000, channels: 1, encoding: "MP3".into(), data: vec![0; 10], ..Default::default() }).unwrap();
+        audio.publish(vat_cmr::wire::AudioData { data: vec![1, 2, 3] }).unwrap();
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // Bad frames were not stored: the node still has no vision sample.
+    let r = retrieve(&mut p, req("vision", "touch", 1));
+    assert!(!r.success && r.message.contains("no vision sample"), "{}", r.message);
+    let cases: Vec<(RetrieveRequest, &str)> = vec![
+        (req("smell", "vision", 1), "unknown modality"),
+        (req("audio", "audio", 1), "share a modality"),
+        (req("vision", "touch", 100_000), "larger than the gallery"),
+        (RetrieveRequest { vision: bad_images[0].clone(), ..req("vision", "touch", 1) }, "expected step"),
+        (RetrieveRequest { vision: bad_images[1].clone(), ..req("vision", "touch", 1) }, "zero size"),
+        (
+            RetrieveRequest {
+                audio: AudioClip { sample_rate: 16000, channels: 1, encoding: "F32LE".into(), data: f32::NAN.to_le_bytes().repeat(64), ..Default::default() },
+                ..req("audio", "vision", 1)
+            },
+            "NaN",
+        ),
+    ];
+    for (r, why) in cases {
+        let resp = retrieve(&mut p, r.clone());
+        assert!(!resp.success && resp.message.contains(why), "{} {}: {}", r.query, r.retrieval, resp.message);
+    }
+    let enroll = p.enroll_client(peer::mapping(false)).unwrap();
+    assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
+    let e = peer::call(&enroll, EnrollRequest { object_id: "no samples".into(), ..Default::default() }, Duration::from_secs(20)).unwrap();
+    assert!(!e.success && e.message.contains("bad object id"), "{}", e.message);
+    let e = peer::call(&enroll, EnrollRequest { object_id: "nothing_yet".into(), ..Default::default() }, Duration::from_secs(20)).unwrap();
+    assert!(!e.success && e.message.contains("no vision sample"), "{}", e.message);
+
+    // Still serving: a good request with its own samples names the right object.
+    let cat = catalogue();
+    let s = generator_sample(&cat[3], 9, Split::Test, 0, &RenderOptions::default());
+    let r = retrieve(&mut p, RetrieveRequest { audio: clip_of(&s), ..req("audio", "vision+touch", 2) });
+    assert!(r.success && r.result.matches.len() == 2, "{}", r.message);
+    assert_eq!(r.result.matches[0].object_id, cat[3].id);
+    drop(node);
+}
+
+/// Namespace and remaps: the node under /robot with its camera remapped.
+fn namespace_and_remap() {
+    let g = gallery_arg(shared_gallery().to_str().unwrap());
+    let _node = start_node(&["--ros-args", "-p", &g, "-r", "__ns:=/robot", "-r", "/robot/camera/image_raw:=/my/cam"]);
+    let mut p = Peer::new("ns_peer", RosArgs::parse(&["--ros-args", "-r", "__ns:=/robot"]).unwrap()).unwrap();
+    let cam = p.publisher::<Image>("/my/cam", topics::image_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&cam, Duration::from_secs(20)), "node does not read the remapped camera");
+    let frame = Image { width: 8, height: 8, encoding: "rgb8".into(), step: 24, data: vec![128; 192], ..Default::default() };
+    for _ in 0..5 {
+        cam.publish(frame.clone()).unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let r = retrieve(&mut p, req("vision", "touch", 1)); // resolves to /robot/retrieve
+    assert!(r.success, "{}", r.message);
+}
+
+/// Interoperability with Eclipse Cyclone DDS (Python binding): its peer
+/// publishes sensor topics with the ROS 2 DDS type names and calls /retrieve
+/// with the Cyclone request header; the node runs with `rmw:=cyclonedds`.
+fn cyclone_dds_peer() {
+    let Some(python) = util::venv_python() else {
+        eprintln!("    SKIP: no Python venv (scripts/setup.sh makes it)");
+        return;
+    };
+    let has_cyclone = Command::new(&python).args(["-c", "import cyclonedds"]).status().is_ok_and(|s| s.success());
+    assert!(has_cyclone || std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(), "cyclonedds is missing from the venv (scripts/setup.sh installs it)");
+    if !has_cyclone {
+        eprintln!("    SKIP: no cyclonedds in the venv (scripts/setup.sh installs it)");
+        return;
+    }
+    let g = gallery_arg(shared_gallery().to_str().unwrap());
+    let _node = start_node(&["--ros-args", "-p", &g, "-p", "rmw:=cyclonedds"]);
+    let dir = tempfile::tempdir().unwrap();
+    let cat = catalogue();
+    let obj = cat.iter().find(|o| o.id == "glass_bottle").unwrap();
+    let s = generator_sample(obj, 2026, Split::Test, 0, &RenderOptions::default());
+    let v = vat_cmr::ros::sample::resize(s.vision.as_ref().unwrap(), 320, 240);
+    std::fs::write(dir.path().join("img.rgb"), &v.rgb).unwrap();
+    std::fs::write(dir.path().join("audio.s16"), pcm_s16le(&s.audio.as_ref().unwrap().samples)).unwrap();
+    let uri = r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>"#;
+    let out = Command::new(&python)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/cyclone_peer.py"))
+        .arg(dir.path().join("img.rgb"))
+        .args(["320", "240"])
+        .arg(dir.path().join("audio.s16"))
+        .arg("44100")
+        .env("CYCLONEDDS_URI", uri)
+        .output()
+        .expect("run the Cyclone peer");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("    cyclone| {}", stdout.trim().replace('\n', "\n    cyclone| "));
+    assert!(out.status.success(), "peer failed: {}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let resp = |seq: i64| lines.iter().find(|l| l["event"] == "response" && l["seq"] == seq).unwrap_or_else(|| panic!("no response {seq}: {stdout}"));
+    let r1 = resp(1);
+    assert_eq!(r1["success"], true, "{r1}");
+    assert_eq!(r1["matches"][0], "glass_bottle", "{r1}");
+    let r2 = resp(2);
+    assert_eq!(r2["success"], true, "{r2}");
+    assert_eq!((r2["query"].as_str(), r2["retrieval"].as_str()), (Some("audio"), Some("vision+touch")));
+    assert_eq!(r2["matches"][0], "glass_bottle", "{r2}");
+    let r3 = resp(3);
+    assert_eq!(r3["success"], false);
+    assert!(r3["message"].as_str().unwrap().contains("unknown modality"), "{r3}");
+}
+
+fn main() {
+    if let Err(e) = netns::enter_private_netns() {
+        eprintln!("cannot enter a private network namespace: {e}");
+        std::process::exit(1);
+    }
+    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let tests: [(&str, fn()); 5] = [
+        ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
+        ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
+        ("bad_input_keeps_serving", bad_input_keeps_serving),
+        ("namespace_and_remap", namespace_and_remap),
+        ("cyclone_dds_peer", cyclone_dds_peer),
+    ];
+    let mut failed = 0;
+    for (name, f) in tests {
+        if !filter.is_empty() && !filter.iter().any(|x| name.contains(x.as_str())) {
+            continue;
+        }
+        eprintln!("test dds::{name} ...");
+        reset_client();
+        let t0 = Instant::now();
+        match std::panic::catch_unwind(f) {
+            Ok(()) => eprintln!("test dds::{name} ... ok ({:.1} s)", t0.elapsed().as_secs_f64()),
+            Err(_) => {
+                eprintln!("test dds::{name} ... FAILED");
+                failed += 1;
+            }
+        }
+    }
+    if failed > 0 {
+        std::process::exit(101);
+    }
+}
