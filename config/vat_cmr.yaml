@@ -33,8 +33,8 @@ vat_cmr:
     vision_rate_hz: 1.0
     # Continuous results on ~/retrieval carry the matches' stored samples.
     include_samples: false
-    # Contact onset: mean absolute difference from the resting background (0..1).
-    touch_onset_threshold: 0.03
+    # Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.
+    touch_onset_threshold: 0.012
     # Adaptation rate of the tactile resting background while not in contact.
     touch_background_alpha: 0.05
     # Impact onset: short-term energy over the background energy.

@@ -144,12 +144,16 @@ fn sensors_to_results_and_retrieve() {
     let sim = std::thread::spawn(move || simulate::run(&pubs, &o, &AtomicBool::new(false), None).unwrap());
     let mut got: Vec<RetrievalResult> = Vec::new();
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(6) {
-        if let Some(r) = peer::next(&results, Duration::from_millis(300)) {
-            got.push(r);
+    let collect = |got: &mut Vec<RetrievalResult>, until_s: f64| {
+        while t0.elapsed().as_secs_f64() < until_s {
+            if let Some(r) = peer::next(&results, Duration::from_millis(100)) {
+                got.push(r);
+            }
         }
-    }
-    // While the sim still publishes, ask /retrieve from the latest topic samples.
+    };
+    // The second contact lasts from 3.75 s to 4.8 s (the sim touches from 25%
+    // to 60% of each 3 s cycle): ask /retrieve from the latest topic samples then.
+    collect(&mut got, 4.1);
     let r = retrieve(&mut p, req("vision", "touch+audio", 3));
     assert!(r.success, "{}", r.message);
     assert_eq!(r.result.matches.len(), 3);
@@ -161,6 +165,7 @@ fn sensors_to_results_and_retrieve() {
     assert_eq!(r.result.matches[0].object_id, "steel_pan");
     assert!(r.result.matches[0].vision.width > 0 && !r.result.matches[0].audio.data.is_empty(), "samples were asked for");
     assert!(r.result.matches[0].touch.data.is_empty(), "only retrieval modalities are sent back");
+    collect(&mut got, 6.0);
     sim.join().unwrap();
 
     let kinds: Vec<String> = got.iter().map(|r| format!("{}->{}", r.query, r.retrieval)).collect();
@@ -232,6 +237,9 @@ fn enroll_then_restart_keeps_objects() {
         }
         ids.dedup();
         assert_eq!(ids.len(), 6, "distinct gallery ids {ids:?}");
+        let r = retrieve(&mut p, RetrieveRequest { include_samples: true, k: 5, ..queries[1].1.clone() });
+        assert!(r.success, "{}", r.message);
+        assert!(r.result.matches.iter().all(|m| m.vision.width == 128 && m.touch.width == 128 && m.audio.data.is_empty()));
         for (name, q) in &queries {
             let r = retrieve(&mut p, q.clone());
             assert!(r.success, "{}", r.message);
@@ -378,6 +386,17 @@ fn cyclone_dds_peer() {
     let r3 = resp(3);
     assert_eq!(r3["success"], false);
     assert!(r3["message"].as_str().unwrap().contains("unknown modality"), "{r3}");
+    // The matches' stored samples: a fragmented reliable reply (5 x (128x128 rgb8
+    // vision + 1 s of 44.1 kHz S16LE audio), about 0.7 MB), and replies after it.
+    let r4 = resp(4);
+    assert_eq!(r4["success"], true, "{r4}");
+    let sizes = r4["sample_bytes"].as_array().unwrap();
+    assert_eq!(sizes.len(), 5, "{r4}");
+    for s in sizes {
+        assert_eq!(s, &serde_json::json!([128 * 128 * 3, 0, 88_200]), "{r4}");
+    }
+    let r6 = resp(6);
+    assert_eq!((r6["matches"][0].as_str(), &r6["sample_bytes"][0]), (Some("glass_bottle"), &serde_json::json!([0, 128 * 128 * 3, 0])), "{r6}");
 }
 
 fn main() {

@@ -36,15 +36,16 @@ pub fn run(a: NodeArgs) -> anyhow::Result<()> {
 }
 
 /// A minimal stderr logger: `vat_cmr` messages at RUST_LOG's level (default
-/// info), everything else (RustDDS, ros2-client) at warn.
-struct StderrLog(log::LevelFilter);
+/// info), everything else (RustDDS, ros2-client) at VAT_CMR_DDS_LOG's
+/// (default error: RustDDS warns about every datagram over 1500 bytes).
+struct StderrLog(log::LevelFilter, log::LevelFilter);
 
 impl log::Log for StderrLog {
     fn enabled(&self, m: &log::Metadata) -> bool {
         if m.target().starts_with("vat_cmr") {
             m.level() <= self.0
         } else {
-            m.level() <= log::Level::Warn
+            m.level() <= self.1
         }
     }
     fn log(&self, r: &log::Record) {
@@ -56,15 +57,18 @@ impl log::Log for StderrLog {
 }
 
 pub fn init_logging() {
-    let level = match std::env::var("RUST_LOG").unwrap_or_default().as_str() {
+    let parse = |var: &str, default| match std::env::var(var).unwrap_or_default().as_str() {
         "trace" => log::LevelFilter::Trace,
         "debug" => log::LevelFilter::Debug,
+        "info" => log::LevelFilter::Info,
         "warn" => log::LevelFilter::Warn,
         "error" => log::LevelFilter::Error,
         "off" => log::LevelFilter::Off,
-        _ => log::LevelFilter::Info,
+        _ => default,
     };
-    if log::set_boxed_logger(Box::new(StderrLog(level))).is_ok() {
+    let level = parse("RUST_LOG", log::LevelFilter::Info);
+    let dds = parse("VAT_CMR_DDS_LOG", log::LevelFilter::Error);
+    if log::set_boxed_logger(Box::new(StderrLog(level, dds))).is_ok() {
         log::set_max_level(log::LevelFilter::Trace);
     }
 }

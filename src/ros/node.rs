@@ -109,10 +109,7 @@ impl Shared {
             let r = match m {
                 Modality::Vision => slots.latest_vision(now, age).map(|v| inputs.vision = Some(v)),
                 Modality::Touch => slots.latest_touch(now, age).map(|v| inputs.touch = Some(v)),
-                Modality::Audio => {
-                    let window = (p.audio_window_s * slots.audio.sample_rate_hz as f64) as usize;
-                    slots.latest_audio(now, age, window).map(|v| inputs.audio = Some(v))
-                }
+                Modality::Audio => slots.latest_audio(now, age, p.audio_window_s).map(|v| inputs.audio = Some(v)),
             };
             if let Err(e) = r {
                 log::debug!("{}: {e}", config.name());

@@ -118,7 +118,7 @@ pub const PARAMS: &[ParamDecl] = &[
     decl!("vision_configuration", ParamValue::Str("vision->touch+audio".into()), "Retrieved from the camera at vision_rate_hz; empty disables."),
     decl!("vision_rate_hz", ParamValue::Double(1.0), "Cap on continuous vision retrievals per second (0 disables)."),
     decl!("include_samples", ParamValue::Bool(false), "Continuous results on ~/retrieval carry the matches' stored samples."),
-    decl!("touch_onset_threshold", ParamValue::Double(0.03), "Contact onset: mean absolute difference from the resting background (0..1)."),
+    decl!("touch_onset_threshold", ParamValue::Double(0.012), "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031."),
     decl!("touch_background_alpha", ParamValue::Double(0.05), "Adaptation rate of the tactile resting background while not in contact."),
     decl!("audio_onset_ratio", ParamValue::Double(6.0), "Impact onset: short-term energy over the background energy."),
     decl!("audio_onset_min_rms", ParamValue::Double(0.01), "Impact onset: minimum short-term RMS (full scale 1.0)."),

@@ -34,9 +34,8 @@ pub fn gather(
                 out.touch = Some(if touch.is_empty() { slots.latest_touch(now, max_age)? } else { sample::image_from_msg(touch).map_err(|e| input("touch", e))? })
             }
             Modality::Audio => {
-                let window = (params.audio_window_s * params.audio_sample_rate_hz as f64) as usize;
                 out.audio = Some(if audio.is_empty() {
-                    slots.latest_audio(now, max_age, window)?
+                    slots.latest_audio(now, max_age, params.audio_window_s)?
                 } else {
                     let a = sample::audio_from_clip(audio).map_err(|e| input("audio", e))?;
                     let window = (params.audio_window_s * a.sample_rate_hz as f64) as usize;

@@ -132,15 +132,22 @@ impl Slots {
 
     /// The latest audio: the newest /audio_clip, or `window` samples of the ring
     /// from its newest impact onset (or from the onset found in the held audio).
-    pub fn latest_audio(&self, now: Instant, max_age: Duration, window: usize) -> Result<AudioSamples, EngineError> {
+    /// The latest audio: `window_s` seconds (at the source's own rate) from
+    /// the newest clip on /audio_clip, or from the last impact onset in the
+    /// /audio ring, whichever is newer.
+    pub fn latest_audio(&self, now: Instant, max_age: Duration, window_s: f64) -> Result<AudioSamples, EngineError> {
         let ring_fresh = self.audio.last_at.filter(|t| Self::fresh(*t, now, max_age));
         let clip_fresh = self.clip.as_ref().filter(|c| Self::fresh(c.at, now, max_age));
+        let samples = |rate: u32| (window_s * rate as f64) as usize;
         match (clip_fresh, ring_fresh) {
-            (Some(c), r) if r.is_none_or(|r| c.at >= r) => Ok(crop_at_onset(&c.value, window)),
-            (_, Some(_)) if !self.audio.is_empty() => match self.last_audio_onset.and_then(|o| self.audio.window(o, window)) {
-                Some(w) => Ok(w),
-                None => Ok(crop_at_onset(&self.audio.all(), window)),
-            },
+            (Some(c), r) if r.is_none_or(|r| c.at >= r) => Ok(crop_at_onset(&c.value, samples(c.value.sample_rate_hz))),
+            (_, Some(_)) if !self.audio.is_empty() => {
+                let window = samples(self.audio.sample_rate_hz);
+                match self.last_audio_onset.and_then(|o| self.audio.window(o, window)) {
+                    Some(w) => Ok(w),
+                    None => Ok(crop_at_onset(&self.audio.all(), window)),
+                }
+            }
             _ => Err(EngineError::MissingInput(Modality::Audio.name())),
         }
     }
@@ -179,12 +186,25 @@ mod tests {
         let s = Slots::new(16000, 2.0);
         let now = Instant::now();
         assert!(matches!(s.latest_vision(now, Duration::from_secs(1)), Err(EngineError::MissingInput("vision"))));
-        assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 100), Err(EngineError::MissingInput("audio"))));
+        assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 1.0), Err(EngineError::MissingInput("audio"))));
         let mut s = s;
         let img = Image { width: 1, height: 1, encoding: "rgb8".into(), step: 3, data: vec![1, 2, 3], ..Default::default() };
         s.touch = Some(Stamped { at: now, value: img });
         assert!(s.latest_touch(now, Duration::from_secs(1)).is_ok());
         let later = now + Duration::from_secs(3);
         assert!(matches!(s.latest_touch(later, Duration::from_secs(1)), Err(EngineError::MissingInput("touch"))));
+    }
+
+    #[test]
+    fn audio_window_is_in_seconds_at_the_clips_own_rate() {
+        // /audio is configured for 16 kHz but a 44.1 kHz clip arrives on /audio_clip:
+        // the query is 0.5 s of the clip, not 0.5 s worth of 16 kHz samples.
+        let mut s = Slots::new(16000, 2.0);
+        let now = Instant::now();
+        let samples: Vec<f32> = (0..88_200).map(|i| if i < 100 { 0.0 } else { ((i as f32) * 0.05).sin() * 0.5 }).collect();
+        s.clip = Some(Stamped { at: now, value: AudioSamples { sample_rate_hz: 44_100, samples } });
+        let a = s.latest_audio(now, Duration::from_secs(1), 0.5).unwrap();
+        assert_eq!(a.sample_rate_hz, 44_100);
+        assert_eq!(a.samples.len(), 22_050);
     }
 }
