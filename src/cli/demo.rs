@@ -28,6 +28,10 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     if std::env::var_os("RUST_LOG").is_none() {
         std::env::set_var("RUST_LOG", "warn");
     }
+    // ros2-client logs an error when the demo's node stops its spinner at exit.
+    if std::env::var_os("VAT_CMR_DDS_LOG").is_none() {
+        std::env::set_var("VAT_CMR_DDS_LOG", "off");
+    }
     super::node::init_logging();
     let args = RosArgs::default();
     let mut params = NodeParams::resolve(&args)?;
