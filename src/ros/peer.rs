@@ -14,6 +14,9 @@ use super::qos::reliable_qos;
 use super::topics::{self, resolved};
 use crate::wire::{EnrollRequest, EnrollResponse, RetrievalResult, RetrieveRequest, RetrieveResponse};
 
+/// Extra wait after a service is matched (see [`Peer::wait_for_service`]).
+const SERVICE_SETTLE: Duration = Duration::from_millis(300);
+
 pub struct Peer {
     pub args: RosArgs,
     node: Node,
@@ -76,9 +79,17 @@ impl Peer {
             .map_err(dds("/enroll client"))
     }
 
-    /// Waits (up to `timeout`) until `client`'s server is matched.
+    /// Waits (up to `timeout`) until `client`'s server is matched, then a
+    /// moment more: discovery is symmetric but not simultaneous, and the
+    /// server's reply writer matches our reply reader a little after we see
+    /// its endpoints; a request sent in between is answered into the void
+    /// (volatile replies), which under load showed up as a lost first call.
     pub fn wait_for_service<Req: ros2_client::Message + 'static, Resp: ros2_client::Message + 'static>(&self, client: &Client<Req, Resp>, timeout: Duration) -> bool {
-        with_timeout(client.wait_for_service(&self.node), timeout).is_some()
+        let matched = with_timeout(client.wait_for_service(&self.node), timeout).is_some();
+        if matched {
+            std::thread::sleep(SERVICE_SETTLE);
+        }
+        matched
     }
 
     /// Waits (up to `timeout`) until `publisher` has a matched reader.
