@@ -6,7 +6,7 @@
 //! pipeline (`retrieval`), the stored gallery (`gallery`), dataset splits as
 //! the gallery and evaluation read them (`split`), the evaluation protocol
 //! (`eval`), the ROS 2 wire formats (`wire`) and rosbag2 reading and writing
-//! (`bag`), and the ROS 2 node (`ros`), the only module that talks DDS. The binary (`src/main.rs`) turns
+//! (`bag`), offline replay of bags through the pipeline (`replay`), and the ROS 2 node (`ros`), the only module that talks DDS. The binary (`src/main.rs`) turns
 //! its errors into exit codes in one place.
 
 pub mod bag;
@@ -15,6 +15,7 @@ pub mod dataset;
 pub mod eval;
 pub mod gallery;
 pub mod preprocess;
+pub mod replay;
 pub mod retrieval;
 pub mod ros;
 pub mod split;

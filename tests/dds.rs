@@ -322,6 +322,56 @@ fn bad_input_keeps_serving() {
     drop(node);
 }
 
+/// `bag play` of a recording into a running node gives the answers `bag eval
+/// --trigger onset` gives offline on the same bag (contact and impact onsets).
+fn bag_play_gives_the_bag_eval_answers() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("rec");
+    let bin = env!("CARGO_BIN_EXE_vat-cmr");
+    let ok = |c: &mut Command| {
+        let out = c.output().unwrap();
+        assert!(out.status.success(), "{c:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    ok(Command::new(bin).args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let jsonl = dir.path().join("eval.jsonl");
+    let configs = ["--config", "touch->vision+audio", "--config", "audio->vision+touch"];
+    ok(Command::new(bin).args(["bag", "eval"]).arg(&bag).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
+    let offline: Vec<(String, String)> = std::fs::read_to_string(&jsonl)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["configuration"].as_str().unwrap().to_string(), v["object_ids"][0].as_str().unwrap().to_string())
+        })
+        .collect();
+    assert_eq!(offline.len(), 6, "3 contacts and 3 impacts: {offline:?}");
+
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=0.0"]);
+    let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
+    let n_messages = b.messages().count() as u64;
+    let player = std::thread::spawn(move || {
+        let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
+        vat_cmr::ros::bag_play::play(&mut pp, &b, &Default::default(), &AtomicBool::new(false)).unwrap()
+    });
+    let mut live: Vec<(String, String)> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(25) && live.len() < offline.len() {
+        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
+            live.push((format!("{}->{}", r.query, r.retrieval), r.matches[0].object_id.clone()));
+        }
+    }
+    let summary = player.join().unwrap();
+    assert_eq!((summary.published, summary.skipped.len()), (n_messages, 0), "{summary:?}");
+    eprintln!("    offline {offline:?}\n    live    {live:?}");
+    let by = |v: &[(String, String)], c: &str| v.iter().filter(|(k, _)| k == c).map(|(_, o)| o.clone()).collect::<Vec<_>>();
+    for c in ["touch->vision+audio", "audio->vision+touch"] {
+        assert_eq!(by(&live, c), by(&offline, c), "{c}");
+    }
+}
+
 /// Namespace and remaps: the node under /robot with its camera remapped.
 fn namespace_and_remap() {
     let g = gallery_arg(shared_gallery().to_str().unwrap());
@@ -405,9 +455,10 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 5] = [
+    let tests: [(&str, fn()); 6] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
+        ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),

@@ -1,6 +1,7 @@
 //! Command-line surface: one clap subcommand per area, each in its own file.
 //! Arguments are parsed and validated here; the work is done by the library.
 
+mod bag;
 mod call;
 mod dataset;
 mod demo;
@@ -28,6 +29,9 @@ pub enum Command {
     Gallery(gallery::GalleryCommand),
     /// Evaluate MAP@k and mAP (test queries, train gallery) for every served configuration.
     Eval(eval::EvalArgs),
+    /// Recorded rosbag2 bags: offline evaluation, replay into a node, simulated recordings.
+    #[command(subcommand)]
+    Bag(bag::BagCommand),
     /// Run the ROS 2 node (ROS 2 arguments: --params-file F --ros-args -r a:=b -p n:=v).
     Node(node::NodeArgs),
     /// Publish simulated camera, tactile and microphone streams of objects.
@@ -44,6 +48,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Dataset(cmd) => dataset::run(cmd),
         Command::Gallery(cmd) => gallery::run(cmd),
         Command::Eval(args) => eval::run(args),
+        Command::Bag(cmd) => bag::run(cmd),
         Command::Node(args) => node::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Call(cmd) => call::run(cmd),

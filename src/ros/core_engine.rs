@@ -96,6 +96,16 @@ impl Engine for CoreEngine {
         self.gallery.lock().map(|g| g.len()).unwrap_or(0)
     }
 
+    fn object_counts(&self) -> std::collections::BTreeMap<String, usize> {
+        let mut out = std::collections::BTreeMap::new();
+        if let Ok(g) = self.gallery.lock() {
+            for e in g.entries() {
+                *out.entry(e.object_id.clone()).or_insert(0) += 1;
+            }
+        }
+        out
+    }
+
     fn configurations(&self) -> Vec<QueryConfig> {
         self.bundles.configurations().iter().filter_map(|c| QueryConfig::parse(&c.name()).ok()).collect()
     }

@@ -161,6 +161,9 @@ pub trait Engine: Send + Sync {
     /// Number of gallery entries.
     fn gallery_len(&self) -> usize;
 
+    /// Gallery entries per object id (the relevant-item counts for MAP).
+    fn object_counts(&self) -> std::collections::BTreeMap<String, usize>;
+
     /// Configurations the engine serves.
     fn configurations(&self) -> Vec<QueryConfig>;
 

@@ -3,6 +3,7 @@
 //! latest-sample slots, onset detection, request handling and the engines are
 //! plain Rust beside them. The engine is the retrieval core (`core_engine`).
 
+pub mod bag_play;
 pub mod core_engine;
 pub mod engine;
 pub mod netns;

@@ -123,7 +123,7 @@ impl Shared {
         let now = Instant::now();
         let header = msg.header().clone();
         let decoded_check = match &msg {
-            VisionMsg::Raw(i) => sample::image_from_msg(i).map(|_| ()),
+            VisionMsg::Raw(i) => sample::check_image(i),
             VisionMsg::Compressed(_) => Ok(()),
         };
         if let Err(e) = decoded_check {
@@ -266,20 +266,19 @@ impl Shared {
     }
 
     fn on_audio_info(&self, info: AudioInfo) {
-        let enc = match info.sample_format.to_ascii_uppercase().as_str() {
-            "S16LE" | "S16" => "S16LE",
-            "F32LE" | "F32" => "F32LE",
-            other => {
-                log::warn!("audio_info ignored: unsupported sample_format `{other}`");
-                return;
+        match sample::audio_format_from_info(&info) {
+            Some(f) => {
+                if let Ok(mut t) = self.triggers.lock() {
+                    t.audio_format = f;
+                }
             }
-        };
-        if info.channels == 0 || info.sample_rate == 0 || !info.coding_format.is_empty() && info.coding_format.to_ascii_lowercase() != "pcm" && info.coding_format.to_ascii_lowercase() != "wave" {
-            log::warn!("audio_info ignored: {} channels at {} Hz, coding `{}`", info.channels, info.sample_rate, info.coding_format);
-            return;
-        }
-        if let Ok(mut t) = self.triggers.lock() {
-            t.audio_format = (info.channels, info.sample_rate, enc.to_string());
+            None => log::warn!(
+                "audio_info ignored: {} channels at {} Hz, format `{}`, coding `{}`",
+                info.channels,
+                info.sample_rate,
+                info.sample_format,
+                info.coding_format
+            ),
         }
     }
 }

@@ -42,8 +42,8 @@ pub enum SampleError {
     AudioFormat { channels: u8, sample_rate: u32 },
 }
 
-/// Decodes a raw image message to RGB8.
-pub fn image_from_msg(img: &Image) -> Result<RgbFrame, SampleError> {
+/// The layout of a raw image message: (channels, RGB order, row bytes, step), checked.
+fn layout(img: &Image) -> Result<(usize, [usize; 3], usize, usize), SampleError> {
     let (w, h) = (img.width, img.height);
     if w == 0 || h == 0 {
         return Err(SampleError::ZeroSize { width: w, height: h });
@@ -62,6 +62,18 @@ pub fn image_from_msg(img: &Image) -> Result<RgbFrame, SampleError> {
     if step < row || img.data.len() != expected {
         return Err(SampleError::Length { got: img.data.len(), expected, step: img.step, height: h, channels });
     }
+    Ok((channels, order, row, step))
+}
+
+/// Checks a raw image message without decoding it (what `image_from_msg` would refuse).
+pub fn check_image(img: &Image) -> Result<(), SampleError> {
+    layout(img).map(|_| ())
+}
+
+/// Decodes a raw image message to RGB8.
+pub fn image_from_msg(img: &Image) -> Result<RgbFrame, SampleError> {
+    let (channels, order, row, step) = layout(img)?;
+    let (w, h) = (img.width, img.height);
     let mut rgb = Vec::with_capacity(w as usize * h as usize * 3);
     for y in 0..h as usize {
         let line = &img.data[y * step..y * step + row];
@@ -124,6 +136,21 @@ pub fn audio_from_pcm(data: &[u8], encoding: &str, channels: u8, sample_rate: u3
         samples.push(v);
     }
     Ok(AudioSamples { sample_rate_hz: sample_rate, samples })
+}
+
+/// The PCM format an audio_info announces: (channels, rate, `S16LE`|`F32LE`),
+/// or None for a format the node cannot decode.
+pub fn audio_format_from_info(info: &crate::wire::AudioInfo) -> Option<(u8, u32, String)> {
+    let enc = match info.sample_format.to_ascii_uppercase().as_str() {
+        "S16LE" | "S16" => "S16LE",
+        "F32LE" | "F32" => "F32LE",
+        _ => return None,
+    };
+    let coding = info.coding_format.to_ascii_lowercase();
+    if info.channels == 0 || info.sample_rate == 0 || !(coding.is_empty() || coding == "pcm" || coding == "wave") {
+        return None;
+    }
+    Some((info.channels, info.sample_rate, enc.to_string()))
 }
 
 pub fn audio_from_clip(clip: &AudioClip) -> Result<AudioSamples, SampleError> {

@@ -138,82 +138,158 @@ fn stamped(img: &Image, stamp: Time) -> Image {
     i
 }
 
-/// Publishes until `stop` or the duration; records the truth per stamp.
-pub fn run(pubs: &SimPublishers, o: &SimOptions, stop: &AtomicBool, truth: Option<&Truth>) -> Result<(), NodeError> {
-    let cat = dataset::catalogue();
-    let objects: Vec<&dataset::Object> = o
-        .objects
-        .iter()
-        .map(|id| cat.iter().find(|c| c.id == id).ok_or_else(|| NodeError::Config { name: "object", message: format!("unknown object `{id}`") }))
-        .collect::<Result<_, _>>()?;
-    let start = Instant::now();
-    let mut cycle_no = 0u64;
-    let mut next_cam = 0.0f64;
-    let mut next_tac = 0.0f64;
-    let mut next_audio = 0.0f64;
-    let mut next_info = 0.0f64;
-    let mut audio_pos = 0usize; // sample position within the cycle
-    let mut noise = crate::dataset::rng::Rng::keyed(&[o.seed, 99]);
-    let chunk = (o.chunk_s * o.sample_rate_hz as f64) as usize;
-    let impact_at = (0.45 * o.period_s * o.sample_rate_hz as f64) as usize;
-    let mut cur = render(objects[0], o, 0);
-    if let Some(t) = truth {
-        t.lock().unwrap().push((now_stamp().as_nanos(), cur.object.clone()));
+/// One message of the simulated streams, `t_s` seconds after the start.
+#[derive(Clone, Debug)]
+pub enum SimMessage {
+    Camera(Image),
+    Tactile(Image),
+    Audio(AudioData),
+    AudioInfo(AudioInfo),
+    /// The object shown from now on (ground truth).
+    Truth(String),
+}
+
+/// The simulated streams as a time-ordered sequence (no clock, no DDS):
+/// `sim` publishes it in real time, `bag record-sim` writes it to a bag.
+/// Image header stamps are `start_ns + t`.
+pub struct SimStream {
+    catalogue: Vec<dataset::Object>,
+    /// Catalogue indices of the objects shown, in turn.
+    objects: Vec<usize>,
+    o: SimOptions,
+    start_ns: i64,
+    cycle_no: u64,
+    next_cam: f64,
+    next_tac: f64,
+    next_audio: f64,
+    next_info: f64,
+    audio_pos: usize,
+    noise: crate::dataset::rng::Rng,
+    chunk: usize,
+    impact_at: usize,
+    cur: Cycle,
+    pending: std::collections::VecDeque<(f64, SimMessage)>,
+}
+
+impl SimStream {
+    pub fn new(o: &SimOptions, start_ns: i64) -> Result<SimStream, NodeError> {
+        let catalogue = dataset::catalogue();
+        let objects: Vec<usize> = o
+            .objects
+            .iter()
+            .map(|id| catalogue.iter().position(|c| c.id == id).ok_or_else(|| NodeError::Config { name: "object", message: format!("unknown object `{id}`") }))
+            .collect::<Result<_, _>>()?;
+        if objects.is_empty() {
+            return Err(NodeError::Config { name: "object", message: "no objects to simulate".into() });
+        }
+        let cur = render(&catalogue[objects[0]], o, 0);
+        let mut pending = std::collections::VecDeque::new();
+        pending.push_back((0.0, SimMessage::Truth(cur.object.clone())));
+        Ok(SimStream {
+            catalogue,
+            objects,
+            o: o.clone(),
+            start_ns,
+            cycle_no: 0,
+            next_cam: 0.0,
+            next_tac: 0.0,
+            next_audio: 0.0,
+            next_info: 0.0,
+            audio_pos: 0,
+            noise: crate::dataset::rng::Rng::keyed(&[o.seed, 99]),
+            chunk: (o.chunk_s * o.sample_rate_hz as f64) as usize,
+            impact_at: (0.45 * o.period_s * o.sample_rate_hz as f64) as usize,
+            cur,
+            pending,
+        })
     }
-    loop {
-        let t = start.elapsed().as_secs_f64();
-        if stop.load(Ordering::Relaxed) || o.duration_s.is_some_and(|d| t >= d) {
-            return Ok(());
+
+    fn stamp(&self, t: f64) -> Time {
+        Time::from_nanos(self.start_ns + (t * 1e9) as i64)
+    }
+}
+
+impl Iterator for SimStream {
+    type Item = (f64, SimMessage);
+
+    fn next(&mut self) -> Option<(f64, SimMessage)> {
+        if let Some(m) = self.pending.pop_front() {
+            return Some(m);
+        }
+        let o = &self.o;
+        // the earliest due stream, in a fixed order on ties
+        let t = self.next_cam.min(self.next_tac).min(self.next_audio).min(self.next_info);
+        if o.duration_s.is_some_and(|d| t >= d) {
+            return None;
         }
         let c = (t / o.period_s) as u64;
-        if c != cycle_no {
-            cycle_no = c;
-            let obj = objects[(c as usize) % objects.len()];
-            cur = render(obj, o, c / objects.len() as u64);
-            audio_pos = 0;
-            if let Some(tr) = truth {
-                tr.lock().unwrap().push((now_stamp().as_nanos(), cur.object.clone()));
-            }
+        if c != self.cycle_no {
+            self.cycle_no = c;
+            let obj = &self.catalogue[self.objects[(c as usize) % self.objects.len()]];
+            self.cur = render(obj, o, c / self.objects.len() as u64);
+            self.audio_pos = 0;
+            self.pending.push_back((t, SimMessage::Truth(self.cur.object.clone())));
         }
         let in_cycle = t - c as f64 * o.period_s;
-        if t >= next_cam {
-            next_cam += 1.0 / o.camera_hz;
-            if let Err(e) = pubs.camera.publish(stamped(&cur.vision, now_stamp())) {
-                log::warn!("camera publish: {e:?}");
-            }
-        }
-        if t >= next_tac {
-            next_tac += 1.0 / o.tactile_hz;
+        let msg = if t == self.next_cam {
+            self.next_cam += 1.0 / o.camera_hz;
+            SimMessage::Camera(stamped(&self.cur.vision, self.stamp(t)))
+        } else if t == self.next_tac {
+            self.next_tac += 1.0 / o.tactile_hz;
             let touching = in_cycle >= 0.25 * o.period_s && in_cycle < 0.6 * o.period_s;
-            let img = if touching { &cur.contact } else { &cur.rest };
-            if let Err(e) = pubs.tactile.publish(stamped(img, now_stamp())) {
-                log::warn!("tactile publish: {e:?}");
-            }
-        }
-        if t >= next_info {
-            next_info += 1.0;
-            let info = AudioInfo { channels: 1, sample_rate: o.sample_rate_hz, sample_format: "S16LE".into(), bitrate: 0, coding_format: "pcm".into() };
-            let _ = pubs.info.publish(info);
-        }
-        if t >= next_audio {
-            next_audio += o.chunk_s;
-            let samples: Vec<f32> = (audio_pos..audio_pos + chunk)
+            let img = if touching { &self.cur.contact } else { &self.cur.rest };
+            SimMessage::Tactile(stamped(img, self.stamp(t)))
+        } else if t == self.next_info {
+            self.next_info += 1.0;
+            SimMessage::AudioInfo(AudioInfo { channels: 1, sample_rate: o.sample_rate_hz, sample_format: "S16LE".into(), bitrate: 0, coding_format: "pcm".into() })
+        } else {
+            self.next_audio += o.chunk_s;
+            let (cur, impact_at, noise) = (&self.cur, self.impact_at, &mut self.noise);
+            let samples: Vec<f32> = (self.audio_pos..self.audio_pos + self.chunk)
                 .map(|i| {
                     let imp = if i >= impact_at { cur.audio.get(i - impact_at).copied().unwrap_or(0.0) } else { 0.0 };
                     imp + 0.0005 * noise.noise()
                 })
                 .collect();
-            audio_pos += chunk;
-            if let Err(e) = pubs.audio.publish(AudioData { data: pcm_s16le(&samples) }) {
-                log::warn!("audio publish: {e:?}");
-            }
+            self.audio_pos += self.chunk;
+            SimMessage::Audio(AudioData { data: pcm_s16le(&samples) })
+        };
+        self.pending.push_back((t, msg));
+        self.pending.pop_front()
+    }
+}
+
+/// Publishes until `stop` or the duration, in real time; records the truth per stamp.
+pub fn run(pubs: &SimPublishers, o: &SimOptions, stop: &AtomicBool, truth: Option<&Truth>) -> Result<(), NodeError> {
+    let start = Instant::now();
+    let start_ns = now_stamp().as_nanos();
+    for (t, msg) in SimStream::new(o, start_ns)? {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
         }
-        let next = next_cam.min(next_tac).min(next_audio);
-        let wait = next - start.elapsed().as_secs_f64();
+        let wait = t - start.elapsed().as_secs_f64();
         if wait > 0.0 {
-            std::thread::sleep(Duration::from_secs_f64(wait.min(0.05)));
+            std::thread::sleep(Duration::from_secs_f64(wait));
+        }
+        let r = match msg {
+            SimMessage::Camera(i) => pubs.camera.publish(i).map_err(|e| format!("{e:?}")),
+            SimMessage::Tactile(i) => pubs.tactile.publish(i).map_err(|e| format!("{e:?}")),
+            SimMessage::Audio(a) => pubs.audio.publish(a).map_err(|e| format!("{e:?}")),
+            SimMessage::AudioInfo(i) => pubs.info.publish(i).map_err(|e| format!("{e:?}")),
+            SimMessage::Truth(id) => {
+                if let Some(tr) = truth {
+                    if let Ok(mut v) = tr.lock() {
+                        v.push((start_ns + (t * 1e9) as i64, id));
+                    }
+                }
+                Ok(())
+            }
+        };
+        if let Err(e) = r {
+            log::warn!("sim publish: {e}");
         }
     }
+    Ok(())
 }
 
 /// The object shown at `stamp_ns`.

@@ -130,8 +130,6 @@ impl Slots {
         sample::image_from_msg(&s.value).map_err(|e| EngineError::Input(format!("latest tactile frame: {e}")))
     }
 
-    /// The latest audio: the newest /audio_clip, or `window` samples of the ring
-    /// from its newest impact onset (or from the onset found in the held audio).
     /// The latest audio: `window_s` seconds (at the source's own rate) from
     /// the newest clip on /audio_clip, or from the last impact onset in the
     /// /audio ring, whichever is newer.

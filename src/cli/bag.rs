@@ -1,0 +1,259 @@
+//! `vat-cmr bag eval|play|record-sim`: recorded rosbag2 bags offline
+//! (`eval`), replayed into a running node over DDS (`play`), and simulated
+//! recordings for people without hardware (`record-sim`).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
+use vat_cmr::replay::{self, truth, ReplayOptions, ReplayTopics, Trigger, Truth};
+use vat_cmr::ros::simulate::{SimMessage, SimOptions, SimStream};
+use vat_cmr::ros::{bag_play, core_engine::CoreEngine, peer::Peer, NodeParams, QueryConfig, RosArgs};
+use vat_cmr::wire::RetrievalResult;
+
+#[derive(Debug, clap::Subcommand)]
+pub enum BagCommand {
+    /// Run the retrieval pipeline over a bag offline (deterministic, as fast as possible).
+    Eval(EvalArgs),
+    /// Publish a bag over DDS with its original timing, like `ros2 bag play`.
+    Play(PlayArgs),
+    /// Write a bag of simulated sensor streams (with the ground truth on /vat_cmr/truth).
+    RecordSim(RecordSimArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// Bag directory (metadata.yaml + .mcap/.db3) or a single .mcap file.
+    pub bag: PathBuf,
+    #[arg(long, default_value = "onnx/models")]
+    pub models: String,
+    /// Gallery file (default: the default gallery, as the node uses).
+    #[arg(long, default_value = "")]
+    pub gallery: String,
+    /// Configurations (repeatable); default: the node's three continuous ones.
+    #[arg(long = "config")]
+    pub configs: Vec<String>,
+    /// `every` message of the query modality is a query, or only `onset`s (as the node live).
+    #[arg(long, default_value = "every")]
+    pub trigger: String,
+    /// Topic of the ground truth (std_msgs/msg/String object ids).
+    #[arg(long, default_value = "/vat_cmr/truth")]
+    pub truth_topic: String,
+    /// Ground truth from a CSV file of `time_ns,object_id` (log time) instead.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Matches per query (0: the node's top_k).
+    #[arg(long, default_value_t = 0)]
+    pub k: usize,
+    /// One JSON line per retrieval.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write the results as a rosbag2 MCAP bag of vat_cmr_msgs/msg/RetrievalResult.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Node parameters (audio format of /audio, onset thresholds, windows): ROS 2 params file.
+    #[arg(long)]
+    pub params_file: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PlayArgs {
+    pub bag: PathBuf,
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// FROM:=TO topic renames (repeatable).
+    #[arg(long)]
+    pub remap: Vec<String>,
+    /// Only these topics.
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RecordSimArgs {
+    /// Output bag directory (must not exist).
+    pub out: PathBuf,
+    /// Objects shown in turn, one per period.
+    #[arg(long, num_args = 1.., default_value = "steel_pan")]
+    pub objects: Vec<String>,
+    #[arg(long, default_value_t = 20.0)]
+    pub duration_s: f64,
+    #[arg(long, default_value_t = 3.0)]
+    pub period_s: f64,
+    #[arg(long, default_value_t = 30.0)]
+    pub camera_hz: f64,
+    #[arg(long, default_value_t = 30.0)]
+    pub tactile_hz: f64,
+    /// Camera size WxH.
+    #[arg(long, default_value = "640x480")]
+    pub camera_size: String,
+    #[arg(long, default_value_t = 44_100)]
+    pub sample_rate_hz: u32,
+    #[arg(long, default_value_t = 2026)]
+    pub seed: u64,
+    /// Generator split of the samples.
+    #[arg(long, default_value = "test")]
+    pub split: String,
+}
+
+pub fn run(cmd: BagCommand) -> anyhow::Result<()> {
+    match cmd {
+        BagCommand::Eval(a) => eval(a),
+        BagCommand::Play(a) => play(a),
+        BagCommand::RecordSim(a) => record_sim(a),
+    }
+}
+
+fn eval(a: EvalArgs) -> anyhow::Result<()> {
+    let mut ros = vec!["--ros-args".to_string()];
+    if let Some(f) = &a.params_file {
+        ros = vec!["--params-file".into(), f.display().to_string(), "--ros-args".into()];
+    }
+    let params = NodeParams::resolve(&RosArgs::parse(&ros)?)?;
+    let trigger = match a.trigger.as_str() {
+        "every" => Trigger::Every,
+        "onset" => Trigger::Onset,
+        other => anyhow::bail!("--trigger {other}: expected every or onset"),
+    };
+    let configs = if a.configs.is_empty() {
+        vec![params.touch_configuration.clone(), params.audio_configuration.clone(), params.vision_configuration.clone()]
+    } else {
+        a.configs.clone()
+    };
+    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| QueryConfig::parse(c)).collect::<Result<Vec<_>, _>>()?;
+    let truth = a.truth.as_ref().map(|f| Truth::read_csv(f)).transpose()?;
+    let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
+    let models = vat_cmr::bundle::resolve_models_dir(&a.models);
+    let engine = CoreEngine::open(&models, &a.gallery).context("loading the retrieval core")?;
+    let opts = ReplayOptions { configs, trigger, k: a.k, params, topics: ReplayTopics { truth: a.truth_topic.clone(), ..Default::default() } };
+    let mut out = match &a.out {
+        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)),
+        None => None,
+    };
+    let mut rec = match &a.record {
+        Some(p) => Some(BagWriter::create(p, WriteOptions::default()).with_context(|| format!("creating {}", p.display()))?),
+        None => None,
+    };
+    let mut sink_error: Option<anyhow::Error> = None;
+    let t0 = Instant::now();
+    let summary = replay::run(&bag, &engine, &opts, truth, &mut |r, o| {
+        if sink_error.is_some() {
+            return;
+        }
+        if let Some(w) = out.as_mut() {
+            if let Err(e) = serde_json::to_writer(&mut *w, r).map_err(anyhow::Error::from).and_then(|_| w.write_all(b"\n").map_err(Into::into)) {
+                sink_error = Some(e);
+            }
+        }
+        if let Some(b) = rec.as_mut() {
+            let header = vat_cmr::wire::Header { stamp: vat_cmr::wire::Time::from_nanos(r.stamp_ns), frame_id: String::new() };
+            let msg: RetrievalResult = vat_cmr::ros::services::result_msg(o, header);
+            if let Err(e) = b.write("/vat_cmr/retrieval", r.log_time_ns, &msg) {
+                sink_error = Some(e.into());
+            }
+        }
+    })?;
+    let wall = t0.elapsed().as_secs_f64();
+    if let Some(e) = sink_error {
+        return Err(e.context("writing the results"));
+    }
+    if let Some(mut w) = out {
+        w.flush()?;
+    }
+    if let Some(b) = rec {
+        b.finish()?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "wall_s": wall }))?);
+        return Ok(());
+    }
+    println!(
+        "{}: {} messages over {:.1} s of log time in {:.2} s ({:.0} messages/s, {:.1}x real time); decoded {}, skipped {}",
+        a.bag.display(),
+        summary.messages,
+        summary.bag_seconds,
+        wall,
+        summary.messages as f64 / wall.max(1e-9),
+        summary.bag_seconds / wall.max(1e-9),
+        summary.decode.decoded,
+        summary.decode.unknown_types.values().sum::<u64>() + summary.decode.malformed.values().sum::<u64>(),
+    );
+    println!("{:<24} {:>8} {:>8} {:>9} {:>8}", "configuration", "queries", "truth", "accuracy", format!("MAP@{}", summary.k));
+    for (c, s) in &summary.scores {
+        println!("{:<24} {:>8} {:>8} {:>9.3} {:>8.3}", c, s.queries, s.with_truth, s.accuracy, s.map_at_k);
+    }
+    for (why, n) in &summary.skipped_queries {
+        println!("skipped {n}: {why}");
+    }
+    Ok(())
+}
+
+fn play(a: PlayArgs) -> anyhow::Result<()> {
+    vat_cmr::ros::netns::enter_private_netns_if_asked()?;
+    super::node::init_logging();
+    let remaps = a
+        .remap
+        .iter()
+        .map(|r| r.split_once(":=").map(|(f, t)| (f.to_string(), t.to_string())).ok_or_else(|| anyhow::anyhow!("--remap {r}: expected FROM:=TO")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
+    let mut peer = Peer::new(&format!("vat_cmr_bag_play_{}", std::process::id()), RosArgs::default())?;
+    let o = bag_play::PlayOptions { rate: a.rate, looped: a.looped, remaps, topics: a.topics.clone(), ..Default::default() };
+    let s = bag_play::play(&mut peer, &bag, &o, &AtomicBool::new(false))?;
+    println!("published {} messages", s.published);
+    for (t, n) in &s.skipped {
+        println!("skipped {n} on {t}");
+    }
+    Ok(())
+}
+
+fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
+    let (w, h) = a
+        .camera_size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .filter(|(w, h)| *w > 0 && *h > 0)
+        .ok_or_else(|| anyhow::anyhow!("--camera-size {}: expected WxH", a.camera_size))?;
+    anyhow::ensure!(a.duration_s > 0.0 && a.period_s > 0.0 && a.camera_hz > 0.0 && a.tactile_hz > 0.0, "durations and rates must be positive");
+    let split = vat_cmr::dataset::Split::parse(&a.split).ok_or_else(|| anyhow::anyhow!("--split {}: expected train, val or test", a.split))?;
+    let o = SimOptions {
+        objects: a.objects.clone(),
+        seed: a.seed,
+        split,
+        camera_hz: a.camera_hz,
+        tactile_hz: a.tactile_hz,
+        period_s: a.period_s,
+        camera_size: (w, h),
+        sample_rate_hz: a.sample_rate_hz,
+        duration_s: Some(a.duration_s),
+        ..Default::default()
+    };
+    // Log times start at a fixed epoch (2026-01-01), so the same arguments give the same bag.
+    let start_ns: i64 = 1_767_225_600_000_000_000;
+    let stream = SimStream::new(&o, start_ns)?;
+    let mut b = BagWriter::create(&a.out, WriteOptions::default()).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut n = 0u64;
+    for (t, msg) in stream {
+        let at = (start_ns + (t * 1e9).round() as i64) as u64;
+        match msg {
+            SimMessage::Camera(i) => b.write("/camera/image_raw", at, &i)?,
+            SimMessage::Tactile(i) => b.write("/tactile/image_raw", at, &i)?,
+            SimMessage::Audio(x) => b.write("/audio", at, &x)?,
+            SimMessage::AudioInfo(x) => b.write("/audio_info", at, &x)?,
+            SimMessage::Truth(id) => b.write_cdr("/vat_cmr/truth", truth::TRUTH_TYPE, at, &truth::encode_string(&id))?,
+        }
+        n += 1;
+    }
+    let info = b.finish()?;
+    println!("{}: {n} messages, {} topics, {:.1} s", a.out.display(), info.topics_with_message_count.len(), a.duration_s);
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! `vat-cmr bag record-sim | eval` end to end, on bags this project writes and
+//! on the same recording re-written by an independent implementation (Python
+//! `rosbags`: its own CDR serializer and its own MCAP and sqlite3 writers).
+
+mod util;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
+    c.env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-replay-test-cache"));
+    c
+}
+
+fn run_ok(c: &mut Command) -> String {
+    let out = c.output().expect("run vat-cmr");
+    assert!(out.status.success(), "{c:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A synthetic gallery (2 train samples of each catalogue object) with the shipped models.
+fn gallery(dir: &Path) -> PathBuf {
+    let g = dir.join("gallery.db");
+    run_ok(bin().args(["gallery", "build", "--per-object", "2", "--out"]).arg(&g));
+    g
+}
+
+fn record(dir: &Path) -> PathBuf {
+    let bag = dir.join("sim_bag");
+    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args([
+        "--objects", "steel_pan", "ceramic_mug", "glass_bottle", "wood_bowl", "--duration-s", "12", "--camera-hz", "10", "--camera-size", "320x240",
+    ]));
+    bag
+}
+
+fn eval(bag: &Path, g: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let stdout = run_ok(bin().args(["bag", "eval"]).arg(bag).arg("--gallery").arg(g).arg("--out").arg(out).arg("--json").args(extra));
+    serde_json::from_str(&stdout).expect("--json summary")
+}
+
+fn score(s: &serde_json::Value, config: &str, field: &str) -> f64 {
+    s["summary"]["scores"][config][field].as_f64().unwrap_or_else(|| panic!("no {field} for {config} in {s}"))
+}
+
+/// The JSON lines without their timings.
+fn results(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("inference_ms");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn recorded_streams_are_retrieved_alike_from_our_bag_and_from_rosbags_rewrites() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = gallery(dir.path());
+    let ours = record(dir.path());
+    let jsonl = |name: &str| dir.path().join(format!("{name}.jsonl"));
+    let s = eval(&ours, &g, &jsonl("ours"), &["--trigger", "onset"]);
+    // 4 objects x 3 s: one contact and one impact each, vision at 1 Hz of log
+    // time (12 s of frames, 12 or 13 by float rounding of the last frame's time).
+    for (c, n) in [("touch->vision+audio", 4..=4), ("audio->vision+touch", 4..=4), ("vision->touch+audio", 12..=13)] {
+        assert!(n.contains(&(score(&s, c, "queries") as usize)), "{c}: {s}");
+        assert_eq!(score(&s, c, "with_truth"), score(&s, c, "queries"), "{c}: {s}");
+        assert!(score(&s, c, "accuracy") >= 0.75, "{c}: {s}");
+        assert!(score(&s, c, "map_at_k") >= 0.7, "{c}: {s}");
+    }
+    let lines: Vec<String> = std::fs::read_to_string(jsonl("ours")).unwrap().lines().map(String::from).collect();
+    assert_eq!(lines.len() as f64, ["touch->vision+audio", "audio->vision+touch", "vision->touch+audio"].iter().map(|c| score(&s, c, "queries")).sum::<f64>());
+    let first: serde_json::Value = serde_json::from_str(&lines[0]).unwrap();
+    assert_eq!(first["object_ids"].as_array().unwrap().len(), 5);
+    assert!(first["truth"].is_string() && first["stamp_ns"].as_i64().unwrap() > 0);
+
+    // The same recording, re-serialized and re-written by rosbags: the same retrievals.
+    for storage in ["mcap-zstd", "sqlite3"] {
+        let theirs = dir.path().join(format!("rosbags_{storage}"));
+        if util::run_fixture(&["rewrite", ours.to_str().unwrap(), theirs.to_str().unwrap(), storage]).is_none() {
+            return;
+        }
+        let t = eval(&theirs, &g, &jsonl(storage), &["--trigger", "onset"]);
+        assert_eq!(t["summary"]["scores"], s["summary"]["scores"], "{storage}");
+        assert_eq!(results(&jsonl(storage)), results(&jsonl("ours")), "{storage}: per-query results differ");
+    }
+}
+
+#[test]
+fn every_message_mode_truth_file_and_results_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = gallery(dir.path());
+    let bag = dir.path().join("one");
+    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "3", "--camera-hz", "5", "--tactile-hz", "5", "--camera-size", "160x120"]));
+    // Truth from a file overrides the topic: a wrong truth makes every answer wrong.
+    let truth = dir.path().join("truth.csv");
+    std::fs::write(&truth, "time_ns,object_id\n0,steel_pan\n").unwrap();
+    let rec = dir.path().join("results_bag");
+    let s = eval(&bag, &g, &dir.path().join("a.jsonl"), &["--config", "vision->touch", "--truth", truth.to_str().unwrap(), "--record", rec.to_str().unwrap()]);
+    assert_eq!(score(&s, "vision->touch", "queries") as usize, 15, "every camera frame is a query: {s}");
+    assert_eq!(score(&s, "vision->touch", "accuracy"), 0.0, "{s}");
+    let s = eval(&bag, &g, &dir.path().join("b.jsonl"), &["--config", "vision->touch"]);
+    assert_eq!(score(&s, "vision->touch", "accuracy"), 1.0, "{s}");
+    // The results bag opens in our reader and in rosbags.
+    let b = vat_cmr::bag::Bag::open(&rec).unwrap();
+    let msgs: Vec<_> = b.messages().collect::<Result<_, _>>().unwrap();
+    assert_eq!(msgs.len(), 15);
+    assert!(msgs.iter().all(|m| &*m.type_name == "vat_cmr_msgs/msg/RetrievalResult"));
+    let read = dir.path().join("read.json");
+    if util::run_fixture(&["read", rec.to_str().unwrap(), read.to_str().unwrap()]).is_some() {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(read).unwrap()).unwrap();
+        assert_eq!(v["message_count"], 15);
+        assert_eq!(v["messages"][0]["matches"][0][0], "iron_pot");
+    }
+}
+
+#[test]
+fn bad_arguments_and_bags_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = bin().args(["bag", "eval"]).arg(dir.path().join("nope")).output().unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("nope"), "{}", String::from_utf8_lossy(&missing.stderr));
+    let bad_truth = dir.path().join("t.csv");
+    std::fs::write(&bad_truth, "12,steel_pan\nnot a line\n").unwrap();
+    let out = bin().args(["bag", "eval", "x", "--truth"]).arg(&bad_truth).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(":2: expected `time_ns,object_id`"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = bin().args(["bag", "eval", "x", "--trigger", "sometimes"]).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("expected every or onset"));
+    let out = bin().args(["bag", "record-sim"]).arg(dir.path().join("r")).args(["--objects", "unicorn"]).output().unwrap();
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("unknown object `unicorn`"), "{}", String::from_utf8_lossy(&out.stderr));
+}
