@@ -18,7 +18,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 pub use decode::{DecodeStats, SensorMessages};
-pub use reader::{Bag, Messages, ReadOptions};
+pub use reader::{Bag, Messages, ReadAhead, ReadOptions};
 pub use writer::{BagWriter, WriteOptions};
 
 /// One serialized message as stored in a bag.

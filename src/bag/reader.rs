@@ -119,6 +119,13 @@ impl Bag {
         }
     }
 
+    /// [`Bag::messages`] read (and decompressed) on a background thread, up to
+    /// `ahead_bytes` of payload ahead of the consumer: reading overlaps with
+    /// whatever the caller does with each message (decoding, retrieval).
+    pub fn messages_read_ahead(&self, ahead_bytes: usize) -> ReadAhead {
+        ReadAhead::spawn(self.messages(), ahead_bytes)
+    }
+
     /// The messages of the types the node consumes, decoded; others are counted.
     pub fn sensor_messages(&self) -> SensorMessages<Messages> {
         SensorMessages::new(self.messages())
@@ -236,9 +243,81 @@ impl Iterator for Messages {
     }
 }
 
+/// Messages from a reader thread, in order; bounded by the payload bytes in flight.
+pub struct ReadAhead {
+    rx: std::sync::mpsc::Receiver<Result<RawMessage, BagError>>,
+    budget: std::sync::Arc<(std::sync::Mutex<usize>, std::sync::Condvar)>,
+    _reader: std::thread::JoinHandle<()>,
+}
+
+impl ReadAhead {
+    fn spawn(mut messages: Messages, ahead_bytes: usize) -> ReadAhead {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let budget = std::sync::Arc::new((std::sync::Mutex::new(0usize), std::sync::Condvar::new()));
+        let b = budget.clone();
+        let reader = std::thread::Builder::new()
+            .name("vat-cmr-bag-reader".into())
+            .spawn(move || {
+                for m in messages.by_ref() {
+                    let size = m.as_ref().map_or(0, |m| m.data.len());
+                    {
+                        let (lock, cv) = &*b;
+                        let Ok(mut in_flight) = lock.lock() else { return };
+                        while *in_flight > 0 && *in_flight + size > ahead_bytes {
+                            in_flight = match cv.wait(in_flight) {
+                                Ok(g) => g,
+                                Err(_) => return,
+                            };
+                        }
+                        *in_flight += size;
+                    }
+                    if tx.send(m).is_err() {
+                        return; // the consumer is gone
+                    }
+                }
+            })
+            .expect("spawning the bag reader thread");
+        ReadAhead { rx, budget, _reader: reader }
+    }
+}
+
+impl Iterator for ReadAhead {
+    type Item = Result<RawMessage, BagError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let m = self.rx.recv().ok()?;
+        let size = m.as_ref().map_or(0, |m| m.data.len());
+        let (lock, cv) = &*self.budget;
+        if let Ok(mut in_flight) = lock.lock() {
+            *in_flight = in_flight.saturating_sub(size);
+        }
+        cv.notify_one();
+        Some(m)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn read_ahead_yields_the_same_messages_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("b");
+        let mut w = crate::bag::BagWriter::create(&path, crate::bag::WriteOptions::default()).unwrap();
+        for i in 0..200u64 {
+            w.write("/audio", 1_000 + i, &crate::wire::AudioData { data: vec![i as u8; 1000 + i as usize] }).unwrap();
+        }
+        w.finish().unwrap();
+        let bag = Bag::open(&path).unwrap();
+        let direct: Vec<RawMessage> = bag.messages().collect::<Result<_, _>>().unwrap();
+        // a budget smaller than one message still makes progress
+        for ahead in [10, 64 * 1024, 1 << 30] {
+            let ahead: Vec<RawMessage> = bag.messages_read_ahead(ahead).collect::<Result<_, _>>().unwrap();
+            assert_eq!(ahead, direct);
+        }
+        assert_eq!(direct.len(), 200);
+    }
 
     #[test]
     fn readers_can_move_to_another_thread() {

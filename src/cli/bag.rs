@@ -61,6 +61,9 @@ pub struct EvalArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Only read and decode the bag (no models): the decoding throughput.
+    #[arg(long)]
+    pub decode_only: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -113,7 +116,46 @@ pub fn run(cmd: BagCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Payload read ahead of the pipeline (a few seconds of raw camera).
+const READ_AHEAD_BYTES: usize = 64 << 20;
+
+fn decode_only(bag: &Bag, path: &std::path::Path) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let mut it = vat_cmr::bag::SensorMessages::new(bag.messages_read_ahead(READ_AHEAD_BYTES));
+    let (mut n, mut bytes, mut first, mut last) = (0u64, 0u64, None, 0u64);
+    for m in it.by_ref() {
+        let m = m?;
+        n += 1;
+        first.get_or_insert(m.log_time_ns);
+        last = last.max(m.log_time_ns);
+        bytes += match &m.message {
+            vat_cmr::wire::SensorMessage::Image(i) => i.data.len(),
+            vat_cmr::wire::SensorMessage::CompressedImage(c) => c.data.len(),
+            vat_cmr::wire::SensorMessage::AudioData(x) => x.data.len(),
+            vat_cmr::wire::SensorMessage::AudioDataStamped(x) => x.audio.data.len(),
+            vat_cmr::wire::SensorMessage::AudioClip(x) => x.data.len(),
+            vat_cmr::wire::SensorMessage::AudioInfo(_) => 0,
+        } as u64;
+    }
+    let wall = t0.elapsed().as_secs_f64().max(1e-9);
+    let log_s = first.map_or(0.0, |f| (last - f) as f64 / 1e9);
+    println!(
+        "{}: decoded {n} messages ({:.0} MB of payload) over {log_s:.1} s of log time in {wall:.2} s: {:.0} messages/s, {:.0} MB/s, {:.1}x real time; skipped {}",
+        path.display(),
+        bytes as f64 / 1e6,
+        n as f64 / wall,
+        bytes as f64 / 1e6 / wall,
+        log_s / wall,
+        it.stats().skipped()
+    );
+    Ok(())
+}
+
 fn eval(a: EvalArgs) -> anyhow::Result<()> {
+    if a.decode_only {
+        let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
+        return decode_only(&bag, &a.bag);
+    }
     let mut ros = vec!["--ros-args".to_string()];
     if let Some(f) = &a.params_file {
         ros = vec!["--params-file".into(), f.display().to_string(), "--ros-args".into()];

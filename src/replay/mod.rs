@@ -380,7 +380,8 @@ pub fn run(
     let t = &opts.topics;
     let mut stats = DecodeStats::default();
     let (mut first, mut last) = (None, 0u64);
-    for raw in bag.messages() {
+    // Reading and decompressing overlap with the retrieval on a second thread.
+    for raw in bag.messages_read_ahead(64 << 20) {
         let raw = raw?;
         st.summary.messages += 1;
         first.get_or_insert(raw.log_time_ns);

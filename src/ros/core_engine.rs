@@ -38,7 +38,7 @@ impl CoreEngine {
                 log::info!("building the default gallery {} (once per model set)", path.display());
             }
             let t0 = Instant::now();
-            let g = default::open_default(&bundles, &|done, total| log::debug!("default gallery: {done}/{total}"))
+            let g = default::open_default(&bundles, &|done, total| log::info!("default gallery: encoded {done}/{total} samples"))
                 .map_err(|e| EngineError::Internal(format!("default gallery: {e}")))?;
             log::info!("default gallery {}: {} entries ({:.1} s)", path.display(), g.len(), t0.elapsed().as_secs_f64());
             g

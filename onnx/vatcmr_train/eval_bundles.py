@@ -1,0 +1,106 @@
+"""Evaluates exported bundles with onnxruntime, independently of the Rust core.
+
+The paper's protocol: test-split queries against the train split as the
+gallery, MAP@5 and full-ranking mAP (vatcmr.metrics) for every configuration
+the bundles serve, from the bundle files alone (bundle.json + ONNX) and the
+dataset's PNG/WAV files, preprocessed as the bundle contract says
+(vatcmr.data). The Rust `vat-cmr eval` must agree with it within 0.005.
+
+    python -m vatcmr_train.eval_bundles --data DIR --models onnx/models --out py.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vatcmr.data import load_image, prepare_audio, read_samples, read_wav, sample_paths
+from vatcmr.metrics import retrieval_map
+
+ORDER = ("vision", "touch", "audio")
+
+
+def side_mods(side: str):
+    return tuple(sorted(side.split("+"), key=ORDER.index))
+
+
+class Bundle:
+    def __init__(self, d: Path):
+        import onnxruntime as ort
+        self.manifest = json.loads((d / "bundle.json").read_text())
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = 1
+        sess = lambda f: ort.InferenceSession(str(d / f), so, providers=["CPUExecutionProvider"])
+        self.encoders = {m: sess(e["file"]) for m, e in self.manifest["encoders"].items()}
+        self.fusion = sess(self.manifest["fusion"]["file"])
+        self.pair = tuple(self.manifest["fusion"]["pair"])
+        self.projector = sess(self.manifest["projector"]["file"])
+
+    def inputs(self, data_dir, s, m):
+        e = self.manifest["encoders"][m]
+        p = sample_paths(data_dir, s)[m]
+        if m == "audio":
+            x, sr = read_wav(p)
+            n = e["input_shape"][2]
+            return prepare_audio(x, sr, e["sample_rate_hz"], n).reshape(1, 1, n)
+        size = e["input_shape"][2]
+        img = load_image(p, size).astype(np.float32) / 255.0
+        img = (img - np.asarray(e["mean"], np.float32)) / np.asarray(e["std"], np.float32)
+        return img.transpose(2, 0, 1)[None].astype(np.float32)
+
+    def run(self, sess, *xs):
+        names = [i.name for i in sess.get_inputs()]
+        return sess.run(None, dict(zip(names, xs)))[0]
+
+    def features(self, data_dir, samples, mods):
+        return {m: np.concatenate([self.run(self.encoders[m], self.inputs(data_dir, s, m)) for s in samples]) for m in mods}
+
+    def embed(self, feats, side):
+        mods = side_mods(side)
+        if len(mods) == 1:
+            f = feats[mods[0]]
+        else:
+            if tuple(mods) != self.pair:
+                raise ValueError(f"bundle {self.manifest['name']} fuses {self.pair}, not {mods}")
+            f = np.concatenate([self.run(self.fusion, a[None], b[None]) for a, b in zip(feats[mods[0]], feats[mods[1]])])
+        return np.concatenate([self.run(self.projector, x[None]) for x in f])
+
+
+def evaluate(data_dir, models_dir, k=5):
+    data_dir, models_dir = Path(data_dir), Path(models_dir)
+    samples = read_samples(data_dir)
+    train = [s for s in samples if s.split == "train"]
+    test = [s for s in samples if s.split == "test"]
+    dirs = [models_dir] if (models_dir / "bundle.json").is_file() else sorted(p for p in models_dir.iterdir() if (p / "bundle.json").is_file())
+    out = {}
+    for d in dirs:
+        b = Bundle(d)
+        configs = b.manifest["configurations"]
+        mods = sorted({m for c in configs for side in c.split("->") for m in side_mods(side)}, key=ORDER.index)
+        ft, fg = b.features(data_dir, test, mods), b.features(data_dir, train, mods)
+        for c in configs:
+            q, r = c.split("->")
+            if c in out:
+                continue  # served by an earlier bundle in name order, as in Rust
+            m5, m = retrieval_map(b.embed(ft, q), [s.label for s in test], b.embed(fg, r), [s.label for s in train], k=k, full=True)
+            out[c] = {f"map_at_{k}": float(m5), "map": float(m)}
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--models", required=True)
+    p.add_argument("--k", type=int, default=5)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    res = evaluate(a.data, a.models, a.k)
+    Path(a.out).write_text(json.dumps(res, indent=2, sort_keys=True))
+    for c, v in sorted(res.items()):
+        print(f"{c:<24} MAP@{a.k} {v[f'map_at_{a.k}']:.4f}  mAP {v['map']:.4f}")
+
+
+if __name__ == "__main__":
+    main()
