@@ -290,7 +290,7 @@ fn bad_input_keeps_serving() {
     assert!(!r.success && r.message.contains("no vision sample"), "{}", r.message);
     let cases: Vec<(RetrieveRequest, &str)> = vec![
         (req("smell", "vision", 1), "unknown modality"),
-        (req("audio", "audio", 1), "share a modality"),
+        (req("audio", "audio", 1), "on both the query and the retrieval side"),
         (req("vision", "touch", 100_000), "larger than the gallery"),
         (RetrieveRequest { vision: bad_images[0].clone(), ..req("vision", "touch", 1) }, "expected step"),
         (RetrieveRequest { vision: bad_images[1].clone(), ..req("vision", "touch", 1) }, "zero size"),

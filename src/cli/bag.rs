@@ -12,7 +12,7 @@ use anyhow::Context;
 use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
 use vat_cmr::replay::{self, truth, ReplayOptions, ReplayTopics, Trigger, Truth};
 use vat_cmr::ros::simulate::{SimMessage, SimOptions, SimStream};
-use vat_cmr::ros::{bag_play, core_engine::CoreEngine, peer::Peer, NodeParams, QueryConfig, RosArgs};
+use vat_cmr::ros::{bag_play, core_engine::CoreEngine, peer::Peer, NodeParams, RosArgs};
 use vat_cmr::wire::RetrievalResult;
 
 #[derive(Debug, clap::Subcommand)]
@@ -171,7 +171,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     } else {
         a.configs.clone()
     };
-    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| QueryConfig::parse(c)).collect::<Result<Vec<_>, _>>()?;
+    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| vat_cmr::ros::engine::parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
     let truth = a.truth.as_ref().map(|f| Truth::read_csv(f)).transpose()?;
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     let models = vat_cmr::bundle::resolve_models_dir(&a.models);

@@ -174,7 +174,7 @@ impl State<'_> {
     fn complete(&self, c: &QueryConfig, mut inputs: QueryInputs, now: Instant) -> Result<QueryInputs, EngineError> {
         let age = Duration::from_secs_f64(self.opts.params.max_sample_age_s);
         for m in c.query.modalities() {
-            if inputs.has(*m) {
+            if inputs.has(m) {
                 continue;
             }
             match m {

@@ -107,7 +107,7 @@ impl Engine for CoreEngine {
     }
 
     fn configurations(&self) -> Vec<QueryConfig> {
-        self.bundles.configurations().iter().filter_map(|c| QueryConfig::parse(&c.name()).ok()).collect()
+        self.bundles.configurations()
     }
 
     fn retrieve(&self, inputs: &QueryInputs, config: &QueryConfig, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
@@ -115,7 +115,7 @@ impl Engine for CoreEngine {
         let t0 = Instant::now();
         let data = sensor_data(inputs)?;
         for m in config.query.modalities() {
-            if !inputs.has(*m) {
+            if !inputs.has(m) {
                 return Err(EngineError::MissingInput(m.name()));
             }
         }

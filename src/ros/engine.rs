@@ -1,99 +1,30 @@
-//! The seam between the node and a retrieval engine: modality and
-//! configuration names, the decoded query inputs, and the `Engine` trait the
-//! DDS layer calls (implemented by `core_engine`). No DDS here.
+//! The seam between the node and a retrieval engine: configurations as users
+//! spell them (the core's `retrieval::config` types), the decoded query
+//! inputs, and the `Engine` trait the DDS layer calls (implemented by
+//! `core_engine`). No DDS here.
 
 use super::sample::{AudioSamples, RgbFrame};
 
-/// One sensing modality, in the canonical order vision, touch, audio.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Modality {
-    Vision,
-    Touch,
-    Audio,
+pub use crate::retrieval::config::{Configuration as QueryConfig, Modality, Side};
+use crate::retrieval::RetrievalError;
+
+/// A configuration from its query and retrieval sides as users spell them
+/// (`tactile`, `audio+visual`, any pair order).
+pub fn parse_config(query: &str, retrieval: &str) -> Result<QueryConfig, EngineError> {
+    Ok(QueryConfig::new(query.parse()?, retrieval.parse()?)?)
 }
 
-impl Modality {
-    pub const ALL: [Modality; 3] = [Modality::Vision, Modality::Touch, Modality::Audio];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Modality::Vision => "vision",
-            Modality::Touch => "touch",
-            Modality::Audio => "audio",
-        }
-    }
-
-    pub fn parse(s: &str) -> Result<Modality, EngineError> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "vision" | "visual" => Ok(Modality::Vision),
-            "touch" | "tactile" => Ok(Modality::Touch),
-            "audio" => Ok(Modality::Audio),
-            other => Err(EngineError::UnknownModality(other.to_string())),
-        }
-    }
+/// A configuration from its `query->retrieval` name.
+pub fn parse_config_name(name: &str) -> Result<QueryConfig, EngineError> {
+    Ok(name.parse::<QueryConfig>()?)
 }
 
-/// One side of a configuration: one modality or a pair, kept sorted (canonical).
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
-pub struct Side(Vec<Modality>);
-
-impl Side {
-    /// Parses `audio`, `touch+vision`, `tactile+visual`, ... into canonical order.
-    pub fn parse(s: &str) -> Result<Side, EngineError> {
-        if s.trim().is_empty() {
-            return Err(EngineError::BadConfiguration(format!("empty modality list `{s}`")));
+impl From<RetrievalError> for EngineError {
+    fn from(e: RetrievalError) -> Self {
+        match e {
+            RetrievalError::UnknownModality(m) => EngineError::UnknownModality(m),
+            other => EngineError::BadConfiguration(other.to_string()),
         }
-        let mut ms = s.split('+').map(Modality::parse).collect::<Result<Vec<_>, _>>()?;
-        ms.sort();
-        ms.dedup();
-        if ms.len() != s.split('+').count() || ms.len() > 2 {
-            return Err(EngineError::BadConfiguration(format!("`{s}` must be one modality or a pair of two different ones")));
-        }
-        Ok(Side(ms))
-    }
-
-    pub fn modalities(&self) -> &[Modality] {
-        &self.0
-    }
-
-    pub fn contains(&self, m: Modality) -> bool {
-        self.0.contains(&m)
-    }
-
-    pub fn name(&self) -> String {
-        self.0.iter().map(|m| m.name()).collect::<Vec<_>>().join("+")
-    }
-}
-
-/// A retrieval configuration `query->retrieval` with disjoint sides.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
-pub struct QueryConfig {
-    pub query: Side,
-    pub retrieval: Side,
-}
-
-impl QueryConfig {
-    pub fn new(query: &str, retrieval: &str) -> Result<QueryConfig, EngineError> {
-        let query = Side::parse(query)?;
-        let retrieval = Side::parse(retrieval)?;
-        if query.0.iter().any(|m| retrieval.contains(*m)) {
-            return Err(EngineError::BadConfiguration(format!(
-                "query `{}` and retrieval `{}` share a modality",
-                query.name(),
-                retrieval.name()
-            )));
-        }
-        Ok(QueryConfig { query, retrieval })
-    }
-
-    /// Parses `query->retrieval`.
-    pub fn parse(s: &str) -> Result<QueryConfig, EngineError> {
-        let (q, r) = s.split_once("->").ok_or_else(|| EngineError::BadConfiguration(format!("`{s}` is not `query->retrieval`")))?;
-        QueryConfig::new(q, r)
-    }
-
-    pub fn name(&self) -> String {
-        format!("{}->{}", self.query.name(), self.retrieval.name())
     }
 }
 
@@ -190,13 +121,13 @@ mod tests {
 
     #[test]
     fn configurations_are_canonical_with_aliases_in_any_order() {
-        let c = QueryConfig::new("tactile", "audio+visual").unwrap();
+        let c = parse_config("tactile", "audio+visual").unwrap();
         assert_eq!(c.name(), "touch->vision+audio");
-        assert_eq!(QueryConfig::parse("audio->touch+vision").unwrap().name(), "audio->vision+touch");
-        assert!(matches!(QueryConfig::new("smell", "vision"), Err(EngineError::UnknownModality(_))));
-        assert!(matches!(QueryConfig::new("vision", "vision+touch"), Err(EngineError::BadConfiguration(_))));
-        assert!(matches!(QueryConfig::new("vision+vision", "touch"), Err(EngineError::BadConfiguration(_))));
-        assert!(matches!(QueryConfig::new("", "touch"), Err(EngineError::BadConfiguration(_))));
-        assert!(QueryConfig::parse("vision touch").is_err());
+        assert_eq!(parse_config_name("audio->touch+vision").unwrap().name(), "audio->vision+touch");
+        assert!(matches!(parse_config("smell", "vision"), Err(EngineError::UnknownModality(_))));
+        assert!(matches!(parse_config("vision", "vision+touch"), Err(EngineError::BadConfiguration(_))));
+        assert!(matches!(parse_config("vision+vision", "touch"), Err(EngineError::BadConfiguration(_))));
+        assert!(matches!(parse_config("", "touch"), Err(EngineError::UnknownModality(_))));
+        assert!(parse_config_name("vision touch").is_err());
     }
 }

@@ -103,7 +103,7 @@ impl Shared {
         let now = Instant::now();
         let age = Duration::from_secs_f64(p.max_sample_age_s);
         for m in config.query.modalities() {
-            if inputs.has(*m) {
+            if inputs.has(m) {
                 continue;
             }
             let r = match m {
@@ -294,7 +294,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Ar
         if value.is_empty() {
             continue;
         }
-        let c = QueryConfig::parse(value).map_err(|e| NodeError::Config { name, message: e.to_string() })?;
+        let c = super::engine::parse_config_name(value).map_err(|e| NodeError::Config { name, message: e.to_string() })?;
         if !c.query.contains(m) {
             return Err(NodeError::Config { name, message: format!("{} does not query {}", c.name(), m.name()) });
         }

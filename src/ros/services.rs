@@ -5,7 +5,7 @@
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use super::engine::{Engine, EngineError, Modality, QueryConfig, QueryInputs, RetrievalOutput};
+use super::engine::{Engine, EngineError, Modality, QueryInputs, RetrievalOutput};
 use super::params::NodeParams;
 use super::sample::{self, audio_to_clip, image_to_msg};
 use super::slots::{crop_at_onset, Slots};
@@ -61,11 +61,11 @@ pub fn result_msg(out: &RetrievalOutput, header: Header) -> RetrievalResult {
             audio: m.samples.audio.as_ref().map(|a| audio_to_clip(a, header.clone())).unwrap_or_default(),
         })
         .collect();
-    RetrievalResult { header, query: out.config.query.name(), retrieval: out.config.retrieval.name(), matches, inference_ms: out.inference_ms }
+    RetrievalResult { header, query: out.config.query.to_string(), retrieval: out.config.retrieval.to_string(), matches, inference_ms: out.inference_ms }
 }
 
 fn retrieve_inner(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slots>, params: &NodeParams) -> Result<RetrievalResult, EngineError> {
-    let config = QueryConfig::new(&req.query, &req.retrieval)?;
+    let config = super::engine::parse_config(&req.query, &req.retrieval)?;
     if !engine.configurations().contains(&config) {
         return Err(EngineError::Unsupported(config.name()));
     }
@@ -74,7 +74,7 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slot
     if k > gallery {
         return Err(EngineError::KTooLarge { k, gallery });
     }
-    let inputs = gather(config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params)?;
+    let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params)?;
     let out = engine.retrieve(&inputs, &config, k, req.include_samples)?;
     Ok(result_msg(&out, Header { stamp: now_stamp(), frame_id: String::new() }))
 }
@@ -148,7 +148,7 @@ mod tests {
         let (e, s, p) = setup();
         let cases = [
             (req("smell", "vision", 1), "unknown modality"),
-            (req("vision", "vision", 1), "share a modality"),
+            (req("vision", "vision", 1), "on both the query and the retrieval side"),
             (req("audio", "vision+touch", 999), "larger than the gallery"),
             (req("audio", "vision+touch", 0), "no audio sample"),
             (req("vision", "touch", 1), "no vision sample"),
