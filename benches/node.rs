@@ -79,4 +79,7 @@ fn main() {
     let first = rss.iter().take(5).cloned().fold(f64::NAN, f64::max);
     let last = rss.iter().rev().take(5).cloned().fold(f64::NAN, f64::max);
     println!("  RSS start {rss_start:.1} MiB, first 5 s max {first:.1} MiB, last 5 s max {last:.1} MiB");
+    // The curve: max RSS of each minute (flat, or still growing?).
+    let per_minute: Vec<String> = rss.chunks(60).map(|m| format!("{:.1}", m.iter().cloned().fold(f64::NAN, f64::max))).collect();
+    println!("  RSS max per minute (MiB): {}", per_minute.join(" "));
 }
