@@ -118,6 +118,30 @@ fn every_message_mode_truth_file_and_results_bag() {
 }
 
 #[test]
+fn a_corrupt_chunk_is_an_error_on_the_fast_path_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("c");
+    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "2", "--camera-size", "160x120"]));
+    let ok = run_ok(bin().args(["bag", "eval"]).arg(&bag).arg("--decode-only"));
+    assert!(ok.contains("decoded"), "{ok}");
+    let file = std::fs::read_dir(&bag).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|e| e == "mcap")).unwrap();
+    let mut bytes = std::fs::read(&file).unwrap();
+    let mid = bytes.len() / 2;
+    for b in &mut bytes[mid..mid + 64] {
+        *b ^= 0x5a;
+    }
+    std::fs::write(&file, bytes).unwrap();
+    for args in [&["--decode-only"][..], &["--gallery", "/nonexistent-is-never-opened"][..]] {
+        let out = bin().args(["bag", "eval"]).arg(&bag).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && !err.contains("panicked"), "{args:?}: {err}");
+        if args[0] == "--decode-only" {
+            assert!(err.contains("MCAP") || err.contains("mcap"), "{err}");
+        }
+    }
+}
+
+#[test]
 fn bad_arguments_and_bags_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let missing = bin().args(["bag", "eval"]).arg(dir.path().join("nope")).output().unwrap();

@@ -8,6 +8,7 @@
 
 pub mod decode;
 pub mod mcap_file;
+mod mcap_parallel;
 pub mod metadata;
 pub mod order;
 pub mod reader;
@@ -85,4 +86,6 @@ pub enum BagError {
     },
     #[error("{path}: the writer was already finished")]
     WriterFinished { path: PathBuf },
+    #[error("{path}: the chunk index promised {expected} messages, the chunks hold {got}")]
+    IndexMismatch { path: PathBuf, expected: u64, got: u64 },
 }

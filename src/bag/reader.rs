@@ -105,10 +105,16 @@ impl Bag {
     /// All messages in log-time order (within the reorder window). An error in one
     /// storage file is yielded, then reading goes on with the next file.
     pub fn messages(&self) -> Messages {
+        self.messages_with(1)
+    }
+
+    /// [`Bag::messages`], reading indexed MCAP files with `threads` chunk readers.
+    fn messages_with(&self, threads: usize) -> Messages {
         let sources = FileSources {
             files: self.files.clone().into_iter(),
             storage: self.storage,
             record_length_limit: self.options.record_length_limit,
+            threads,
             current: None,
         };
         Messages {
@@ -122,8 +128,10 @@ impl Bag {
     /// [`Bag::messages`] read (and decompressed) on a background thread, up to
     /// `ahead_bytes` of payload ahead of the consumer: reading overlaps with
     /// whatever the caller does with each message (decoding, retrieval).
+    /// Indexed MCAP files are read by two chunk readers side by side
+    /// (`mcap_parallel`: chunk CRCs checked, not the data-section CRC).
     pub fn messages_read_ahead(&self, ahead_bytes: usize) -> ReadAhead {
-        ReadAhead::spawn(self.messages(), ahead_bytes)
+        ReadAhead::spawn(self.messages_with(2), ahead_bytes)
     }
 
     /// The messages of the types the node consumes, decoded; others are counted.
@@ -165,6 +173,8 @@ struct FileSources {
     files: std::vec::IntoIter<PathBuf>,
     storage: Storage,
     record_length_limit: usize,
+    /// Chunk reader threads for indexed MCAP files (1: the linear reader).
+    threads: usize,
     current: Option<FileMessages>,
 }
 
@@ -181,6 +191,11 @@ impl Iterator for FileSources {
             }
             let file = self.files.next()?;
             let opened = match self.storage {
+                Storage::Mcap if self.threads > 1 => match super::mcap_parallel::ParallelMcap::open(&file, self.threads) {
+                    Ok(Some(p)) => Ok(Box::new(p) as FileMessages),
+                    Ok(None) => McapMessages::open(&file, self.record_length_limit).map(|m| Box::new(m) as FileMessages),
+                    Err(e) => Err(e),
+                },
                 Storage::Mcap => McapMessages::open(&file, self.record_length_limit).map(|m| Box::new(m) as FileMessages),
                 Storage::Sqlite3 => Db3Messages::open(&file).map(|m| Box::new(m) as FileMessages),
             };
@@ -304,12 +319,15 @@ mod tests {
     fn read_ahead_yields_the_same_messages_in_order() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("b");
-        let mut w = crate::bag::BagWriter::create(&path, crate::bag::WriteOptions::default()).unwrap();
+        let mut w = crate::bag::BagWriter::create(&path, crate::bag::WriteOptions::default().with_chunk_size_bytes(16 * 1024)).unwrap();
         for i in 0..200u64 {
             w.write("/audio", 1_000 + i, &crate::wire::AudioData { data: vec![i as u8; 1000 + i as usize] }).unwrap();
         }
         w.finish().unwrap();
         let bag = Bag::open(&path).unwrap();
+        // the read-ahead path takes the indexed, multi-threaded chunk reader here
+        let chunked = super::super::mcap_parallel::ParallelMcap::open(&bag.files[0], 2).unwrap().expect("an indexed MCAP");
+        assert_eq!(chunked.count(), 200);
         let direct: Vec<RawMessage> = bag.messages().collect::<Result<_, _>>().unwrap();
         // a budget smaller than one message still makes progress
         for ahead in [10, 64 * 1024, 1 << 30] {
