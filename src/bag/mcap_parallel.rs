@@ -57,6 +57,13 @@ impl ParallelMcap {
                     for j in (k..order.len()).step_by(threads) {
                         let index = &summary.chunk_indexes[order[j]];
                         let chunk = read_chunk(&map, &summary, index, &file, &mut names);
+                        // Done with these pages: let them go, so resident memory stays
+                        // at the chunks in flight rather than growing to the file size.
+                        // SAFETY: a read-only private file mapping that is never written;
+                        // dropped pages fault back in from the unchanged file if touched.
+                        let _ = unsafe {
+                            map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, index.chunk_start_offset as usize, index.chunk_length as usize)
+                        };
                         let failed = chunk.is_err();
                         if tx.send(chunk).is_err() || failed {
                             return;
