@@ -3,22 +3,29 @@
 //!
 //!   cargo bench --bench node -- [SECONDS]
 //!
-//! The engine is the shipped models over the default gallery.
+//! The node is a `vat-cmr node` child process (shipped models, default
+//! gallery); the simulated sensors and the results listener run in this one.
 //!
 //! 1. Latency: sample published -> ~/retrieval result received (result
 //!    `header.stamp` is the triggering sample's stamp), for vision queries at
 //!    up to 30 Hz on 640x480 rgb8 frames, with p50/p99.
 //! 2. Sustained input: 30 Hz camera + 30 Hz tactile + 16 kHz audio for SECONDS
-//!    (default 60) while results flow, with RSS sampled every second.
+//!    (default 60) while results flow, with the resident memory of the node
+//!    process (and of this one) sampled every second and printed per minute.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use vat_cmr::ros::{self, netns, peer, simulate, NodeParams, RosArgs};
+use vat_cmr::ros::{self, netns, peer, simulate, RosArgs};
 
 fn rss_mib() -> f64 {
-    let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    rss_of("self")
+}
+
+/// Resident memory of a process (`self` or a pid), MiB.
+fn rss_of(pid: &str) -> f64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
     s.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0) / 1024.0
 }
 
@@ -35,15 +42,31 @@ fn main() {
     let argv: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
     let seconds: f64 = argv.first().and_then(|s| s.parse().ok()).unwrap_or(60.0);
     let args = RosArgs::default();
-    let mut params = NodeParams::resolve(&args).unwrap();
-    params.vision_rate_hz = 30.0;
-    let models = vat_cmr::bundle::resolve_models_dir(&params.models);
-    let engine: Arc<dyn ros::Engine> = Arc::new(ros::core_engine::CoreEngine::open(&models, &params.gallery).expect("core engine"));
+    // The node is its own process (`vat-cmr node`: shipped models, default
+    // gallery), so its resident memory is measured apart from the sim's.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_vat-cmr"))
+        .args(["node", "--ros-args", "-p", "vision_rate_hz:=30.0"])
+        .env("RUST_LOG", "warn")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start vat-cmr node");
+    let node_pid = child.id().to_string();
+    {
+        use std::io::BufRead;
+        let stderr = child.stderr.take().expect("piped");
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                if line.contains("vat-cmr node ready") {
+                    let _ = tx.send(());
+                } else if !line.contains("not in a private network namespace") {
+                    eprintln!("node| {line}");
+                }
+            }
+        });
+        rx.recv_timeout(Duration::from_secs(120)).expect("node ready");
+    }
     let stop = Arc::new(AtomicBool::new(false));
-    let node = {
-        let (a, p, s) = (args.clone(), params.clone(), stop.clone());
-        std::thread::spawn(move || ros::run(&a, p, engine, s))
-    };
     let mut peer = peer::Peer::new("bench_peer", args.clone()).unwrap();
     let results = peer.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut peer).unwrap();
@@ -54,6 +77,8 @@ fn main() {
         std::thread::spawn(move || simulate::run(&pubs, &o, &s, None))
     };
     let rss_start = rss_mib();
+    let node_rss_start = rss_of(&node_pid);
+    let mut node_rss = Vec::new();
     let mut lat: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     let mut rss = Vec::new();
     let t0 = Instant::now();
@@ -66,11 +91,13 @@ fn main() {
         if t0.elapsed().as_secs_f64() >= next_rss {
             next_rss += 1.0;
             rss.push(rss_mib());
+            node_rss.push(rss_of(&node_pid));
         }
     }
     stop.store(true, Ordering::Relaxed);
     let _ = sim.join();
-    let _ = node.join();
+    let _ = child.kill();
+    let _ = child.wait();
     println!("vat-cmr node bench: {seconds:.0} s, shipped models, default gallery, 30 Hz 640x480 rgb8 camera + 30 Hz 320x240 tactile + 16 kHz S16LE audio");
     for (k, v) in lat.iter_mut() {
         let n = v.len();
@@ -78,8 +105,9 @@ fn main() {
     }
     let first = rss.iter().take(5).cloned().fold(f64::NAN, f64::max);
     let last = rss.iter().rev().take(5).cloned().fold(f64::NAN, f64::max);
-    println!("  RSS start {rss_start:.1} MiB, first 5 s max {first:.1} MiB, last 5 s max {last:.1} MiB");
-    // The curve: max RSS of each minute (flat, or still growing?).
-    let per_minute: Vec<String> = rss.chunks(60).map(|m| format!("{:.1}", m.iter().cloned().fold(f64::NAN, f64::max))).collect();
-    println!("  RSS max per minute (MiB): {}", per_minute.join(" "));
+    println!("  sim + listener RSS start {rss_start:.1} MiB, first 5 s max {first:.1} MiB, last 5 s max {last:.1} MiB");
+    // The curves: max RSS of each minute (flat, or still growing?).
+    let per_minute = |v: &[f64]| v.chunks(60).map(|m| format!("{:.1}", m.iter().cloned().fold(f64::NAN, f64::max))).collect::<Vec<_>>().join(" ");
+    println!("  sim + listener process RSS max per minute (MiB): {}", per_minute(&rss));
+    println!("  node process RSS: start {node_rss_start:.1} MiB; max per minute (MiB): {}", per_minute(&node_rss));
 }
