@@ -372,6 +372,45 @@ fn bag_play_gives_the_bag_eval_answers() {
     }
 }
 
+/// The node's parameters through the rcl_interfaces services `ros2 param
+/// list/get/set` call: listed, read, set (taking effect on the next request)
+/// and validated (a bad value is refused and changes nothing).
+fn parameters_over_ros2_param_services() {
+    use ros2_client::parameters::raw;
+    use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest, SetParametersResponse};
+    use ros2_client::ServiceTypeName;
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap())]);
+    let mut p = Peer::new("param_peer", RosArgs::default()).unwrap();
+    let m = peer::mapping(false);
+    let list = p.client::<ListParametersRequest, ListParametersResponse>(m, "/vat_cmr/list_parameters", &ServiceTypeName::new("rcl_interfaces", "ListParameters")).unwrap();
+    let get = p.client::<GetParametersRequest, GetParametersResponse>(m, "/vat_cmr/get_parameters", &ServiceTypeName::new("rcl_interfaces", "GetParameters")).unwrap();
+    let set = p.client::<SetParametersRequest, SetParametersResponse>(m, "/vat_cmr/set_parameters", &ServiceTypeName::new("rcl_interfaces", "SetParameters")).unwrap();
+    let t = Duration::from_secs(20);
+    assert!(p.wait_for_service(&list, t) && p.wait_for_service(&get, t) && p.wait_for_service(&set, t));
+    let names = peer::call(&list, ListParametersRequest { prefixes: vec![], depth: 0 }, t).unwrap().result.names;
+    for n in ["top_k", "gallery", "rmw", "touch_onset_threshold", "vision_rate_hz"] {
+        assert!(names.iter().any(|x| x == n), "{n} not in {names:?}");
+    }
+    let top_k = |get: &ros2_client::Client<GetParametersRequest, GetParametersResponse>| {
+        let v = peer::call(get, GetParametersRequest { names: vec!["top_k".into()] }, t).unwrap().values;
+        (v[0].ptype, v[0].int_value)
+    };
+    assert_eq!(top_k(&get), (raw::ParameterType::INTEGER, 5));
+    let int = |name: &str, i: i64| raw::Parameter { name: name.into(), value: ros2_client::ParameterValue::Integer(i).into() };
+    let r = peer::call(&set, SetParametersRequest { parameter: vec![int("top_k", 3)] }, t).unwrap();
+    assert!(r.results[0].successful, "{:?}", r.results);
+    assert_eq!(top_k(&get), (raw::ParameterType::INTEGER, 3));
+    // k = 0 now means 3
+    let cat = catalogue();
+    let s = generator_sample(&cat[5], 9, Split::Test, 1, &RenderOptions::default());
+    let r = retrieve(&mut p, RetrieveRequest { audio: clip_of(&s), ..req("audio", "vision", 0) });
+    assert!(r.success && r.result.matches.len() == 3, "{}: {}", r.message, r.result.matches.len());
+    // a bad value is refused with a reason and changes nothing
+    let r = peer::call(&set, SetParametersRequest { parameter: vec![int("top_k", 0)] }, t).unwrap();
+    assert!(!r.results[0].successful && r.results[0].reason.contains("top_k"), "{:?}", r.results);
+    assert_eq!(top_k(&get), (raw::ParameterType::INTEGER, 3));
+}
+
 /// Namespace and remaps: the node under /robot with its camera remapped.
 fn namespace_and_remap() {
     let g = gallery_arg(shared_gallery().to_str().unwrap());
@@ -455,10 +494,11 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 6] = [
+    let tests: [(&str, fn()); 7] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
+        ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),

@@ -79,6 +79,19 @@ impl Peer {
             .map_err(dds("/enroll client"))
     }
 
+    /// A client of any service by absolute name (`/vat_cmr/list_parameters`), as
+    /// `ros2 param` and other tools call them.
+    pub fn client<Req: ros2_client::Message + Clone + 'static, Resp: ros2_client::Message + 'static>(
+        &mut self,
+        mapping: ServiceMapping,
+        service: &str,
+        ty: &ros2_client::ServiceTypeName,
+    ) -> Result<Client<Req, Resp>, NodeError> {
+        let (ns, base) = super::params::split_name(service);
+        let name = ros2_client::Name::new(&ns, &base).map_err(|e| topics::NameError { name: service.to_string(), message: format!("{e:?}") })?;
+        self.node.create_client(mapping, &name, ty, reliable_qos(), reliable_qos()).map_err(dds(service))
+    }
+
     /// Waits (up to `timeout`) until `client`'s server is matched, then a
     /// moment more: discovery is symmetric but not simultaneous, and the
     /// server's reply writer matches our reply reader a little after we see
