@@ -171,19 +171,9 @@ impl State<'_> {
     }
 
     /// Completes `inputs` with the latest samples of the config's other query modalities.
-    fn complete(&self, c: &QueryConfig, mut inputs: QueryInputs, now: Instant) -> Result<QueryInputs, EngineError> {
-        let age = Duration::from_secs_f64(self.opts.params.max_sample_age_s);
-        for m in c.query.modalities() {
-            if inputs.has(m) {
-                continue;
-            }
-            match m {
-                Modality::Vision => inputs.vision = Some(self.slots.latest_vision(now, age)?),
-                Modality::Touch => inputs.touch = Some(self.slots.latest_touch(now, age)?),
-                Modality::Audio => inputs.audio = Some(self.slots.latest_audio(now, age, self.opts.params.audio_window_s)?),
-            }
-        }
-        Ok(inputs)
+    fn complete(&self, c: &QueryConfig, inputs: QueryInputs, now: Instant) -> Result<QueryInputs, EngineError> {
+        let p = &self.opts.params;
+        self.slots.complete(c.query, inputs, now, Duration::from_secs_f64(p.max_sample_age_s), p.audio_window_s)
     }
 
     fn query(&mut self, c: &QueryConfig, inputs: QueryInputs, now: Instant, stamp_ns: i64, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {

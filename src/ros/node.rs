@@ -97,26 +97,14 @@ impl Shared {
     }
 
     /// Latest samples of the query side's other modality (a pair query).
-    fn complete(&self, config: &QueryConfig, mut inputs: QueryInputs) -> Option<QueryInputs> {
+    fn complete(&self, config: &QueryConfig, inputs: QueryInputs) -> Option<QueryInputs> {
         let p = self.params();
         let slots = self.slots.lock().ok()?;
-        let now = Instant::now();
         let age = Duration::from_secs_f64(p.max_sample_age_s);
-        for m in config.query.modalities() {
-            if inputs.has(m) {
-                continue;
-            }
-            let r = match m {
-                Modality::Vision => slots.latest_vision(now, age).map(|v| inputs.vision = Some(v)),
-                Modality::Touch => slots.latest_touch(now, age).map(|v| inputs.touch = Some(v)),
-                Modality::Audio => slots.latest_audio(now, age, p.audio_window_s).map(|v| inputs.audio = Some(v)),
-            };
-            if let Err(e) = r {
-                log::debug!("{}: {e}", config.name());
-                return None;
-            }
-        }
-        Some(inputs)
+        slots
+            .complete(config.query, inputs, Instant::now(), age, p.audio_window_s)
+            .map_err(|e| log::debug!("{}: {e}", config.name()))
+            .ok()
     }
 
     fn on_vision(&self, msg: VisionMsg) {

@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use super::engine::{EngineError, Modality};
+use super::engine::{EngineError, Modality, QueryInputs, Side};
 use super::sample::{self, AudioSamples, RgbFrame, SampleError};
 use crate::wire::{CompressedImage, Header, Image};
 
@@ -128,6 +128,22 @@ impl Slots {
     pub fn latest_touch(&self, now: Instant, max_age: Duration) -> Result<RgbFrame, EngineError> {
         let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Touch.name()))?;
         sample::image_from_msg(&s.value).map_err(|e| EngineError::Input(format!("latest tactile frame: {e}")))
+    }
+
+    /// Fills the modalities of `query` that `inputs` lacks with the latest
+    /// samples (a pair query's other modality), or says which one is missing.
+    pub fn complete(&self, query: Side, mut inputs: QueryInputs, now: Instant, max_age: Duration, audio_window_s: f64) -> Result<QueryInputs, EngineError> {
+        for m in query.modalities() {
+            if inputs.has(m) {
+                continue;
+            }
+            match m {
+                Modality::Vision => inputs.vision = Some(self.latest_vision(now, max_age)?),
+                Modality::Touch => inputs.touch = Some(self.latest_touch(now, max_age)?),
+                Modality::Audio => inputs.audio = Some(self.latest_audio(now, max_age, audio_window_s)?),
+            }
+        }
+        Ok(inputs)
     }
 
     /// The latest audio: `window_s` seconds (at the source's own rate) from
