@@ -59,10 +59,11 @@ fn read_pass(data: &[f32]) {
     let s: f32 = data
         .par_chunks(1 << 16)
         .map(|c| {
-            let mut acc = [0f32; 8];
-            for x in c.chunks_exact(8) {
-                let x: &[f32; 8] = x.try_into().unwrap();
-                for i in 0..8 {
+            // four independent 8-lane chains: no add-latency bound, only memory
+            let mut acc = [0f32; 32];
+            for x in c.chunks_exact(32) {
+                let x: &[f32; 32] = x.try_into().unwrap();
+                for i in 0..32 {
                     acc[i] += x[i];
                 }
             }

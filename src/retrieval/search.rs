@@ -1,9 +1,9 @@
 //! Exact Euclidean k-nearest-neighbour search over a row-major f32 matrix.
 //!
 //! `d(q, g)^2 = |q|^2 + |g|^2 - 2 q.g` with `|g|^2` stored per row, so a
-//! single query reads each row once in a multiply-add loop with eight
-//! independent accumulators (vectorises; the loop is memory-bound on large
-//! galleries) split over threads by rayon; a batch of queries is a matrix
+//! single query reads each row once in a multiply-add loop (AVX2 + FMA with
+//! two accumulator chains per row where the CPU has them; the loop is then
+//! memory-bound on large galleries) split over threads by rayon; a batch of queries is a matrix
 //! product (matrixmultiply's sgemm) over blocks of rows.
 
 use rayon::prelude::*;
@@ -106,11 +106,40 @@ fn scan_rows(q: &[f32], data: &[f32], norms: &[f32], first: usize, top: &mut Top
     }
 }
 
-/// The same loop compiled for AVX2 (same operation order, so the same results).
+/// The same loop with AVX2 + FMA intrinsics: two accumulator chains per row
+/// (half the add-latency chain of `dot`), fused multiply-adds.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn scan_rows_avx2(q: &[f32], data: &[f32], norms: &[f32], first: usize, top: &mut TopK) {
-    scan_rows(q, data, norms, first, top)
+#[target_feature(enable = "avx2,fma")]
+unsafe fn scan_rows_fma(q: &[f32], data: &[f32], norms: &[f32], first: usize, top: &mut TopK) {
+    use std::arch::x86_64::*;
+    let d = q.len();
+    let n8 = d / 8 * 8;
+    let qp = q.as_ptr();
+    for (j, (g, &n)) in data.chunks_exact(d).zip(norms).enumerate() {
+        let gp = g.as_ptr();
+        let (mut a0, mut a1) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        let mut c = 0;
+        // SAFETY: c + 16 <= n8 <= d = q.len() = g.len(), so every load is in bounds.
+        while c + 16 <= n8 {
+            a0 = _mm256_fmadd_ps(_mm256_loadu_ps(qp.add(c)), _mm256_loadu_ps(gp.add(c)), a0);
+            a1 = _mm256_fmadd_ps(_mm256_loadu_ps(qp.add(c + 8)), _mm256_loadu_ps(gp.add(c + 8)), a1);
+            c += 16;
+        }
+        if c < n8 {
+            a0 = _mm256_fmadd_ps(_mm256_loadu_ps(qp.add(c)), _mm256_loadu_ps(gp.add(c)), a0);
+        }
+        let v = _mm256_add_ps(a0, a1);
+        let s4 = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+        let s2 = _mm_add_ps(s4, _mm_movehl_ps(s4, s4));
+        let mut p = _mm_cvtss_f32(_mm_add_ss(s2, _mm_shuffle_ps(s2, s2, 1)));
+        for (x, y) in q[n8..].iter().zip(&g[n8..]) {
+            p += x * y;
+        }
+        let s = n - 2.0 * p;
+        if s < top.worst() {
+            top.push(s, first + j);
+        }
+    }
 }
 
 impl EmbeddingMatrix {
@@ -180,9 +209,9 @@ impl EmbeddingMatrix {
         let data = &self.data[rows.start * d..rows.end * d];
         let norms = &self.norms[rows.clone()];
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { scan_rows_avx2(q, data, norms, rows.start, &mut top) };
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
+            unsafe { scan_rows_fma(q, data, norms, rows.start, &mut top) };
             return top;
         }
         scan_rows(q, data, norms, rows.start, &mut top);
@@ -361,6 +390,19 @@ mod tests {
                     assert!((dist[qi * n + i] - w).abs() < 1e-3);
                 }
             }
+        }
+    }
+
+    #[test]
+    fn portable_scan_matches_brute_force() {
+        // the path CPUs without AVX2/FMA take (this machine takes the FMA one)
+        for (n, d) in [(50, 7), (300, 200), (64, 203)] {
+            let g = lcg(n as u64, n * d);
+            let m = EmbeddingMatrix::from_rows(d, g.clone()).unwrap();
+            let q = lcg(3, d);
+            let mut top = TopK::new(5);
+            scan_rows(&q, &m.data, &m.norms, 0, &mut top);
+            check(&EmbeddingMatrix::finish(dot(&q, &q), top), &naive(&g, d, &q, 5));
         }
     }
 
