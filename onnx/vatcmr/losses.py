@@ -14,6 +14,14 @@ def triplet_loss(anchor, positive, negative, margin: float = TRIPLET_MARGIN):
     return torch.relu(dp - dn + margin).mean()
 
 
+def hardest_negatives(anchor, candidates, anchor_labels, candidate_labels):
+    """For each anchor, the candidate of another label nearest to it (batch-hard mining,
+    Hermans et al. 2017): the triplet loss is unchanged, only the negative is chosen."""
+    d = torch.cdist(anchor.detach(), candidates.detach()).pow(2)
+    same = anchor_labels[:, None] == candidate_labels[None, :]
+    return candidates[d.masked_fill(same, float("inf")).argmin(1)]
+
+
 def dominant_ce(logits_by_modality: dict, dominant: str, targets):
     """Cross-entropy on the logits of the dominant modality ("joint" = joint head)."""
     if dominant not in logits_by_modality:

@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from vatcmr.constants import MODALITIES, third_modality
-from vatcmr.losses import triplet_loss
+from vatcmr.losses import hardest_negatives, triplet_loss
 from vatcmr.metrics import retrieval_map
 from vatcmr.model import Projector, make_fusion
 
@@ -146,7 +146,8 @@ def evaluate_head(head, feats, labels, configs, query_split="test", gallery_spli
 
 
 def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
-                  fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None):
+                  fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None,
+                  mining="random"):
     """Train fusion + projector of the bundle `pair` on frozen features.
 
     feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
@@ -154,7 +155,9 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     (pair, pair[0], pair[1]) and both directions (query->R, R->query) the
     anchor is the sample's embedding on one side, the positive a random
     same-label sample on the other side, the negative a random other-label
-    sample on the other side.
+    sample on the other side. mining="batch-hard" replaces the random negative
+    by the nearest other-label embedding of the other side among the batch's
+    anchors, positives and negatives (the loss itself is the paper's).
     """
     from vatcmr.constants import bundle_configurations
     torch.manual_seed(seed)
@@ -196,10 +199,15 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             f = {m: tr[m][rows] for m in need}
             emb = {side: head.embed(side, f) for side in [q] + rsides}
             loss = 0.0
+            yl = torch.from_numpy(ytr[rows])
             for r in rsides:
                 eq, er = emb[q], emb[r]
-                loss = loss + triplet_loss(er[:b], eq[b:2 * b], eq[2 * b:]) \
-                    + triplet_loss(eq[:b], er[b:2 * b], er[2 * b:])
+                if mining == "batch-hard":
+                    nq = hardest_negatives(er[:b], eq, yl[:b], yl)
+                    nr = hardest_negatives(eq[:b], er, yl[:b], yl)
+                else:
+                    nq, nr = eq[2 * b:], er[2 * b:]
+                loss = loss + triplet_loss(er[:b], eq[b:2 * b], nq) + triplet_loss(eq[:b], er[b:2 * b], nr)
             loss = loss / (2 * len(rsides))
             opt.zero_grad(set_to_none=True)
             loss.backward()

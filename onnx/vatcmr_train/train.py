@@ -148,6 +148,8 @@ def parse_args(argv):
     p.add_argument("--triplet-anchors", type=int, default=4096, help="anchors per triplet epoch (0 = all)")
     p.add_argument("--lr-ce", type=float, default=1e-3)
     p.add_argument("--lr-triplet", type=float, default=1e-4)
+    p.add_argument("--triplet-mining", default="random", choices=["random", "batch-hard"],
+                   help="negatives: random other-label samples (paper) or the batch's hardest")
     p.add_argument("--max-train", type=int, default=None, help="CE on a stratified subset of train")
     p.add_argument("--max-steps", type=int, default=None, help="stop each CE stage after this many steps (paper preset on CPU)")
     p.add_argument("--bundles", default="vt,va,ta")
@@ -259,7 +261,8 @@ def main(argv=None):
         t0 = time.time()
         head, hist, best_epoch = train_triplet(feats, labels, pair, rd / f"triplet_{b}.pt", log,
                                                a.triplet_epochs, a.triplet_batch, a.lr_triplet, a.seed,
-                                               a.fusion, anchors_per_epoch=a.triplet_anchors or None)
+                                               a.fusion, anchors_per_epoch=a.triplet_anchors or None,
+                                               mining=a.triplet_mining)
         timings[f"triplet_{b}"] = sum(h["seconds"] for h in hist)
         test = evaluate_head(head, feats, labels, bundle_configurations(pair))
         torch.save(head.state_dict(), rd / f"head_{b}.pt")
