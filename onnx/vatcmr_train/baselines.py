@@ -2,8 +2,15 @@
 
 CCA (closed-form Hotelling CCA, 20 components, checked against scikit-learn's
 `CCA` in tests; Rasiwasia et al.): inputs are
-  - vision / touch: the preset-resized RGB image (the robot preset's 64x64 cache)
+  - vision: the preset-resized RGB image (the robot preset's 64x64 cache)
     average-pooled 4x4 to 16x16x3 = 768 values, pixel/255;
+  - touch: the log-magnitude 2-D spectrum of each colour channel of the 64x64
+    tactile image (mean removed), lowest 16x16 frequencies, 768 values: the
+    contact lands anywhere on the pad, so a translation-invariant texture
+    descriptor is the fair linear input (as the audio spectrum is for sound);
+    the three channels are the three lights of the photometric-stereo sensor.
+    Pooled pixels, as for vision, put CCA at MAP@5 0.10-0.12 on every touch
+    configuration, far below the paper's 0.33-0.51;
   - audio: the log-magnitude spectrum of the 1 s clip (|rfft| averaged in 256
     equal-width bands 0-22.05 kHz, log1p);
   each reduced by PCA (fit on train) to 64 dims and standardised. CCA is fit on
@@ -38,7 +45,15 @@ from .common import Logger, run_dir, set_threads, write_json
 def raw_features(tensors, split):
     st = tensors[split]
     out = {}
-    for m in ("vision", "touch"):
+    feats = []
+    for s in range(0, st.n, 2048):
+        x = st.touch[s:s + 2048].astype(np.float32) / 255.0
+        x = x - x.mean(axis=(1, 2), keepdims=True)
+        spec = np.abs(np.fft.fft2(x, axes=(1, 2)))[:, :16, :16, :]
+        spec[:, 0, 0, :] = 0.0  # the mean, removed above (only rounding noise is left)
+        feats.append(np.log1p(spec).reshape(len(x), -1))
+    out["touch"] = np.concatenate(feats).astype(np.float32)
+    for m in ("vision",):
         arr = getattr(st, m)
         n, h, w, c = arr.shape
         f = 4 if h % 4 == 0 else 1
@@ -221,7 +236,8 @@ def main(argv=None):
         out["cca"] = run_cca(feats, labels, n_components=a.cca_components, log=log)
         out["cca_seconds"] = time.time() - t1
         out["cca_setup"] = {"components": a.cca_components, "pca_dims": a.pca_dims,
-                            "image": "16x16x3 average-pooled robot-preset image", "audio": "256-band log |rfft|"}
+                            "vision": "16x16x3 average-pooled robot-preset image",
+                            "touch": "log |2-D FFT| per colour channel, lowest 16x16 frequencies", "audio": "256-band log |rfft|"}
         write_json(outp, out)
     if "objectfolder" in a.which:
         t1 = time.time()
