@@ -5,7 +5,9 @@
 # randomly initialised audio encoder (as the reference implementation starts from
 # ImageNet ResNets), then gets the same stage-1 CE schedule (1 epoch, batch 32, on
 # a stratified 6,000-sample subset of train) and the same triplet schedule
-# (5 epochs x 2,048 anchors). The gallery is always the full train split.
+# (the paper's random negatives, Adam 1e-4, 5 epochs x 2,048 anchors). The gallery
+# is always the full train split. Resumable; at most VATCMR_JOBS (2) single-threaded
+# cells run at once.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 DATA="${1:-/root/.cache/vat-cmr/data/default}"
@@ -14,17 +16,25 @@ PY="$VENV/bin/python"
 EPOCHS="${VATCMR_EPOCHS:-2}"
 HEAD="${VATCMR_RUN:-robot_default}"
 RUNS="${VATCMR_RUNS:-/root/.cache/vat-cmr/runs}"
+JOBS="${VATCMR_JOBS:-2}"
 cd "$here"
-T="$PY -m vatcmr_train.train --data $DATA --preset robot --batch 32 --pre-epochs $EPOCHS --init-from $HEAD \
-  --max-train 6000 --ce-epochs 1 --triplet-epochs 5 --triplet-anchors 2048"
-# Table II: dominant audio / vision / touch / joint (attention fusion)
-$T --run t2_audio --dominant audio & $T --run t2_vision --dominant vision & $T --run t2_touch --dominant touch &
-$T --run t2_joint --dominant joint & wait
-# Table III, concatenation rows: the dominant cells reuse the Table II encoders (the
-# fusion does not enter the dominant CE loss); joint+concat retrains the joint CE.
+cell() {  # cell RUN DOMINANT FUSION
+  "$PY" -m vatcmr_train.train --data "$DATA" --preset robot --batch 32 --pre-epochs "$EPOCHS" \
+    --init-from "$HEAD" --max-train 6000 --ce-epochs 1 --triplet-epochs 5 --triplet-anchors 2048 \
+    --run "$1" --dominant "$2" --fusion "$3" > "$RUNS/$1.out" 2>&1 \
+    && echo "$(date -u +%T) $1 done" || { echo "$(date -u +%T) $1 FAILED (see $RUNS/$1.out)"; return 1; }
+}
+export -f cell; export PY DATA EPOCHS HEAD RUNS
+# Table II: dominant audio / vision / touch / joint (attention fusion); the joint cell
+# (three joint CE models) is the longest, so it starts first.
+printf '%s\n' "t2_joint joint attention" "t2_audio audio attention" "t2_vision vision attention" \
+  "t2_touch touch attention" | xargs -P "$JOBS" -L 1 bash -c 'cell "$0" "$1" "$2"'
+# Table III, concatenation rows: the dominant cells reuse the Table II encoders and
+# features (the fusion does not enter the dominant CE loss); joint+concat retrains
+# the joint CE with the concatenation fusion.
 for d in audio vision touch; do
   mkdir -p "$RUNS/t3c_$d"
-  cp -n "$RUNS/t2_$d/ce_$d.pt" "$RUNS/t2_$d/features_shared.npz" "$RUNS/t3c_$d/"
+  cp -n "$RUNS/t2_$d/ce_$d.pt" "$RUNS/t2_$d/encoders_shared.pt" "$RUNS/t2_$d/features_shared.npz" "$RUNS/t3c_$d/"
 done
-$T --run t3c_audio --dominant audio --fusion concat & $T --run t3c_vision --dominant vision --fusion concat &
-$T --run t3c_touch --dominant touch --fusion concat & $T --run t3c_joint --dominant joint --fusion concat & wait
+printf '%s\n' "t3c_joint joint concat" "t3c_audio audio concat" "t3c_vision vision concat" \
+  "t3c_touch touch concat" | xargs -P "$JOBS" -L 1 bash -c 'cell "$0" "$1" "$2"'

@@ -56,6 +56,19 @@ def test_triplet_loss_values():
         dominant_ce(logits, "touch", y)
 
 
+def test_hardest_negative_is_the_nearest_other_label():
+    from vatcmr.losses import hardest_negatives
+    a = torch.tensor([[0.0, 0.0], [5.0, 5.0]])
+    cands = torch.tensor([[0.1, 0.0], [1.0, 0.0], [3.0, 0.0], [5.0, 4.0], [4.0, 5.0]])
+    labels_a = torch.tensor([0, 1])
+    labels_c = torch.tensor([0, 1, 2, 1, 2])
+    neg = hardest_negatives(a, cands, labels_a, labels_c)
+    # anchor 0 (label 0): the label-0 candidate at 0.1 is skipped, the nearest other is [1, 0]
+    assert torch.equal(neg[0], cands[1])
+    # anchor 1 (label 1): [5, 4] shares its label, [4, 5] (label 2) is the nearest other
+    assert torch.equal(neg[1], cands[4])
+
+
 def test_bundles_cover_twelve_configurations():
     served = [c for pair in BUNDLE_PAIRS.values() for c in bundle_configurations(pair)]
     assert sorted(served) == sorted(CONFIGURATIONS) and len(set(served)) == 12

@@ -27,7 +27,7 @@ def smoke(tmp_path_factory):
     run = tmp / "run"
     res = train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "1",
                       "--ce-epochs", "1", "--triplet-epochs", "2", "--batch", "16", "--max-train", "300",
-                      "--bundles", "vt,ta", "--workers", "1"])
+                      "--bundles", "vt,ta", "--workers", "1", "--triplet-mining", "batch-hard"])
     models = tmp / "models"
     bjs = export.main(["--run", str(run), "--data", str(data), "--out", str(models)])
     return data, run, res, models, bjs
@@ -39,7 +39,7 @@ def test_training_resumes_without_retraining(smoke):
     log_before = (run / "train.log").read_text().count("epoch 0:")
     res2 = train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "1",
                        "--ce-epochs", "1", "--triplet-epochs", "2", "--batch", "16", "--max-train", "300",
-                       "--bundles", "vt,ta", "--workers", "1"])
+                       "--bundles", "vt,ta", "--workers", "1", "--triplet-mining", "batch-hard"])
     assert (run / "train.log").read_text().count("epoch 0:") == log_before  # nothing retrained
     assert res2["bundles"]["vt"]["test"] == res["bundles"]["vt"]["test"]
 

@@ -50,10 +50,17 @@ def f2(x):
     return "—" if x is None else f"{x:.2f}"
 
 
-def table1(head, base):
+def f3(x):
+    """Three decimals where the compared numbers sit within 0.01 of each other."""
+    return "—" if x is None else f"{x:.3f}"
+
+
+def table1(head, base, faithful=None):
+    """faithful: the run with the paper's triplet schedule (random negatives), shown beside the head."""
     ours = config_table(head)
-    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | CCA (ours) | ObjectFolder (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) |",
-                    "|---|---|---|---|---|---|---|---|---|"]
+    plain = config_table(faithful) if faithful else {}
+    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | VAT-CMR, paper's triplet schedule | CCA (ours) | ObjectFolder (ours) | OF mAP (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in CONFIGURATIONS:
         q, r = c.split("->")
         p = PAPER_T1.get(c)
@@ -64,9 +71,12 @@ def table1(head, base):
         row = {"config": c, "ours": ours.get(c, {}).get("map_at_5"), "ours_map": ours.get(c, {}).get("map"),
                "cca": cca, "cca_map": base.get("cca", {}).get(c, {}).get("map"), "objectfolder": of,
                "objectfolder_map": base.get("objectfolder", {}).get(c, {}).get("map"),
-               "paper_ours": p[0], "paper_cca": p[1], "paper_objectfolder": p[2]}
+               "paper_ours": p[0], "paper_cca": p[1], "paper_objectfolder": p[2],
+               "ours_paper_schedule": plain.get(c, {}).get("map_at_5"),
+               "ours_paper_schedule_map": plain.get(c, {}).get("map")}
         rows.append(row)
-        md.append(f"| {q} | {r} | {f2(row['ours'])} | {f2(row['ours_map'])} | {f2(cca)} | {f2(of)} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} |")
+        md.append(f"| {q} | {r} | {f3(row['ours'])} | {f3(row['ours_map'])} | {f3(row['ours_paper_schedule'])} | {f2(cca)} "
+                  f"| {f3(of)} | {f3(row['objectfolder_map'])} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} |")
     return rows, md
 
 
@@ -174,6 +184,7 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--head", required=True, help="headline run")
     p.add_argument("--baselines", required=True)
+    p.add_argument("--faithful", default=None, help="run trained with the paper's triplet schedule (random negatives)")
     p.add_argument("--t2", default="", help="dominant=run pairs, e.g. audio=t2_audio,vision=t2_vision,...")
     p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
@@ -186,11 +197,12 @@ def main(argv=None):
     base = json.loads(Path(a.baselines).read_text()) if Path(a.baselines).is_file() else {}
     parse = lambda s: {k: load_result(v) for k, v in (kv.split("=") for kv in s.split(",") if kv)}
     t2, t3c = parse(a.t2), parse(a.t3_concat)
-    r1, md1 = table1(head, base)
+    r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None)
     r2, md2 = table2(t2)
     r3, md3, best = table3(t2, t3c)
     write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
-                                     "headline_args": head["args"], "timings_s": head.get("timings_s")})
+                                     "headline_args": head["args"],
+                                     "faithful_args": load_result(a.faithful)["args"] if a.faithful else None, "timings_s": head.get("timings_s")})
     write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
     write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
                                      "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
