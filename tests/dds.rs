@@ -328,10 +328,7 @@ fn bag_play_gives_the_bag_eval_answers() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("rec");
     let bin = env!("CARGO_BIN_EXE_vat-cmr");
-    let ok = |c: &mut Command| {
-        let out = c.output().unwrap();
-        assert!(out.status.success(), "{c:?}: {}", String::from_utf8_lossy(&out.stderr));
-    };
+    let ok = |c: &mut Command| drop(util::run_ok(c));
     ok(Command::new(bin).args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
     let g = shared_gallery().to_str().unwrap().to_string();
     let jsonl = dir.path().join("eval.jsonl");

@@ -16,10 +16,7 @@ fn rust_eval_matches_the_python_evaluation_within_0_005() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let bin = env!("CARGO_BIN_EXE_vat-cmr");
-    let run = |c: &mut Command| {
-        let out = c.output().unwrap();
-        assert!(out.status.success(), "{c:?}:\n{}", String::from_utf8_lossy(&out.stderr));
-    };
+    let run = |c: &mut Command| drop(util::run_ok(c));
     // 10 train and 5 test samples of each of the 20 objects.
     run(Command::new(bin).args(["dataset", "generate", "--out"]).arg(&data).args(["--train", "200", "--val", "0", "--test", "100", "--seed", "7"]));
     let models = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models");

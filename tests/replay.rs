@@ -7,16 +7,12 @@ mod util;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use util::run_ok;
+
 fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
     c.env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-replay-test-cache"));
     c
-}
-
-fn run_ok(c: &mut Command) -> String {
-    let out = c.output().expect("run vat-cmr");
-    assert!(out.status.success(), "{c:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// A synthetic gallery (2 train samples of each catalogue object) with the shipped models.

@@ -32,6 +32,18 @@ pub fn venv_python() -> Option<PathBuf> {
     None
 }
 
+/// Runs `c` and fails the test, with its output, unless it exits 0; returns its stdout.
+pub fn run_ok(c: &mut Command) -> String {
+    let out = c.output().expect("spawn the command");
+    assert!(
+        out.status.success(),
+        "{c:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 pub fn fixture_script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbags_fixtures.py")
 }
