@@ -2,36 +2,53 @@
 # Reproduce the shipped robot-preset bundles (onnx/models/robot_{vt,va,ta}) and results.
 #   onnx/train_default.sh [DATA_DIR] [VENV_DIR]
 # Resumable: rerun after an interruption and finished stages are skipped.
-# The three CE stages and the three triplet stages each run as parallel
-# single-threaded processes (measured faster than one multi-threaded process on
-# the shared 2-core machine, see README).
+# Part 1 (the shipped models): tensor cache, the three CE stages, features, the
+# batch-hard triplet stage of the three bundles, export with parity check.
+# Part 2 (the comparison columns of onnx/results): the paper's triplet schedule
+# (random negatives) on the same features, CCA and ObjectFolder-style baselines,
+# the tables. Stage times go to $RUNS/train_default.times.
+# CE and triplet stages each run as three parallel single-threaded processes
+# (measured faster than one multi-threaded process on the 2-core machine).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 DATA="${1:-/root/.cache/vat-cmr/data/default}"
 VENV="${2:-/root/.cache/vat-cmr/venv}"
 PY="$VENV/bin/python"
-RUN="${VATCMR_RUN:-robot_default}"            # the paper's triplet schedule
+RUN="${VATCMR_RUN:-robot_default}"            # encoders + the paper's triplet schedule
 SHIP="${VATCMR_SHIP_RUN:-robot_hard30}"      # the shipped bundles: same encoders, batch-hard triplets
 RUNS="${VATCMR_RUNS:-/root/.cache/vat-cmr/runs}"
+MODELS_OUT="${VATCMR_MODELS_OUT:-$here/models}"
+RESULTS_OUT="${VATCMR_RESULTS_OUT:-$here/results}"
 EPOCHS="${VATCMR_EPOCHS:-2}"
 TRIPLET_EPOCHS="${VATCMR_TRIPLET_EPOCHS:-5}"
+mkdir -p "$RUNS"
+TIMES="$RUNS/train_default.times"
+stamp() { echo "$(date -u +%FT%TZ) $*" | tee -a "$TIMES"; }
 cd "$here"
 T="$PY -m vatcmr_train.train --data $DATA --run $RUN --preset robot --dominant audio --batch 32 \
   --pre-epochs $EPOCHS --ce-epochs $EPOCHS --triplet-epochs $TRIPLET_EPOCHS --triplet-anchors 4096"
-$T --only cache                       # decode the dataset into the tensor cache once
-$T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
-$T --only features
-$T --bundles vt & $T --bundles va & $T --bundles ta & wait
-$T                                     # merge: everything is cached, writes result.json
-# Shipped: the same encoders and features; the triplet stage with the batch's hardest
-# negatives, 30 epochs over every train anchor (Table I compares both).
-mkdir -p "$RUNS/$SHIP"
-cp -n "$RUNS/$RUN/ce_audio.pt" "$RUNS/$RUN/encoders_shared.pt" "$RUNS/$RUN/features_shared.npz" "$RUNS/$SHIP/"
 S="$PY -m vatcmr_train.train --data $DATA --run $SHIP --init-from $RUN --preset robot --dominant audio --batch 32 \
   --pre-epochs $EPOCHS --ce-epochs $EPOCHS --triplet-epochs 30 --triplet-anchors 0 --triplet-mining batch-hard"
+
+stamp "start (nproc $(nproc))"
+$T --only cache; stamp "tensor cache done"    # decode the dataset into the tensor cache once
+$T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
+stamp "CE stages done"
+$T --only features; stamp "features done"
+# Shipped: the encoders and features above; the triplet stage with the batch's hardest
+# negatives, 30 epochs over every train anchor.
+mkdir -p "$RUNS/$SHIP"
+cp -n "$RUNS/$RUN/ce_audio.pt" "$RUNS/$RUN/encoders_shared.pt" "$RUNS/$RUN/features_shared.npz" "$RUNS/$SHIP/"
 $S --bundles vt & $S --bundles va & $S --bundles ta & wait
-$S
-$PY -m vatcmr_train.export --run "$SHIP" --data "$DATA" --out "${VATCMR_MODELS_OUT:-$here/models}" --bench
-$PY -m vatcmr_train.baselines --data "$DATA" --out "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --which cca
-$PY -m vatcmr_train.baselines --data "$DATA" --out "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --which objectfolder --features-run "$RUN"
-$PY -m vatcmr_train.results --head "$SHIP" --faithful "$RUN" --baselines "${VATCMR_RESULTS_OUT:-$here/results}/baselines.json" --out "${VATCMR_RESULTS_OUT:-$here/results}"
+$S; stamp "batch-hard triplet stages done"
+$PY -m vatcmr_train.export --run "$SHIP" --data "$DATA" --out "$MODELS_OUT" --bench
+stamp "part 1 done: shipped models exported to $MODELS_OUT"
+
+# Part 2: Table I's other columns.
+$T --bundles vt & $T --bundles va & $T --bundles ta & wait
+$T; stamp "paper-schedule triplet stages done"
+$PY -m vatcmr_train.baselines --data "$DATA" --out "$RESULTS_OUT/baselines.json" --which cca
+$PY -m vatcmr_train.baselines --data "$DATA" --out "$RESULTS_OUT/baselines.json" --which objectfolder --features-run "$RUN"
+stamp "baselines done"
+$PY -m vatcmr_train.results --head "$SHIP" --faithful "$RUN" --baselines "$RESULTS_OUT/baselines.json" --out "$RESULTS_OUT"
+stamp "part 2 done: tables in $RESULTS_OUT"

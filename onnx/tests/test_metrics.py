@@ -73,3 +73,15 @@ def test_bad_shapes_raise():
         retrieval_map(np.zeros((3, 4)), np.zeros(3, int), np.zeros((5, 3)), np.zeros(5, int))
     with pytest.raises(ValueError):
         retrieval_map(np.zeros((3, 4)), np.zeros(2, int), np.zeros((5, 4)), np.zeros(5, int))
+
+
+def test_stable_order_equals_stable_argsort_with_ties():
+    import torch
+    from vatcmr.metrics import stable_order
+    rng = np.random.default_rng(3)
+    # few distinct values, exact zeros and a negative zero: many ties to break by index
+    d = rng.integers(0, 4, size=(7, 300)).astype(np.float32) * np.float32(0.25)
+    d[0, 5] = -0.0
+    d[1] = rng.random(300, dtype=np.float32)
+    d = torch.from_numpy(d)
+    assert torch.equal(stable_order(d), torch.argsort(d, dim=1, stable=True))

@@ -23,6 +23,17 @@ def _sq_dist(q: torch.Tensor, g: torch.Tensor, g2: torch.Tensor) -> torch.Tensor
     return (q2 + g2[None, :] - 2.0 * q @ g.T).clamp_min_(0)
 
 
+def stable_order(d: torch.Tensor) -> torch.Tensor:
+    """Row-wise argsort of non-negative float32 distances, ties by gallery index:
+    exactly torch.argsort(d, dim=1, stable=True), ~10x faster on one core. The
+    float32 bit pattern of a non-negative float orders like the float, so one
+    int64 sort of (bits << 32 | index) gives the stable order."""
+    bits = (d.numpy().astype(np.float32, copy=False) + np.float32(0.0)).view(np.int32)  # -0.0 -> +0.0
+    key = (bits.astype(np.int64) << 32) | np.arange(d.shape[1], dtype=np.int64)
+    key.sort(axis=1)
+    return torch.from_numpy(key & 0xFFFFFFFF)
+
+
 @torch.no_grad()
 def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
                   dtype=np.float32):
@@ -48,7 +59,7 @@ def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full
         lab = ql[s:s + chunk]
         R = counts[lab].to(torch.float64)
         if full:
-            order = torch.argsort(d, dim=1, stable=True)
+            order = stable_order(d) if d.dtype == torch.float32 else torch.argsort(d, dim=1, stable=True)
             rel = (gl[order] == lab[:, None]).to(torch.float64)
             prec = rel.cumsum(1) / ranks_all
             ap_full.append(torch.where(R > 0, (prec * rel).sum(1) / R.clamp_min(1), torch.zeros_like(R)))
