@@ -21,7 +21,7 @@ MODELS_OUT="${VATCMR_MODELS_OUT:-$here/models}"
 RESULTS_OUT="${VATCMR_RESULTS_OUT:-$here/results}"
 EPOCHS="${VATCMR_EPOCHS:-2}"
 TRIPLET_EPOCHS="${VATCMR_TRIPLET_EPOCHS:-5}"
-mkdir -p "$RUNS"
+mkdir -p "$RUNS" "$RESULTS_OUT"
 TIMES="$RUNS/train_default.times"
 stamp() { echo "$(date -u +%FT%TZ) $*" | tee -a "$TIMES"; }
 cd "$here"
@@ -50,5 +50,7 @@ $T; stamp "paper-schedule triplet stages done"
 $PY -m vatcmr_train.baselines --data "$DATA" --out "$RESULTS_OUT/baselines.json" --which cca
 $PY -m vatcmr_train.baselines --data "$DATA" --out "$RESULTS_OUT/baselines.json" --which objectfolder --features-run "$RUN"
 stamp "baselines done"
-$PY -m vatcmr_train.results --head "$SHIP" --faithful "$RUN" --baselines "$RESULTS_OUT/baselines.json" --out "$RESULTS_OUT"
+$PY -m vatcmr_train.paired --data "$DATA" --head "$SHIP" --features-run "$RUN" --out "$RESULTS_OUT/paired.json"
+$PY -m vatcmr_train.results --head "$SHIP" --faithful "$RUN" --baselines "$RESULTS_OUT/baselines.json" \
+  --paired "$RESULTS_OUT/paired.json" --out "$RESULTS_OUT"
 stamp "part 2 done: tables in $RESULTS_OUT"

@@ -175,7 +175,8 @@ class DSCMR(nn.Module):
 
 
 def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256, lr=1e-3, lam=0.1, seed=0,
-                     log=print, full=True):
+                     log=print, full=True, keep_embeddings=None):
+    """keep_embeddings: a dict that receives {(side, split): embeddings} of every side evaluated."""
     torch.manual_seed(seed)
     net = DSCMR()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -199,7 +200,11 @@ def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256
     net.eval()
     res = {}
     with torch.no_grad():
-        emb = lambda sd, split: net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
+        def emb(sd, split):
+            e = net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
+            if keep_embeddings is not None:
+                keep_embeddings[(sd, split)] = e
+            return e
         for c in configs:
             q, r = parse_config(c)
             m5, mf = retrieval_map(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"], full=full)

@@ -22,7 +22,8 @@ def run_dir(name_or_path) -> Path:
 
 class Logger:
     def __init__(self, path: Path):
-        self.path = path
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
 
     def __call__(self, *msg):
         line = time.strftime("%H:%M:%S ") + " ".join(str(m) for m in msg)

@@ -55,12 +55,22 @@ def f3(x):
     return "—" if x is None else f"{x:.3f}"
 
 
-def table1(head, base, faithful=None):
-    """faithful: the run with the paper's triplet schedule (random negatives), shown beside the head."""
+def paired_cell(p):
+    """'+0.0134 [+0.0110, +0.0158] win' from one configuration of paired.json."""
+    if p is None:
+        return "—"
+    lo, hi = p["ci95"]
+    return f"{p['difference']:+.4f} [{lo:+.4f}, {hi:+.4f}] {p['verdict']}"
+
+
+def table1(head, base, faithful=None, paired=None):
+    """faithful: the run with the paper's triplet schedule (random negatives), shown beside the head.
+    paired: paired.json (VAT-CMR minus ObjectFolder per query, bootstrap interval)."""
     ours = config_table(head)
     plain = config_table(faithful) if faithful else {}
-    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | VAT-CMR, paper's triplet schedule | CCA (ours) | ObjectFolder (ours) | OF mAP (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) |",
-                    "|---|---|---|---|---|---|---|---|---|---|---|"]
+    pc = (paired or {}).get("configurations", {})
+    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | VAT-CMR, paper's triplet schedule | CCA (ours) | ObjectFolder (ours) | OF mAP (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) | ours - OF, 95% CI |",
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in CONFIGURATIONS:
         q, r = c.split("->")
         p = PAPER_T1.get(c)
@@ -73,10 +83,10 @@ def table1(head, base, faithful=None):
                "objectfolder_map": base.get("objectfolder", {}).get(c, {}).get("map"),
                "paper_ours": p[0], "paper_cca": p[1], "paper_objectfolder": p[2],
                "ours_paper_schedule": plain.get(c, {}).get("map_at_5"),
-               "ours_paper_schedule_map": plain.get(c, {}).get("map")}
+               "ours_paper_schedule_map": plain.get(c, {}).get("map"), "vs_objectfolder": pc.get(c)}
         rows.append(row)
         md.append(f"| {q} | {r} | {f3(row['ours'])} | {f3(row['ours_map'])} | {f3(row['ours_paper_schedule'])} | {f2(cca)} "
-                  f"| {f3(of)} | {f3(row['objectfolder_map'])} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} |")
+                  f"| {f3(of)} | {f3(row['objectfolder_map'])} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} | {paired_cell(pc.get(c))} |")
     return rows, md
 
 
@@ -185,6 +195,7 @@ def main(argv=None):
     p.add_argument("--head", required=True, help="headline run")
     p.add_argument("--baselines", required=True)
     p.add_argument("--faithful", default=None, help="run trained with the paper's triplet schedule (random negatives)")
+    p.add_argument("--paired", default=None, help="paired.json from vatcmr_train.paired (the ours - OF column)")
     p.add_argument("--t2", default="", help="dominant=run pairs, e.g. audio=t2_audio,vision=t2_vision,...")
     p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
@@ -197,7 +208,8 @@ def main(argv=None):
     base = json.loads(Path(a.baselines).read_text()) if Path(a.baselines).is_file() else {}
     parse = lambda s: {k: load_result(v) for k, v in (kv.split("=") for kv in s.split(",") if kv)}
     t2, t3c = parse(a.t2), parse(a.t3_concat)
-    r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None)
+    paired = json.loads(Path(a.paired).read_text()) if a.paired and Path(a.paired).is_file() else None
+    r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None, paired)
     r2, md2 = table2(t2)
     r3, md3, best = table3(t2, t3c)
     write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",

@@ -1,0 +1,29 @@
+"""Per-query AP@5 and the paired bootstrap behind results/paired.json."""
+import numpy as np
+
+from vatcmr.metrics import retrieval_map
+from vatcmr_train.paired import ap_at_k, paired_bootstrap, verdict
+
+
+def test_per_query_ap_averages_to_map_at_5():
+    rng = np.random.default_rng(0)
+    g, gl = rng.standard_normal((300, 8)).astype(np.float32), rng.integers(0, 4, 300)
+    q, ql = rng.standard_normal((40, 8)).astype(np.float32), rng.integers(0, 4, 40)
+    ap = ap_at_k(q, ql, g, gl)
+    assert ap.shape == (40,)
+    assert ((ap >= 0) & (ap <= 1)).all()
+    assert abs(ap.mean() - retrieval_map(q, ql, g, gl, k=5, full=False)[0]) < 1e-12
+
+
+def test_bootstrap_separates_a_real_difference_from_noise():
+    rng = np.random.default_rng(1)
+    base = rng.random(4000)
+    better = np.minimum(base + 0.05, 1.0)
+    diff, lo, hi = paired_bootstrap(better, base, n_boot=2000)
+    assert lo > 0 and verdict(lo, hi) == "win"
+    assert lo <= diff <= hi
+    noisy = base + rng.normal(0, 0.05, 4000)  # no systematic difference
+    _, lo, hi = paired_bootstrap(noisy, base, n_boot=2000)
+    assert lo < 0 < hi and verdict(lo, hi) == "tie"
+    _, lo, hi = paired_bootstrap(base, better, n_boot=2000)
+    assert verdict(lo, hi) == "loss"

@@ -1,0 +1,111 @@
+"""Paired comparison of VAT-CMR and the ObjectFolder-style baseline, query by query.
+
+Both use the same frozen encoder features, so for every test query there is one
+AP@5 of each; the difference of the two MAP@5 values is the mean of the
+per-query differences. A paired bootstrap over the queries (resampling whole
+queries) gives its 95% interval: an interval that excludes 0 is a win or a loss,
+one that contains it is a tie at this test-set size.
+
+    python -m vatcmr_train.paired --head robot_hard30 --features-run robot_default \
+        --data DATA --out results/paired.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, parse_config
+from vatcmr.data import load_tensors
+from vatcmr.constants import PRESETS
+
+from .baselines import run_objectfolder
+from .common import Logger, run_dir, set_threads, write_json
+from .stages import BundleHead, embed_split
+
+
+@torch.no_grad()
+def ap_at_k(query, query_labels, gallery, gallery_labels, k=5):
+    """Per-query AP@k (the paper's normaliser min(k, R)), Euclidean ranking."""
+    q = torch.from_numpy(np.asarray(query, np.float32))
+    g = torch.from_numpy(np.asarray(gallery, np.float32))
+    ql, gl = torch.as_tensor(np.asarray(query_labels)), torch.as_tensor(np.asarray(gallery_labels))
+    counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1).to(torch.float64)
+    g2 = (g * g).sum(1)
+    out = []
+    for s in range(0, len(q), 512):
+        qs = q[s:s + 512]
+        d = ((qs * qs).sum(1, keepdim=True) + g2[None] - 2 * qs @ g.T).clamp_min_(0)
+        _, idx = torch.topk(d, k, dim=1, largest=False, sorted=True)
+        rel = (gl[idx] == ql[s:s + 512, None]).to(torch.float64)
+        prec = rel.cumsum(1) / torch.arange(1, k + 1, dtype=torch.float64)
+        denom = torch.minimum(counts[ql[s:s + 512]], torch.tensor(float(k))).clamp_min(1)
+        out.append((prec * rel).sum(1) / denom)
+    return torch.cat(out).numpy()
+
+
+def paired_bootstrap(a, b, n_boot=10000, seed=0):
+    """Mean of a - b and its 95% percentile interval over resampled queries."""
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    rng = np.random.default_rng(seed)
+    means = np.empty(n_boot)
+    for i in range(0, n_boot, 500):
+        idx = rng.integers(0, len(d), size=(min(500, n_boot - i), len(d)))
+        means[i:i + len(idx)] = d[idx].mean(1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(d.mean()), float(lo), float(hi)
+
+
+def verdict(lo, hi):
+    return "win" if lo > 0 else "loss" if hi < 0 else "tie"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--head", required=True, help="run with the VAT-CMR heads (head_<bundle>.pt)")
+    p.add_argument("--features-run", required=True, help="run whose features_shared.npz both methods use")
+    p.add_argument("--out", required=True)
+    p.add_argument("--boot", type=int, default=10000)
+    a = p.parse_args(argv)
+    set_threads()
+    log = Logger(Path(a.out).with_suffix(".log"))
+    tensors = load_tensors(a.data, PRESETS["robot"], log=log)
+    labels = {s: tensors[s].labels for s in ("train", "val", "test")}
+    z = np.load(run_dir(a.features_run) / "features_shared.npz")
+    feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+    head_run = run_dir(a.head)
+    fusion = json.loads((head_run / "result.json").read_text())["args"]["fusion"]
+    ours = {}
+    for b, pair in BUNDLE_PAIRS.items():
+        head = BundleHead(pair, fusion)
+        head.load_state_dict(torch.load(head_run / f"head_{b}.pt", weights_only=False))
+        head.eval()
+        from vatcmr.constants import bundle_configurations
+        for c in bundle_configurations(pair):
+            q, r = parse_config(c)
+            ours[c] = ap_at_k(embed_split(head, feats["test"], q), labels["test"],
+                              embed_split(head, feats["train"], r), labels["train"])
+    # the baseline, retrained exactly as baselines.py does (same seed), keeping its embeddings
+    of_emb = {}
+    run_objectfolder(feats, labels, log=log, full=False, keep_embeddings=of_emb)
+    out = {"n_queries": int(len(labels["test"])), "bootstrap": a.boot, "configurations": {}}
+    for c in CONFIGURATIONS:
+        q, r = parse_config(c)
+        of = ap_at_k(of_emb[(q, "test")], labels["test"], of_emb[(r, "train")], labels["train"])
+        diff, lo, hi = paired_bootstrap(ours[c], of, a.boot)
+        out["configurations"][c] = {
+            "vatcmr_map_at_5": float(ours[c].mean()), "objectfolder_map_at_5": float(of.mean()),
+            "difference": diff, "ci95": [lo, hi], "verdict": verdict(lo, hi),
+            "queries_better": int((ours[c] > of).sum()), "queries_worse": int((ours[c] < of).sum())}
+        log(f"{c}: VAT-CMR {ours[c].mean():.5f} OF {of.mean():.5f} diff {diff:+.5f} "
+            f"[{lo:+.5f}, {hi:+.5f}] {verdict(lo, hi)}")
+    write_json(Path(a.out), out)
+    return out
+
+
+if __name__ == "__main__":
+    main()
