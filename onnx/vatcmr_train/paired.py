@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, parse_config
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config
 from vatcmr.data import load_tensors
-from vatcmr.constants import PRESETS
 
 from .baselines import run_objectfolder
 from .common import Logger, run_dir, set_threads, write_json
@@ -70,6 +69,7 @@ def main(argv=None):
     p.add_argument("--features-run", required=True, help="run whose features_shared.npz both methods use")
     p.add_argument("--out", required=True)
     p.add_argument("--boot", type=int, default=10000)
+    p.add_argument("--bundles", default="vt,va,ta", help="the VAT-CMR bundles to compare (their configurations)")
     a = p.parse_args(argv)
     set_threads()
     log = Logger(Path(a.out).with_suffix(".log"))
@@ -80,11 +80,11 @@ def main(argv=None):
     head_run = run_dir(a.head)
     fusion = json.loads((head_run / "result.json").read_text())["args"]["fusion"]
     ours = {}
-    for b, pair in BUNDLE_PAIRS.items():
+    for b in a.bundles.split(","):
+        pair = BUNDLE_PAIRS[b]
         head = BundleHead(pair, fusion)
         head.load_state_dict(torch.load(head_run / f"head_{b}.pt", weights_only=False))
         head.eval()
-        from vatcmr.constants import bundle_configurations
         for c in bundle_configurations(pair):
             q, r = parse_config(c)
             ours[c] = ap_at_k(embed_split(head, feats["test"], q), labels["test"],
@@ -93,7 +93,7 @@ def main(argv=None):
     of_emb = {}
     run_objectfolder(feats, labels, log=log, full=False, keep_embeddings=of_emb)
     out = {"n_queries": int(len(labels["test"])), "bootstrap": a.boot, "configurations": {}}
-    for c in CONFIGURATIONS:
+    for c in [c for c in CONFIGURATIONS if c in ours]:
         q, r = parse_config(c)
         of = ap_at_k(of_emb[(q, "test")], labels["test"], of_emb[(r, "train")], labels["train"])
         diff, lo, hi = paired_bootstrap(ours[c], of, a.boot)
