@@ -1,8 +1,8 @@
 """Per-query AP@5 and the paired bootstrap behind results/paired.json."""
 import numpy as np
 
-from vatcmr.metrics import retrieval_map
-from vatcmr_train.paired import ap_at_k, paired_bootstrap, verdict
+from vatcmr.metrics import ap_at_k, retrieval_map
+from vatcmr_train.paired import paired_bootstrap, verdict
 
 
 def test_per_query_ap_averages_to_map_at_5():

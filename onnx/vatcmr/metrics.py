@@ -73,3 +73,23 @@ def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full
     m_k = float(torch.cat(ap_k).mean())
     m_full = float(torch.cat(ap_full).mean()) if full else None
     return m_k, m_full
+
+
+@torch.no_grad()
+def ap_at_k(query, query_labels, gallery, gallery_labels, k=5):
+    """Per-query AP@k (the paper's normaliser min(k, R)), Euclidean ranking."""
+    q = torch.from_numpy(np.asarray(query, np.float32))
+    g = torch.from_numpy(np.asarray(gallery, np.float32))
+    ql, gl = torch.as_tensor(np.asarray(query_labels)), torch.as_tensor(np.asarray(gallery_labels))
+    counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1).to(torch.float64)
+    g2 = (g * g).sum(1)
+    out = []
+    for s in range(0, len(q), 512):
+        qs = q[s:s + 512]
+        d = ((qs * qs).sum(1, keepdim=True) + g2[None] - 2 * qs @ g.T).clamp_min_(0)
+        _, idx = torch.topk(d, k, dim=1, largest=False, sorted=True)
+        rel = (gl[idx] == ql[s:s + 512, None]).to(torch.float64)
+        prec = rel.cumsum(1) / torch.arange(1, k + 1, dtype=torch.float64)
+        denom = torch.minimum(counts[ql[s:s + 512]], torch.tensor(float(k))).clamp_min(1)
+        out.append((prec * rel).sum(1) / denom)
+    return torch.cat(out).numpy()
