@@ -5,13 +5,16 @@ from vatcmr.metrics import ap_at_k, retrieval_map
 from vatcmr_train.paired import paired_bootstrap, verdict
 
 
-def test_per_query_ap_averages_to_map_at_5():
+def test_per_query_ap_matches_a_naive_ranking():
     rng = np.random.default_rng(0)
     g, gl = rng.standard_normal((300, 8)).astype(np.float32), rng.integers(0, 4, 300)
     q, ql = rng.standard_normal((40, 8)).astype(np.float32), rng.integers(0, 4, 40)
     ap = ap_at_k(q, ql, g, gl)
     assert ap.shape == (40,)
-    assert ((ap >= 0) & (ap <= 1)).all()
+    for i in range(40):
+        rel = gl[np.argsort(((g - q[i]) ** 2).sum(1), kind="stable")[:5]] == ql[i]
+        want = sum(rel[:j + 1].sum() / (j + 1) for j in range(5) if rel[j]) / 5
+        assert abs(ap[i] - want) < 1e-9
     assert abs(ap.mean() - retrieval_map(q, ql, g, gl, k=5, full=False)[0]) < 1e-12
 
 

@@ -38,6 +38,19 @@ def stable_order(d: torch.Tensor) -> torch.Tensor:
 def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
                   dtype=np.float32):
     """Returns (MAP@k, full mAP or None). Inputs: arrays [Nq, D], [Nq], [Ng, D], [Ng]."""
+    ap_k, ap_full = per_query_ap(query, query_labels, gallery, gallery_labels, k, full, chunk, dtype)
+    return float(ap_k.mean()), (float(ap_full.mean()) if full else None)
+
+
+def ap_at_k(query, query_labels, gallery, gallery_labels, k: int = 5):
+    """Per-query AP@k (the paper's normaliser min(k, R)), Euclidean ranking: array [Nq]."""
+    return per_query_ap(query, query_labels, gallery, gallery_labels, k, full=False)[0]
+
+
+@torch.no_grad()
+def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
+                 dtype=np.float32):
+    """(AP@k per query, full-ranking AP per query or None), float64 arrays [Nq]."""
     # distances in `dtype` (float32: ranking only; near-ties may order differently
     # from float64), precision sums in float64
     q = torch.as_tensor(np.asarray(query, dtype=dtype))
@@ -70,26 +83,4 @@ def retrieval_map(query, query_labels, gallery, gallery_labels, k: int = 5, full
         preck = relk.cumsum(1) / ranks_k
         denom = torch.clamp(torch.minimum(R, torch.tensor(float(k))), min=1)
         ap_k.append(torch.where(R > 0, (preck * relk).sum(1) / denom, torch.zeros_like(R)))
-    m_k = float(torch.cat(ap_k).mean())
-    m_full = float(torch.cat(ap_full).mean()) if full else None
-    return m_k, m_full
-
-
-@torch.no_grad()
-def ap_at_k(query, query_labels, gallery, gallery_labels, k=5):
-    """Per-query AP@k (the paper's normaliser min(k, R)), Euclidean ranking."""
-    q = torch.from_numpy(np.asarray(query, np.float32))
-    g = torch.from_numpy(np.asarray(gallery, np.float32))
-    ql, gl = torch.as_tensor(np.asarray(query_labels)), torch.as_tensor(np.asarray(gallery_labels))
-    counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1).to(torch.float64)
-    g2 = (g * g).sum(1)
-    out = []
-    for s in range(0, len(q), 512):
-        qs = q[s:s + 512]
-        d = ((qs * qs).sum(1, keepdim=True) + g2[None] - 2 * qs @ g.T).clamp_min_(0)
-        _, idx = torch.topk(d, k, dim=1, largest=False, sorted=True)
-        rel = (gl[idx] == ql[s:s + 512, None]).to(torch.float64)
-        prec = rel.cumsum(1) / torch.arange(1, k + 1, dtype=torch.float64)
-        denom = torch.minimum(counts[ql[s:s + 512]], torch.tensor(float(k))).clamp_min(1)
-        out.append((prec * rel).sum(1) / denom)
-    return torch.cat(out).numpy()
+    return torch.cat(ap_k).numpy(), (torch.cat(ap_full).numpy() if full else None)
