@@ -2,8 +2,13 @@
 
 Cross-entropy stage (`train_ce`): the modules listed are optimised with Adam on
 a cross-entropy loss; a checkpoint (modules, optimiser, epoch, position inside
-the epoch, history) is written at every epoch end and every `ckpt_s` seconds,
-and a restarted process continues from it.
+the epoch, history, the best epoch so far) is written at every epoch end and
+every `ckpt_s` seconds, and a restarted process continues from it. The stage's
+output is the epoch with the best validation accuracy (at lr 1e-3 without decay
+the last epoch is not always the best: vision 0.946 then 0.911 in the camera
+conditions experiment, results/experiments/camera_conditions); a finished
+checkpoint holds it as "modules" and the last epoch as "last", from which a
+longer schedule continues.
 
 Triplet stage (`train_triplet`): encoders are frozen; their 200-d features are
 cached and the fusion module and the projector are trained with the paper's
@@ -11,6 +16,7 @@ triplet loss between the query side and the retrieval sides of one bundle.
 """
 from __future__ import annotations
 
+import copy
 import time
 
 import numpy as np
@@ -37,22 +43,29 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
     params = [p for m in modules.values() for p in m.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
     state = _load(ckpt_path)
-    epoch, step, history = 0, 0, []
+    epoch, step, history, best = 0, 0, [], None
     if state is not None:
+        finished = state.get("done") and state["epoch"] >= epochs
+        weights = state["modules"] if finished else state.get("last", state["modules"])
         for k, m in modules.items():
-            m.load_state_dict(state["modules"][k])
+            m.load_state_dict(weights[k])
+        if finished:
+            return state["history"]
         opt.load_state_dict(state["opt"])
-        epoch, step, history = state["epoch"], state["step"], state["history"]
+        epoch, step, history, best = state["epoch"], state["step"], state["history"], state.get("best")
         log(f"resume {ckpt_path.name}: epoch {epoch} step {step}")
     tr = tensors["train"]
     idx_all = np.arange(tr.n) if train_idx is None else np.asarray(train_idx)
 
-    def save(done=False):
-        save_atomic({"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(),
-                     "epoch": epoch, "step": step, "history": history, "done": done}, ckpt_path)
+    def current():
+        return {k: copy.deepcopy(m.state_dict()) for k, m in modules.items()}
 
-    if state is not None and state.get("done") and epoch >= epochs:
-        return history
+    def save(done=False):
+        st = {"modules": current(), "opt": opt.state_dict(), "epoch": epoch, "step": step, "history": history,
+              "done": done, "best": best}
+        if done and best is not None:
+            st["last"], st["modules"] = st["modules"], best["modules"]
+        save_atomic(st, ckpt_path)
     while epoch < epochs:
         perm = np.random.default_rng(seed * 100003 + epoch).permutation(idx_all)
         nsteps = (len(perm) + batch - 1) // batch
@@ -82,8 +95,14 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
             rec.update(val_fn(modules))
         history.append(rec)
         log(f"{ckpt_path.stem} epoch {epoch}: {rec}")
+        if "val_acc" in rec and (best is None or rec["val_acc"] > best["val_acc"]):
+            best = {"epoch": epoch, "val_acc": rec["val_acc"], "modules": current()}
         epoch, step = epoch + 1, 0
         save(done=epoch >= epochs)
+    if best is not None and best["epoch"] != epoch - 1:
+        log(f"{ckpt_path.stem}: keeping epoch {best['epoch']} (val_acc {best['val_acc']}) of {epoch}")
+        for k, m in modules.items():
+            m.load_state_dict(best["modules"][k])
     return history
 
 

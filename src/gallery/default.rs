@@ -40,10 +40,12 @@ pub fn models_fingerprint(bundles: &BundleSet) -> String {
     h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect()
 }
 
-/// The default gallery's file for these models: one per model set, so new
-/// models never meet a gallery encoded by old ones.
+/// The default gallery's file for these models: one per model set and
+/// generator version, so new models never meet a gallery encoded by old ones
+/// and a new generator's samples never meet a gallery rendered by an old one.
 pub fn default_path(bundles: &BundleSet) -> PathBuf {
-    cache_dir().join("galleries").join(format!("default-{}.db", models_fingerprint(bundles)))
+    let name = format!("default-{}-gen{}.db", models_fingerprint(bundles), crate::dataset::GENERATOR_VERSION);
+    cache_dir().join("galleries").join(name)
 }
 
 /// Opens the default gallery, building it from the generator first when it

@@ -184,7 +184,8 @@ mod tests {
         assert_eq!((resp.result.query.as_str(), resp.result.retrieval.as_str()), ("touch+audio", "vision"));
         assert_eq!(resp.result.matches.len(), 3);
         // The gallery holds this very sample: it is the nearest entry.
-        assert_eq!(resp.result.matches[0].object_id, obj.id);
+        let ids: Vec<(&str, f32)> = resp.result.matches.iter().map(|m| (m.object_id.as_str(), m.distance)).collect();
+        assert_eq!(resp.result.matches[0].object_id, obj.id, "{ids:?}");
         assert!(resp.result.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
         assert_eq!(resp.result.matches[0].vision.width, 128);
         assert!(resp.result.matches[0].audio.data.is_empty());
