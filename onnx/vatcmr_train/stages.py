@@ -57,11 +57,11 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
     tr = tensors["train"]
     idx_all = np.arange(tr.n) if train_idx is None else np.asarray(train_idx)
 
-    def current():
+    def current():  # a snapshot that later steps do not change (torch.save in save() needs none)
         return {k: copy.deepcopy(m.state_dict()) for k, m in modules.items()}
 
     def save(done=False):
-        st = {"modules": current(), "opt": opt.state_dict(), "epoch": epoch, "step": step, "history": history,
+        st = {"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(), "epoch": epoch, "step": step, "history": history,
               "done": done, "best": best}
         if done and best is not None:
             st["last"], st["modules"] = st["modules"], best["modules"]
