@@ -1,5 +1,4 @@
 """Model shapes, the fusion formula, the projector norm, the triplet loss."""
-import numpy as np
 import pytest
 import torch
 

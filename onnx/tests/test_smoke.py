@@ -88,3 +88,40 @@ def test_onnx_chain_reproduces_evaluation_embeddings(smoke):
         assert np.abs(e_f - ref_fused[i]).max() < 1e-4
         assert np.abs(e_a - ref_audio[i]).max() < 1e-4
         assert abs(np.linalg.norm(e_f) - 1) < 1e-5
+
+
+def test_a_fine_tuned_bundle_exports_its_own_query_encoder(smoke):
+    """finetune.py -> a run whose ta bundle carries its fine-tuned vision encoder (and only that
+    bundle changes); export writes that encoder, the shipped head and its measured MAP."""
+    import onnxruntime as ort
+    import torch
+    from vatcmr.constants import PRESETS
+    from vatcmr.data import load_tensors
+    from vatcmr.model import make_encoder
+    from vatcmr_train import export, finetune
+    data, run, res, models, _ = smoke
+    ft = run.parent / "run_ft"
+    out = finetune.main(["--data", str(data), "--from", str(run), "--run", str(ft), "--bundles", "ta",
+                         "--epochs", "1", "--batch", "16", "--anchors", "64"])
+    ta, vt = out["bundles"]["ta"], out["bundles"]["vt"]
+    assert ta["encoder_set"] == "ft_ta" and ta["finetuned"] == ["vision"] and len(ta["finetune_history"]) == 1
+    assert ta["init_test"] == res["bundles"]["ta"]["test"] and set(ta["test"]) == set(ta["init_test"])
+    assert vt == res["bundles"]["vt"] and (ft / "head_vt.pt").read_bytes() == (run / "head_vt.pt").read_bytes()
+    st = torch.load(ft / "encoders_ft_ta.pt", weights_only=False)
+    shared = torch.load(run / "encoders_shared.pt", weights_only=False)
+    for m in ("touch", "audio"):  # only the query encoder may change
+        assert all(torch.equal(st[m][k], shared[m][k]) for k in shared[m])
+    with pytest.raises(SystemExit, match="must differ"):
+        finetune.main(["--data", str(data), "--from", str(run), "--run", str(run)])
+    bj = export.main(["--run", str(ft), "--data", str(data), "--out", str(ft / "models"), "--bundles", "ta"])["ta"]
+    assert bj["map"] == {c: ta["test"][c] for c in bj["configurations"]}
+    enc = make_encoder("vision", PRESETS["robot"])
+    enc.load_state_dict(st["vision"])
+    enc.eval()
+    t = load_tensors(data, PRESETS["robot"], workers=1)
+    x = t.batch(t["test"], [0, 1])["vision"]
+    sess = ort.InferenceSession(str(ft / "models" / "robot_ta" / "vision.onnx"), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        want = enc(x).numpy()
+    got = np.concatenate([sess.run(None, {"input": x[i:i + 1].numpy()})[0] for i in range(2)])
+    assert np.abs(got - want).max() < 1e-4

@@ -1,4 +1,4 @@
-"""Shared helpers: run directories, logging, atomic checkpoints, feature extraction."""
+"""Shared helpers: run directories, logging, atomic checkpoints, encoders and their features."""
 from __future__ import annotations
 
 import json
@@ -58,3 +58,16 @@ def extract_features(encoder, tensors, split_t, modality, batch=256):
         x = tensors.batch(split_t, idx, (modality,))[modality]
         out.append(encoder(x).numpy())
     return np.concatenate(out).astype(np.float32)
+
+
+def load_encoders(rd, set_name, preset):
+    """{modality: encoder} (eval mode) from a run's encoders_<set_name>.pt."""
+    from vatcmr.constants import MODALITIES
+    from vatcmr.model import make_encoder
+    state = torch.load(Path(rd) / f"encoders_{set_name}.pt", weights_only=False)
+    out = {}
+    for m in MODALITIES:
+        e = make_encoder(m, preset)
+        e.load_state_dict(state[m])
+        out[m] = e.eval()
+    return out

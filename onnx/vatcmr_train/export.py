@@ -18,12 +18,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vatcmr.constants import (BUNDLE_PAIRS, EMBEDDING_DIM, FEATURE_DIM, MODALITIES, PRESETS,
+from vatcmr.constants import (EMBEDDING_DIM, FEATURE_DIM, MODALITIES, PRESETS,
                               bundle_configurations, third_modality)
 from vatcmr.data import load_tensors
-from vatcmr.model import make_encoder
 
-from .common import run_dir, write_json
+from .common import load_encoders, run_dir, write_json
 from .stages import BundleHead
 
 OPSET = 17
@@ -98,12 +97,7 @@ def export_bundle(run, bundle, out_dir, data_dir, n_parity=8, log=print):
     preset = PRESETS[result["preset"]["name"]]
     binfo = result["bundles"][bundle]
     pair = tuple(binfo["pair"])
-    enc_state = torch.load(rd / f"encoders_{binfo['encoder_set']}.pt", weights_only=False)
-    encoders = {}
-    for m in MODALITIES:
-        e = make_encoder(m, preset)
-        e.load_state_dict(enc_state[m])
-        encoders[m] = e.eval()
+    encoders = load_encoders(rd, binfo["encoder_set"], preset)
     head = BundleHead(pair, result["args"]["fusion"])
     head.load_state_dict(torch.load(rd / f"head_{bundle}.pt", weights_only=False))
     head.eval()

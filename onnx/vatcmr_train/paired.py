@@ -1,8 +1,9 @@
 """Paired comparison of VAT-CMR and the ObjectFolder-style baseline, query by query.
 
-Both use the same frozen encoder features, so for every test query there is one
-AP@5 of each; the difference of the two MAP@5 values is the mean of the
-per-query differences. A paired bootstrap over the queries (resampling whole
+Both see the same test queries, so for every one there is one AP@5 of each
+(VAT-CMR on each bundle's own encoder features, the baseline on the frozen CE
+features of --features-run, or on --of-features as a control); the difference
+of the two MAP@5 values is the mean of the per-query differences. A paired bootstrap over the queries (resampling whole
 queries) gives its 95% interval: an interval that excludes 0 is a win or a loss,
 one that contains it is a tie at this test-set size.
 
@@ -47,7 +48,10 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--head", required=True, help="run with the VAT-CMR heads (head_<bundle>.pt)")
-    p.add_argument("--features-run", required=True, help="run whose features_shared.npz both methods use")
+    p.add_argument("--features-run", required=True,
+                   help="run whose features_shared.npz the baseline uses (VAT-CMR: each bundle's own encoder set)")
+    p.add_argument("--of-features", default=None,
+                   help="features .npz for the baseline instead (a control: the baseline on fine-tuned features)")
     p.add_argument("--out", required=True)
     p.add_argument("--boot", type=int, default=10000)
     p.add_argument("--bundles", default="vt,va,ta", help="the VAT-CMR bundles to compare (their configurations)")
@@ -56,20 +60,26 @@ def main(argv=None):
     log = Logger(Path(a.out).with_suffix(".log"))
     tensors = load_tensors(a.data, PRESETS["robot"], log=log)
     labels = {s: tensors[s].labels for s in ("train", "val", "test")}
-    z = np.load(run_dir(a.features_run) / "features_shared.npz")
-    feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+    def features(path):
+        z = np.load(path)
+        return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+    feats = features(a.of_features or run_dir(a.features_run) / "features_shared.npz")
     head_run = run_dir(a.head)
-    fusion = json.loads((head_run / "result.json").read_text())["args"]["fusion"]
-    ours = {}
+    result = json.loads((head_run / "result.json").read_text())
+    ours, own = {}, {}
     for b in a.bundles.split(","):
         pair = BUNDLE_PAIRS[b]
-        head = BundleHead(pair, fusion)
+        set_name = result["bundles"][b]["encoder_set"]
+        if set_name not in own:
+            own[set_name] = features(head_run / f"features_{set_name}.npz")
+        head = BundleHead(pair, result["args"]["fusion"])
         head.load_state_dict(torch.load(head_run / f"head_{b}.pt", weights_only=False))
         head.eval()
         for c in bundle_configurations(pair):
             q, r = parse_config(c)
-            ours[c] = ap_at_k(embed_split(head, feats["test"], q), labels["test"],
-                              embed_split(head, feats["train"], r), labels["train"])
+            f = own[set_name]
+            ours[c] = ap_at_k(embed_split(head, f["test"], q), labels["test"],
+                              embed_split(head, f["train"], r), labels["train"])
     # the baseline, retrained exactly as baselines.py does (same seed), keeping its embeddings
     of_emb = {}
     run_objectfolder(feats, labels, log=log, full=False, keep_embeddings=of_emb)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, third_modality
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS
 
 from .common import run_dir, write_json
 

@@ -13,6 +13,8 @@ longer schedule continues.
 Triplet stage (`train_triplet`): encoders are frozen; their 200-d features are
 cached and the fusion module and the projector are trained with the paper's
 triplet loss between the query side and the retrieval sides of one bundle.
+Optionally (`encoders=`, beyond the paper: vatcmr_train.finetune) some encoders
+are trained through the same loss, their features computed from the images.
 """
 from __future__ import annotations
 
@@ -21,7 +23,6 @@ import time
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from vatcmr.constants import MODALITIES, third_modality
 from vatcmr.losses import hardest_negatives, triplet_loss
@@ -164,9 +165,34 @@ def evaluate_head(head, feats, labels, configs, query_split="test", gallery_spli
     return res
 
 
+def _refresh_features(feats, encoders, tensors, splits=("train", "val")):
+    """feats with the features of the fine-tuned encoders recomputed (eval mode)."""
+    from .common import extract_features
+    out = {s: dict(v) for s, v in feats.items()}
+    for m, e in encoders.items():
+        for s in splits:
+            out[s][m] = extract_features(e, tensors, tensors[s], m)
+        _train_mode(e)
+    return out
+
+
+def _snapshot(module):
+    return {k: v.clone() for k, v in module.state_dict().items()}
+
+
+def _train_mode(encoder):
+    """Train mode with the batch-norm layers' running statistics frozen (eval mode): the
+    fine-tune batches mix anchors, positives and negatives, and a few epochs should
+    adjust the CE encoder, not re-estimate its statistics."""
+    encoder.train()
+    for mod in encoder.modules():
+        if isinstance(mod, torch.nn.modules.batchnorm._BatchNorm):
+            mod.eval()
+
+
 def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
                   fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None,
-                  mining="random"):
+                  mining="random", encoders=None, tensors=None, init_head=None, encoder_lr=None):
     """Train fusion + projector of the bundle `pair` on frozen features.
 
     feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
@@ -177,17 +203,34 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     sample on the other side. mining="batch-hard" replaces the random negative
     by the nearest other-label embedding of the other side among the batch's
     anchors, positives and negatives (the loss itself is the paper's).
+
+    encoders: {modality: module} trained along with the head (same Adam, lr
+    encoder_lr or lr, batch-norm statistics frozen); their features come from
+    the images of `tensors`, and the validation features are recomputed each
+    epoch. init_head: a head state dict to start from; the starting point is
+    then validated too and stays the output if no epoch beats it. The best
+    epoch's encoder weights are loaded into the modules on return.
     """
     from vatcmr.constants import bundle_configurations
     torch.manual_seed(seed)
+    enc = dict(encoders or {})
+    if enc and tensors is None:
+        raise ValueError("fine-tuning encoders needs the image tensors")
     head = BundleHead(pair, fusion_kind)
-    opt = torch.optim.Adam(head.parameters(), lr=lr)
+    if init_head is not None:
+        head.load_state_dict(init_head)
+    groups = [{"params": list(head.parameters())}]
+    if enc:
+        groups.append({"params": [p_ for e in enc.values() for p_ in e.parameters()], "lr": encoder_lr or lr})
+    opt = torch.optim.Adam(groups, lr=lr)
     q, rsides = bundle_sides(pair)
     val_configs = val_configs or bundle_configurations(pair)
     state = _load(ckpt_path)
     epoch, history, best = 0, [], None
     if state is not None:
         head.load_state_dict(state["head"]); opt.load_state_dict(state["opt"])
+        for m, e in enc.items():
+            e.load_state_dict(state["encoders"][m])
         epoch, history, best = state["epoch"], state["history"], state["best"]
         log(f"resume {ckpt_path.name}: epoch {epoch}")
     tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
@@ -199,12 +242,25 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     ci_of = np.array([cls_pos[int(c)] for c in ytr])
     nc = len(classes)
     need = sorted(set(q) | {m for r in rsides for m in r}, key=MODALITIES.index)
+
+    def validate():
+        vfeats = _refresh_features(feats, enc, tensors) if enc else feats
+        val = evaluate_head(head, vfeats, labels, val_configs, query_split="val", full=False,
+                            max_queries=1500)
+        return val, float(np.mean([v["map_at_5"] for v in val.values()]))
+
     if best is None:
         best = {"score": -1.0, "epoch": -1, "head": None}
+        if init_head is not None:  # the starting point competes too: a fine-tune never ships worse on val
+            _, best["score"] = validate()
+            best["head"], best["encoders"] = _snapshot(head), {m: _snapshot(e) for m, e in enc.items()}
+            log(f"{ckpt_path.stem} start: val {best['score']:.4f}")
     while epoch < epochs:
         rng = np.random.default_rng(seed * 7919 + epoch)
         perm = rng.permutation(n)[:anchors_per_epoch or n]
         head.train()
+        for e in enc.values():
+            _train_mode(e)
         t0, tot, cnt = time.time(), 0.0, 0
         for s in range(0, len(perm), batch):
             ai = perm[s:s + batch]
@@ -215,7 +271,10 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             b = len(ai)
             # one projector pass over all sides of anchors, positives and negatives
             rows = np.concatenate([ai, pi, ni])
-            f = {m: tr[m][rows] for m in need}
+            f = {m: tr[m][rows] for m in need if m not in enc}
+            if enc:
+                imgs = tensors.batch(tensors["train"], rows, tuple(enc))
+                f.update({m: e(imgs[m]) for m, e in enc.items()})
             emb = {side: head.embed(side, f) for side in [q] + rsides}
             loss = 0.0
             yl = torch.from_numpy(ytr[rows])
@@ -232,19 +291,23 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             loss.backward()
             opt.step()
             tot += loss.item(); cnt += 1
-        val = evaluate_head(head, feats, labels, val_configs, query_split="val", full=False,
-                            max_queries=1500)
-        score = float(np.mean([v["map_at_5"] for v in val.values()]))
+        val, score = validate()
         rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
                "val_map_at_5": {k: v["map_at_5"] for k, v in val.items()}, "val_mean": score}
         history.append(rec)
         log(f"{ckpt_path.stem} epoch {epoch}: loss {rec['loss']:.4f} val {score:.4f} ({rec['seconds']:.0f}s)")
         if score > best["score"]:
-            best = {"score": score, "epoch": epoch, "head": {k: v.clone() for k, v in head.state_dict().items()}}
+            best = {"score": score, "epoch": epoch, "head": _snapshot(head),
+                    "encoders": {m: _snapshot(e) for m, e in enc.items()}}
         epoch += 1
         save_atomic({"head": head.state_dict(), "opt": opt.state_dict(), "epoch": epoch,
-                     "history": history, "best": best}, ckpt_path)
+                     "history": history, "best": best,
+                     "encoders": {m: e.state_dict() for m, e in enc.items()}}, ckpt_path)
     if best["head"] is not None:
         head.load_state_dict(best["head"])
+        for m, e in enc.items():
+            e.load_state_dict(best["encoders"][m])
     head.eval()
+    for e in enc.values():
+        e.eval()
     return head, history, best["epoch"]

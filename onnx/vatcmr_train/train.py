@@ -185,7 +185,6 @@ def main(argv=None):
             raise SystemExit(f"unknown bundle {b!r}")
 
     # ---- stage 0: image encoders pretrained on their own labels (ImageNet substitute)
-    from pathlib import Path
     src = run_dir(a.init_from) if a.init_from else rd
     base = {}
     for m in MODALITIES:
