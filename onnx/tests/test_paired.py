@@ -30,3 +30,16 @@ def test_bootstrap_separates_a_real_difference_from_noise():
     assert lo < 0 < hi and verdict(lo, hi) == "tie"
     _, lo, hi = paired_bootstrap(base, better, n_boot=2000)
     assert verdict(lo, hi) == "loss"
+
+
+def test_the_saved_baseline_ap_is_used_only_for_the_features_it_was_trained_on(tmp_path):
+    from vatcmr_train.baselines import load_objectfolder_ap, save_objectfolder_ap
+    feats = tmp_path / "features_shared.npz"
+    np.savez(feats, train_vision=np.ones((3, 2), np.float32))
+    assert load_objectfolder_ap(feats) is None  # nothing saved yet
+    ap = {"vision->touch": np.array([1.0, 0.5, 0.0]), "touch+audio->vision": np.array([0.2, 1.0, 1.0])}
+    save_objectfolder_ap(feats, ap)
+    got = load_objectfolder_ap(feats)
+    assert set(got) == set(ap) and all(np.array_equal(got[c], ap[c]) for c in ap)
+    np.savez(feats, train_vision=np.zeros((3, 2), np.float32))  # new features: the saved AP is stale
+    assert load_objectfolder_ap(feats) is None

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -37,9 +38,9 @@ import torch.nn.functional as F
 
 from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS, parse_config
 from vatcmr.data import load_tensors
-from vatcmr.metrics import retrieval_map
+from vatcmr.metrics import per_query_ap, retrieval_map
 
-from .common import Logger, run_dir, set_threads, write_json
+from .common import Logger, run_dir, set_threads, sha256_file, write_json
 
 
 def raw_features(tensors, split):
@@ -175,8 +176,9 @@ class DSCMR(nn.Module):
 
 
 def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256, lr=1e-3, lam=0.1, seed=0,
-                     log=print, full=True, keep_embeddings=None):
-    """keep_embeddings: a dict that receives {(side, split): embeddings} of every side evaluated."""
+                     log=print, full=True, keep_embeddings=None, keep_ap=None):
+    """keep_embeddings: a dict that receives {(side, split): embeddings} of every side evaluated;
+    keep_ap: a dict that receives {config: per-query AP@5} (what paired.py compares)."""
     torch.manual_seed(seed)
     net = DSCMR()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -207,10 +209,35 @@ def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256
             return e
         for c in configs:
             q, r = parse_config(c)
-            m5, mf = retrieval_map(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"], full=full)
+            ap5, apf = per_query_ap(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"], full=full)
+            m5, mf = float(ap5.mean()), (float(apf.mean()) if full else None)
+            if keep_ap is not None:
+                keep_ap[c] = ap5
             res[c] = {"map_at_5": m5, "map": mf}
             log(f"ObjectFolder {c}: MAP@5 {m5:.4f} mAP {mf}")
     return res
+
+
+def objectfolder_ap_path(features_path):
+    return Path(features_path).with_name("objectfolder_ap5.npz")
+
+
+def save_objectfolder_ap(features_path, ap):
+    """Per-query AP@5 of the baseline (default seed and schedule) beside the features it was
+    trained on, keyed by their hash, so paired.py need not train it again."""
+    np.savez(objectfolder_ap_path(features_path), features_sha256=sha256_file(features_path),
+             **{c: v for c, v in ap.items()})
+
+
+def load_objectfolder_ap(features_path):
+    """{config: per-query AP@5} saved for exactly these features, or None."""
+    p = objectfolder_ap_path(features_path)
+    if not p.is_file():
+        return None
+    z = np.load(p)
+    if str(z["features_sha256"]) != sha256_file(features_path):
+        return None
+    return {c: z[c] for c in z.files if c != "features_sha256"}
 
 
 def main(argv=None):
@@ -224,7 +251,6 @@ def main(argv=None):
     p.add_argument("--no-full-map", action="store_true", help="MAP@5 only (skip the full-ranking mAP sort)")
     a = p.parse_args(argv)
     set_threads()
-    from pathlib import Path
     log = Logger(Path(a.out).with_suffix(".log"))
     t0 = time.time()
     tensors = load_tensors(a.data, PRESETS["robot"], log=log)
@@ -246,10 +272,13 @@ def main(argv=None):
         write_json(outp, out)
     if "objectfolder" in a.which:
         t1 = time.time()
-        z = np.load(run_dir(a.features_run) / "features_shared.npz")
+        fpath = run_dir(a.features_run) / "features_shared.npz"
+        z = np.load(fpath)
         feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-        out["objectfolder"] = run_objectfolder(feats, labels, log=log, full=not a.no_full_map)
+        ap = {}
+        out["objectfolder"] = run_objectfolder(feats, labels, log=log, full=not a.no_full_map, keep_ap=ap)
         out["objectfolder_seconds"] = time.time() - t1
+        save_objectfolder_ap(fpath, ap)
         write_json(outp, out)
     log(f"baselines done in {time.time() - t0:.0f}s")
     return out

@@ -9,7 +9,6 @@ abs difference <= 1e-4, else the export fails.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import shutil
 import time
@@ -22,7 +21,7 @@ from vatcmr.constants import (EMBEDDING_DIM, FEATURE_DIM, MODALITIES, PRESETS,
                               bundle_configurations, third_modality)
 from vatcmr.data import load_tensors
 
-from .common import load_encoders, run_dir, write_json
+from .common import load_encoders, run_dir, sha256_file, write_json
 from .stages import BundleHead
 
 OPSET = 17
@@ -85,10 +84,6 @@ def _parity(sess, module, inputs: list, names):
     if not worst <= PARITY_TOL:
         raise ParityError(f"max abs diff {worst:.3g} > {PARITY_TOL}")
     return worst
-
-
-def sha256_file(p):
-    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
 
 
 def export_bundle(run, bundle, out_dir, data_dir, n_parity=8, log=print):

@@ -5,7 +5,9 @@ Both see the same test queries, so for every one there is one AP@5 of each
 features of --features-run, or on --of-features as a control); the difference
 of the two MAP@5 values is the mean of the per-query differences. A paired bootstrap over the queries (resampling whole
 queries) gives its 95% interval: an interval that excludes 0 is a win or a loss,
-one that contains it is a tie at this test-set size.
+one that contains it is a tie at this test-set size. The baseline's per-query
+AP@5 comes from baselines.py's run on the same features (objectfolder_ap5.npz
+beside them, matched by hash); without it the baseline is retrained the same way.
 
     python -m vatcmr_train.paired --head robot_hard30 --features-run robot_default \
         --data DATA --out results/paired.json
@@ -23,7 +25,7 @@ from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, 
 from vatcmr.data import load_tensors
 from vatcmr.metrics import ap_at_k
 
-from .baselines import run_objectfolder
+from .baselines import load_objectfolder_ap, objectfolder_ap_path, run_objectfolder
 from .common import Logger, run_dir, set_threads, write_json
 from .stages import BundleHead, embed_split
 
@@ -60,10 +62,10 @@ def main(argv=None):
     log = Logger(Path(a.out).with_suffix(".log"))
     tensors = load_tensors(a.data, PRESETS["robot"], log=log)
     labels = {s: tensors[s].labels for s in ("train", "val", "test")}
+
     def features(path):
         z = np.load(path)
         return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-    feats = features(a.of_features or run_dir(a.features_run) / "features_shared.npz")
     head_run = run_dir(a.head)
     result = json.loads((head_run / "result.json").read_text())
     ours, own = {}, {}
@@ -80,13 +82,18 @@ def main(argv=None):
             f = own[set_name]
             ours[c] = ap_at_k(embed_split(head, f["test"], q), labels["test"],
                               embed_split(head, f["train"], r), labels["train"])
-    # the baseline, retrained exactly as baselines.py does (same seed), keeping its embeddings
-    of_emb = {}
-    run_objectfolder(feats, labels, log=log, full=False, keep_embeddings=of_emb)
+    # the baseline's per-query AP@5: saved by baselines.py for these very features, or
+    # retrained exactly as baselines.py does (same seed and schedule)
+    of_path = Path(a.of_features) if a.of_features else run_dir(a.features_run) / "features_shared.npz"
+    of_ap = load_objectfolder_ap(of_path)
+    if of_ap is None:
+        of_ap = {}
+        run_objectfolder(features(of_path), labels, log=log, full=False, keep_ap=of_ap)
+    else:
+        log(f"baseline per-query AP@5 from {objectfolder_ap_path(of_path)} (same features hash)")
     out = {"n_queries": int(len(labels["test"])), "bootstrap": a.boot, "configurations": {}}
     for c in [c for c in CONFIGURATIONS if c in ours]:
-        q, r = parse_config(c)
-        of = ap_at_k(of_emb[(q, "test")], labels["test"], of_emb[(r, "train")], labels["train"])
+        of = of_ap[c]
         diff, lo, hi = paired_bootstrap(ours[c], of, a.boot)
         out["configurations"][c] = {
             "vatcmr_map_at_5": float(ours[c].mean()), "objectfolder_map_at_5": float(of.mean()),
