@@ -6,8 +6,9 @@ head) and trains the bundle's query-modality encoder together with the fusion
 module and the projector, with the same triplet loss and negatives. It is
 meant for the bundles whose query encoder bounds retrieval: when the retrieval
 side is already clustered almost perfectly, a query whose CE feature falls in
-another object's cluster is missed by any head on that feature (see
-results/README.md, "Fine-tuned query encoder").
+another object's cluster is missed by any head on that feature
+(results/experiments/finetune_query_encoder: what it buys, and why the shipped
+models do not use it).
 
 The new run holds every bundle of the source run: the fine-tuned ones with
 their own encoder set (`encoders_ft_<bundle>.pt`, `features_ft_<bundle>.npz`),
