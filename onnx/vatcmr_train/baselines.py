@@ -40,7 +40,7 @@ from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS, parse_config
 from vatcmr.data import load_tensors
 from vatcmr.metrics import per_query_ap, retrieval_map
 
-from .common import Logger, run_dir, set_threads, sha256_file, write_json
+from .common import Logger, load_features, run_dir, set_threads, sha256_file, write_json
 
 
 def raw_features(tensors, split):
@@ -176,9 +176,8 @@ class DSCMR(nn.Module):
 
 
 def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256, lr=1e-3, lam=0.1, seed=0,
-                     log=print, full=True, keep_embeddings=None, keep_ap=None):
-    """keep_embeddings: a dict that receives {(side, split): embeddings} of every side evaluated;
-    keep_ap: a dict that receives {config: per-query AP@5} (what paired.py compares)."""
+                     log=print, full=True, keep_ap=None):
+    """keep_ap: a dict that receives {config: per-query AP@5} (what paired.py compares)."""
     torch.manual_seed(seed)
     net = DSCMR()
     opt = torch.optim.Adam(net.parameters(), lr=lr)
@@ -202,11 +201,7 @@ def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256
     net.eval()
     res = {}
     with torch.no_grad():
-        def emb(sd, split):
-            e = net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
-            if keep_embeddings is not None:
-                keep_embeddings[(sd, split)] = e
-            return e
+        emb = lambda sd, split: net.side(sd, {m: torch.from_numpy(feats[split][m]) for m in sd}).numpy()
         for c in configs:
             q, r = parse_config(c)
             ap5, apf = per_query_ap(emb(q, "test"), labels["test"], emb(r, "train"), labels["train"], full=full)
@@ -273,10 +268,8 @@ def main(argv=None):
     if "objectfolder" in a.which:
         t1 = time.time()
         fpath = run_dir(a.features_run) / "features_shared.npz"
-        z = np.load(fpath)
-        feats = {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
         ap = {}
-        out["objectfolder"] = run_objectfolder(feats, labels, log=log, full=not a.no_full_map, keep_ap=ap)
+        out["objectfolder"] = run_objectfolder(load_features(fpath), labels, log=log, full=not a.no_full_map, keep_ap=ap)
         out["objectfolder_seconds"] = time.time() - t1
         save_objectfolder_ap(fpath, ap)
         write_json(outp, out)

@@ -69,6 +69,17 @@ def extract_features(encoder, tensors, split_t, modality, batch=256):
     return np.concatenate(out).astype(np.float32)
 
 
+def load_features(path):
+    """{split: {modality: [N, 200]}} from a features .npz (keys "<split>_<modality>")."""
+    from vatcmr.constants import MODALITIES
+    z = np.load(path)
+    return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+
+
+def save_features(path, feats):
+    np.savez(path, **{f"{s}_{m}": v for s, d in feats.items() for m, v in d.items()})
+
+
 def load_encoders(rd, set_name, preset):
     """{modality: encoder} (eval mode) from a run's encoders_<set_name>.pt."""
     from vatcmr.constants import MODALITIES

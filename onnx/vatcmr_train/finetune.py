@@ -25,13 +25,13 @@ import os
 import shutil
 import time
 
-import numpy as np
 import torch
 
-from vatcmr.constants import BUNDLE_PAIRS, MODALITIES, PRESETS, bundle_configurations, third_modality
+from vatcmr.constants import BUNDLE_PAIRS, PRESETS, bundle_configurations, third_modality
 from vatcmr.data import load_tensors, manifest_sha256
 
-from .common import Logger, extract_features, load_encoders, run_dir, set_threads, write_json
+from .common import (Logger, extract_features, load_encoders, load_features, run_dir, save_features, set_threads,
+                     write_json)
 from .stages import evaluate_head, train_triplet
 
 
@@ -45,18 +45,13 @@ def _link(src, dst):
         shutil.copy2(src, dst)
 
 
-def load_features(rd, set_name):
-    z = np.load(rd / f"features_{set_name}.npz")
-    return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
-
-
 def finetune_bundle(a, b, src, rd, result, tensors, preset, labels, log):
     binfo = result["bundles"][b]
     pair = tuple(binfo["pair"])
     q = third_modality(pair)
     set_name = f"ft_{b}"
     encoders = load_encoders(src, binfo["encoder_set"], preset)
-    feats = load_features(src, binfo["encoder_set"])
+    feats = load_features(src / f"features_{binfo['encoder_set']}.npz")
     init = torch.load(src / f"head_{b}.pt", weights_only=False)
     t0 = time.time()
     head, hist, best_epoch = train_triplet(
@@ -68,7 +63,7 @@ def finetune_bundle(a, b, src, rd, result, tensors, preset, labels, log):
     ft = {s: dict(v) for s, v in feats.items()}
     for s in ft:
         ft[s][q] = extract_features(encoders[q], tensors, tensors[s], q)
-    np.savez(rd / f"features_{set_name}.npz", **{f"{s}_{m}": v for s, d in ft.items() for m, v in d.items()})
+    save_features(rd / f"features_{set_name}.npz", ft)
     test = evaluate_head(head, ft, labels, bundle_configurations(pair))
     torch.save(head.state_dict(), rd / f"head_{b}.pt")
     info = {"pair": list(pair), "encoder_set": set_name, "finetuned": [q], "init_run": str(src),

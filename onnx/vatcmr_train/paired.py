@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, PRESETS, bundle_configurations, parse_config
 from vatcmr.data import load_tensors
 from vatcmr.metrics import ap_at_k
 
 from .baselines import load_objectfolder_ap, objectfolder_ap_path, run_objectfolder
-from .common import Logger, run_dir, set_threads, write_json
+from .common import Logger, load_features, run_dir, set_threads, write_json
 from .stages import BundleHead, embed_split
 
 
@@ -62,10 +62,6 @@ def main(argv=None):
     log = Logger(Path(a.out).with_suffix(".log"))
     tensors = load_tensors(a.data, PRESETS["robot"], log=log)
     labels = {s: tensors[s].labels for s in ("train", "val", "test")}
-
-    def features(path):
-        z = np.load(path)
-        return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
     head_run = run_dir(a.head)
     result = json.loads((head_run / "result.json").read_text())
     ours, own = {}, {}
@@ -73,7 +69,7 @@ def main(argv=None):
         pair = BUNDLE_PAIRS[b]
         set_name = result["bundles"][b]["encoder_set"]
         if set_name not in own:
-            own[set_name] = features(head_run / f"features_{set_name}.npz")
+            own[set_name] = load_features(head_run / f"features_{set_name}.npz")
         head = BundleHead(pair, result["args"]["fusion"])
         head.load_state_dict(torch.load(head_run / f"head_{b}.pt", weights_only=False))
         head.eval()
@@ -88,7 +84,7 @@ def main(argv=None):
     of_ap = load_objectfolder_ap(of_path)
     if of_ap is None:
         of_ap = {}
-        run_objectfolder(features(of_path), labels, log=log, full=False, keep_ap=of_ap)
+        run_objectfolder(load_features(of_path), labels, log=log, full=False, keep_ap=of_ap)
     else:
         log(f"baseline per-query AP@5 from {objectfolder_ap_path(of_path)} (same features hash)")
     out = {"n_queries": int(len(labels["test"])), "bootstrap": a.boot, "configurations": {}}

@@ -18,7 +18,6 @@ are trained through the same loss, their features computed from the images.
 """
 from __future__ import annotations
 
-import copy
 import time
 
 import numpy as np
@@ -36,6 +35,10 @@ def _load(path):
     if path.is_file():
         return torch.load(path, map_location="cpu", weights_only=False)
     return None
+
+
+def _snapshot(module):
+    return {k: v.clone() for k, v in module.state_dict().items()}
 
 
 def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr, log, seed=0,
@@ -59,11 +62,11 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
     idx_all = np.arange(tr.n) if train_idx is None else np.asarray(train_idx)
 
     def current():  # a snapshot that later steps do not change (torch.save in save() needs none)
-        return {k: copy.deepcopy(m.state_dict()) for k, m in modules.items()}
+        return {k: _snapshot(m) for k, m in modules.items()}
 
     def save(done=False):
-        st = {"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(), "epoch": epoch, "step": step, "history": history,
-              "done": done, "best": best}
+        st = {"modules": {k: m.state_dict() for k, m in modules.items()}, "opt": opt.state_dict(), "epoch": epoch,
+              "step": step, "history": history, "done": done, "best": best}
         if done and best is not None:
             st["last"], st["modules"] = st["modules"], best["modules"]
         save_atomic(st, ckpt_path)
@@ -174,10 +177,6 @@ def _refresh_features(feats, encoders, tensors, splits=("train", "val")):
             out[s][m] = extract_features(e, tensors, tensors[s], m)
         _train_mode(e)
     return out
-
-
-def _snapshot(module):
-    return {k: v.clone() for k, v in module.state_dict().items()}
 
 
 def _train_mode(encoder):

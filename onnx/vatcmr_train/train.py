@@ -34,7 +34,7 @@ from vatcmr.constants import BUNDLE_PAIRS, MODALITIES, PRESETS, bundle_configura
 from vatcmr.data import load_tensors, manifest_sha256
 from vatcmr.model import Classifier, make_encoder, make_fusion
 
-from .common import Logger, extract_features, run_dir, set_threads, write_json
+from .common import Logger, extract_features, load_features, run_dir, save_features, set_threads, write_json
 from .stages import evaluate_head, train_ce, train_triplet
 
 
@@ -122,14 +122,13 @@ def modality_features(tensors, encoder, m, cache_dir, log):
 def features_for(tensors, encoders, path, log):
     """Features of every split for every modality (per-encoder cache, see modality_features)."""
     if path.is_file():
-        z = np.load(path)
-        return {s: {m: z[f"{s}_{m}"] for m in MODALITIES} for s in ("train", "val", "test")}
+        return load_features(path)
     out = {s: {} for s in ("train", "val", "test")}
     for m in MODALITIES:
         f = modality_features(tensors, encoders[m], m, path.parent.parent, log)
         for s in out:
             out[s][m] = f[s]
-    np.savez(path, **{f"{s}_{m}": v for s, d in out.items() for m, v in d.items()})
+    save_features(path, out)
     return out
 
 
