@@ -17,7 +17,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use vat_cmr::ros::{self, netns, peer, simulate, RosArgs};
+use vat_cmr::live::RosArgs;
+use vat_cmr::ros::{netns, peer, simulate};
 
 fn rss_mib() -> f64 {
     rss_of("self")
@@ -44,34 +45,27 @@ fn main() {
     let args = RosArgs::default();
     // The node is its own process (`vat-cmr node`: shipped models, default
     // gallery), so its resident memory is measured apart from the sim's.
+    let ready = std::env::temp_dir().join(format!("vat-cmr-bench-node-ready-{}", std::process::id()));
+    let _ = std::fs::remove_file(&ready);
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_vat-cmr"))
         .args(["node", "--ros-args", "-p", "vision_rate_hz:=30.0"])
         .env("RUST_LOG", "warn")
-        .stderr(std::process::Stdio::piped())
+        .env("VAT_CMR_READY_FILE", &ready)
         .spawn()
         .expect("start vat-cmr node");
     let node_pid = child.id().to_string();
-    {
-        use std::io::BufRead;
-        let stderr = child.stderr.take().expect("piped");
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-                if line.contains("vat-cmr node ready") {
-                    let _ = tx.send(());
-                } else if !line.contains("not in a private network namespace") {
-                    eprintln!("node| {line}");
-                }
-            }
-        });
-        rx.recv_timeout(Duration::from_secs(120)).expect("node ready");
+    let t0 = std::time::Instant::now();
+    while !ready.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "node ready");
+        std::thread::sleep(Duration::from_millis(50));
     }
+    let _ = std::fs::remove_file(&ready);
     let stop = Arc::new(AtomicBool::new(false));
     let mut peer = peer::Peer::new("bench_peer", args.clone()).unwrap();
     let results = peer.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut peer).unwrap();
     assert!(pubs.wait_for_node(&peer, Duration::from_secs(30)));
-    let o = simulate::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
+    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
     let sim = {
         let s = stop.clone();
         std::thread::spawn(move || simulate::run(&pubs, &o, &s, None))
@@ -85,7 +79,7 @@ fn main() {
     let mut next_rss = 1.0;
     while t0.elapsed().as_secs_f64() < seconds {
         if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
-            let now = ros::services::now_stamp().as_nanos();
+            let now = vat_cmr::live::services::now_stamp().as_nanos();
             lat.entry(format!("{}->{}", r.query, r.retrieval)).or_default().push((now - r.header.stamp.as_nanos()) as f64 / 1e6);
         }
         if t0.elapsed().as_secs_f64() >= next_rss {

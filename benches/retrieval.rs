@@ -15,9 +15,10 @@ use std::time::{Duration, Instant};
 
 use criterion::{black_box, Criterion};
 use rayon::prelude::*;
-use vat_cmr::bundle::{BundleSet, InputSpec};
-use vat_cmr::retrieval::config::Modality;
-use vat_cmr::retrieval::search::EmbeddingMatrix;
+use vat_cmr::bundle::BundleSet;
+use vat_cmr::preprocess::InputSpec;
+use vat_cmr::modality::Modality;
+use vat_cmr::search::EmbeddingMatrix;
 
 const DIM: usize = 200;
 const K: usize = 5;

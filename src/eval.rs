@@ -22,10 +22,10 @@ use rayon::prelude::*;
 use crate::bundle::BundleSet;
 use crate::gallery::GalleryError;
 use crate::preprocess::audio::WindowStart;
-use crate::retrieval::config::Configuration;
-use crate::retrieval::pipeline::{embed_sides, side_keys, SensorData, SideKey};
-use crate::retrieval::search::EmbeddingMatrix;
-use crate::split::DatasetSplit;
+use crate::modality::Configuration;
+use crate::pipeline::{embed_sides, side_keys, SensorData, SideKey};
+use crate::search::EmbeddingMatrix;
+use crate::dataset::split::DatasetSplit;
 
 /// AP@k of one ranking (`relevant[i]` for rank i+1) with `total_relevant`
 /// relevant items in the whole gallery.
@@ -138,7 +138,7 @@ pub fn evaluate(
     let mut g_keys: Vec<SideKey> = Vec::new();
     let mut pairs = Vec::new();
     for &c in &configs {
-        let (q, r) = side_keys(bundles, c).map_err(crate::retrieval::pipeline::PipelineError::from)?;
+        let (q, r) = side_keys(bundles, c).map_err(crate::pipeline::PipelineError::from)?;
         for (key, list) in [(&q, &mut q_keys), (&r, &mut g_keys)] {
             if !list.contains(key) {
                 list.push(key.clone());

@@ -1,22 +1,32 @@
 //! vat-cmr: visual-audio-tactile cross-modal retrieval (VAT-CMR) for robots.
 //!
-//! The library holds everything that is not ROS: the synthetic dataset
-//! generator (`dataset`), model bundles run through tract (`bundle`), sensor
-//! preprocessing (`preprocess`), configurations, search and the query
-//! pipeline (`retrieval`), the stored gallery (`gallery`), dataset splits as
-//! the gallery and evaluation read them (`split`), the evaluation protocol
-//! (`eval`), the ROS 2 wire formats (`wire`) and rosbag2 reading and writing
-//! (`bag`), offline replay of bags through the pipeline (`replay`), and the ROS 2 node (`ros`), the only module that talks DDS. The binary (`src/main.rs`) turns
-//! its errors into exit codes in one place.
+//! Layers, bottom to top (a module imports only from layers below it; see
+//! docs/architecture.md):
+//!
+//! - `wire` (ROS 2 message types and CDR), `modality` (modality and
+//!   configuration names), `dataset` (the synthetic generator and the
+//!   on-disk split reader), `hash`;
+//! - `preprocess` (sensor data -> model input tensors) and `bag` (rosbag2);
+//! - `bundle` (model bundles run through tract) and `search`;
+//! - `pipeline` (the query pipeline) and `gallery` (the stored gallery);
+//! - `live` (the live retrieval layer: slots, triggers, engine, services,
+//!   parameters; no DDS) and `eval` (the evaluation protocol);
+//! - `ros` (the ROS 2 node and tools: the only module that talks DDS) and
+//!   `replay` (bags through the live layer, offline).
+//!
+//! The binary (`src/main.rs`, `src/cli/`) turns errors into exit codes in one place.
 
 pub mod bag;
 pub mod bundle;
 pub mod dataset;
 pub mod eval;
 pub mod gallery;
+pub mod hash;
+pub mod live;
+pub mod modality;
+pub mod pipeline;
 pub mod preprocess;
 pub mod replay;
-pub mod retrieval;
 pub mod ros;
-pub mod split;
+pub mod search;
 pub mod wire;

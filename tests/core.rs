@@ -10,11 +10,11 @@ use std::path::Path;
 use vat_cmr::bundle::{Bundle, BundleError, BundleSet};
 use vat_cmr::eval::{self, ap_at_k, average_precision};
 use vat_cmr::gallery::{build::build, Gallery, GalleryError};
-use vat_cmr::preprocess::audio::WindowStart;
-use vat_cmr::retrieval::config::{Configuration, Modality, Side};
-use vat_cmr::retrieval::pipeline::{embed_query, embed_sides, query, side_keys, SensorData};
-use vat_cmr::retrieval::search::EmbeddingMatrix;
-use vat_cmr::split::DatasetSplit;
+use vat_cmr::preprocess::audio::{AudioSamples, WindowStart};
+use vat_cmr::modality::{Configuration, Modality, Side};
+use vat_cmr::pipeline::{embed_query, embed_sides, query, side_keys, SensorData};
+use vat_cmr::search::EmbeddingMatrix;
+use vat_cmr::dataset::split::DatasetSplit;
 
 fn load_all() -> BundleSet {
     BundleSet::load(&util::bundles_dir()).unwrap()
@@ -24,7 +24,7 @@ fn sensor(object: usize, seed: u64) -> SensorData {
     SensorData {
         vision: Some(util::image(object, seed, 48)),
         touch: Some(util::image(object + 7, seed + 1, 48)),
-        audio: Some((util::audio(object, seed + 2, 22050, 0.3), 22050)),
+        audio: Some(AudioSamples { samples: util::audio(object, seed + 2, 22050, 0.3), sample_rate_hz: 22050 }),
     }
 }
 

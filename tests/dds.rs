@@ -21,9 +21,10 @@ use vat_cmr::dataset::{catalogue, RenderOptions, Split};
 use vat_cmr::gallery::build::{synthetic, SyntheticSpec};
 use vat_cmr::ros::peer::{self, Peer};
 use vat_cmr::ros::qos::sensor_qos;
-use vat_cmr::ros::sample::{image_to_msg, pcm_s16le};
-use vat_cmr::ros::simulate::generator_sample;
-use vat_cmr::ros::{netns, simulate, topics, RosArgs};
+use vat_cmr::live::sample::{image_to_msg, pcm_s16le};
+use vat_cmr::live::sim::generator_sample;
+use vat_cmr::live::RosArgs;
+use vat_cmr::ros::{netns, simulate, topics};
 use vat_cmr::wire::{AudioClip, EnrollRequest, Image, RetrievalResult, RetrieveRequest};
 
 struct NodeProc(Child);
@@ -61,23 +62,29 @@ fn gallery_copy(dir: &Path) -> String {
 }
 
 fn start_node(extra: &[&str]) -> NodeProc {
+    let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
+    std::fs::remove_file(&ready).unwrap();
     let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
     // an empty cache: a test never builds or touches the user's default gallery
     c.arg("node").args(extra).env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-dds-test-cache")).stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
+    c.env("VAT_CMR_READY_FILE", &ready);
     let mut child = c.spawn().expect("start vat-cmr node");
     let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if line.contains("vat-cmr node ready") {
-                let _ = tx.send(());
-            }
             if std::env::var_os("VAT_CMR_TEST_VERBOSE").is_some() || line.contains("WARN") || line.contains("error") {
                 eprintln!("    node| {line}");
             }
         }
     });
-    rx.recv_timeout(Duration::from_secs(120)).expect("node did not become ready");
+    let t0 = Instant::now();
+    while !ready.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "node did not become ready");
+        if let Ok(Some(status)) = child.try_wait() {
+            panic!("node exited before it was ready: {status}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
     NodeProc(child)
 }
 
@@ -111,7 +118,7 @@ fn gallery_arg(path: &str) -> String {
     format!("gallery:={path}")
 }
 
-fn clip_of(q: &vat_cmr::ros::QueryInputs) -> AudioClip {
+fn clip_of(q: &vat_cmr::live::SensorData) -> AudioClip {
     let a = q.audio.as_ref().unwrap();
     AudioClip { sample_rate: a.sample_rate_hz, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&a.samples), ..Default::default() }
 }
@@ -132,7 +139,7 @@ fn sensors_to_results_and_retrieve() {
     let results = p.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut p).unwrap();
     assert!(pubs.wait_for_node(&p, Duration::from_secs(20)), "node did not subscribe");
-    let o = simulate::SimOptions {
+    let o = vat_cmr::live::sim::SimOptions {
         objects: vec!["steel_pan".into()],
         seed: 2026,
         split: Split::Test,
@@ -444,8 +451,8 @@ fn cyclone_dds_peer() {
     let cat = catalogue();
     let obj = cat.iter().find(|o| o.id == "glass_bottle").unwrap();
     let s = generator_sample(obj, 2026, Split::Test, 0, &RenderOptions::default());
-    let v = vat_cmr::ros::sample::resize(s.vision.as_ref().unwrap(), 320, 240);
-    std::fs::write(dir.path().join("img.rgb"), &v.rgb).unwrap();
+    let v = vat_cmr::live::sample::resize(s.vision.as_ref().unwrap(), 320, 240);
+    std::fs::write(dir.path().join("img.rgb"), v.as_raw()).unwrap();
     std::fs::write(dir.path().join("audio.s16"), pcm_s16le(&s.audio.as_ref().unwrap().samples)).unwrap();
     let uri = r#"<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces><AllowMulticast>true</AllowMulticast></General></Domain></CycloneDDS>"#;
     let out = Command::new(&python)

@@ -11,10 +11,11 @@ mod util;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use vat_cmr::bundle::{BundleSet, InputSpec};
-use vat_cmr::preprocess::audio::WindowStart;
-use vat_cmr::retrieval::config::Modality;
-use vat_cmr::retrieval::pipeline::SensorData;
+use vat_cmr::bundle::BundleSet;
+use vat_cmr::preprocess::InputSpec;
+use vat_cmr::preprocess::audio::{AudioSamples, WindowStart};
+use vat_cmr::modality::Modality;
+use vat_cmr::pipeline::SensorData;
 
 const TOLERANCE: f32 = 1e-4;
 
@@ -27,7 +28,7 @@ fn samples() -> Vec<SensorData> {
         .iter()
         .map(|&i| {
             let s = vat_cmr::dataset::render_sample(&objects[i], 0, vat_cmr::dataset::Split::Test, i as u64, &opts);
-            SensorData { vision: Some(s.vision), touch: Some(s.touch), audio: Some((s.audio, opts.sample_rate_hz)) }
+            SensorData { vision: Some(s.vision), touch: Some(s.touch), audio: Some(AudioSamples { samples: s.audio, sample_rate_hz: opts.sample_rate_hz }) }
         })
         .collect()
 }

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::BundleError;
-use crate::retrieval::config::{Configuration, Modality, Side};
+use crate::modality::{Configuration, Modality, Side};
+pub use crate::preprocess::{AudioSpec, ImageSpec, InputSpec};
 
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -61,28 +62,6 @@ pub struct FileEntry {
 pub struct MapScores {
     pub map_at_5: f64,
     pub map: f64,
-}
-
-/// How an image encoder wants its input: NCHW of this size, normalised.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ImageSpec {
-    pub height: usize,
-    pub width: usize,
-    pub mean: [f32; 3],
-    pub std: [f32; 3],
-}
-
-/// How the audio encoder wants its input: mono at this rate, this window.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AudioSpec {
-    pub sample_rate_hz: u32,
-    pub window_samples: usize,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub enum InputSpec {
-    Image(ImageSpec),
-    Audio(AudioSpec),
 }
 
 impl Manifest {

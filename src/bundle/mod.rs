@@ -10,12 +10,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
-use sha2::{Digest, Sha256};
+use crate::preprocess::InputSpec;
 
-pub use manifest::{AudioSpec, ImageSpec, InputSpec, Manifest};
+pub use manifest::Manifest;
 pub use plan::Plan;
 
-use crate::retrieval::config::{Configuration, Modality, Side};
+use crate::modality::{Configuration, Modality, Side};
 
 #[derive(Debug, thiserror::Error)]
 pub enum BundleError {
@@ -59,11 +59,7 @@ impl BundleError {
     }
 }
 
-/// Hex sha256 of a byte string.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    let digest = Sha256::digest(bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use crate::hash::sha256_hex;
 
 /// One loaded bundle.
 #[derive(Debug)]

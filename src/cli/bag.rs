@@ -10,9 +10,13 @@ use std::time::Instant;
 use anyhow::Context;
 
 use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
-use vat_cmr::replay::{self, truth, ReplayOptions, ReplayTopics, Trigger, Truth};
-use vat_cmr::ros::simulate::{SimMessage, SimOptions, SimStream};
-use vat_cmr::ros::{bag_play, core_engine::CoreEngine, peer::Peer, NodeParams, RosArgs};
+use vat_cmr::live::truth::{self, Truth};
+use vat_cmr::live::engine::{parse_config_name, RetrievalOutput};
+use vat_cmr::live::topics;
+use vat_cmr::replay::{self, ReplayOptions, ReplayResult, ReplaySummary, ReplayTopics, Trigger};
+use vat_cmr::live::sim::{SimMessage, SimOptions, SimStream};
+use vat_cmr::live::{Engine, NodeParams, RosArgs};
+use vat_cmr::ros::{bag_play, peer::Peer};
 use vat_cmr::wire::RetrievalResult;
 
 #[derive(Debug, clap::Subcommand)]
@@ -39,9 +43,9 @@ pub struct EvalArgs {
     pub configs: Vec<String>,
     /// `every` message of the query modality is a query, or only `onset`s (as the node live).
     #[arg(long, default_value = "every")]
-    pub trigger: String,
+    pub trigger: Trigger,
     /// Topic of the ground truth (std_msgs/msg/String object ids).
-    #[arg(long, default_value = "/vat_cmr/truth")]
+    #[arg(long, default_value = vat_cmr::live::topics::TRUTH)]
     pub truth_topic: String,
     /// Ground truth from a CSV file of `time_ns,object_id` (log time) instead.
     #[arg(long)]
@@ -156,68 +160,91 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
         let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
         return decode_only(&bag, &a.bag);
     }
-    let mut ros = vec!["--ros-args".to_string()];
-    if let Some(f) = &a.params_file {
-        ros = vec!["--params-file".into(), f.display().to_string(), "--ros-args".into()];
+    let opts = replay_options(&a)?;
+    let truth = a.truth.as_ref().map(|f| Truth::read_csv(f)).transpose()?;
+    let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
+    let models = vat_cmr::bundle::resolve_models_dir(&a.models);
+    let engine = Engine::open(&models, &a.gallery).context("loading the retrieval core")?;
+    let mut sinks = Sinks::create(&a)?;
+    let t0 = Instant::now();
+    let summary = replay::run(&bag, &engine, &opts, truth, &mut |r, o| sinks.write(r, o))?;
+    let wall = t0.elapsed().as_secs_f64();
+    sinks.finish()?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "wall_s": wall }))?);
+    } else {
+        print_summary(&a, &summary, wall);
     }
-    let params = NodeParams::resolve(&RosArgs::parse(&ros)?)?;
-    let trigger = match a.trigger.as_str() {
-        "every" => Trigger::Every,
-        "onset" => Trigger::Onset,
-        other => anyhow::bail!("--trigger {other}: expected every or onset"),
-    };
+    Ok(())
+}
+
+/// The node's parameters (declared defaults, then `--params-file`) and the
+/// configurations to evaluate (default: the node's three continuous ones).
+fn replay_options(a: &EvalArgs) -> anyhow::Result<ReplayOptions> {
+    let params = NodeParams::resolve(&RosArgs { params_files: a.params_file.iter().cloned().collect(), ..Default::default() })?;
     let configs = if a.configs.is_empty() {
         vec![params.touch_configuration.clone(), params.audio_configuration.clone(), params.vision_configuration.clone()]
     } else {
         a.configs.clone()
     };
-    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| vat_cmr::ros::engine::parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
-    let truth = a.truth.as_ref().map(|f| Truth::read_csv(f)).transpose()?;
-    let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
-    let models = vat_cmr::bundle::resolve_models_dir(&a.models);
-    let engine = CoreEngine::open(&models, &a.gallery).context("loading the retrieval core")?;
-    let opts = ReplayOptions { configs, trigger, k: a.k, params, topics: ReplayTopics { truth: a.truth_topic.clone(), ..Default::default() } };
-    let mut out = match &a.out {
-        Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)),
-        None => None,
-    };
-    let mut rec = match &a.record {
-        Some(p) => Some(BagWriter::create(p, WriteOptions::default()).with_context(|| format!("creating {}", p.display()))?),
-        None => None,
-    };
-    let mut sink_error: Option<anyhow::Error> = None;
-    let t0 = Instant::now();
-    let summary = replay::run(&bag, &engine, &opts, truth, &mut |r, o| {
-        if sink_error.is_some() {
+    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
+    Ok(ReplayOptions { configs, trigger: a.trigger, k: a.k, params, topics: ReplayTopics { truth: a.truth_topic.clone(), ..Default::default() } })
+}
+
+/// Where `bag eval` writes each result: JSON lines (`--out`) and a results bag (`--record`).
+struct Sinks {
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    record: Option<BagWriter>,
+    /// The first write error; later results are not written.
+    error: Option<anyhow::Error>,
+}
+
+impl Sinks {
+    fn create(a: &EvalArgs) -> anyhow::Result<Sinks> {
+        let out = match &a.out {
+            Some(p) => Some(std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)),
+            None => None,
+        };
+        let record = match &a.record {
+            Some(p) => Some(BagWriter::create(p, WriteOptions::default()).with_context(|| format!("creating {}", p.display()))?),
+            None => None,
+        };
+        Ok(Sinks { out, record, error: None })
+    }
+
+    fn write(&mut self, r: &ReplayResult, o: &RetrievalOutput) {
+        if self.error.is_some() {
             return;
         }
-        if let Some(w) = out.as_mut() {
+        if let Some(w) = self.out.as_mut() {
             if let Err(e) = serde_json::to_writer(&mut *w, r).map_err(anyhow::Error::from).and_then(|_| w.write_all(b"\n").map_err(Into::into)) {
-                sink_error = Some(e);
+                self.error = Some(e);
             }
         }
-        if let Some(b) = rec.as_mut() {
+        if let Some(b) = self.record.as_mut() {
             let header = vat_cmr::wire::Header { stamp: vat_cmr::wire::Time::from_nanos(r.stamp_ns), frame_id: String::new() };
-            let msg: RetrievalResult = vat_cmr::ros::services::result_msg(o, header);
-            if let Err(e) = b.write("/vat_cmr/retrieval", r.log_time_ns, &msg) {
-                sink_error = Some(e.into());
+            let msg: RetrievalResult = vat_cmr::live::services::result_msg(o, header);
+            if let Err(e) = b.write(&topics::absolute(topics::RETRIEVAL), r.log_time_ns, &msg) {
+                self.error = Some(e.into());
             }
         }
-    })?;
-    let wall = t0.elapsed().as_secs_f64();
-    if let Some(e) = sink_error {
-        return Err(e.context("writing the results"));
     }
-    if let Some(mut w) = out {
-        w.flush()?;
+
+    fn finish(self) -> anyhow::Result<()> {
+        if let Some(e) = self.error {
+            return Err(e.context("writing the results"));
+        }
+        if let Some(mut w) = self.out {
+            w.flush()?;
+        }
+        if let Some(b) = self.record {
+            b.finish()?;
+        }
+        Ok(())
     }
-    if let Some(b) = rec {
-        b.finish()?;
-    }
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "wall_s": wall }))?);
-        return Ok(());
-    }
+}
+
+fn print_summary(a: &EvalArgs, summary: &ReplaySummary, wall: f64) {
     println!(
         "{}: {} messages over {:.1} s of log time in {:.2} s ({:.0} messages/s, {:.1}x real time); decoded {}, skipped {}",
         a.bag.display(),
@@ -236,7 +263,6 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     for (why, n) in &summary.skipped_queries {
         println!("skipped {n}: {why}");
     }
-    Ok(())
 }
 
 fn play(a: PlayArgs) -> anyhow::Result<()> {
@@ -287,11 +313,11 @@ fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
     for (t, msg) in stream {
         let at = (start_ns + (t * 1e9).round() as i64) as u64;
         match msg {
-            SimMessage::Camera(i) => b.write("/camera/image_raw", at, &i)?,
-            SimMessage::Tactile(i) => b.write("/tactile/image_raw", at, &i)?,
-            SimMessage::Audio(x) => b.write("/audio", at, &x)?,
-            SimMessage::AudioInfo(x) => b.write("/audio_info", at, &x)?,
-            SimMessage::Truth(id) => b.write_cdr("/vat_cmr/truth", truth::TRUTH_TYPE, at, &truth::encode_string(&id))?,
+            SimMessage::Camera(i) => b.write(&topics::absolute(topics::CAMERA), at, &i)?,
+            SimMessage::Tactile(i) => b.write(&topics::absolute(topics::TACTILE), at, &i)?,
+            SimMessage::Audio(x) => b.write(&topics::absolute(topics::AUDIO), at, &x)?,
+            SimMessage::AudioInfo(x) => b.write(&topics::absolute(topics::AUDIO_INFO), at, &x)?,
+            SimMessage::Truth(id) => b.write_cdr(topics::TRUTH, truth::TRUTH_TYPE, at, &truth::encode_string(&id))?,
         }
         n += 1;
     }

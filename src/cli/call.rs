@@ -2,7 +2,8 @@
 
 use std::time::Duration;
 
-use vat_cmr::ros::{peer, RosArgs};
+use vat_cmr::live::RosArgs;
+use vat_cmr::ros::peer;
 use vat_cmr::wire::{EnrollRequest, RetrieveRequest};
 
 #[derive(Debug, clap::Subcommand)]

@@ -4,10 +4,12 @@
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use vat_cmr::ros::{self, netns, peer, simulate, NodeParams, RosArgs};
+use vat_cmr::live::truth::Truth;
+use vat_cmr::live::{NodeParams, RosArgs};
+use vat_cmr::ros::{self, netns, peer, simulate};
 
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
@@ -40,11 +42,11 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let node = {
         let (args, params, stop) = (args.clone(), params.clone(), stop.clone());
-        std::thread::spawn(move || ros::run(&args, params, engine, stop))
+        std::thread::spawn(move || ros::run(&args, params, engine, stop, || {}))
     };
     let objects = if a.objects.is_empty() { vat_cmr::dataset::catalogue().iter().map(|o| o.id.to_string()).collect() } else { a.objects.clone() };
-    let o = simulate::SimOptions { objects, camera_hz: a.camera_hz, period_s: a.period_s, duration_s: Some(a.duration_s), ..Default::default() };
-    let truth: simulate::Truth = Default::default();
+    let o = vat_cmr::live::sim::SimOptions { objects, camera_hz: a.camera_hz, period_s: a.period_s, duration_s: Some(a.duration_s), ..Default::default() };
+    let truth: Arc<Mutex<Truth>> = Default::default();
     let mut p = peer::Peer::new("vat_cmr_demo", args.clone())?;
     let results = p.results(&args.fully_qualified_node_name())?;
     let pubs = simulate::SimPublishers::new(&mut p)?;
@@ -60,7 +62,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     while start.elapsed().as_secs_f64() < a.duration_s {
         let Some(r) = peer::next(&results, Duration::from_millis(500)) else { continue };
         let Some(top) = r.matches.first() else { continue };
-        let truth_id = simulate::truth_at(&truth, r.header.stamp.as_nanos()).unwrap_or_default();
+        let truth_id = truth.lock().ok().and_then(|t| t.at(r.header.stamp.as_nanos() as u64)).unwrap_or_default();
         let ok = top.object_id == truth_id;
         window.push_back(ok);
         if window.len() > 20 {

@@ -1,11 +1,12 @@
 //! `vat-cmr node`: the ROS 2 node. Arguments follow ROS 2 conventions
-//! (`--params-file F`, `--ros-args -r a:=b -p n:=v`), parsed by `ros::params`.
+//! (`--params-file F`, `--ros-args -r a:=b -p n:=v`), parsed by `live::params`.
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use anyhow::Context;
-use vat_cmr::ros::{self, core_engine::CoreEngine, netns, Engine, NodeParams, RosArgs};
+use vat_cmr::live::{Engine, NodeParams, RosArgs};
+use vat_cmr::ros::{self, netns};
 
 #[derive(Debug, clap::Args)]
 pub struct NodeArgs {
@@ -15,9 +16,9 @@ pub struct NodeArgs {
 }
 
 /// The retrieval core on the `models` and `gallery` parameters.
-pub fn engine(p: &NodeParams) -> anyhow::Result<Arc<dyn Engine>> {
+pub fn engine(p: &NodeParams) -> anyhow::Result<Arc<Engine>> {
     let models = vat_cmr::bundle::resolve_models_dir(&p.models);
-    let e = CoreEngine::open(&models, &p.gallery).with_context(|| format!("loading the retrieval core (models {})", models.display()))?;
+    let e = Engine::open(&models, &p.gallery).with_context(|| format!("loading the retrieval core (models {})", models.display()))?;
     log::info!("models {}, gallery {} ({} entries)", models.display(), e.gallery_path().display(), e.gallery_len());
     Ok(Arc::new(e))
 }
@@ -31,9 +32,23 @@ pub fn run(a: NodeArgs) -> anyhow::Result<()> {
     }
     let engine = engine(&params)?;
     let stop = Arc::new(AtomicBool::new(false));
-    ros::run(&args, params, engine, stop)?;
+    ros::run(&args, params, engine, stop, ready)?;
     Ok(())
 }
+
+/// The ready signal: once the node subscribes and serves, the file named by
+/// VAT_CMR_READY_FILE (if set) is created, holding the node's pid. Tests and
+/// benches wait for it instead of reading the log.
+fn ready() {
+    if let Some(path) = std::env::var_os(READY_FILE_VAR) {
+        if let Err(e) = std::fs::write(&path, std::process::id().to_string()) {
+            log::warn!("{READY_FILE_VAR}={}: {e}", std::path::Path::new(&path).display());
+        }
+    }
+}
+
+/// The environment variable naming the ready file.
+pub const READY_FILE_VAR: &str = "VAT_CMR_READY_FILE";
 
 /// A minimal stderr logger: `vat_cmr` messages at RUST_LOG's level (default
 /// info), everything else (RustDDS, ros2-client) at VAT_CMR_DDS_LOG's

@@ -5,7 +5,8 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use vat_cmr::dataset::Split;
-use vat_cmr::ros::{peer::Peer, simulate, RosArgs};
+use vat_cmr::live::RosArgs;
+use vat_cmr::ros::{peer::Peer, simulate};
 
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
@@ -35,9 +36,9 @@ pub struct SimArgs {
     pub namespace: String,
 }
 
-pub fn options(a: &SimArgs) -> anyhow::Result<simulate::SimOptions> {
+pub fn options(a: &SimArgs) -> anyhow::Result<vat_cmr::live::sim::SimOptions> {
     let split = Split::parse(&a.split).ok_or_else(|| anyhow::anyhow!("--split {}: expected train, val or test", a.split))?;
-    Ok(simulate::SimOptions {
+    Ok(vat_cmr::live::sim::SimOptions {
         objects: a.object.clone(),
         seed: a.seed,
         split,

@@ -13,6 +13,7 @@ pub mod params;
 pub mod preview;
 pub mod rng;
 pub mod shape;
+pub mod split;
 pub mod touch;
 pub mod vision;
 pub mod writer;

@@ -14,8 +14,8 @@ use super::{Gallery, GalleryError};
 use crate::bundle::BundleSet;
 use crate::dataset::{self, writer, RenderOptions, Split};
 use crate::preprocess::audio::WindowStart;
-use crate::retrieval::pipeline::{embed_sides, SensorData};
-use crate::split::{DatasetSplit, SampleBytes};
+use crate::pipeline::{embed_sides, SensorData};
+use crate::dataset::split::{DatasetSplit, SampleBytes};
 
 /// Samples embedded and stored per transaction.
 const CHUNK: usize = 64;

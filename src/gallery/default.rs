@@ -37,7 +37,7 @@ pub fn models_fingerprint(bundles: &BundleSet) -> String {
             h.update(sha.as_bytes());
         }
     }
-    h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect()
+    crate::hash::hex(&h.finalize()[..6])
 }
 
 /// The default gallery's file for these models: one per model set and

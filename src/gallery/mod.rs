@@ -17,11 +17,11 @@ use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 
 use crate::bundle::BundleSet;
 use crate::preprocess::audio::WindowStart;
-use crate::retrieval::config::{Configuration, Side};
-use crate::retrieval::pipeline::{embed_sides, PipelineError, SensorData, SideKey};
-use crate::retrieval::search::{EmbeddingMatrix, Neighbour};
-use crate::retrieval::RetrievalError;
-use crate::split::{SampleBytes, SplitError};
+use crate::modality::{Configuration, Side};
+use crate::pipeline::{embed_sides, PipelineError, SensorData, SideKey};
+use crate::search::{EmbeddingMatrix, Neighbour};
+use crate::search::SearchError;
+use crate::dataset::split::{SampleBytes, SplitError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum GalleryError {
@@ -50,7 +50,7 @@ pub enum GalleryError {
     #[error(transparent)]
     Split(#[from] SplitError),
     #[error(transparent)]
-    Retrieval(#[from] RetrievalError),
+    Search(#[from] SearchError),
     #[error("rendering a synthetic sample: {message}")]
     Sample { message: String },
 }
@@ -439,7 +439,7 @@ impl Gallery {
             }
             for (e, s) in embs.iter().zip(&self.sides) {
                 if e.len() != s.matrix.dim() || e.iter().any(|v| !v.is_finite()) {
-                    return Err(GalleryError::Retrieval(RetrievalError::Dimension { expected: s.matrix.dim(), got: e.len() }));
+                    return Err(GalleryError::Search(SearchError::Dimension { expected: s.matrix.dim(), got: e.len() }));
                 }
             }
         }

@@ -1,50 +1,22 @@
-//! Audio: S16LE / F32LE PCM, mono or interleaved multi-channel, at any rate,
-//! to the mono window an audio encoder takes: checked (finite, not silent),
+//! Audio: decoded mono samples at any rate (PCM messages are decoded by
+//! `live::sample`, WAV files by `wav`) to the mono window an audio encoder
+//! takes: checked (finite, not silent),
 //! resampled (see `resample`), cut at the start or at the detected impact
 //! onset, zero-padded to the window.
 
-use std::str::FromStr;
-
 use super::resample::resample;
 use super::PreprocessError;
-use crate::bundle::AudioSpec;
+use super::AudioSpec;
 
 /// Below this peak amplitude (-100 dBFS) a clip counts as silent.
 pub const SILENCE_PEAK: f32 = 1e-5;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SampleFormat {
-    S16Le,
-    F32Le,
-}
-
-impl SampleFormat {
-    pub fn bytes(self) -> usize {
-        match self {
-            SampleFormat::S16Le => 2,
-            SampleFormat::F32Le => 4,
-        }
-    }
-}
-
-impl FromStr for SampleFormat {
-    type Err = PreprocessError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_uppercase().as_str() {
-            "S16LE" | "S16" => Ok(SampleFormat::S16Le),
-            "F32LE" | "F32" => Ok(SampleFormat::F32Le),
-            _ => Err(PreprocessError::UnknownSampleFormat(s.to_string())),
-        }
-    }
-}
-
-/// PCM bytes as an audio message carries them.
-#[derive(Debug, Clone, Copy)]
-pub struct RawAudio<'a> {
-    pub format: SampleFormat,
-    pub channels: u16,
+/// Mono audio in [-1, 1] at its own rate: the one decoded-audio type, from
+/// a topic, a clip, a WAV file or the generator.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AudioSamples {
     pub sample_rate_hz: u32,
-    pub data: &'a [u8],
+    pub samples: Vec<f32>,
 }
 
 /// Where the window starts.
@@ -55,36 +27,6 @@ pub enum WindowStart {
     Beginning,
     /// At the detected impact onset (live input).
     Onset,
-}
-
-/// Mono samples in [-1, 1] (S16 / 32768; channels averaged), checked.
-pub fn decode(raw: &RawAudio) -> Result<Vec<f32>, PreprocessError> {
-    if raw.channels == 0 || raw.sample_rate_hz == 0 {
-        return Err(PreprocessError::AudioHeader { channels: raw.channels, sample_rate_hz: raw.sample_rate_hz });
-    }
-    let frame_bytes = raw.format.bytes() * raw.channels as usize;
-    if raw.data.is_empty() {
-        return Err(PreprocessError::EmptyAudio);
-    }
-    if raw.data.len() % frame_bytes != 0 {
-        return Err(PreprocessError::AudioLength { got: raw.data.len(), frame_bytes });
-    }
-    let samples: Vec<f32> = match raw.format {
-        SampleFormat::S16Le => raw
-            .data
-            .chunks_exact(2)
-            .map(|b| i16::from_le_bytes([b[0], b[1]]) as f32 / 32768.0)
-            .collect(),
-        SampleFormat::F32Le => raw.data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
-    };
-    let ch = raw.channels as usize;
-    let mono: Vec<f32> = if ch == 1 {
-        samples
-    } else {
-        samples.chunks_exact(ch).map(|f| f.iter().sum::<f32>() / ch as f32).collect()
-    };
-    check(&mono)?;
-    Ok(mono)
 }
 
 /// Rejects empty, non-finite and silent clips.
@@ -161,40 +103,10 @@ mod tests {
     }
 
     #[test]
-    fn s16_and_f32_stereo_decode_to_the_same_mono() {
-        let mono: Vec<f32> = (0..100).map(|i| (i as f32 / 100.0) - 0.5).collect();
-        let mut s16 = Vec::new();
-        let mut f32b = Vec::new();
-        for &v in &mono {
-            let q = (v * 32768.0).round() as i16;
-            for ch in [q, q] {
-                s16.extend_from_slice(&ch.to_le_bytes());
-            }
-            for ch in [v + 0.1, v - 0.1] {
-                f32b.extend_from_slice(&ch.to_le_bytes());
-            }
-        }
-        let a = decode(&RawAudio { format: SampleFormat::S16Le, channels: 2, sample_rate_hz: 8000, data: &s16 }).unwrap();
-        let b = decode(&RawAudio { format: SampleFormat::F32Le, channels: 2, sample_rate_hz: 8000, data: &f32b }).unwrap();
-        assert_eq!(a.len(), 100);
-        for ((x, y), z) in a.iter().zip(&b).zip(&mono) {
-            assert!((x - z).abs() < 1e-4 && (y - z).abs() < 1e-6);
-        }
-    }
-
-    #[test]
-    fn bad_audio_is_a_typed_error() {
-        let raw = |format, channels, sample_rate_hz, data: &'static [u8]| RawAudio { format, channels, sample_rate_hz, data };
-        use SampleFormat::*;
-        assert_eq!(decode(&raw(S16Le, 1, 8000, &[])), Err(PreprocessError::EmptyAudio));
-        assert!(matches!(decode(&raw(S16Le, 0, 8000, &[0, 0])), Err(PreprocessError::AudioHeader { .. })));
-        assert!(matches!(decode(&raw(S16Le, 1, 0, &[0, 0])), Err(PreprocessError::AudioHeader { .. })));
-        assert!(matches!(decode(&raw(S16Le, 2, 8000, &[1, 2, 3, 4, 5, 6])), Err(PreprocessError::AudioLength { got: 6, frame_bytes: 4 })));
-        assert!(matches!(decode(&raw(S16Le, 1, 8000, &[0; 64])), Err(PreprocessError::Silent { .. })));
-        let nan: &'static [u8] = Box::leak([1.0f32, f32::NAN].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>().into_boxed_slice());
-        assert_eq!(decode(&raw(F32Le, 1, 8000, nan)), Err(PreprocessError::NonFinite { index: 1 }));
-        assert!(matches!("U8".parse::<SampleFormat>(), Err(PreprocessError::UnknownSampleFormat(_))));
+    fn silent_or_empty_audio_is_a_typed_error() {
         let spec = AudioSpec { sample_rate_hz: 8000, window_samples: 16 };
+        assert!(matches!(check(&[0.0; 32]), Err(PreprocessError::Silent { .. })));
+        assert_eq!(check(&[1.0, f32::NAN]), Err(PreprocessError::NonFinite { index: 1 }));
         assert!(matches!(to_tensor(&[0.0; 32], 8000, &spec, WindowStart::Beginning), Err(PreprocessError::Silent { .. })));
         assert!(matches!(to_tensor(&[], 8000, &spec, WindowStart::Beginning), Err(PreprocessError::EmptyAudio)));
     }

@@ -1,87 +1,11 @@
-//! Images: ROS raw encodings with a row stride, or JPEG/PNG bytes, to RGB8;
-//! then resized (bilinear, whole image) and normalised to an NCHW tensor.
-
-use std::str::FromStr;
+//! Images: JPEG/PNG bytes to RGB8 (stored samples and `CompressedImage`s;
+//! raw `sensor_msgs/Image` encodings are decoded by `live::sample`), then
+//! resized (bilinear, whole image) and normalised to an NCHW tensor.
 
 use image::{imageops::FilterType, RgbImage};
 
 use super::PreprocessError;
-use crate::bundle::ImageSpec;
-
-/// Raw pixel layouts a ROS `sensor_msgs/Image` carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PixelEncoding {
-    Rgb8,
-    Bgr8,
-    Rgba8,
-    Bgra8,
-    Mono8,
-}
-
-impl PixelEncoding {
-    pub fn channels(self) -> usize {
-        match self {
-            PixelEncoding::Rgb8 | PixelEncoding::Bgr8 => 3,
-            PixelEncoding::Rgba8 | PixelEncoding::Bgra8 => 4,
-            PixelEncoding::Mono8 => 1,
-        }
-    }
-}
-
-impl FromStr for PixelEncoding {
-    type Err = PreprocessError;
-    /// `passthrough` is taken as bgr8, which is what GelSight drivers send.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "rgb8" => Ok(PixelEncoding::Rgb8),
-            "bgr8" | "passthrough" => Ok(PixelEncoding::Bgr8),
-            "rgba8" => Ok(PixelEncoding::Rgba8),
-            "bgra8" => Ok(PixelEncoding::Bgra8),
-            "mono8" => Ok(PixelEncoding::Mono8),
-            _ => Err(PreprocessError::UnknownEncoding(s.to_string())),
-        }
-    }
-}
-
-/// A raw image as `sensor_msgs/Image` carries it.
-#[derive(Debug, Clone, Copy)]
-pub struct RawImage<'a> {
-    pub width: u32,
-    pub height: u32,
-    /// Bytes per row (>= width x channels).
-    pub step: usize,
-    pub encoding: PixelEncoding,
-    pub data: &'a [u8],
-}
-
-/// Converts a raw image to RGB8, honouring the row stride.
-pub fn decode_raw(raw: &RawImage) -> Result<RgbImage, PreprocessError> {
-    let (w, h) = (raw.width, raw.height);
-    if w == 0 || h == 0 {
-        return Err(PreprocessError::ZeroSize { width: w, height: h });
-    }
-    let ch = raw.encoding.channels();
-    let min = (w as usize).checked_mul(ch).ok_or(PreprocessError::ZeroSize { width: w, height: h })?;
-    if raw.step < min {
-        return Err(PreprocessError::StepTooSmall { step: raw.step, min });
-    }
-    let expected = raw.step.checked_mul(h as usize).unwrap_or(usize::MAX);
-    if raw.data.len() != expected {
-        return Err(PreprocessError::DataLength { expected, got: raw.data.len(), step: raw.step, height: h });
-    }
-    let mut out = Vec::with_capacity(w as usize * h as usize * 3);
-    for row in raw.data.chunks_exact(raw.step) {
-        let px = &row[..min];
-        match raw.encoding {
-            PixelEncoding::Rgb8 => out.extend_from_slice(px),
-            PixelEncoding::Bgr8 => px.chunks_exact(3).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
-            PixelEncoding::Rgba8 => px.chunks_exact(4).for_each(|p| out.extend_from_slice(&p[..3])),
-            PixelEncoding::Bgra8 => px.chunks_exact(4).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
-            PixelEncoding::Mono8 => px.iter().for_each(|&g| out.extend_from_slice(&[g, g, g])),
-        }
-    }
-    Ok(RgbImage::from_raw(w, h, out).expect("buffer length is w*h*3 by construction"))
-}
+use super::ImageSpec;
 
 /// Decodes JPEG or PNG bytes (format taken from the bytes, so a ROS
 /// `CompressedImage.format` such as "bgr8; jpeg compressed bgr8" needs no
@@ -131,50 +55,7 @@ mod tests {
     }
 
     #[test]
-    fn every_encoding_gives_the_same_rgb_with_padded_rows() {
-        let (w, h) = (3u32, 2u32);
-        let rgb: Vec<[u8; 3]> = (0..6).map(|i| [10 * i as u8, 100 + i as u8, 200 + i as u8]).collect();
-        let pad = 5;
-        let build = |enc: PixelEncoding, f: &dyn Fn([u8; 3]) -> Vec<u8>| {
-            let step = w as usize * enc.channels() + pad;
-            let mut data = Vec::new();
-            for y in 0..h as usize {
-                for x in 0..w as usize {
-                    data.extend(f(rgb[y * w as usize + x]));
-                }
-                data.extend(std::iter::repeat(0xEE).take(pad));
-            }
-            (step, data)
-        };
-        let want: Vec<u8> = rgb.iter().flatten().copied().collect();
-        let cases: Vec<(PixelEncoding, Box<dyn Fn([u8; 3]) -> Vec<u8>>)> = vec![
-            (PixelEncoding::Rgb8, Box::new(|p: [u8; 3]| p.to_vec())),
-            (PixelEncoding::Bgr8, Box::new(|p: [u8; 3]| vec![p[2], p[1], p[0]])),
-            (PixelEncoding::Rgba8, Box::new(|p: [u8; 3]| vec![p[0], p[1], p[2], 9])),
-            (PixelEncoding::Bgra8, Box::new(|p: [u8; 3]| vec![p[2], p[1], p[0], 9])),
-        ];
-        for (enc, f) in cases {
-            let (step, data) = build(enc, &*f);
-            let img = decode_raw(&RawImage { width: w, height: h, step, encoding: enc, data: &data }).unwrap();
-            assert_eq!(img.as_raw(), &want, "{enc:?}");
-        }
-        let mono = [1u8, 2, 3, 0, 4, 5, 6, 0];
-        let img = decode_raw(&RawImage { width: 3, height: 2, step: 4, encoding: PixelEncoding::Mono8, data: &mono }).unwrap();
-        assert_eq!(img.get_pixel(2, 1).0, [6, 6, 6]);
-        assert_eq!("passthrough".parse::<PixelEncoding>().unwrap(), PixelEncoding::Bgr8);
-    }
-
-    #[test]
-    fn bad_raw_images_are_typed_errors() {
-        let data = [0u8; 12];
-        let raw = |w, h, step, data: &'static [u8]| RawImage { width: w, height: h, step, encoding: PixelEncoding::Rgb8, data };
-        let d: &'static [u8] = Box::leak(Box::new(data));
-        assert!(matches!(decode_raw(&raw(0, 2, 6, d)), Err(PreprocessError::ZeroSize { .. })));
-        assert!(matches!(decode_raw(&raw(2, 0, 6, d)), Err(PreprocessError::ZeroSize { .. })));
-        assert!(matches!(decode_raw(&raw(2, 2, 5, d)), Err(PreprocessError::StepTooSmall { step: 5, min: 6 })));
-        assert!(matches!(decode_raw(&raw(2, 3, 6, d)), Err(PreprocessError::DataLength { expected: 18, got: 12, .. })));
-        assert!(matches!(decode_raw(&raw(u32::MAX, u32::MAX, usize::MAX, d)), Err(_)));
-        assert!(matches!("yuv422".parse::<PixelEncoding>(), Err(PreprocessError::UnknownEncoding(_))));
+    fn bad_compressed_images_are_typed_errors() {
         assert!(matches!(decode_compressed(b"not an image"), Err(PreprocessError::Decode(_))));
         assert!(matches!(decode_compressed(&[]), Err(PreprocessError::Decode(_))));
         // a PNG signature followed by garbage

@@ -1,39 +1,28 @@
 //! Offline replay of a recorded bag through the retrieval pipeline
-//! (`vat-cmr bag eval`): the same latest-sample slots, onset detectors and
-//! engine as the node, driven by the bag's log times instead of a clock, so it
-//! is deterministic and runs as fast as the machine allows. No DDS here.
+//! (`vat-cmr bag eval`): the live layer's slots, triggers and engine, as the
+//! node uses them, driven by the bag's log times instead of a clock, so it is
+//! deterministic and runs as fast as the machine allows. No DDS here.
 //!
-//! Triggers. `Every`: each camera frame is a vision query, each tactile frame a
-//! touch query, each `/audio_clip` an audio query; a pair query is triggered by
-//! its first modality (vision, then touch) and takes the latest sample of the
-//! other. `Onset`: as the node does live, touch queries on contact onsets,
-//! audio queries once `audio_window_s` of sound after an impact onset has
-//! arrived (and on each `/audio_clip`), vision queries at most
-//! `vision_rate_hz` times a second of log time. PCM streams (`/audio`,
-//! `/audio_stamped`) are always onset-triggered: a chunk is not a sample.
-
-pub mod truth;
+//! Which messages trigger which queries is `live::triggers` (modes `Every`
+//! and `Onset`); a configuration is triggered by its first query modality
+//! (vision, then touch, then audio) and a pair query takes the latest sample
+//! of its other modality.
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde::Serialize;
 
 use crate::bag::{Bag, BagError, DecodeStats};
-use crate::ros::engine::{Engine, EngineError, Modality, QueryConfig, QueryInputs, RetrievalOutput};
-use crate::ros::onset::{AudioOnset, TouchOnset};
-use crate::ros::params::NodeParams;
-use crate::ros::sample::{self, AudioSamples};
-use crate::ros::slots::{crop_at_onset, Slots, Stamped, VisionMsg};
+use crate::live::engine::{Engine, Modality, QueryConfig, RetrievalOutput};
+use crate::live::params::NodeParams;
+use crate::live::slots::{Slots, VisionMsg};
+use crate::live::triggers::{Due, Dropped, Job, Triggers};
 use crate::wire::{Header, SensorMessage};
 
-pub use truth::{Truth, TruthError, TRUTH_TYPE};
+use crate::live::truth::{self, Truth};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Trigger {
-    Every,
-    Onset,
-}
+pub use crate::live::triggers::TriggerMode as Trigger;
 
 /// Which topics carry which stream (the node's defaults, absolute).
 #[derive(Clone, Debug)]
@@ -50,15 +39,16 @@ pub struct ReplayTopics {
 
 impl Default for ReplayTopics {
     fn default() -> Self {
+        use crate::live::topics::{self, absolute};
         ReplayTopics {
-            camera: "/camera/image_raw".into(),
-            camera_compressed: "/camera/image_raw/compressed".into(),
-            tactile: "/tactile/image_raw".into(),
-            audio: "/audio".into(),
-            audio_stamped: "/audio_stamped".into(),
-            audio_info: "/audio_info".into(),
-            audio_clip: "/audio_clip".into(),
-            truth: "/vat_cmr/truth".into(),
+            camera: absolute(topics::CAMERA),
+            camera_compressed: absolute(topics::CAMERA_COMPRESSED),
+            tactile: absolute(topics::TACTILE),
+            audio: absolute(topics::AUDIO),
+            audio_stamped: absolute(topics::AUDIO_STAMPED),
+            audio_info: absolute(topics::AUDIO_INFO),
+            audio_clip: absolute(topics::AUDIO_CLIP),
+            truth: topics::TRUTH.into(),
         }
     }
 }
@@ -138,56 +128,57 @@ pub enum ReplayError {
     EmptyGallery,
 }
 
-/// The modality whose messages trigger `c` in `Every` mode.
+/// The modality whose messages trigger `c`: its first query modality
+/// (vision, then touch, then audio).
 fn trigger_modality(c: &QueryConfig) -> Modality {
     c.query.modalities()[0]
 }
 
+/// Where each result goes.
+type Sink<'a> = &'a mut dyn FnMut(&ReplayResult, &RetrievalOutput);
+
+/// The replay's state: the live layer's slots and triggers, driven by log time.
 struct State<'a> {
-    engine: &'a dyn Engine,
+    engine: &'a Engine,
     opts: &'a ReplayOptions,
     k: usize,
     counts: BTreeMap<String, usize>,
     slots: Slots,
-    touch_onset: TouchOnset,
-    audio_onset: AudioOnset,
-    pending_audio_onset: Option<(u64, Header, u64)>,
-    audio_format: (u8, u32, String),
-    last_vision_query: Option<u64>,
-    base: Instant,
+    triggers: Triggers,
     first_log_ns: Option<u64>,
     truth: Truth,
     summary: ReplaySummary,
 }
 
 impl State<'_> {
-    fn at(&mut self, log_ns: u64) -> Instant {
-        let first = *self.first_log_ns.get_or_insert(log_ns);
-        self.base + Duration::from_nanos(log_ns.saturating_sub(first))
-    }
-
     fn skip(&mut self, why: String) {
         *self.summary.skipped_queries.entry(why).or_default() += 1;
     }
 
-    /// Completes `inputs` with the latest samples of the config's other query modalities.
-    fn complete(&self, c: &QueryConfig, inputs: QueryInputs, now: Instant) -> Result<QueryInputs, EngineError> {
-        let p = &self.opts.params;
-        self.slots.complete(c.query, inputs, now, Duration::from_secs_f64(p.max_sample_age_s), p.audio_window_s)
+    /// Runs what one sensor message triggered.
+    fn run(&mut self, due: Result<Due, Dropped>, log_ns: u64, sink: Sink) {
+        let due = match due {
+            Ok(d) => d,
+            Err(e) => return self.skip(e.to_string()),
+        };
+        for job in due {
+            match job {
+                Ok(job) => self.query(job, log_ns, sink),
+                Err(e) => self.skip(e.to_string()),
+            }
+        }
     }
 
-    fn query(&mut self, c: &QueryConfig, inputs: QueryInputs, now: Instant, stamp_ns: i64, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {
-        let inputs = match self.complete(c, inputs, now) {
-            Ok(i) => i,
-            Err(e) => return self.skip(format!("{}: {e}", c.name())),
-        };
-        let out = match self.engine.retrieve(&inputs, c, self.k, false) {
+    fn query(&mut self, job: Job, log_ns: u64, sink: Sink) {
+        let c = &job.config;
+        let out = match self.engine.retrieve(&job.inputs, c, self.k, false) {
             Ok(o) => o,
             Err(e) => return self.skip(format!("{}: {e}", c.name())),
         };
+        let first = self.first_log_ns.unwrap_or(log_ns);
         let truth = self.truth.at(log_ns);
         let r = ReplayResult {
-            stamp_ns,
+            stamp_ns: stamp_or(&job.header, first + job.at.as_nanos() as u64),
             log_time_ns: log_ns,
             configuration: c.name(),
             object_ids: out.matches.iter().map(|m| m.object_id.clone()).collect(),
@@ -208,116 +199,41 @@ impl State<'_> {
         sink(&r, &out);
     }
 
-    fn configs_for(&self, m: Modality) -> Vec<QueryConfig> {
-        self.opts.configs.iter().filter(|c| trigger_modality(c) == m).cloned().collect()
-    }
-
-    fn on_vision(&mut self, msg: VisionMsg, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {
-        let now = self.at(log_ns);
-        let stamp = stamp_or(msg.header(), log_ns);
-        let due = match self.opts.trigger {
-            Trigger::Every => true,
-            Trigger::Onset => {
-                let rate = self.opts.params.vision_rate_hz;
-                let due = rate > 0.0 && self.last_vision_query.is_none_or(|l| (log_ns.saturating_sub(l)) as f64 / 1e9 >= 1.0 / rate);
-                if due {
-                    self.last_vision_query = Some(log_ns);
-                }
-                due
-            }
-        };
-        // Decoded only when queried (a 640x480 frame at 30 Hz is most of the bag).
-        let frame = if due || matches!(msg, VisionMsg::Compressed(_)) {
-            match msg.decode() {
-                Ok(f) => Some(f),
-                Err(e) => return self.skip(format!("camera frame: {e}")),
-            }
-        } else {
-            match &msg {
-                VisionMsg::Raw(i) => match sample::check_image(i) {
-                    Ok(()) => None,
-                    Err(e) => return self.skip(format!("camera frame: {e}")),
-                },
-                VisionMsg::Compressed(_) => None,
-            }
-        };
-        self.slots.vision = Some(Stamped { at: now, value: msg });
-        if let (true, Some(frame)) = (due, frame) {
-            for c in self.configs_for(Modality::Vision) {
-                self.query(&c, QueryInputs { vision: Some(frame.clone()), ..Default::default() }, now, stamp, log_ns, sink);
-            }
-        }
-    }
-
-    fn on_touch(&mut self, img: crate::wire::Image, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {
-        let now = self.at(log_ns);
-        let stamp = stamp_or(&img.header, log_ns);
-        let frame = match sample::image_from_msg(&img) {
-            Ok(f) => f,
-            Err(e) => return self.skip(format!("tactile frame: {e}")),
-        };
-        self.slots.touch = Some(Stamped { at: now, value: img });
-        let secs = log_ns.saturating_sub(self.first_log_ns.unwrap_or(log_ns)) as f64 / 1e9;
+    /// Feeds one decoded sensor message on `topic` to the triggers.
+    fn on_message(&mut self, msg: SensorMessage, topic: &str, log_ns: u64, stats: &mut DecodeStats, sink: Sink) {
+        let t = &self.opts.topics;
         let p = &self.opts.params;
-        self.touch_onset.threshold = p.touch_onset_threshold as f32;
-        self.touch_onset.alpha = p.touch_background_alpha as f32;
-        self.touch_onset.refractory_s = p.onset_refractory_s;
-        let onset = self.touch_onset.update(&frame, secs);
-        if self.opts.trigger == Trigger::Every || onset {
-            for c in self.configs_for(Modality::Touch) {
-                self.query(&c, QueryInputs { touch: Some(frame.clone()), ..Default::default() }, now, stamp, log_ns, sink);
+        let (s, tr) = (&mut self.slots, &mut self.triggers);
+        let due = match msg {
+            SensorMessage::Image(i) if topic == t.camera => {
+                let now = at(&mut self.first_log_ns, log_ns);
+                tr.on_vision(s, VisionMsg::Raw(i), now, p)
             }
-        }
-    }
-
-    fn on_pcm(&mut self, data: &[u8], header: Header, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {
-        let now = self.at(log_ns);
-        let (channels, rate, encoding) = self.audio_format.clone();
-        let a = match sample::audio_from_pcm(data, &encoding, channels, rate) {
-            Ok(a) => a,
-            Err(e) => return self.skip(format!("audio chunk: {e}")),
+            SensorMessage::CompressedImage(c) if topic == t.camera_compressed => {
+                let now = at(&mut self.first_log_ns, log_ns);
+                tr.on_vision(s, VisionMsg::Compressed(c), now, p)
+            }
+            SensorMessage::Image(i) if topic == t.tactile => tr.on_touch(s, i, at(&mut self.first_log_ns, log_ns), p),
+            SensorMessage::AudioData(a) if topic == t.audio => tr.on_pcm(s, &a.data, Header::default(), at(&mut self.first_log_ns, log_ns), p),
+            SensorMessage::AudioDataStamped(a) if topic == t.audio_stamped => tr.on_pcm(s, &a.audio.data, a.header, at(&mut self.first_log_ns, log_ns), p),
+            SensorMessage::AudioInfo(i) if topic == t.audio_info => {
+                tr.on_audio_info(&i);
+                return;
+            }
+            SensorMessage::AudioClip(c) if topic == t.audio_clip => tr.on_clip(s, c, at(&mut self.first_log_ns, log_ns), p),
+            other => {
+                *stats.unknown_types.entry(format!("{} on {topic}", other.type_name())).or_default() += 1;
+                return;
+            }
         };
-        let p = &self.opts.params;
-        if self.audio_onset.sample_rate_hz() != a.sample_rate_hz {
-            self.audio_onset = AudioOnset::new(a.sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s);
-        }
-        let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
-        let onsets = self.audio_onset.update(&a.samples);
-        if self.slots.audio.sample_rate_hz != a.sample_rate_hz {
-            self.pending_audio_onset = None;
-            self.slots.last_audio_onset = None;
-        }
-        self.slots.audio.push(&a, now, header.clone());
-        if let Some(&o) = onsets.last() {
-            self.slots.last_audio_onset = Some(o);
-            self.pending_audio_onset = Some((o, header, log_ns));
-        }
-        let ready = self.pending_audio_onset.as_ref().is_some_and(|(o, _, _)| self.slots.audio.end() >= o + window as u64);
-        if !ready {
-            return;
-        }
-        let (o, h, onset_log) = self.pending_audio_onset.take().expect("checked above");
-        let Some(clip) = self.slots.audio.window(o, window) else { return };
-        let stamp = stamp_or(&h, onset_log);
-        for c in self.configs_for(Modality::Audio) {
-            self.query(&c, QueryInputs { audio: Some(clip.clone()), ..Default::default() }, now, stamp, log_ns, sink);
-        }
+        self.run(due, log_ns, sink);
     }
+}
 
-    fn on_clip(&mut self, clip: crate::wire::AudioClip, log_ns: u64, sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput)) {
-        let now = self.at(log_ns);
-        let a = match sample::audio_from_clip(&clip) {
-            Ok(a) => a,
-            Err(e) => return self.skip(format!("audio clip: {e}")),
-        };
-        self.slots.clip = Some(Stamped { at: now, value: a.clone() });
-        let window = (self.opts.params.audio_window_s * a.sample_rate_hz as f64) as usize;
-        let q: AudioSamples = crop_at_onset(&a, window);
-        let stamp = stamp_or(&clip.header, log_ns);
-        for c in self.configs_for(Modality::Audio) {
-            self.query(&c, QueryInputs { audio: Some(q.clone()), ..Default::default() }, now, stamp, log_ns, sink);
-        }
-    }
+/// Log time since the first sensor message (the live layer's clock).
+fn at(first_log_ns: &mut Option<u64>, log_ns: u64) -> Duration {
+    let first = *first_log_ns.get_or_insert(log_ns);
+    Duration::from_nanos(log_ns.saturating_sub(first))
 }
 
 fn stamp_or(h: &Header, log_ns: u64) -> i64 {
@@ -329,15 +245,8 @@ fn stamp_or(h: &Header, log_ns: u64) -> i64 {
     }
 }
 
-/// Replays `bag` through `engine`; `sink` sees every retrieval in log-time order.
-/// `truth` is the ground truth from a file (else the bag's truth topic is used).
-pub fn run(
-    bag: &Bag,
-    engine: &dyn Engine,
-    opts: &ReplayOptions,
-    truth: Option<Truth>,
-    sink: &mut dyn FnMut(&ReplayResult, &RetrievalOutput),
-) -> Result<ReplaySummary, ReplayError> {
+/// Checks the options against the engine; the number of matches per query.
+fn check(engine: &Engine, opts: &ReplayOptions) -> Result<usize, ReplayError> {
     if opts.configs.is_empty() {
         return Err(ReplayError::NoConfigurations);
     }
@@ -348,26 +257,34 @@ pub fn run(
     if engine.gallery_len() == 0 {
         return Err(ReplayError::EmptyGallery);
     }
+    let k = if opts.k == 0 { opts.params.top_k as usize } else { opts.k };
+    Ok(k.min(engine.gallery_len()))
+}
+
+/// Counts a message that is not a sensor message the replay reads.
+fn count_error(stats: &mut DecodeStats, topic: &str, e: impl std::fmt::Display) {
+    *stats.malformed.entry(topic.to_string()).or_default() += 1;
+    stats.first_errors.entry(topic.to_string()).or_insert(e.to_string());
+}
+
+/// Replays `bag` through `engine`; `sink` sees every retrieval in log-time order.
+/// `truth` is the ground truth from a file (else the bag's truth topic is used).
+pub fn run(bag: &Bag, engine: &Engine, opts: &ReplayOptions, truth: Option<Truth>, sink: Sink) -> Result<ReplaySummary, ReplayError> {
+    let k = check(engine, opts)?;
     let p = &opts.params;
-    let k = if opts.k == 0 { p.top_k as usize } else { opts.k }.min(engine.gallery_len());
     let from_file = truth.is_some();
+    let configs = opts.configs.iter().map(|c| (trigger_modality(c), c.clone())).collect();
     let mut st = State {
         engine,
         opts,
         k,
         counts: engine.object_counts(),
         slots: Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s),
-        touch_onset: TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s),
-        audio_onset: AudioOnset::new(p.audio_sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s),
-        pending_audio_onset: None,
-        audio_format: (p.audio_channels, p.audio_sample_rate_hz, p.audio_encoding.clone()),
-        last_vision_query: None,
-        base: Instant::now(),
+        triggers: Triggers::new(opts.trigger, configs, p),
         first_log_ns: None,
         truth: truth.unwrap_or_default(),
         summary: ReplaySummary { k, ..Default::default() },
     };
-    let t = &opts.topics;
     let mut stats = DecodeStats::default();
     let (mut first, mut last) = (None, 0u64);
     // Reading and decompressing overlap with the retrieval on a second thread.
@@ -376,57 +293,36 @@ pub fn run(
         st.summary.messages += 1;
         first.get_or_insert(raw.log_time_ns);
         last = last.max(raw.log_time_ns);
-        let log_ns = raw.log_time_ns;
-        if &*raw.topic == t.truth.as_str() {
+        if &*raw.topic == opts.topics.truth.as_str() {
             if !from_file {
                 match truth::decode_string(&raw.type_name, &raw.data) {
-                    Ok(id) => st.truth.push(log_ns, id),
-                    Err(e) => {
-                        *stats.malformed.entry(raw.topic.to_string()).or_default() += 1;
-                        stats.first_errors.entry(raw.topic.to_string()).or_insert(e.to_string());
-                    }
+                    Ok(id) => st.truth.push(raw.log_time_ns, id),
+                    Err(e) => count_error(&mut stats, &raw.topic, e),
                 }
             }
             continue;
         }
-        let msg = match SensorMessage::decode(&raw.type_name, &raw.data) {
+        match SensorMessage::decode(&raw.type_name, &raw.data) {
             Ok(Some(m)) => {
                 stats.decoded += 1;
-                m
+                st.on_message(m, &raw.topic, raw.log_time_ns, &mut stats, sink);
             }
-            Ok(None) => {
-                *stats.unknown_types.entry(raw.type_name.to_string()).or_default() += 1;
-                continue;
-            }
-            Err(e) => {
-                *stats.malformed.entry(raw.topic.to_string()).or_default() += 1;
-                stats.first_errors.entry(raw.topic.to_string()).or_insert(e.to_string());
-                continue;
-            }
-        };
-        let topic = &*raw.topic;
-        match msg {
-            SensorMessage::Image(i) if topic == t.camera => st.on_vision(VisionMsg::Raw(i), log_ns, sink),
-            SensorMessage::CompressedImage(c) if topic == t.camera_compressed => st.on_vision(VisionMsg::Compressed(c), log_ns, sink),
-            SensorMessage::Image(i) if topic == t.tactile => st.on_touch(i, log_ns, sink),
-            SensorMessage::AudioData(a) if topic == t.audio => st.on_pcm(&a.data, Header::default(), log_ns, sink),
-            SensorMessage::AudioDataStamped(a) if topic == t.audio_stamped => st.on_pcm(&a.audio.data, a.header, log_ns, sink),
-            SensorMessage::AudioInfo(i) if topic == t.audio_info => {
-                if let Some(f) = crate::ros::sample::audio_format_from_info(&i) {
-                    st.audio_format = f;
-                }
-            }
-            SensorMessage::AudioClip(c) if topic == t.audio_clip => st.on_clip(c, log_ns, sink),
-            other => *stats.unknown_types.entry(format!("{} on {topic}", other.type_name())).or_default() += 1,
+            Ok(None) => *stats.unknown_types.entry(raw.type_name.to_string()).or_default() += 1,
+            Err(e) => count_error(&mut stats, &raw.topic, e),
         }
     }
-    st.summary.decode = DecodeCounts::from(&stats);
-    st.summary.bag_seconds = first.map_or(0.0, |f| (last - f) as f64 / 1e9);
-    for s in st.summary.scores.values_mut() {
+    Ok(finish(st.summary, &stats, first.map_or(0.0, |f| (last - f) as f64 / 1e9)))
+}
+
+/// The summary with its decode counts and normalised scores.
+fn finish(mut summary: ReplaySummary, stats: &DecodeStats, bag_seconds: f64) -> ReplaySummary {
+    summary.decode = DecodeCounts::from(stats);
+    summary.bag_seconds = bag_seconds;
+    for s in summary.scores.values_mut() {
         if s.with_truth > 0 {
             s.accuracy = s.top1_correct as f64 / s.with_truth as f64;
             s.map_at_k /= s.with_truth as f64;
         }
     }
-    Ok(st.summary)
+    summary
 }

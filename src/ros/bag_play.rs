@@ -15,7 +15,7 @@ use super::peer::Peer;
 use super::qos::{reliable_qos, sensor_qos};
 use super::topics;
 use crate::bag::Bag;
-use crate::replay::truth::{decode_string, TRUTH_TYPE};
+use crate::live::truth::{decode_string, TRUTH_TYPE};
 use crate::wire::{AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, Image, SensorMessage, WireMessage};
 
 /// std_msgs/msg/String (the ground-truth topic).

@@ -1,24 +1,25 @@
-//! The vat-cmr ROS 2 node on ros2-client: sensor subscriptions into the
-//! latest-sample slots, onset triggers, the continuous-retrieval worker that
-//! publishes on ~/retrieval, the /retrieve and /enroll servers, and the node's
-//! parameters (visible to `ros2 param`).
+//! The vat-cmr ROS 2 node on ros2-client: it declares the parameters (visible
+//! to `ros2 param`), adapts the sensor subscriptions to the live layer's
+//! triggers, runs the continuous-retrieval worker that publishes on
+//! ~/retrieval, and serves /retrieve and /enroll. The logic is `crate::live`;
+//! this file is only DDS wiring.
 
+use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::{Duration, Instant};
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue, Publisher, ServiceMapping, Subscription};
+use ros2_client::{Context, Message, MessageTypeName, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Server, ServiceMapping, Subscription};
 use serde::de::DeserializeOwned;
 
-use super::engine::{Engine, Modality, QueryConfig, QueryInputs};
-use super::onset::{AudioOnset, TouchOnset};
-use super::params::{NodeParams, ParamValue, RosArgs, PARAMS};
 use super::qos::{info_qos, reliable_qos, sensor_qos};
-use super::sample::{self, AudioSamples};
-use super::services;
-use super::slots::{Slots, Stamped, VisionMsg};
 use super::topics::{self, resolved};
+use crate::live::engine::{parse_config_name, Engine, Modality, QueryConfig};
+use crate::live::params::{NodeParams, ParamValue, RosArgs};
+use crate::live::services;
+use crate::live::slots::{Slots, VisionMsg};
+use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
 use crate::wire::{AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse};
 
 #[derive(Debug, thiserror::Error)]
@@ -29,6 +30,8 @@ pub enum NodeError {
     Name(#[from] topics::NameError),
     #[error("configuration parameter {name}: {message}")]
     Config { name: &'static str, message: String },
+    #[error(transparent)]
+    Sim(#[from] crate::live::sim::SimError),
 }
 
 fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
@@ -54,31 +57,16 @@ fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
     })
 }
 
-/// One continuous-retrieval job for the worker.
-struct Job {
-    config: QueryConfig,
-    inputs: QueryInputs,
-    header: Header,
-}
-
-/// Per-modality trigger state, behind the slots lock's neighbour.
-struct Triggers {
-    touch: TouchOnset,
-    audio: AudioOnset,
-    pending_audio_onset: Option<(u64, Header)>,
-    last_vision_job: Option<Instant>,
-    started: Instant,
-    /// Audio format of /audio: (channels, rate, encoding); /audio_info replaces it.
-    audio_format: (u8, u32, String),
-}
-
+/// What the DDS callbacks share: parameters, the live layer's slots and
+/// triggers, the engine, and the worker's queue.
 struct Shared {
     params: RwLock<NodeParams>,
     slots: Mutex<Slots>,
     triggers: Mutex<Triggers>,
-    engine: Arc<dyn Engine>,
+    engine: Arc<Engine>,
     jobs: smol::channel::Sender<Job>,
-    configs: Vec<(Modality, QueryConfig)>,
+    /// The live layer's clock starts here.
+    started: Instant,
 }
 
 impl Shared {
@@ -86,193 +74,47 @@ impl Shared {
         self.params.read().map(|p| p.clone()).unwrap_or_default()
     }
 
-    fn submit(&self, job: Job) {
-        if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
-            log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
-        }
-    }
-
-    fn config_for(&self, m: Modality) -> Option<&QueryConfig> {
-        self.configs.iter().find(|(t, _)| *t == m).map(|(_, c)| c)
-    }
-
-    /// Latest samples of the query side's other modality (a pair query).
-    fn complete(&self, config: &QueryConfig, inputs: QueryInputs) -> Option<QueryInputs> {
+    /// Feeds one message to the triggers and queues what is due (the worker
+    /// takes one job at a time: one due while it is busy is dropped).
+    fn feed(&self, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
         let p = self.params();
-        let slots = self.slots.lock().ok()?;
-        let age = Duration::from_secs_f64(p.max_sample_age_s);
-        slots
-            .complete(config.query, inputs, Instant::now(), age, p.audio_window_s)
-            .map_err(|e| log::debug!("{}: {e}", config.name()))
-            .ok()
-    }
-
-    fn on_vision(&self, msg: VisionMsg) {
-        let now = Instant::now();
-        let header = msg.header().clone();
-        let decoded_check = match &msg {
-            VisionMsg::Raw(i) => sample::check_image(i),
-            VisionMsg::Compressed(_) => Ok(()),
-        };
-        if let Err(e) = decoded_check {
-            log::warn!("camera frame dropped: {e}");
-            return;
-        }
-        let rate = self.params().vision_rate_hz;
         let due = {
-            let Ok(mut t) = self.triggers.lock() else { return };
-            let due = rate > 0.0 && t.last_vision_job.is_none_or(|l| now.duration_since(l).as_secs_f64() >= 1.0 / rate);
-            if due {
-                t.last_vision_job = Some(now);
-            }
-            due
+            let (Ok(mut t), Ok(mut s)) = (self.triggers.lock(), self.slots.lock()) else { return };
+            f(&mut t, &mut s, self.started.elapsed(), &p)
         };
-        let frame = if due { msg.decode() } else { Err(sample::SampleError::EmptyAudio) };
-        if let Ok(mut s) = self.slots.lock() {
-            s.vision = Some(Stamped { at: now, value: msg });
-        }
-        if let (true, Some(c)) = (due, self.config_for(Modality::Vision)) {
-            match frame {
-                Ok(f) => {
-                    let inputs = QueryInputs { vision: Some(f), ..Default::default() };
-                    if let Some(inputs) = self.complete(c, inputs) {
-                        self.submit(Job { config: c.clone(), inputs, header });
+        let due = match due {
+            Ok(d) => d,
+            Err(e) => return log::warn!("{} dropped: {}", e.what, e.source),
+        };
+        for job in due {
+            match job {
+                Ok(job) => {
+                    if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
+                        log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
                     }
                 }
-                Err(e) => log::warn!("camera frame dropped: {e}"),
+                Err(e) => log::debug!("{e}"),
             }
-        }
-    }
-
-    fn on_touch(&self, img: Image) {
-        let now = Instant::now();
-        let frame = match sample::image_from_msg(&img) {
-            Ok(f) => f,
-            Err(e) => {
-                log::warn!("tactile frame dropped: {e}");
-                return;
-            }
-        };
-        let header = img.header.clone();
-        if let Ok(mut s) = self.slots.lock() {
-            s.touch = Some(Stamped { at: now, value: img });
-        }
-        let onset = {
-            let Ok(mut t) = self.triggers.lock() else { return };
-            let p = self.params();
-            t.touch.threshold = p.touch_onset_threshold as f32;
-            t.touch.alpha = p.touch_background_alpha as f32;
-            t.touch.refractory_s = p.onset_refractory_s;
-            let secs = now.duration_since(t.started).as_secs_f64();
-            t.touch.update(&frame, secs)
-        };
-        if let (true, Some(c)) = (onset, self.config_for(Modality::Touch)) {
-            log::info!("contact onset");
-            if let Some(inputs) = self.complete(c, QueryInputs { touch: Some(frame), ..Default::default() }) {
-                self.submit(Job { config: c.clone(), inputs, header });
-            }
-        }
-    }
-
-    fn on_audio_pcm(&self, data: &[u8], header: Header, format: Option<(u8, u32, String)>) {
-        let now = Instant::now();
-        let (channels, rate, encoding) = match format {
-            Some(f) => f,
-            None => match self.triggers.lock() {
-                Ok(t) => t.audio_format.clone(),
-                Err(_) => return,
-            },
-        };
-        let a = match sample::audio_from_pcm(data, &encoding, channels, rate) {
-            Ok(a) => a,
-            Err(e) => {
-                log::warn!("audio chunk dropped: {e}");
-                return;
-            }
-        };
-        self.on_audio(a, header, now);
-    }
-
-    fn on_audio(&self, a: AudioSamples, header: Header, now: Instant) {
-        let p = self.params();
-        let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
-        let Ok(mut t) = self.triggers.lock() else { return };
-        if t.audio.sample_rate_hz() != a.sample_rate_hz {
-            t.audio = AudioOnset::new(a.sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s);
-        }
-        t.audio.ratio = p.audio_onset_ratio as f32;
-        t.audio.min_rms = p.audio_onset_min_rms as f32;
-        t.audio.refractory_s = p.onset_refractory_s;
-        let onsets = t.audio.update(&a.samples);
-        let Ok(mut s) = self.slots.lock() else { return };
-        if s.audio.sample_rate_hz != a.sample_rate_hz {
-            // The onset detector's positions restart with the ring.
-            t.pending_audio_onset = None;
-            s.last_audio_onset = None;
-        }
-        s.audio.push(&a, now, header.clone());
-        if let Some(&o) = onsets.last() {
-            log::info!("impact onset");
-            s.last_audio_onset = Some(o);
-            t.pending_audio_onset = Some((o, header));
-        }
-        let ready = match &t.pending_audio_onset {
-            Some((o, _)) => s.audio.end() >= o + window as u64,
-            None => false,
-        };
-        if !ready {
-            return;
-        }
-        let (o, h) = t.pending_audio_onset.take().expect("checked above");
-        let clip = s.audio.window(o, window);
-        drop(s);
-        drop(t);
-        if let (Some(clip), Some(c)) = (clip, self.config_for(Modality::Audio)) {
-            if let Some(inputs) = self.complete(c, QueryInputs { audio: Some(clip), ..Default::default() }) {
-                self.submit(Job { config: c.clone(), inputs, header: h });
-            }
-        }
-    }
-
-    fn on_audio_clip(&self, clip: AudioClip) {
-        let now = Instant::now();
-        match sample::audio_from_clip(&clip) {
-            Ok(a) => {
-                if let Ok(mut s) = self.slots.lock() {
-                    s.clip = Some(Stamped { at: now, value: a.clone() });
-                }
-                if let Some(c) = self.config_for(Modality::Audio) {
-                    let window = (self.params().audio_window_s * a.sample_rate_hz as f64) as usize;
-                    let inputs = QueryInputs { audio: Some(super::slots::crop_at_onset(&a, window)), ..Default::default() };
-                    if let Some(inputs) = self.complete(c, inputs) {
-                        self.submit(Job { config: c.clone(), inputs, header: clip.header });
-                    }
-                }
-            }
-            Err(e) => log::warn!("audio clip dropped: {e}"),
         }
     }
 
     fn on_audio_info(&self, info: AudioInfo) {
-        match sample::audio_format_from_info(&info) {
-            Some(f) => {
-                if let Ok(mut t) = self.triggers.lock() {
-                    t.audio_format = f;
-                }
-            }
-            None => log::warn!(
+        let known = self.triggers.lock().map(|mut t| t.on_audio_info(&info).is_some()).unwrap_or(true);
+        if !known {
+            log::warn!(
                 "audio_info ignored: {} channels at {} Hz, format `{}`, coding `{}`",
                 info.channels,
                 info.sample_rate,
                 info.sample_format,
                 info.coding_format
-            ),
+            );
         }
     }
 }
 
-/// Runs the node until `stop` is set. Blocks.
-pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Arc<AtomicBool>) -> Result<(), NodeError> {
+/// The continuous-retrieval configurations of the `*_configuration`
+/// parameters that the engine serves, with the modality that triggers each.
+fn continuous_configs(params: &NodeParams, engine: &Engine) -> Result<Vec<(Modality, QueryConfig)>, NodeError> {
     let mut configs = Vec::new();
     for (m, name, value) in [
         (Modality::Touch, "touch_configuration", &params.touch_configuration),
@@ -282,7 +124,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Ar
         if value.is_empty() {
             continue;
         }
-        let c = super::engine::parse_config_name(value).map_err(|e| NodeError::Config { name, message: e.to_string() })?;
+        let c = parse_config_name(value).map_err(|e| NodeError::Config { name, message: e.to_string() })?;
         if !c.query.contains(m) {
             return Err(NodeError::Config { name, message: format!("{} does not query {}", c.name(), m.name()) });
         }
@@ -292,33 +134,17 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Ar
         }
         configs.push((m, c));
     }
-    let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
-    let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
-    let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
-    let shared = Arc::new(Shared {
-        slots: Mutex::new(Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s)),
-        triggers: Mutex::new(Triggers {
-            touch: TouchOnset::new(params.touch_onset_threshold as f32, params.touch_background_alpha as f32, params.onset_refractory_s),
-            audio: AudioOnset::new(params.audio_sample_rate_hz, params.audio_onset_ratio as f32, params.audio_onset_min_rms as f32, params.onset_refractory_s),
-            pending_audio_onset: None,
-            last_vision_job: None,
-            started: Instant::now(),
-            audio_format: (params.audio_channels, params.audio_sample_rate_hz, params.audio_encoding.clone()),
-        }),
-        params: RwLock::new(params.clone()),
-        engine,
-        jobs: jobs_tx,
-        configs,
-    });
+    Ok(configs)
+}
 
-    let context = Context::new().map_err(dds("context"))?;
+/// Node options with every parameter declared, validated and applied on change.
+fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions {
     let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
     for (name, value) in params.values() {
         options = options.declare_parameter(name, to_ros(&value));
     }
-    let validate = shared.clone();
-    let apply = shared.clone();
-    options = options
+    let (validate, apply) = (shared.clone(), shared.clone());
+    options
         .parameter_validator(Box::new(move |name, value| {
             let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported parameter type"))?;
             validate.params().with(name, v).map(|_| ()).map_err(|e| e.to_string())
@@ -331,83 +157,174 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Ar
             }
             log::info!("parameter {name} = {value:?}");
             Ok(())
-        }));
-    let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
-    let mut node = context.new_node(node_name, options).map_err(dds("node"))?;
-    debug_assert!(PARAMS.len() == params.values().len());
+        }))
+}
 
-    let sub = |node: &mut Node, rel: &str, ty: ros2_client::MessageTypeName, qos: ros2_client::QosProfile| -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
-        node.create_topic(&resolved(args, rel)?, ty, &qos).map_err(dds(rel))
-    };
-    let camera: Subscription<Image> = {
-        let t = sub(&mut node, topics::CAMERA, topics::image_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("camera subscription"))?
-    };
-    let camera_c: Subscription<CompressedImage> = {
-        let t = sub(&mut node, topics::CAMERA_COMPRESSED, topics::compressed_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("compressed camera subscription"))?
-    };
-    let tactile: Subscription<Image> = {
-        let t = sub(&mut node, topics::TACTILE, topics::image_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("tactile subscription"))?
-    };
-    let audio: Subscription<AudioData> = {
-        let t = sub(&mut node, topics::AUDIO, topics::audio_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("audio subscription"))?
-    };
-    let audio_st: Subscription<AudioDataStamped> = {
-        let t = sub(&mut node, topics::AUDIO_STAMPED, topics::audio_stamped_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("audio_stamped subscription"))?
-    };
-    let audio_info: Subscription<AudioInfo> = {
-        let t = sub(&mut node, topics::AUDIO_INFO, topics::audio_info_type(), info_qos())?;
-        node.create_subscription(&t, Some(info_qos())).map_err(dds("audio_info subscription"))?
-    };
-    let audio_clip: Subscription<AudioClip> = {
-        let t = sub(&mut node, topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos())?;
-        node.create_subscription(&t, Some(sensor_qos())).map_err(dds("audio_clip subscription"))?
-    };
-    let results: Publisher<RetrievalResult> = {
-        let t = sub(&mut node, topics::RETRIEVAL, topics::result_type(), reliable_qos())?;
-        node.create_publisher(&t, Some(reliable_qos())).map_err(dds("retrieval publisher"))?
-    };
-    let retrieve_srv = node
-        .create_server::<RetrieveRequest, RetrieveResponse>(mapping, &resolved(args, topics::RETRIEVE)?, &topics::retrieve_type(), reliable_qos(), reliable_qos())
-        .map_err(dds("/retrieve server"))?;
-    let enroll_srv = node
-        .create_server::<EnrollRequest, EnrollResponse>(mapping, &resolved(args, topics::ENROLL)?, &topics::enroll_type(), reliable_qos(), reliable_qos())
-        .map_err(dds("/enroll server"))?;
+/// A subscription to a relative endpoint name (after namespace and remaps).
+fn subscribe<M: Message + 'static>(node: &mut Node, args: &RosArgs, rel: &str, ty: MessageTypeName, qos: QosProfile) -> Result<Subscription<M>, NodeError> {
+    let topic = node.create_topic(&resolved(args, rel)?, ty, &qos).map_err(dds(rel))?;
+    node.create_subscription(&topic, Some(qos)).map_err(dds(rel))
+}
 
-    // The worker: one job at a time, publishing each result.
-    let worker_shared = shared.clone();
-    let worker_stop = stop.clone();
-    let worker = std::thread::Builder::new()
-        .name("vat-cmr-retrieval".into())
-        .spawn(move || {
-            while !worker_stop.load(Ordering::Relaxed) {
-                let next = smol::block_on(smol::future::or(async { jobs_rx.recv().await.ok() }, async {
-                    smol::Timer::after(Duration::from_millis(200)).await;
-                    None
-                }));
-                let Some(job) = next else { continue };
-                let p = worker_shared.params();
-                let k = (p.top_k as usize).min(worker_shared.engine.gallery_len());
-                match worker_shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples) {
-                    Ok(out) => {
-                        let msg = services::result_msg(&out, job.header);
-                        if let Some(m) = msg.matches.first() {
-                            log::info!("{}: {} ({:.3}) in {:.1} ms", msg.query.clone() + "->" + &msg.retrieval, m.object_id, m.distance, msg.inference_ms);
-                        }
-                        if let Err(e) = results.publish(msg) {
-                            log::warn!("publishing ~/retrieval failed: {e:?}");
-                        }
+/// Calls `f` on each message received on `sub`.
+fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, what: &'static str, f: impl Fn(M) + 'a) -> impl Future<Output = ()> + 'a {
+    sub.async_stream().for_each(move |r| {
+        match r {
+            Ok((m, _info)) => f(m),
+            Err(e) => log::warn!("{what}: receive error {e:?}"),
+        }
+        futures::future::ready(())
+    })
+}
+
+/// The sensor subscriptions, each feeding the triggers.
+struct Sensors {
+    camera: Subscription<Image>,
+    camera_compressed: Subscription<CompressedImage>,
+    tactile: Subscription<Image>,
+    audio: Subscription<AudioData>,
+    audio_stamped: Subscription<AudioDataStamped>,
+    audio_info: Subscription<AudioInfo>,
+    audio_clip: Subscription<AudioClip>,
+}
+
+impl Sensors {
+    fn new(node: &mut Node, args: &RosArgs) -> Result<Sensors, NodeError> {
+        Ok(Sensors {
+            camera: subscribe(node, args, topics::CAMERA, topics::image_type(), sensor_qos())?,
+            camera_compressed: subscribe(node, args, topics::CAMERA_COMPRESSED, topics::compressed_type(), sensor_qos())?,
+            tactile: subscribe(node, args, topics::TACTILE, topics::image_type(), sensor_qos())?,
+            audio: subscribe(node, args, topics::AUDIO, topics::audio_type(), sensor_qos())?,
+            audio_stamped: subscribe(node, args, topics::AUDIO_STAMPED, topics::audio_stamped_type(), sensor_qos())?,
+            audio_info: subscribe(node, args, topics::AUDIO_INFO, topics::audio_info_type(), info_qos())?,
+            audio_clip: subscribe(node, args, topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos())?,
+        })
+    }
+
+    /// Runs until the subscriptions end.
+    async fn listen(&self, s: &Shared) {
+        // /audio carries no header: its chunks are stamped on arrival.
+        let arrival = || Header { stamp: services::now_stamp(), frame_id: String::new() };
+        futures::future::join5(
+            listen(&self.camera, "camera", |m| s.feed(|t, sl, now, p| t.on_vision(sl, VisionMsg::Raw(m), now, p))),
+            listen(&self.camera_compressed, "compressed camera", |m| s.feed(|t, sl, now, p| t.on_vision(sl, VisionMsg::Compressed(m), now, p))),
+            listen(&self.tactile, "tactile", |m| s.feed(|t, sl, now, p| t.on_touch(sl, m, now, p))),
+            futures::future::join(
+                listen(&self.audio, "audio", |m: AudioData| s.feed(|t, sl, now, p| t.on_pcm(sl, &m.data, arrival(), now, p))),
+                listen(&self.audio_stamped, "audio_stamped", |m: AudioDataStamped| s.feed(|t, sl, now, p| t.on_pcm(sl, &m.audio.data, m.header, now, p))),
+            ),
+            futures::future::join(
+                listen(&self.audio_info, "audio_info", |m| s.on_audio_info(m)),
+                listen(&self.audio_clip, "audio_clip", |m| s.feed(|t, sl, now, p| t.on_clip(sl, m, now, p))),
+            ),
+        )
+        .await;
+    }
+}
+
+/// The worker: one job at a time, publishing each result on ~/retrieval.
+fn spawn_worker(
+    shared: Arc<Shared>,
+    jobs: smol::channel::Receiver<Job>,
+    results: Publisher<RetrievalResult>,
+    stop: Arc<AtomicBool>,
+) -> Result<std::thread::JoinHandle<()>, NodeError> {
+    let work = move || {
+        while !stop.load(Ordering::Relaxed) {
+            let next = smol::block_on(smol::future::or(async { jobs.recv().await.ok() }, async {
+                smol::Timer::after(Duration::from_millis(200)).await;
+                None
+            }));
+            let Some(job) = next else { continue };
+            let p = shared.params();
+            let k = (p.top_k as usize).min(shared.engine.gallery_len());
+            match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples) {
+                Ok(out) => {
+                    let msg = services::result_msg(&out, job.header);
+                    if let Some(m) = msg.matches.first() {
+                        log::info!("{}: {} ({:.3}) in {:.1} ms", msg.query.clone() + "->" + &msg.retrieval, m.object_id, m.distance, msg.inference_ms);
                     }
-                    Err(e) => log::warn!("{}: {e}", job.config.name()),
+                    if let Err(e) = results.publish(msg) {
+                        log::warn!("publishing ~/retrieval failed: {e:?}");
+                    }
                 }
+                Err(e) => log::warn!("{}: {e}", job.config.name()),
+            }
+        }
+    };
+    std::thread::Builder::new().name("vat-cmr-retrieval".into()).spawn(work).map_err(|e| NodeError::Dds(format!("worker thread: {e}")))
+}
+
+/// Answers each request of `srv` off the executor with `handle`.
+async fn serve<Req, Resp>(
+    srv: &Server<Req, Resp>,
+    what: &'static str,
+    shared: &Arc<Shared>,
+    handle: fn(&Req, &Engine, &Mutex<Slots>, &NodeParams, Duration) -> Resp,
+    report: fn(&Resp),
+) where
+    Req: Message + Send + 'static,
+    Resp: Message + Send + 'static,
+{
+    srv.receive_request_stream()
+        .for_each(|r| async {
+            match r {
+                Ok((id, req)) => {
+                    let sh = shared.clone();
+                    let resp = smol::unblock(move || handle(&req, &sh.engine, &sh.slots, &sh.params(), sh.started.elapsed())).await;
+                    report(&resp);
+                    if let Err(e) = srv.async_send_response(id, resp).await {
+                        log::warn!("{what}: sending the response failed: {e:?}");
+                    }
+                }
+                Err(e) => log::warn!("{what}: bad request: {e:?}"),
             }
         })
-        .map_err(|e| NodeError::Dds(format!("worker thread: {e}")))?;
+        .await
+}
 
+/// The node's endpoints besides the sensor subscriptions.
+struct Endpoints {
+    results: Publisher<RetrievalResult>,
+    retrieve: Server<RetrieveRequest, RetrieveResponse>,
+    enroll: Server<EnrollRequest, EnrollResponse>,
+}
+
+impl Endpoints {
+    fn new(node: &mut Node, args: &RosArgs, mapping: ServiceMapping) -> Result<Endpoints, NodeError> {
+        let t = node.create_topic(&resolved(args, topics::RETRIEVAL)?, topics::result_type(), &reliable_qos()).map_err(dds(topics::RETRIEVAL))?;
+        let results = node.create_publisher(&t, Some(reliable_qos())).map_err(dds("retrieval publisher"))?;
+        let retrieve = node
+            .create_server(mapping, &resolved(args, topics::RETRIEVE)?, &topics::retrieve_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/retrieve server"))?;
+        let enroll = node
+            .create_server(mapping, &resolved(args, topics::ENROLL)?, &topics::enroll_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/enroll server"))?;
+        Ok(Endpoints { results, retrieve, enroll })
+    }
+}
+
+/// Runs the node until `stop` is set; calls `ready` once it subscribes and
+/// serves. Blocks.
+pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
+    let configs = continuous_configs(&params, &engine)?;
+    let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
+    let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
+    let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
+    let shared = Arc::new(Shared {
+        slots: Mutex::new(Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s)),
+        triggers: Mutex::new(Triggers::new(TriggerMode::Onset, configs, &params)),
+        params: RwLock::new(params.clone()),
+        engine,
+        jobs: jobs_tx,
+        started: Instant::now(),
+    });
+    let context = Context::new().map_err(dds("context"))?;
+    let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
+    let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
+    let sensors = Sensors::new(&mut node, args)?;
+    let Endpoints { results, retrieve, enroll } = Endpoints::new(&mut node, args, mapping)?;
+    let worker = spawn_worker(shared.clone(), jobs_rx, results, stop.clone())?;
     let spinner = node.spinner().map_err(dds("spinner"))?;
     let ex = smol::LocalExecutor::new();
     ex.spawn(async move {
@@ -416,76 +333,19 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<dyn Engine>, stop: Ar
         }
     })
     .detach();
-    fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, what: &'static str, f: impl Fn(M) + 'a) -> impl std::future::Future<Output = ()> + 'a {
-        sub.async_stream().for_each(move |r| {
-            match r {
-                Ok((m, _info)) => f(m),
-                Err(e) => log::warn!("{what}: receive error {e:?}"),
-            }
-            futures::future::ready(())
-        })
-    }
-    let s = &shared;
-    let subscriptions = futures::future::join5(
-        listen(&camera, "camera", |m| s.on_vision(VisionMsg::Raw(m))),
-        listen(&camera_c, "compressed camera", |m| s.on_vision(VisionMsg::Compressed(m))),
-        listen(&tactile, "tactile", |m| s.on_touch(m)),
-        futures::future::join(
-            listen(&audio, "audio", |m: AudioData| s.on_audio_pcm(&m.data, Header { stamp: services::now_stamp(), frame_id: String::new() }, None)),
-            listen(&audio_st, "audio_stamped", |m: AudioDataStamped| s.on_audio_pcm(&m.audio.data, m.header, None)),
-        ),
-        futures::future::join(listen(&audio_info, "audio_info", |m| s.on_audio_info(m)), listen(&audio_clip, "audio_clip", |m| s.on_audio_clip(m))),
+    let services = smol::future::or(
+        serve(&retrieve, "/retrieve", &shared, services::retrieve, |r| if !r.success { log::warn!("/retrieve: {}", r.message) }),
+        serve(&enroll, "/enroll", &shared, services::enroll, |r| log::info!("/enroll: {}", r.message)),
     );
-    let retrieve_loop = retrieve_srv.receive_request_stream().for_each(|r| async {
-        match r {
-            Ok((id, req)) => {
-                let sh = shared.clone();
-                let resp = smol::unblock(move || {
-                    let p = sh.params();
-                    services::retrieve(&req, sh.engine.as_ref(), &sh.slots, &p)
-                })
-                .await;
-                if !resp.success {
-                    log::warn!("/retrieve: {}", resp.message);
-                }
-                if let Err(e) = retrieve_srv.async_send_response(id, resp).await {
-                    log::warn!("/retrieve: sending the response failed: {e:?}");
-                }
-            }
-            Err(e) => log::warn!("/retrieve: bad request: {e:?}"),
-        }
-    });
-    let enroll_loop = enroll_srv.receive_request_stream().for_each(|r| async {
-        match r {
-            Ok((id, req)) => {
-                let sh = shared.clone();
-                let resp = smol::unblock(move || {
-                    let p = sh.params();
-                    services::enroll(&req, sh.engine.as_ref(), &sh.slots, &p)
-                })
-                .await;
-                log::info!("/enroll: {}", resp.message);
-                if let Err(e) = enroll_srv.async_send_response(id, resp).await {
-                    log::warn!("/enroll: sending the response failed: {e:?}");
-                }
-            }
-            Err(e) => log::warn!("/enroll: bad request: {e:?}"),
-        }
-    });
     let stopper = async {
         while !stop.load(Ordering::Relaxed) {
             smol::Timer::after(Duration::from_millis(100)).await;
         }
     };
-    log::info!(
-        "node {} up: {} gallery entries, service mapping {}",
-        args.fully_qualified_node_name(),
-        shared.engine.gallery_len(),
-        if cyclone { "Cyclone" } else { "Enhanced" }
-    );
-    eprintln!("vat-cmr node ready");
-    let services = smol::future::or(retrieve_loop, enroll_loop);
-    smol::block_on(ex.run(smol::future::or(smol::future::or(subscriptions.map(|_| ()), services), stopper)));
+    let service = if cyclone { "Cyclone" } else { "Enhanced" };
+    log::info!("node {} up: {} gallery entries, service mapping {service}", args.fully_qualified_node_name(), shared.engine.gallery_len());
+    ready();
+    smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), stopper)));
     drop(shared);
     let _ = worker.join();
     Ok(())

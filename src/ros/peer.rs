@@ -9,7 +9,7 @@ use ros2_client::{Client, Context, MessageTypeName, Node, NodeName, NodeOptions,
 use serde::{de::DeserializeOwned, Serialize};
 
 use super::node::NodeError;
-use super::params::RosArgs;
+use crate::live::params::RosArgs;
 use super::qos::reliable_qos;
 use super::topics::{self, resolved};
 use crate::wire::{EnrollRequest, EnrollResponse, RetrievalResult, RetrieveRequest, RetrieveResponse};
@@ -60,7 +60,7 @@ impl Peer {
         let full = format!("{node_fq_name}/retrieval");
         let qos = reliable_qos();
         let name = {
-            let (ns, base) = super::params::split_name(&full);
+            let (ns, base) = crate::live::params::split_name(&full);
             ros2_client::Name::new(&ns, &base).map_err(|e| topics::NameError { name: full.clone(), message: format!("{e:?}") })?
         };
         let t = self.node.create_topic(&name, topics::result_type(), &qos).map_err(dds("retrieval"))?;
@@ -87,7 +87,7 @@ impl Peer {
         service: &str,
         ty: &ros2_client::ServiceTypeName,
     ) -> Result<Client<Req, Resp>, NodeError> {
-        let (ns, base) = super::params::split_name(service);
+        let (ns, base) = crate::live::params::split_name(service);
         let name = ros2_client::Name::new(&ns, &base).map_err(|e| topics::NameError { name: service.to_string(), message: format!("{e:?}") })?;
         self.node.create_client(mapping, &name, ty, reliable_qos(), reliable_qos()).map_err(dds(service))
     }

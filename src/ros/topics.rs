@@ -3,7 +3,7 @@
 
 use ros2_client::{Message, MessageTypeName, Name, ServiceTypeName};
 
-use super::params::{split_name, RosArgs};
+use crate::live::params::{split_name, RosArgs};
 use crate::wire::{
     AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Image, RetrievalResult,
     RetrieveRequest, RetrieveResponse,
@@ -21,17 +21,8 @@ impl Message for RetrieveResponse {}
 impl Message for EnrollRequest {}
 impl Message for EnrollResponse {}
 
-/// Relative (ROS) names of the node's endpoints before namespace and remaps.
-pub const CAMERA: &str = "camera/image_raw";
-pub const CAMERA_COMPRESSED: &str = "camera/image_raw/compressed";
-pub const TACTILE: &str = "tactile/image_raw";
-pub const AUDIO: &str = "audio";
-pub const AUDIO_STAMPED: &str = "audio_stamped";
-pub const AUDIO_INFO: &str = "audio_info";
-pub const AUDIO_CLIP: &str = "audio_clip";
-pub const RETRIEVAL: &str = "~/retrieval";
-pub const RETRIEVE: &str = "retrieve";
-pub const ENROLL: &str = "enroll";
+/// The endpoint names, defined in the live layer.
+pub use crate::live::topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, ENROLL, RETRIEVAL, RETRIEVE, TACTILE};
 
 pub fn image_type() -> MessageTypeName {
     MessageTypeName::new("sensor_msgs", "Image")

@@ -124,7 +124,7 @@ pub fn edit_manifest(dir: &Path, f: impl FnOnce(&mut serde_json::Value)) {
 
 /// Sets a file's sha256 in its bundle.json to what it now is.
 pub fn rehash(dir: &Path, file: &str) {
-    let h = vat_cmr::bundle::sha256_hex(&std::fs::read(dir.join(file)).unwrap());
+    let h = vat_cmr::hash::sha256_hex(&std::fs::read(dir.join(file)).unwrap());
     edit_manifest(dir, |v| v["files_sha256"][file] = serde_json::Value::String(h));
 }
 

@@ -2,15 +2,16 @@
 //! gel's resting background, and audio impact onset from short-term energy.
 //! Pure state machines fed with samples and times; no DDS here.
 
-use super::sample::RgbFrame;
+use image::RgbImage;
 
 /// Side of the grey thumbnail the tactile detector compares (cheap at 30 Hz).
 const THUMB: u32 = 32;
 
-fn thumbnail(f: &RgbFrame) -> Vec<f32> {
+fn thumbnail(f: &RgbImage) -> Vec<f32> {
     let mut out = vec![0.0f32; (THUMB * THUMB) as usize];
     let mut n = vec![0u32; out.len()];
-    let (w, h) = (f.width as usize, f.height as usize);
+    let (w, h) = (f.width() as usize, f.height() as usize);
+    let rgb = f.as_raw();
     // Subsample (every few pixels) into THUMB x THUMB cells.
     let sx = (w / (THUMB as usize * 2)).max(1);
     let sy = (h / (THUMB as usize * 2)).max(1);
@@ -19,7 +20,7 @@ fn thumbnail(f: &RgbFrame) -> Vec<f32> {
         for x in (0..w).step_by(sx) {
             let cx = x * THUMB as usize / w;
             let p = (y * w + x) * 3;
-            let g = (f.rgb[p] as f32 + f.rgb[p + 1] as f32 + f.rgb[p + 2] as f32) / (3.0 * 255.0);
+            let g = (rgb[p] as f32 + rgb[p + 1] as f32 + rgb[p + 2] as f32) / (3.0 * 255.0);
             out[cy * THUMB as usize + cx] += g;
             n[cy * THUMB as usize + cx] += 1;
         }
@@ -54,7 +55,7 @@ impl TouchOnset {
     }
 
     /// Feeds one frame at time `t_s`; true on a contact onset.
-    pub fn update(&mut self, frame: &RgbFrame, t_s: f64) -> bool {
+    pub fn update(&mut self, frame: &RgbImage, t_s: f64) -> bool {
         let thumb = thumbnail(frame);
         let Some(bg) = self.background.as_mut() else {
             // The first frame is taken as the resting gel.
@@ -144,8 +145,8 @@ impl AudioOnset {
 mod tests {
     use super::*;
 
-    fn flat(v: u8) -> RgbFrame {
-        RgbFrame { width: 64, height: 48, rgb: vec![v; 64 * 48 * 3] }
+    fn flat(v: u8) -> RgbImage {
+        RgbImage::from_raw(64, 48, vec![v; 64 * 48 * 3]).unwrap()
     }
 
     #[test]
@@ -164,7 +165,7 @@ mod tests {
         for y in 10..40 {
             for x in 10..50 {
                 let p = (y * 64 + x) * 3;
-                press.rgb[p..p + 3].copy_from_slice(&[220, 220, 220]);
+                (*press)[p..p + 3].copy_from_slice(&[220, 220, 220]);
             }
         }
         for _ in 0..10 {

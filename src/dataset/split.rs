@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::bundle::sha256_hex;
+use crate::hash::sha256_hex;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SplitError {

@@ -6,13 +6,13 @@ use std::collections::BTreeMap;
 
 use image::RgbImage;
 
-use super::config::{Configuration, Modality, Side};
-use super::search::{EmbeddingMatrix, Neighbour};
-use super::RetrievalError;
-use crate::bundle::{BundleError, BundleSet, InputSpec};
-use crate::preprocess::audio::WindowStart;
+use crate::modality::{Configuration, Modality, Side};
+use crate::search::{EmbeddingMatrix, Neighbour, SearchError};
+use crate::bundle::{BundleError, BundleSet};
+use crate::preprocess::InputSpec;
+use crate::preprocess::audio::{AudioSamples, WindowStart};
 use crate::preprocess::{self, PreprocessError};
-use crate::split::SampleBytes;
+use crate::dataset::split::SampleBytes;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -23,7 +23,7 @@ pub enum PipelineError {
     #[error(transparent)]
     Bundle(#[from] BundleError),
     #[error(transparent)]
-    Retrieval(#[from] RetrievalError),
+    Search(#[from] SearchError),
 }
 
 /// A side in one bundle's embedding space (each bundle has its own space).
@@ -46,16 +46,26 @@ pub fn side_keys(bundles: &BundleSet, c: Configuration) -> Result<(SideKey, Side
     Ok((key(c.query), key(c.retrieval)))
 }
 
-/// Decoded sensor data of one sample or query; any modality may be absent.
-#[derive(Debug, Clone, Default)]
+/// Decoded sensor data of one sample or query (a stored sample, a request,
+/// the latest topic samples); any modality may be absent. The one
+/// decoded-samples type from the live layer down to the encoders.
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct SensorData {
     pub vision: Option<RgbImage>,
     pub touch: Option<RgbImage>,
-    /// Mono samples in [-1, 1] and their rate.
-    pub audio: Option<(Vec<f32>, u32)>,
+    /// Mono audio (a live query's starts at the impact onset).
+    pub audio: Option<AudioSamples>,
 }
 
 impl SensorData {
+    pub fn has(&self, m: Modality) -> bool {
+        match m {
+            Modality::Vision => self.vision.is_some(),
+            Modality::Touch => self.touch.is_some(),
+            Modality::Audio => self.audio.is_some(),
+        }
+    }
+
     /// Decodes a stored sample (PNG, PNG, WAV).
     pub fn from_bytes(s: &SampleBytes) -> Result<SensorData, PipelineError> {
         let img = |m, b: &[u8]| preprocess::image::decode_compressed(b).map_err(|source| PipelineError::Preprocess { modality: m, source });
@@ -64,6 +74,7 @@ impl SensorData {
             touch: Some(img(Modality::Touch, &s.touch_png)?),
             audio: Some(
                 preprocess::wav::decode_wav(&s.audio_wav)
+                    .map(|(samples, sample_rate_hz)| AudioSamples { sample_rate_hz, samples })
                     .map_err(|source| PipelineError::Preprocess { modality: Modality::Audio, source })?,
             ),
         })
@@ -78,8 +89,8 @@ impl SensorData {
                 Ok(preprocess::image::to_tensor(img, s))
             }
             (Modality::Audio, InputSpec::Audio(s)) => {
-                let (x, rate) = self.audio.as_ref().ok_or(PipelineError::MissingInput(m))?;
-                preprocess::audio::to_tensor(x, *rate, s, start).map_err(|source| PipelineError::Preprocess { modality: m, source })
+                let a = self.audio.as_ref().ok_or(PipelineError::MissingInput(m))?;
+                preprocess::audio::to_tensor(&a.samples, a.sample_rate_hz, s, start).map_err(|source| PipelineError::Preprocess { modality: m, source })
             }
             _ => Err(PipelineError::MissingInput(m)),
         }

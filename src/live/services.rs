@@ -3,9 +3,9 @@
 //! response. Every failure is a `success: false` with its message. No DDS here.
 
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use super::engine::{Engine, EngineError, Modality, QueryInputs, RetrievalOutput};
+use super::engine::{Engine, EngineError, Modality, SensorData, RetrievalOutput};
 use super::params::NodeParams;
 use super::sample::{self, audio_to_clip, image_to_msg};
 use super::slots::{crop_at_onset, Slots};
@@ -19,25 +19,25 @@ pub fn gather(
     audio: &AudioClip,
     slots: &Mutex<Slots>,
     params: &NodeParams,
-) -> Result<QueryInputs, EngineError> {
-    let now = Instant::now();
+    now: Duration,
+) -> Result<SensorData, EngineError> {
     let max_age = Duration::from_secs_f64(params.max_sample_age_s);
-    let input = |what: &str, e: sample::SampleError| EngineError::Input(format!("request {what}: {e}"));
-    let mut out = QueryInputs::default();
-    let slots = slots.lock().map_err(|_| EngineError::Internal("slots lock poisoned".into()))?;
+    let input = |what: &'static str, source: sample::SampleError| EngineError::Sample { what, source };
+    let mut out = SensorData::default();
+    let slots = slots.lock().map_err(|_| EngineError::Poisoned)?;
     for m in modalities {
         match m {
             Modality::Vision => {
-                out.vision = Some(if vision.is_empty() { slots.latest_vision(now, max_age)? } else { sample::image_from_msg(vision).map_err(|e| input("vision", e))? })
+                out.vision = Some(if vision.is_empty() { slots.latest_vision(now, max_age)? } else { sample::image_from_msg(vision).map_err(|e| input("request vision", e))? })
             }
             Modality::Touch => {
-                out.touch = Some(if touch.is_empty() { slots.latest_touch(now, max_age)? } else { sample::image_from_msg(touch).map_err(|e| input("touch", e))? })
+                out.touch = Some(if touch.is_empty() { slots.latest_touch(now, max_age)? } else { sample::image_from_msg(touch).map_err(|e| input("request touch", e))? })
             }
             Modality::Audio => {
                 out.audio = Some(if audio.is_empty() {
                     slots.latest_audio(now, max_age, params.audio_window_s)?
                 } else {
-                    let a = sample::audio_from_clip(audio).map_err(|e| input("audio", e))?;
+                    let a = sample::audio_from_clip(audio).map_err(|e| input("request audio", e))?;
                     let window = (params.audio_window_s * a.sample_rate_hz as f64) as usize;
                     crop_at_onset(&a, window)
                 });
@@ -64,7 +64,7 @@ pub fn result_msg(out: &RetrievalOutput, header: Header) -> RetrievalResult {
     RetrievalResult { header, query: out.config.query.to_string(), retrieval: out.config.retrieval.to_string(), matches, inference_ms: out.inference_ms }
 }
 
-fn retrieve_inner(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slots>, params: &NodeParams) -> Result<RetrievalResult, EngineError> {
+fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> Result<RetrievalResult, EngineError> {
     let config = super::engine::parse_config(&req.query, &req.retrieval)?;
     if !engine.configurations().contains(&config) {
         return Err(EngineError::Unsupported(config.name()));
@@ -74,14 +74,14 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slot
     if k > gallery {
         return Err(EngineError::KTooLarge { k, gallery });
     }
-    let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params)?;
+    let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params, now)?;
     let out = engine.retrieve(&inputs, &config, k, req.include_samples)?;
     Ok(result_msg(&out, Header { stamp: now_stamp(), frame_id: String::new() }))
 }
 
 /// Answers a /retrieve request; never panics, every failure is `success: false`.
-pub fn retrieve(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slots>, params: &NodeParams) -> RetrieveResponse {
-    match retrieve_inner(req, engine, slots, params) {
+pub fn retrieve(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> RetrieveResponse {
+    match retrieve_inner(req, engine, slots, params, now) {
         Ok(result) => RetrieveResponse { success: true, message: format!("{} matches", result.matches.len()), result },
         Err(e) => RetrieveResponse {
             success: false,
@@ -92,10 +92,10 @@ pub fn retrieve(req: &RetrieveRequest, engine: &dyn Engine, slots: &Mutex<Slots>
 }
 
 /// Answers an /enroll request; the engine persists before this returns success.
-pub fn enroll(req: &EnrollRequest, engine: &dyn Engine, slots: &Mutex<Slots>, params: &NodeParams) -> EnrollResponse {
+pub fn enroll(req: &EnrollRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> EnrollResponse {
     let run = || -> Result<u32, EngineError> {
         super::engine::check_object_id(&req.object_id)?;
-        let inputs = gather(&Modality::ALL, &req.vision, &req.touch, &req.audio, slots, params)?;
+        let inputs = gather(&Modality::ALL, &req.vision, &req.touch, &req.audio, slots, params, now)?;
         engine.enroll(&req.object_id, &inputs)
     };
     match run() {
@@ -115,13 +115,13 @@ mod tests {
     use super::*;
     use crate::dataset::{catalogue, RenderOptions, Split};
     use crate::gallery::build::{synthetic, SyntheticSpec};
-    use crate::ros::core_engine::CoreEngine;
-    use crate::ros::sample::pcm_s16le;
-    use crate::ros::simulate::generator_sample;
+    use crate::live::engine::Engine;
+    use crate::live::sample::pcm_s16le;
+    use crate::live::sim::generator_sample;
 
     /// The shipped models over a one-sample-per-object synthetic gallery (built once).
-    fn engine() -> &'static CoreEngine {
-        static ENGINE: std::sync::OnceLock<(tempfile::TempDir, CoreEngine)> = std::sync::OnceLock::new();
+    fn engine() -> &'static Engine {
+        static ENGINE: std::sync::OnceLock<(tempfile::TempDir, Engine)> = std::sync::OnceLock::new();
         &ENGINE
             .get_or_init(|| {
                 let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
@@ -129,13 +129,13 @@ mod tests {
                 let dir = tempfile::tempdir().unwrap();
                 let path = dir.path().join("g.db");
                 synthetic(&SyntheticSpec { seed: 3, per_object: 1, ..Default::default() }, &bundles, &path, &|_, _| {}).unwrap();
-                let e = CoreEngine::open(&models, path.to_str().unwrap()).unwrap();
+                let e = Engine::open(&models, path.to_str().unwrap()).unwrap();
                 (dir, e)
             })
             .1
     }
 
-    fn setup() -> (&'static CoreEngine, Mutex<Slots>, NodeParams) {
+    fn setup() -> (&'static Engine, Mutex<Slots>, NodeParams) {
         (engine(), Mutex::new(Slots::new(16000, 3.0)), NodeParams::default())
     }
 
@@ -154,18 +154,18 @@ mod tests {
             (req("vision", "touch", 1), "no vision sample"),
         ];
         for (r, why) in cases {
-            let resp = retrieve(&r, e, &s, &p);
+            let resp = retrieve(&r, e, &s, &p, Duration::ZERO);
             assert!(!resp.success && resp.message.contains(why), "{r:?}: {}", resp.message);
         }
         let mut bad = req("vision", "touch", 1);
         bad.vision = Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 7], ..Default::default() };
-        let resp = retrieve(&bad, e, &s, &p);
+        let resp = retrieve(&bad, e, &s, &p, Duration::ZERO);
         assert!(!resp.success && resp.message.contains("expected step"), "{}", resp.message);
         let mut nan = req("audio", "vision", 1);
         nan.audio = AudioClip { sample_rate: 16000, channels: 1, encoding: "F32LE".into(), data: f32::NAN.to_le_bytes().repeat(100), ..Default::default() };
-        let resp = retrieve(&nan, e, &s, &p);
+        let resp = retrieve(&nan, e, &s, &p, Duration::ZERO);
         assert!(!resp.success && resp.message.contains("NaN"), "{}", resp.message);
-        let resp = enroll(&EnrollRequest { object_id: "x".into(), ..Default::default() }, e, &s, &p);
+        let resp = enroll(&EnrollRequest { object_id: "x".into(), ..Default::default() }, e, &s, &p, Duration::ZERO);
         assert!(!resp.success && resp.message.contains("no vision sample"), "{}", resp.message);
     }
 
@@ -179,7 +179,7 @@ mod tests {
         r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
         r.audio = AudioClip { sample_rate: 44100, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&q.audio.as_ref().unwrap().samples), ..Default::default() };
         r.include_samples = true;
-        let resp = retrieve(&r, e, &s, &p);
+        let resp = retrieve(&r, e, &s, &p, Duration::ZERO);
         assert!(resp.success, "{}", resp.message);
         assert_eq!((resp.result.query.as_str(), resp.result.retrieval.as_str()), ("touch+audio", "vision"));
         assert_eq!(resp.result.matches.len(), 3);

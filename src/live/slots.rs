@@ -3,10 +3,12 @@
 //! for onset-aligned windows. Memory is bounded under any input rate. No DDS.
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use super::engine::{EngineError, Modality, QueryInputs, Side};
-use super::sample::{self, AudioSamples, RgbFrame, SampleError};
+use super::engine::{EngineError, Modality, SensorData, Side};
+use image::RgbImage;
+
+use super::sample::{self, AudioSamples, SampleError};
 use crate::wire::{CompressedImage, Header, Image};
 
 /// The newest camera message, raw or compressed (decoded only when used).
@@ -24,7 +26,7 @@ impl VisionMsg {
         }
     }
 
-    pub fn decode(&self) -> Result<RgbFrame, SampleError> {
+    pub fn decode(&self) -> Result<RgbImage, SampleError> {
         match self {
             VisionMsg::Raw(i) => sample::image_from_msg(i),
             VisionMsg::Compressed(c) => sample::image_from_compressed(c),
@@ -32,9 +34,10 @@ impl VisionMsg {
     }
 }
 
+/// A sample and when it arrived (time since the stream started, see `triggers`).
 #[derive(Clone, Debug)]
 pub struct Stamped<T> {
-    pub at: Instant,
+    pub at: Duration,
     pub value: T,
 }
 
@@ -45,7 +48,7 @@ pub struct AudioRing {
     samples: VecDeque<f32>,
     /// Absolute position of `samples[0]`.
     start: u64,
-    pub last_at: Option<Instant>,
+    pub last_at: Option<Duration>,
     pub last_header: Header,
 }
 
@@ -56,7 +59,7 @@ impl AudioRing {
     }
 
     /// Appends samples; a rate change restarts the ring (positions restart too).
-    pub fn push(&mut self, a: &AudioSamples, at: Instant, header: Header) {
+    pub fn push(&mut self, a: &AudioSamples, at: Duration, header: Header) {
         if a.sample_rate_hz != self.sample_rate_hz {
             let secs = self.capacity as f64 / self.sample_rate_hz as f64;
             *self = AudioRing::new(a.sample_rate_hz, secs);
@@ -115,24 +118,24 @@ impl Slots {
         Slots { vision: None, touch: None, clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
     }
 
-    fn fresh(at: Instant, now: Instant, max_age: Duration) -> bool {
-        now.saturating_duration_since(at) <= max_age
+    fn fresh(at: Duration, now: Duration, max_age: Duration) -> bool {
+        now.saturating_sub(at) <= max_age
     }
 
     /// The latest vision frame, decoded, if not older than `max_age`.
-    pub fn latest_vision(&self, now: Instant, max_age: Duration) -> Result<RgbFrame, EngineError> {
+    pub fn latest_vision(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
         let s = self.vision.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Vision.name()))?;
-        s.value.decode().map_err(|e| EngineError::Input(format!("latest vision frame: {e}")))
+        s.value.decode().map_err(|source| EngineError::Sample { what: "latest vision frame", source })
     }
 
-    pub fn latest_touch(&self, now: Instant, max_age: Duration) -> Result<RgbFrame, EngineError> {
+    pub fn latest_touch(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
         let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Touch.name()))?;
-        sample::image_from_msg(&s.value).map_err(|e| EngineError::Input(format!("latest tactile frame: {e}")))
+        sample::image_from_msg(&s.value).map_err(|source| EngineError::Sample { what: "latest tactile frame", source })
     }
 
     /// Fills the modalities of `query` that `inputs` lacks with the latest
     /// samples (a pair query's other modality), or says which one is missing.
-    pub fn complete(&self, query: Side, mut inputs: QueryInputs, now: Instant, max_age: Duration, audio_window_s: f64) -> Result<QueryInputs, EngineError> {
+    pub fn complete(&self, query: Side, mut inputs: SensorData, now: Duration, max_age: Duration, audio_window_s: f64) -> Result<SensorData, EngineError> {
         for m in query.modalities() {
             if inputs.has(m) {
                 continue;
@@ -149,7 +152,7 @@ impl Slots {
     /// The latest audio: `window_s` seconds (at the source's own rate) from
     /// the newest clip on /audio_clip, or from the last impact onset in the
     /// /audio ring, whichever is newer.
-    pub fn latest_audio(&self, now: Instant, max_age: Duration, window_s: f64) -> Result<AudioSamples, EngineError> {
+    pub fn latest_audio(&self, now: Duration, max_age: Duration, window_s: f64) -> Result<AudioSamples, EngineError> {
         let ring_fresh = self.audio.last_at.filter(|t| Self::fresh(*t, now, max_age));
         let clip_fresh = self.clip.as_ref().filter(|c| Self::fresh(c.at, now, max_age));
         let samples = |rate: u32| (window_s * rate as f64) as usize;
@@ -181,7 +184,7 @@ mod tests {
     #[test]
     fn ring_is_bounded_and_positions_are_absolute() {
         let mut r = AudioRing::new(100, 1.0);
-        let now = Instant::now();
+        let now = Duration::ZERO;
         for k in 0..10 {
             let chunk = AudioSamples { sample_rate_hz: 100, samples: (0..37).map(|i| (k * 37 + i) as f32).collect() };
             r.push(&chunk, now, Header::default());
@@ -198,7 +201,7 @@ mod tests {
     #[test]
     fn stale_or_missing_samples_are_refused() {
         let s = Slots::new(16000, 2.0);
-        let now = Instant::now();
+        let now = Duration::ZERO;
         assert!(matches!(s.latest_vision(now, Duration::from_secs(1)), Err(EngineError::MissingInput("vision"))));
         assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 1.0), Err(EngineError::MissingInput("audio"))));
         let mut s = s;
@@ -214,7 +217,7 @@ mod tests {
         // /audio is configured for 16 kHz but a 44.1 kHz clip arrives on /audio_clip:
         // the query is 0.5 s of the clip, not 0.5 s worth of 16 kHz samples.
         let mut s = Slots::new(16000, 2.0);
-        let now = Instant::now();
+        let now = Duration::ZERO;
         let samples: Vec<f32> = (0..88_200).map(|i| if i < 100 { 0.0 } else { ((i as f32) * 0.05).sin() * 0.5 }).collect();
         s.clip = Some(Stamped { at: now, value: AudioSamples { sample_rate_hz: 44_100, samples } });
         let a = s.latest_audio(now, Duration::from_secs(1), 0.5).unwrap();

@@ -1,24 +1,13 @@
 //! Sensor messages -> validated samples, and back: raw `sensor_msgs/Image`
 //! (rgb8, bgr8, rgba8, bgra8, mono8, passthrough as bgr8), compressed JPEG/PNG,
-//! and PCM audio (S16LE/F32LE, interleaved channels). Every malformed input is
-//! a `SampleError`, never a panic. No DDS here.
+//! and PCM audio (S16LE/F32LE, interleaved channels). The one decoder of each
+//! ROS encoding; every malformed input is a `SampleError`, never a panic. No
+//! DDS here.
 
+use image::RgbImage;
+
+pub use crate::preprocess::audio::AudioSamples;
 use crate::wire::{AudioClip, CompressedImage, Header, Image};
-
-/// A decoded RGB8 image, row-major, no padding.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RgbFrame {
-    pub width: u32,
-    pub height: u32,
-    pub rgb: Vec<u8>,
-}
-
-/// Mono audio in [-1, 1].
-#[derive(Clone, Debug, PartialEq)]
-pub struct AudioSamples {
-    pub sample_rate_hz: u32,
-    pub samples: Vec<f32>,
-}
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SampleError {
@@ -28,8 +17,8 @@ pub enum SampleError {
     Encoding(String),
     #[error("image data is {got} bytes, expected step {step} x height {height} = {expected} (with step >= width x {channels})")]
     Length { got: usize, expected: usize, step: u32, height: u32, channels: usize },
-    #[error("cannot decode compressed image ({format}): {message}")]
-    Compressed { format: String, message: String },
+    #[error("compressed image ({format}): {source}")]
+    Compressed { format: String, source: crate::preprocess::PreprocessError },
     #[error("audio is empty")]
     EmptyAudio,
     #[error("audio contains NaN or infinite samples")]
@@ -71,7 +60,7 @@ pub fn check_image(img: &Image) -> Result<(), SampleError> {
 }
 
 /// Decodes a raw image message to RGB8.
-pub fn image_from_msg(img: &Image) -> Result<RgbFrame, SampleError> {
+pub fn image_from_msg(img: &Image) -> Result<RgbImage, SampleError> {
     let (channels, order, row, step) = layout(img)?;
     let (w, h) = (img.width, img.height);
     let mut rgb = Vec::with_capacity(w as usize * h as usize * 3);
@@ -85,21 +74,13 @@ pub fn image_from_msg(img: &Image) -> Result<RgbFrame, SampleError> {
             rgb.extend_from_slice(&[px[order[0]], px[order[1]], px[order[2]]]);
         }
     }
-    Ok(RgbFrame { width: w, height: h, rgb })
+    Ok(RgbImage::from_raw(w, h, rgb).expect("w x h x 3 bytes by construction"))
 }
 
-/// Decodes a JPEG or PNG `CompressedImage` to RGB8.
-pub fn image_from_compressed(img: &CompressedImage) -> Result<RgbFrame, SampleError> {
-    let err = |message: String| SampleError::Compressed { format: img.format.clone(), message };
-    if img.data.is_empty() {
-        return Err(err("no data".into()));
-    }
-    let decoded = image::load_from_memory(&img.data).map_err(|e| err(e.to_string()))?.to_rgb8();
-    let (width, height) = decoded.dimensions();
-    if width == 0 || height == 0 {
-        return Err(SampleError::ZeroSize { width, height });
-    }
-    Ok(RgbFrame { width, height, rgb: decoded.into_raw() })
+/// Decodes a JPEG or PNG `CompressedImage` to RGB8 (with the one JPEG/PNG
+/// decoder, `preprocess::image::decode_compressed`).
+pub fn image_from_compressed(img: &CompressedImage) -> Result<RgbImage, SampleError> {
+    crate::preprocess::image::decode_compressed(&img.data).map_err(|source| SampleError::Compressed { format: img.format.clone(), source })
 }
 
 /// Decodes interleaved PCM to mono (channel average) and checks it.
@@ -138,28 +119,44 @@ pub fn audio_from_pcm(data: &[u8], encoding: &str, channels: u8, sample_rate: u3
     Ok(AudioSamples { sample_rate_hz: sample_rate, samples })
 }
 
-/// The PCM format an audio_info announces: (channels, rate, `S16LE`|`F32LE`),
-/// or None for a format the node cannot decode.
-pub fn audio_format_from_info(info: &crate::wire::AudioInfo) -> Option<(u8, u32, String)> {
-    let enc = match info.sample_format.to_ascii_uppercase().as_str() {
-        "S16LE" | "S16" => "S16LE",
-        "F32LE" | "F32" => "F32LE",
-        _ => return None,
-    };
-    let coding = info.coding_format.to_ascii_lowercase();
-    if info.channels == 0 || info.sample_rate == 0 || !(coding.is_empty() || coding == "pcm" || coding == "wave") {
-        return None;
+/// The PCM format of an audio stream: /audio's from the parameters, or what
+/// an /audio_info announces.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AudioFormat {
+    pub channels: u8,
+    pub sample_rate_hz: u32,
+    /// `S16LE` or `F32LE`.
+    pub encoding: String,
+}
+
+impl AudioFormat {
+    /// The format an audio_info announces, or None for one the node cannot decode.
+    pub fn from_info(info: &crate::wire::AudioInfo) -> Option<AudioFormat> {
+        let enc = match info.sample_format.to_ascii_uppercase().as_str() {
+            "S16LE" | "S16" => "S16LE",
+            "F32LE" | "F32" => "F32LE",
+            _ => return None,
+        };
+        let coding = info.coding_format.to_ascii_lowercase();
+        if info.channels == 0 || info.sample_rate == 0 || !(coding.is_empty() || coding == "pcm" || coding == "wave") {
+            return None;
+        }
+        Some(AudioFormat { channels: info.channels, sample_rate_hz: info.sample_rate, encoding: enc.to_string() })
     }
-    Some((info.channels, info.sample_rate, enc.to_string()))
+
+    /// Decodes interleaved PCM in this format to mono.
+    pub fn decode(&self, data: &[u8]) -> Result<AudioSamples, SampleError> {
+        audio_from_pcm(data, &self.encoding, self.channels, self.sample_rate_hz)
+    }
 }
 
 pub fn audio_from_clip(clip: &AudioClip) -> Result<AudioSamples, SampleError> {
     audio_from_pcm(&clip.data, &clip.encoding, clip.channels, clip.sample_rate)
 }
 
-/// RGB8 frame -> `sensor_msgs/Image` (rgb8).
-pub fn image_to_msg(f: &RgbFrame, header: Header) -> Image {
-    Image { header, height: f.height, width: f.width, encoding: "rgb8".into(), is_bigendian: 0, step: f.width * 3, data: f.rgb.clone() }
+/// RGB8 image -> `sensor_msgs/Image` (rgb8).
+pub fn image_to_msg(f: &RgbImage, header: Header) -> Image {
+    Image { header, height: f.height(), width: f.width(), encoding: "rgb8".into(), is_bigendian: 0, step: f.width() * 3, data: f.as_raw().clone() }
 }
 
 /// Mono audio -> S16LE `AudioClip`.
@@ -172,11 +169,9 @@ pub fn pcm_s16le(samples: &[f32]) -> Vec<u8> {
     samples.iter().flat_map(|s| ((s.clamp(-1.0, 1.0) * 32767.0).round() as i16).to_le_bytes()).collect()
 }
 
-/// Bilinear-free box resize to `w x h` (area average), used for thumbnails and upscaling.
-pub fn resize(f: &RgbFrame, w: u32, h: u32) -> RgbFrame {
-    let src = image::RgbImage::from_raw(f.width, f.height, f.rgb.clone()).expect("frame size is consistent");
-    let out = image::imageops::resize(&src, w, h, image::imageops::FilterType::Triangle);
-    RgbFrame { width: w, height: h, rgb: out.into_raw() }
+/// Bilinear resize to `w x h`, used for thumbnails and upscaling.
+pub fn resize(f: &RgbImage, w: u32, h: u32) -> RgbImage {
+    image::imageops::resize(f, w, h, image::imageops::FilterType::Triangle)
 }
 
 #[cfg(test)]
@@ -190,15 +185,15 @@ mod tests {
     #[test]
     fn encodings_map_to_rgb() {
         let bgr = image_from_msg(&img(2, 1, "bgr8", 3)).unwrap();
-        assert_eq!(bgr.rgb, vec![2, 1, 0, 5, 4, 3]);
+        assert_eq!(bgr.as_raw(), &vec![2, 1, 0, 5, 4, 3]);
         let rgba = image_from_msg(&img(2, 1, "rgba8", 4)).unwrap();
-        assert_eq!(rgba.rgb, vec![0, 1, 2, 4, 5, 6]);
+        assert_eq!(rgba.as_raw(), &vec![0, 1, 2, 4, 5, 6]);
         let mono = image_from_msg(&img(2, 1, "mono8", 1)).unwrap();
-        assert_eq!(mono.rgb, vec![0, 0, 0, 1, 1, 1]);
+        assert_eq!(mono.as_raw(), &vec![0, 0, 0, 1, 1, 1]);
         // Padded rows (step > width x channels) are accepted and the padding dropped.
         let mut padded = img(1, 2, "rgb8", 4);
         padded.step = 4;
-        assert_eq!(image_from_msg(&padded).unwrap().rgb, vec![0, 1, 2, 4, 5, 6]);
+        assert_eq!(image_from_msg(&padded).unwrap().as_raw(), &vec![0, 1, 2, 4, 5, 6]);
     }
 
     #[test]
@@ -230,10 +225,77 @@ mod tests {
     }
 
     #[test]
+    fn every_encoding_gives_the_same_rgb_with_padded_rows() {
+        let (w, h) = (3u32, 2u32);
+        let rgb: Vec<[u8; 3]> = (0..6).map(|i| [10 * i as u8, 100 + i as u8, 200 + i as u8]).collect();
+        let pad = 5;
+        let build = |enc: &str, channels: u32, f: &dyn Fn([u8; 3]) -> Vec<u8>| {
+            let step = w * channels + pad;
+            let mut data = Vec::new();
+            for y in 0..h as usize {
+                for x in 0..w as usize {
+                    data.extend(f(rgb[y * w as usize + x]));
+                }
+                data.extend(std::iter::repeat(0xEE).take(pad as usize));
+            }
+            Image { width: w, height: h, encoding: enc.into(), step, data, ..Default::default() }
+        };
+        let want: Vec<u8> = rgb.iter().flatten().copied().collect();
+        let cases: Vec<(&str, u32, Box<dyn Fn([u8; 3]) -> Vec<u8>>)> = vec![
+            ("rgb8", 3, Box::new(|p: [u8; 3]| p.to_vec())),
+            ("bgr8", 3, Box::new(|p: [u8; 3]| vec![p[2], p[1], p[0]])),
+            ("passthrough", 3, Box::new(|p: [u8; 3]| vec![p[2], p[1], p[0]])),
+            ("rgba8", 4, Box::new(|p: [u8; 3]| vec![p[0], p[1], p[2], 9])),
+            ("bgra8", 4, Box::new(|p: [u8; 3]| vec![p[2], p[1], p[0], 9])),
+        ];
+        for (enc, channels, f) in cases {
+            let img = image_from_msg(&build(enc, channels, &*f)).unwrap();
+            assert_eq!(img.as_raw(), &want, "{enc}");
+        }
+        let mono = Image { width: 3, height: 2, encoding: "mono8".into(), step: 4, data: vec![1, 2, 3, 0, 4, 5, 6, 0], ..Default::default() };
+        assert_eq!(image_from_msg(&mono).unwrap().get_pixel(2, 1).0, [6, 6, 6]);
+    }
+
+    #[test]
+    fn bad_raw_image_sizes_are_typed_errors() {
+        let raw = |w, h, step| Image { width: w, height: h, encoding: "rgb8".into(), step, data: vec![0; 12], ..Default::default() };
+        assert!(matches!(image_from_msg(&raw(0, 2, 6)), Err(SampleError::ZeroSize { .. })));
+        assert!(matches!(image_from_msg(&raw(2, 0, 6)), Err(SampleError::ZeroSize { .. })));
+        assert!(matches!(image_from_msg(&raw(2, 2, 5)), Err(SampleError::Length { step: 5, .. })));
+        assert!(matches!(image_from_msg(&raw(2, 3, 6)), Err(SampleError::Length { expected: 18, got: 12, .. })));
+        assert!(image_from_msg(&raw(u32::MAX, u32::MAX, u32::MAX)).is_err());
+    }
+
+    #[test]
+    fn s16_and_f32_stereo_decode_to_the_same_mono() {
+        let mono: Vec<f32> = (0..100).map(|i| (i as f32 / 100.0) - 0.5).collect();
+        let mut s16 = Vec::new();
+        let mut f32b = Vec::new();
+        for &v in &mono {
+            let q = (v * 32768.0).round() as i16;
+            for ch in [q, q] {
+                s16.extend_from_slice(&ch.to_le_bytes());
+            }
+            for ch in [v + 0.1, v - 0.1] {
+                f32b.extend_from_slice(&ch.to_le_bytes());
+            }
+        }
+        let a = audio_from_pcm(&s16, "S16LE", 2, 8000).unwrap().samples;
+        let b = audio_from_pcm(&f32b, "F32LE", 2, 8000).unwrap().samples;
+        assert_eq!(a.len(), 100);
+        for ((x, y), z) in a.iter().zip(&b).zip(&mono) {
+            assert!((x - z).abs() < 1e-4 && (y - z).abs() < 1e-6);
+        }
+        assert!(matches!(audio_from_pcm(&[1, 2, 3, 4, 5, 6], "S16LE", 2, 8000), Err(SampleError::AudioLength { bytes: 6, frame: 4 })));
+        assert!(matches!(audio_from_pcm(&[0, 0], "S16LE", 1, 0), Err(SampleError::AudioFormat { .. })));
+        assert!(matches!(audio_from_pcm(&[0, 0], "U8", 1, 8000), Err(SampleError::AudioEncoding(_))));
+    }
+
+    #[test]
     fn compressed_png_round_trips() {
-        let f = RgbFrame { width: 3, height: 2, rgb: (0..18).collect() };
+        let f = RgbImage::from_raw(3, 2, (0..18).collect()).unwrap();
         let mut png = Vec::new();
-        image::RgbImage::from_raw(3, 2, f.rgb.clone()).unwrap().write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).unwrap();
+        f.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).unwrap();
         let msg = CompressedImage { format: "png".into(), data: png, ..Default::default() };
         assert_eq!(image_from_compressed(&msg).unwrap(), f);
     }

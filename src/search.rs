@@ -8,7 +8,17 @@
 
 use rayon::prelude::*;
 
-use super::RetrievalError;
+
+/// A query or matrix whose shape or values the search refuses.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SearchError {
+    #[error("query has {got} values, the gallery holds {expected}-dimensional embeddings")]
+    Dimension { expected: usize, got: usize },
+    #[error("query batch has {got} values, not a multiple of the dimension {dim}")]
+    BatchShape { dim: usize, got: usize },
+    #[error("embedding has a NaN or infinite value")]
+    NonFinite,
+}
 
 /// Rows per parallel task in the single-query scan.
 const SCAN_CHUNK_ROWS: usize = 1024;
@@ -148,12 +158,12 @@ impl EmbeddingMatrix {
     }
 
     /// From row-major data (`data.len()` a multiple of `dim`).
-    pub fn from_rows(dim: usize, data: Vec<f32>) -> Result<Self, RetrievalError> {
+    pub fn from_rows(dim: usize, data: Vec<f32>) -> Result<Self, SearchError> {
         if dim == 0 || data.len() % dim != 0 {
-            return Err(RetrievalError::BatchShape { dim, got: data.len() });
+            return Err(SearchError::BatchShape { dim, got: data.len() });
         }
         if data.iter().any(|v| !v.is_finite()) {
-            return Err(RetrievalError::NonFinite);
+            return Err(SearchError::NonFinite);
         }
         let norms = data.par_chunks(dim).map(|r| dot(r, r)).collect();
         Ok(EmbeddingMatrix { dim, data, norms })
@@ -179,19 +189,19 @@ impl EmbeddingMatrix {
         &self.data
     }
 
-    pub fn push(&mut self, row: &[f32]) -> Result<(), RetrievalError> {
+    pub fn push(&mut self, row: &[f32]) -> Result<(), SearchError> {
         self.check_query(row)?;
         self.norms.push(dot(row, row));
         self.data.extend_from_slice(row);
         Ok(())
     }
 
-    fn check_query(&self, q: &[f32]) -> Result<(), RetrievalError> {
+    fn check_query(&self, q: &[f32]) -> Result<(), SearchError> {
         if q.len() != self.dim {
-            return Err(RetrievalError::Dimension { expected: self.dim, got: q.len() });
+            return Err(SearchError::Dimension { expected: self.dim, got: q.len() });
         }
         if q.iter().any(|v| !v.is_finite()) {
-            return Err(RetrievalError::NonFinite);
+            return Err(SearchError::NonFinite);
         }
         Ok(())
     }
@@ -219,7 +229,7 @@ impl EmbeddingMatrix {
     }
 
     /// The `k` nearest rows to `q`, nearest first.
-    pub fn search(&self, q: &[f32], k: usize) -> Result<Vec<Neighbour>, RetrievalError> {
+    pub fn search(&self, q: &[f32], k: usize) -> Result<Vec<Neighbour>, SearchError> {
         self.check_query(q)?;
         let n = self.len();
         let k = k.min(n);
@@ -254,13 +264,13 @@ impl EmbeddingMatrix {
     }
 
     /// The `k` nearest rows for each query of a row-major batch.
-    pub fn search_batch(&self, queries: &[f32], k: usize) -> Result<Vec<Vec<Neighbour>>, RetrievalError> {
+    pub fn search_batch(&self, queries: &[f32], k: usize) -> Result<Vec<Vec<Neighbour>>, SearchError> {
         let d = self.dim;
         if queries.len() % d != 0 {
-            return Err(RetrievalError::BatchShape { dim: d, got: queries.len() });
+            return Err(SearchError::BatchShape { dim: d, got: queries.len() });
         }
         if queries.iter().any(|v| !v.is_finite()) {
-            return Err(RetrievalError::NonFinite);
+            return Err(SearchError::NonFinite);
         }
         let b = queries.len() / d;
         let n = self.len();
@@ -304,10 +314,10 @@ impl EmbeddingMatrix {
     }
 
     /// Distances from each query of a batch to every row: b x n, row-major.
-    pub fn distances_batch(&self, queries: &[f32]) -> Result<Vec<f32>, RetrievalError> {
+    pub fn distances_batch(&self, queries: &[f32]) -> Result<Vec<f32>, SearchError> {
         let d = self.dim;
         if queries.len() % d != 0 {
-            return Err(RetrievalError::BatchShape { dim: d, got: queries.len() });
+            return Err(SearchError::BatchShape { dim: d, got: queries.len() });
         }
         let b = queries.len() / d;
         let n = self.len();
@@ -419,10 +429,10 @@ mod tests {
     #[test]
     fn bad_queries_are_typed_errors() {
         let m = EmbeddingMatrix::from_rows(4, vec![0.0; 8]).unwrap();
-        assert_eq!(m.search(&[0.0; 3], 1), Err(RetrievalError::Dimension { expected: 4, got: 3 }));
-        assert_eq!(m.search(&[f32::NAN; 4], 1), Err(RetrievalError::NonFinite));
-        assert!(matches!(m.search_batch(&[0.0; 5], 1), Err(RetrievalError::BatchShape { .. })));
-        assert!(matches!(EmbeddingMatrix::from_rows(4, vec![0.0; 5]), Err(RetrievalError::BatchShape { .. })));
+        assert_eq!(m.search(&[0.0; 3], 1), Err(SearchError::Dimension { expected: 4, got: 3 }));
+        assert_eq!(m.search(&[f32::NAN; 4], 1), Err(SearchError::NonFinite));
+        assert!(matches!(m.search_batch(&[0.0; 5], 1), Err(SearchError::BatchShape { .. })));
+        assert!(matches!(EmbeddingMatrix::from_rows(4, vec![0.0; 5]), Err(SearchError::BatchShape { .. })));
         assert!(m.search(&[0.0; 4], 0).unwrap().is_empty());
         assert_eq!(EmbeddingMatrix::new(4).search(&[0.0; 4], 3).unwrap(), vec![]);
     }

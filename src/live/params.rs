@@ -1,4 +1,5 @@
-//! The node's parameters, declared in ONE place (`PARAMS`), and the ROS 2
+//! The node's parameters, declared in ONE table (`node_params!`, which
+//! generates `NodeParams`, `PARAMS`, their decoding and their values), and the ROS 2
 //! command-line conventions that set them: `--params-file FILE`,
 //! `--ros-args -r from:=to -r __ns:=/ns -r __node:=name -p name:=value`.
 //!
@@ -95,59 +96,134 @@ pub struct ParamDecl {
     pub description: &'static str,
 }
 
-macro_rules! decl {
-    ($name:literal, $default:expr, $desc:literal) => {
-        ParamDecl { name: $name, default: || $default, description: $desc }
-    };
+/// A Rust type a parameter is held as, and its ROS 2 value.
+trait Param: Sized {
+    /// The typed value of `name`; integers are checked against `max`.
+    fn decode(v: Option<&ParamValue>, name: &str, max: u64) -> Result<Self, ParamsError>;
+    fn encode(&self) -> ParamValue;
 }
 
-/// Every parameter of the node, with its default. The single declaration.
-pub const PARAMS: &[ParamDecl] = &[
-    decl!("models", ParamValue::Str("onnx/models".into()), "Directory of model bundles (onnx/models/<name>/bundle.json)."),
-    decl!("gallery", ParamValue::Str("".into()), "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery."),
-    decl!("top_k", ParamValue::Int(5), "Default number of matches (a request's k = 0 uses this)."),
-    decl!("max_sample_age_s", ParamValue::Double(2.0), "Latest topic samples older than this are not used for queries."),
-    decl!("rmw", ParamValue::Str("auto".into()), "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds."),
-    decl!("audio_sample_rate_hz", ParamValue::Int(16000), "Sample rate of /audio (AudioData carries none); /audio_info overrides it."),
-    decl!("audio_channels", ParamValue::Int(1), "Channels of /audio (interleaved); /audio_info overrides it."),
-    decl!("audio_encoding", ParamValue::Str("S16LE".into()), "PCM format of /audio: S16LE or F32LE; /audio_info overrides it."),
-    decl!("audio_buffer_s", ParamValue::Double(3.0), "Seconds of recent audio kept (bounded ring buffer)."),
-    decl!("audio_window_s", ParamValue::Double(1.0), "Seconds of audio from the impact onset used as a query."),
-    decl!("touch_configuration", ParamValue::Str("touch->vision+audio".into()), "Retrieved on tactile contact onset; empty disables."),
-    decl!("audio_configuration", ParamValue::Str("audio->vision+touch".into()), "Retrieved on audio impact onset; empty disables."),
-    decl!("vision_configuration", ParamValue::Str("vision->touch+audio".into()), "Retrieved from the camera at vision_rate_hz; empty disables."),
-    decl!("vision_rate_hz", ParamValue::Double(1.0), "Cap on continuous vision retrievals per second (0 disables)."),
-    decl!("include_samples", ParamValue::Bool(false), "Continuous results on ~/retrieval carry the matches' stored samples."),
-    decl!("touch_onset_threshold", ParamValue::Double(0.012), "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031."),
-    decl!("touch_background_alpha", ParamValue::Double(0.05), "Adaptation rate of the tactile resting background while not in contact."),
-    decl!("audio_onset_ratio", ParamValue::Double(6.0), "Impact onset: short-term energy over the background energy."),
-    decl!("audio_onset_min_rms", ParamValue::Double(0.01), "Impact onset: minimum short-term RMS (full scale 1.0)."),
-    decl!("onset_refractory_s", ParamValue::Double(1.0), "Minimum time between two onsets of the same modality."),
-];
+fn type_error(name: &str, expected: &'static str, got: &ParamValue) -> ParamsError {
+    ParamsError::Type { name: name.into(), expected, got: got.to_string() }
+}
 
-/// The node's parameters as typed values.
-#[derive(Clone, Debug, PartialEq)]
-pub struct NodeParams {
-    pub models: String,
-    pub gallery: String,
-    pub top_k: u32,
-    pub max_sample_age_s: f64,
-    pub rmw: String,
-    pub audio_sample_rate_hz: u32,
-    pub audio_channels: u8,
-    pub audio_encoding: String,
-    pub audio_buffer_s: f64,
-    pub audio_window_s: f64,
-    pub touch_configuration: String,
-    pub audio_configuration: String,
-    pub vision_configuration: String,
-    pub vision_rate_hz: f64,
-    pub include_samples: bool,
-    pub touch_onset_threshold: f64,
-    pub touch_background_alpha: f64,
-    pub audio_onset_ratio: f64,
-    pub audio_onset_min_rms: f64,
-    pub onset_refractory_s: f64,
+impl Param for String {
+    fn decode(v: Option<&ParamValue>, name: &str, _max: u64) -> Result<Self, ParamsError> {
+        match v {
+            Some(ParamValue::Str(s)) => Ok(s.clone()),
+            Some(o) => Err(type_error(name, "a string", o)),
+            None => Err(ParamsError::Unknown(name.into())),
+        }
+    }
+    fn encode(&self) -> ParamValue {
+        ParamValue::Str(self.clone())
+    }
+}
+
+impl Param for f64 {
+    fn decode(v: Option<&ParamValue>, name: &str, _max: u64) -> Result<Self, ParamsError> {
+        match v {
+            Some(ParamValue::Double(d)) if d.is_finite() && *d >= 0.0 => Ok(*d),
+            Some(ParamValue::Int(i)) if *i >= 0 => Ok(*i as f64),
+            Some(o) => Err(type_error(name, "a finite number >= 0", o)),
+            None => Err(ParamsError::Unknown(name.into())),
+        }
+    }
+    fn encode(&self) -> ParamValue {
+        ParamValue::Double(*self)
+    }
+}
+
+impl Param for bool {
+    fn decode(v: Option<&ParamValue>, name: &str, _max: u64) -> Result<Self, ParamsError> {
+        match v {
+            Some(ParamValue::Bool(b)) => Ok(*b),
+            Some(o) => Err(type_error(name, "a bool", o)),
+            None => Err(ParamsError::Unknown(name.into())),
+        }
+    }
+    fn encode(&self) -> ParamValue {
+        ParamValue::Bool(*self)
+    }
+}
+
+macro_rules! unsigned_param {
+    ($($t:ty),*) => {$(
+        impl Param for $t {
+            fn decode(v: Option<&ParamValue>, name: &str, max: u64) -> Result<Self, ParamsError> {
+                let max = max.min(<$t>::MAX as u64);
+                match v {
+                    Some(ParamValue::Int(i)) if *i >= 0 && (*i as u64) <= max => Ok(*i as $t),
+                    Some(o) => Err(type_error(name, "a non-negative integer in range", o)),
+                    None => Err(ParamsError::Unknown(name.into())),
+                }
+            }
+            fn encode(&self) -> ParamValue {
+                ParamValue::Int(*self as i64)
+            }
+        }
+    )*};
+}
+unsigned_param!(u8, u32);
+
+/// The parameter table: each row is a field of `NodeParams`, its type
+/// (integers with their maximum), its default and its description. The
+/// struct, `PARAMS`, the decoding and `values` are generated from it.
+macro_rules! node_params {
+    ($($name:ident : $ty:ty $([max $max:expr])? = $default:expr, $desc:literal;)*) => {
+        /// The node's parameters as typed values.
+        #[derive(Clone, Debug, PartialEq)]
+        pub struct NodeParams {
+            $(pub $name: $ty,)*
+        }
+
+        /// Every parameter of the node, with its default. The single declaration.
+        pub const PARAMS: &[ParamDecl] = &[$(ParamDecl {
+            name: stringify!($name),
+            default: || {
+                let d: $ty = ($default).into();
+                d.encode()
+            },
+            description: $desc,
+        },)*];
+
+        impl NodeParams {
+            /// The typed values of a complete name -> value map (not yet validated).
+            fn decode(v: &BTreeMap<String, ParamValue>) -> Result<Self, ParamsError> {
+                Ok(NodeParams { $($name: <$ty as Param>::decode(v.get(stringify!($name)), stringify!($name), node_params!(@max $($max)?))?,)* })
+            }
+
+            /// All parameters as name -> value, in declaration order.
+            pub fn values(&self) -> Vec<(&'static str, ParamValue)> {
+                vec![$((stringify!($name), self.$name.encode()),)*]
+            }
+        }
+    };
+    (@max $max:expr) => { $max };
+    (@max) => { u64::MAX };
+}
+
+node_params! {
+    models: String = "onnx/models", "Directory of model bundles (onnx/models/<name>/bundle.json).";
+    gallery: String = "", "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
+    top_k: u32 [max 10_000] = 5u32, "Default number of matches (a request's k = 0 uses this).";
+    max_sample_age_s: f64 = 2.0, "Latest topic samples older than this are not used for queries.";
+    rmw: String = "auto", "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds.";
+    audio_sample_rate_hz: u32 [max 384_000] = 16000u32, "Sample rate of /audio (AudioData carries none); /audio_info overrides it.";
+    audio_channels: u8 [max 16] = 1u8, "Channels of /audio (interleaved); /audio_info overrides it.";
+    audio_encoding: String = "S16LE", "PCM format of /audio: S16LE or F32LE; /audio_info overrides it.";
+    audio_buffer_s: f64 = 3.0, "Seconds of recent audio kept (bounded ring buffer).";
+    audio_window_s: f64 = 1.0, "Seconds of audio from the impact onset used as a query.";
+    touch_configuration: String = "touch->vision+audio", "Retrieved on tactile contact onset; empty disables.";
+    audio_configuration: String = "audio->vision+touch", "Retrieved on audio impact onset; empty disables.";
+    vision_configuration: String = "vision->touch+audio", "Retrieved from the camera at vision_rate_hz; empty disables.";
+    vision_rate_hz: f64 = 1.0, "Cap on continuous vision retrievals per second (0 disables).";
+    include_samples: bool = false, "Continuous results on ~/retrieval carry the matches' stored samples.";
+    touch_onset_threshold: f64 = 0.012, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
+    touch_background_alpha: f64 = 0.05, "Adaptation rate of the tactile resting background while not in contact.";
+    audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";
+    audio_onset_min_rms: f64 = 0.01, "Impact onset: minimum short-term RMS (full scale 1.0).";
+    onset_refractory_s: f64 = 1.0, "Minimum time between two onsets of the same modality.";
 }
 
 impl Default for NodeParams {
@@ -157,61 +233,10 @@ impl Default for NodeParams {
     }
 }
 
-fn get_str(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<String, ParamsError> {
-    match v.get(n) {
-        Some(ParamValue::Str(s)) => Ok(s.clone()),
-        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a string", got: o.to_string() }),
-        None => Err(ParamsError::Unknown(n.into())),
-    }
-}
-fn get_f64(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<f64, ParamsError> {
-    match v.get(n) {
-        Some(ParamValue::Double(d)) if d.is_finite() && *d >= 0.0 => Ok(*d),
-        Some(ParamValue::Int(i)) if *i >= 0 => Ok(*i as f64),
-        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a finite number >= 0", got: o.to_string() }),
-        None => Err(ParamsError::Unknown(n.into())),
-    }
-}
-fn get_uint(v: &BTreeMap<String, ParamValue>, n: &str, max: u64) -> Result<u64, ParamsError> {
-    match v.get(n) {
-        Some(ParamValue::Int(i)) if *i >= 0 && (*i as u64) <= max => Ok(*i as u64),
-        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a non-negative integer in range", got: o.to_string() }),
-        None => Err(ParamsError::Unknown(n.into())),
-    }
-}
-fn get_bool(v: &BTreeMap<String, ParamValue>, n: &str) -> Result<bool, ParamsError> {
-    match v.get(n) {
-        Some(ParamValue::Bool(b)) => Ok(*b),
-        Some(o) => Err(ParamsError::Type { name: n.into(), expected: "a bool", got: o.to_string() }),
-        None => Err(ParamsError::Unknown(n.into())),
-    }
-}
-
 impl NodeParams {
-    /// Builds typed parameters from a complete name -> value map.
+    /// Builds typed parameters from a complete name -> value map, validated as a whole.
     pub fn from_values(v: &BTreeMap<String, ParamValue>) -> Result<Self, ParamsError> {
-        let p = NodeParams {
-            models: get_str(v, "models")?,
-            gallery: get_str(v, "gallery")?,
-            top_k: get_uint(v, "top_k", 10_000)? as u32,
-            max_sample_age_s: get_f64(v, "max_sample_age_s")?,
-            rmw: get_str(v, "rmw")?,
-            audio_sample_rate_hz: get_uint(v, "audio_sample_rate_hz", 384_000)? as u32,
-            audio_channels: get_uint(v, "audio_channels", 16)? as u8,
-            audio_encoding: get_str(v, "audio_encoding")?,
-            audio_buffer_s: get_f64(v, "audio_buffer_s")?,
-            audio_window_s: get_f64(v, "audio_window_s")?,
-            touch_configuration: get_str(v, "touch_configuration")?,
-            audio_configuration: get_str(v, "audio_configuration")?,
-            vision_configuration: get_str(v, "vision_configuration")?,
-            vision_rate_hz: get_f64(v, "vision_rate_hz")?,
-            include_samples: get_bool(v, "include_samples")?,
-            touch_onset_threshold: get_f64(v, "touch_onset_threshold")?,
-            touch_background_alpha: get_f64(v, "touch_background_alpha")?,
-            audio_onset_ratio: get_f64(v, "audio_onset_ratio")?,
-            audio_onset_min_rms: get_f64(v, "audio_onset_min_rms")?,
-            onset_refractory_s: get_f64(v, "onset_refractory_s")?,
-        };
+        let p = NodeParams::decode(v)?;
         let invalid = |name: &str, message: &str| ParamsError::Invalid { name: name.into(), message: message.into() };
         if p.top_k == 0 {
             return Err(invalid("top_k", "must be at least 1"));
@@ -257,33 +282,6 @@ impl NodeParams {
             "fastrtps" | "enhanced" => false,
             _ => rmw_env.is_some_and(|s| s.contains("cyclonedds")),
         }
-    }
-
-    /// All parameters as name -> value, in declaration order.
-    pub fn values(&self) -> Vec<(&'static str, ParamValue)> {
-        use ParamValue::*;
-        vec![
-            ("models", Str(self.models.clone())),
-            ("gallery", Str(self.gallery.clone())),
-            ("top_k", Int(self.top_k as i64)),
-            ("max_sample_age_s", Double(self.max_sample_age_s)),
-            ("rmw", Str(self.rmw.clone())),
-            ("audio_sample_rate_hz", Int(self.audio_sample_rate_hz as i64)),
-            ("audio_channels", Int(self.audio_channels as i64)),
-            ("audio_encoding", Str(self.audio_encoding.clone())),
-            ("audio_buffer_s", Double(self.audio_buffer_s)),
-            ("audio_window_s", Double(self.audio_window_s)),
-            ("touch_configuration", Str(self.touch_configuration.clone())),
-            ("audio_configuration", Str(self.audio_configuration.clone())),
-            ("vision_configuration", Str(self.vision_configuration.clone())),
-            ("vision_rate_hz", Double(self.vision_rate_hz)),
-            ("include_samples", Bool(self.include_samples)),
-            ("touch_onset_threshold", Double(self.touch_onset_threshold)),
-            ("touch_background_alpha", Double(self.touch_background_alpha)),
-            ("audio_onset_ratio", Double(self.audio_onset_ratio)),
-            ("audio_onset_min_rms", Double(self.audio_onset_min_rms)),
-            ("onset_refractory_s", Double(self.onset_refractory_s)),
-        ]
     }
 
     /// Applies one runtime change (`ros2 param set`), validating it as a whole.

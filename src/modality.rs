@@ -7,7 +7,21 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use super::RetrievalError;
+
+/// A modality, side or configuration name that does not parse.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ModalityError {
+    #[error("unknown modality {0:?} (vision, touch, audio; aliases visual, tactile)")]
+    UnknownModality(String),
+    #[error("modality {0} appears twice in one side")]
+    RepeatedModality(String),
+    #[error("a side has one or two modalities, not {0}")]
+    SideSize(usize),
+    #[error("configuration {0:?} has no `->` between query and retrieval")]
+    NoArrow(String),
+    #[error("modality {0} is on both the query and the retrieval side")]
+    Overlap(String),
+}
 
 /// One sensing modality. The derive order is the canonical order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -36,13 +50,13 @@ impl fmt::Display for Modality {
 }
 
 impl FromStr for Modality {
-    type Err = RetrievalError;
+    type Err = ModalityError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.trim().to_ascii_lowercase().as_str() {
             "vision" | "visual" => Ok(Modality::Vision),
             "touch" | "tactile" => Ok(Modality::Touch),
             "audio" => Ok(Modality::Audio),
-            _ => Err(RetrievalError::UnknownModality(s.to_string())),
+            _ => Err(ModalityError::UnknownModality(s.to_string())),
         }
     }
 }
@@ -71,12 +85,12 @@ pub enum Side {
 
 impl Side {
     /// A side from one or two modalities in any order.
-    pub fn new(modalities: &[Modality]) -> Result<Side, RetrievalError> {
+    pub fn new(modalities: &[Modality]) -> Result<Side, ModalityError> {
         match *modalities {
             [m] => Ok(Side::Single(m)),
-            [a, b] if a == b => Err(RetrievalError::RepeatedModality(a.to_string())),
+            [a, b] if a == b => Err(ModalityError::RepeatedModality(a.to_string())),
             [a, b] => Ok(Side::Pair(a.min(b), a.max(b))),
-            _ => Err(RetrievalError::SideSize(modalities.len())),
+            _ => Err(ModalityError::SideSize(modalities.len())),
         }
     }
 
@@ -102,7 +116,7 @@ impl fmt::Display for Side {
 }
 
 impl FromStr for Side {
-    type Err = RetrievalError;
+    type Err = ModalityError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let ms = s.split('+').map(str::parse).collect::<Result<Vec<Modality>, _>>()?;
         Side::new(&ms)
@@ -117,9 +131,9 @@ pub struct Configuration {
 }
 
 impl Configuration {
-    pub fn new(query: Side, retrieval: Side) -> Result<Self, RetrievalError> {
+    pub fn new(query: Side, retrieval: Side) -> Result<Self, ModalityError> {
         if let Some(m) = query.modalities().into_iter().find(|&m| retrieval.contains(m)) {
-            return Err(RetrievalError::Overlap(m.to_string()));
+            return Err(ModalityError::Overlap(m.to_string()));
         }
         Ok(Configuration { query, retrieval })
     }
@@ -160,11 +174,11 @@ impl fmt::Display for Configuration {
 }
 
 impl FromStr for Configuration {
-    type Err = RetrievalError;
+    type Err = ModalityError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let (q, r) = s
             .split_once("->")
-            .ok_or_else(|| RetrievalError::NoArrow(s.to_string()))?;
+            .ok_or_else(|| ModalityError::NoArrow(s.to_string()))?;
         Configuration::new(q.parse()?, r.parse()?)
     }
 }
@@ -210,11 +224,11 @@ mod tests {
 
     #[test]
     fn bad_names_are_typed_errors() {
-        assert!(matches!("smell->vision".parse::<Configuration>(), Err(RetrievalError::UnknownModality(_))));
-        assert!(matches!("vision".parse::<Configuration>(), Err(RetrievalError::NoArrow(_))));
-        assert!(matches!("vision->vision".parse::<Configuration>(), Err(RetrievalError::Overlap(_))));
-        assert!(matches!("vision+vision->audio".parse::<Configuration>(), Err(RetrievalError::RepeatedModality(_))));
-        assert!(matches!("vision+touch+audio->audio".parse::<Configuration>(), Err(RetrievalError::SideSize(3))));
-        assert!(matches!("->audio".parse::<Configuration>(), Err(RetrievalError::UnknownModality(_))));
+        assert!(matches!("smell->vision".parse::<Configuration>(), Err(ModalityError::UnknownModality(_))));
+        assert!(matches!("vision".parse::<Configuration>(), Err(ModalityError::NoArrow(_))));
+        assert!(matches!("vision->vision".parse::<Configuration>(), Err(ModalityError::Overlap(_))));
+        assert!(matches!("vision+vision->audio".parse::<Configuration>(), Err(ModalityError::RepeatedModality(_))));
+        assert!(matches!("vision+touch+audio->audio".parse::<Configuration>(), Err(ModalityError::SideSize(3))));
+        assert!(matches!("->audio".parse::<Configuration>(), Err(ModalityError::UnknownModality(_))));
     }
 }

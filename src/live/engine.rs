@@ -1,0 +1,265 @@
+//! The retrieval engine the node and replay call: tract bundles and the
+//! SQLite gallery, configurations as users spell them, and the engine's
+//! errors. Enrolment is one committed transaction before it returns, so a
+//! restarted node serves what it enrolled. No DDS here.
+//!
+//! The gallery parameter: empty means the default gallery (the generator's
+//! catalogue encoded with these models, built on first start and cached, see
+//! `gallery::default`); a path that does not exist yet becomes a new, empty
+//! gallery for enrolment.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
+use std::time::Instant;
+
+use image::RgbImage;
+
+use super::sample::{AudioSamples, SampleError};
+use crate::bundle::{BundleError, BundleSet};
+use crate::dataset::split::SampleBytes;
+use crate::gallery::{default, Gallery, GalleryError};
+use crate::preprocess::audio::WindowStart;
+use crate::preprocess::PreprocessError;
+pub use crate::pipeline::SensorData;
+use crate::pipeline::{embed_query, PipelineError};
+use crate::modality::ModalityError;
+
+pub use crate::modality::{Configuration as QueryConfig, Modality, Side};
+
+/// A configuration from its query and retrieval sides as users spell them
+/// (`tactile`, `audio+visual`, any pair order).
+pub fn parse_config(query: &str, retrieval: &str) -> Result<QueryConfig, EngineError> {
+    Ok(QueryConfig::new(query.parse()?, retrieval.parse()?)?)
+}
+
+/// A configuration from its `query->retrieval` name.
+pub fn parse_config_name(name: &str) -> Result<QueryConfig, EngineError> {
+    Ok(name.parse::<QueryConfig>()?)
+}
+
+/// One retrieved gallery entry, with its stored samples when they were asked for.
+#[derive(Clone, Debug)]
+pub struct RetrievedMatch {
+    pub object_id: String,
+    pub gallery_id: u32,
+    pub distance: f32,
+    pub samples: SensorData,
+}
+
+#[derive(Clone, Debug)]
+pub struct RetrievalOutput {
+    pub config: QueryConfig,
+    /// Nearest first.
+    pub matches: Vec<RetrievedMatch>,
+    pub inference_ms: f32,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("unknown modality `{0}` (expected vision, touch or audio; aliases visual, tactile)")]
+    UnknownModality(String),
+    #[error("bad configuration: {0}")]
+    BadConfiguration(#[source] ModalityError),
+    #[error("configuration {0} is not served by the loaded models")]
+    Unsupported(String),
+    #[error("no {0} sample: none in the request and no recent one on its topic")]
+    MissingInput(&'static str),
+    #[error("k = {k} is larger than the gallery ({gallery} entries)")]
+    KTooLarge { k: usize, gallery: usize },
+    #[error("the gallery is empty")]
+    EmptyGallery,
+    #[error("bad object id `{0}`: use 1..64 characters [A-Za-z0-9_-]")]
+    BadObjectId(String),
+    #[error("{what}: {source}")]
+    Sample { what: &'static str, source: SampleError },
+    #[error("configuration {config} is not served by the loaded models: {source}")]
+    Unserved { config: String, source: BundleError },
+    #[error(transparent)]
+    Pipeline(PipelineError),
+    #[error("models {}: {source}", path.display())]
+    Models { path: PathBuf, source: BundleError },
+    #[error("stored sample: {0}")]
+    Stored(#[from] PreprocessError),
+    #[error(transparent)]
+    Gallery(#[from] GalleryError),
+    #[error("enrolment: {0}")]
+    Enrol(#[source] GalleryError),
+    #[error("PNG encoding: {0}")]
+    Png(#[from] image::ImageError),
+    #[error("engine failure: the gallery lock is poisoned")]
+    Poisoned,
+}
+
+impl From<ModalityError> for EngineError {
+    fn from(e: ModalityError) -> Self {
+        match e {
+            ModalityError::UnknownModality(m) => EngineError::UnknownModality(m),
+            other => EngineError::BadConfiguration(other),
+        }
+    }
+}
+
+/// Validates an object id for enrolment (kept printable and file-safe).
+pub fn check_object_id(id: &str) -> Result<(), EngineError> {
+    let ok = !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(EngineError::BadObjectId(id.to_string()))
+    }
+}
+
+/// The retrieval engine, shared by the service handlers and the
+/// continuous-retrieval worker.
+pub struct Engine {
+    bundles: BundleSet,
+    gallery: Mutex<Gallery>,
+}
+
+impl Engine {
+    /// Loads the bundles and opens the gallery (`""` = the default gallery),
+    /// refusing one built with other models.
+    pub fn open(models: &Path, gallery: &str) -> Result<Engine, EngineError> {
+        let bundles = BundleSet::load(models).map_err(|source| EngineError::Models { path: models.into(), source })?;
+        let gallery = if gallery.is_empty() { open_default(&bundles)? } else { open_path(Path::new(gallery), &bundles)? };
+        Ok(Engine { bundles, gallery: Mutex::new(gallery) })
+    }
+
+    fn gallery(&self) -> Result<MutexGuard<'_, Gallery>, EngineError> {
+        self.gallery.lock().map_err(|_| EngineError::Poisoned)
+    }
+
+    /// The gallery file in use.
+    pub fn gallery_path(&self) -> PathBuf {
+        self.gallery().map(|g| g.path().to_path_buf()).unwrap_or_default()
+    }
+
+    /// Number of gallery entries.
+    pub fn gallery_len(&self) -> usize {
+        self.gallery().map(|g| g.len()).unwrap_or(0)
+    }
+
+    /// Gallery entries per object id (the relevant-item counts for MAP).
+    pub fn object_counts(&self) -> BTreeMap<String, usize> {
+        let mut out = BTreeMap::new();
+        if let Ok(g) = self.gallery() {
+            for e in g.entries() {
+                *out.entry(e.object_id.clone()).or_insert(0) += 1;
+            }
+        }
+        out
+    }
+
+    /// Configurations the engine serves.
+    pub fn configurations(&self) -> Vec<QueryConfig> {
+        self.bundles.configurations()
+    }
+
+    /// Ranks the gallery for `config` from the query modalities of `inputs`.
+    pub fn retrieve(&self, inputs: &SensorData, config: &QueryConfig, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
+        let t0 = Instant::now();
+        if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
+            return Err(EngineError::MissingInput(m.name()));
+        }
+        let q = embed_query(&self.bundles, *config, inputs, WindowStart::Beginning).map_err(|e| match e {
+            PipelineError::Bundle(source) => EngineError::Unserved { config: config.name(), source },
+            other => EngineError::Pipeline(other),
+        })?;
+        let g = self.gallery()?;
+        if g.is_empty() {
+            return Err(EngineError::EmptyGallery);
+        }
+        if k > g.len() {
+            return Err(EngineError::KTooLarge { k, gallery: g.len() });
+        }
+        let hits = g.search(*config, &q, k)?;
+        let inference_ms = t0.elapsed().as_secs_f32() * 1e3;
+        let mut matches = Vec::with_capacity(hits.len());
+        for h in hits {
+            let samples = if include_samples { stored_samples(&g.sample(h.entry.id)?, config)? } else { SensorData::default() };
+            matches.push(RetrievedMatch { object_id: h.entry.object_id, gallery_id: h.entry.id as u32, distance: h.distance, samples });
+        }
+        Ok(RetrievalOutput { config: *config, matches, inference_ms })
+    }
+
+    /// Adds a gallery entry (all three modalities) and persists it before returning its id.
+    pub fn enroll(&self, object_id: &str, inputs: &SensorData) -> Result<u32, EngineError> {
+        check_object_id(object_id)?;
+        let (Some(v), Some(t), Some(a)) = (&inputs.vision, &inputs.touch, &inputs.audio) else {
+            let missing = Modality::ALL.into_iter().find(|m| !inputs.has(*m)).map(|m| m.name()).unwrap_or("audio");
+            return Err(EngineError::MissingInput(missing));
+        };
+        let mut g = self.gallery()?;
+        let label = g
+            .entries()
+            .iter()
+            .find(|e| e.object_id == object_id)
+            .map(|e| e.label)
+            .unwrap_or_else(|| g.entries().iter().map(|e| e.label + 1).max().unwrap_or(0));
+        let sample = SampleBytes {
+            object_id: object_id.to_string(),
+            label,
+            index: None,
+            vision_png: png(v)?,
+            touch_png: png(t)?,
+            audio_wav: crate::preprocess::wav::encode_wav_s16(&a.samples, a.sample_rate_hz),
+        };
+        let id = g.enrol(&self.bundles, sample, WindowStart::Beginning).map_err(EngineError::Enrol)?;
+        Ok(id as u32)
+    }
+}
+
+fn open_default(bundles: &BundleSet) -> Result<Gallery, EngineError> {
+    let path = default::default_path(bundles);
+    if !path.exists() {
+        log::info!("building the default gallery {} (once per model set)", path.display());
+    }
+    let t0 = Instant::now();
+    let g = default::open_default(bundles, &|done, total| log::info!("default gallery: encoded {done}/{total} samples"))?;
+    log::info!("default gallery {}: {} entries ({:.1} s)", path.display(), g.len(), t0.elapsed().as_secs_f64());
+    Ok(g)
+}
+
+fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, EngineError> {
+    let (g, created) = default::open_or_create(path, bundles)?;
+    if created {
+        log::info!("created an empty gallery {}: enrol objects with /enroll", path.display());
+    }
+    Ok(g)
+}
+
+fn png(f: &RgbImage) -> Result<Vec<u8>, EngineError> {
+    let mut out = Vec::new();
+    f.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)?;
+    Ok(out)
+}
+
+/// A gallery entry's stored samples of the config's retrieval side.
+fn stored_samples(s: &SampleBytes, config: &QueryConfig) -> Result<SensorData, EngineError> {
+    let keep = |m| config.retrieval.contains(m);
+    let img = |b: &[u8]| crate::preprocess::image::decode_compressed(b);
+    let (samples, rate) = crate::preprocess::wav::decode_wav(&s.audio_wav)?;
+    Ok(SensorData {
+        vision: if keep(Modality::Vision) { Some(img(&s.vision_png)?) } else { None },
+        touch: if keep(Modality::Touch) { Some(img(&s.touch_png)?) } else { None },
+        audio: keep(Modality::Audio).then_some(AudioSamples { sample_rate_hz: rate, samples }),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn configurations_are_canonical_with_aliases_in_any_order() {
+        let c = parse_config("tactile", "audio+visual").unwrap();
+        assert_eq!(c.name(), "touch->vision+audio");
+        assert_eq!(parse_config_name("audio->touch+vision").unwrap().name(), "audio->vision+touch");
+        assert!(matches!(parse_config("smell", "vision"), Err(EngineError::UnknownModality(_))));
+        assert!(matches!(parse_config("vision", "vision+touch"), Err(EngineError::BadConfiguration(_))));
+        assert!(matches!(parse_config("vision+vision", "touch"), Err(EngineError::BadConfiguration(_))));
+        assert!(matches!(parse_config("", "touch"), Err(EngineError::UnknownModality(_))));
+        assert!(parse_config_name("vision touch").is_err());
+    }
+}

@@ -1,0 +1,30 @@
+//! Live retrieval without DDS: what the node does between receiving sensor
+//! messages and answering with results, as plain Rust that the ROS 2 node
+//! (`ros`) and offline replay (`replay`) both drive.
+//!
+//! - `sample`: sensor messages -> decoded samples (one decoder per format);
+//! - `slots`: the latest sample of each modality and a ring of recent audio;
+//! - `topics`: the node's endpoint names;
+//! - `triggers`: which messages trigger which retrievals (node and replay);
+//! - `onset`: the contact and impact onset detectors;
+//! - `engine`: the retrieval engine (bundles + gallery) and its errors;
+//! - `services`: /retrieve and /enroll request handling;
+//! - `params`: the node's parameters and the ROS 2 argument conventions;
+//! - `sim`: simulated sensor streams from the dataset generator;
+//! - `truth`: ground truth of a recording (which object was shown when).
+//!
+//! Like image_pipeline's processors, nothing here knows about the node.
+
+pub mod engine;
+pub mod onset;
+pub mod params;
+pub mod sample;
+pub mod services;
+pub mod sim;
+pub mod slots;
+pub mod topics;
+pub mod triggers;
+pub mod truth;
+
+pub use engine::{Engine, EngineError, Modality, QueryConfig, SensorData, RetrievalOutput};
+pub use params::{NodeParams, RosArgs};

@@ -1,0 +1,228 @@
+//! When a retrieval is due: the one trigger state machine that the node (on
+//! its clock) and `bag eval` (on the bag's log time) both drive. Sensor
+//! messages go in (a camera frame, a tactile frame, a PCM chunk, a clip, an
+//! audio format), due retrievals come out as `Job`s with their inputs
+//! completed from the latest-sample slots. No DDS, no engine.
+//!
+//! Modes. `Onset` (the node, and `bag eval --trigger onset`): touch queries on
+//! contact onsets, audio queries once `audio_window_s` of sound after an
+//! impact onset has arrived, and on each `/audio_clip`; vision queries at most
+//! `vision_rate_hz` times a second. `Every` (`bag eval --trigger every`): each
+//! camera frame is a vision query and each tactile frame a touch query. PCM
+//! chunks are onset-triggered in both modes: a chunk is not a sample.
+//!
+//! Time is a `Duration` since the stream started: the node passes its clock
+//! (`Instant::elapsed`), replay the log time since the first message.
+
+use std::time::Duration;
+
+use super::engine::{EngineError, Modality, QueryConfig, SensorData};
+use super::onset::{AudioOnset, TouchOnset};
+use super::params::NodeParams;
+use super::sample::{self, AudioFormat, SampleError};
+use super::slots::{crop_at_onset, Slots, Stamped, VisionMsg};
+use crate::wire::{AudioClip, AudioInfo, Header, Image};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TriggerMode {
+    /// Every camera and tactile frame is a query.
+    Every,
+    /// Contact and impact onsets, and vision at `vision_rate_hz`.
+    Onset,
+}
+
+impl std::str::FromStr for TriggerMode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "every" => Ok(TriggerMode::Every),
+            "onset" => Ok(TriggerMode::Onset),
+            other => Err(format!("--trigger {other}: expected every or onset")),
+        }
+    }
+}
+
+/// A retrieval that is due.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub config: QueryConfig,
+    /// The triggering sample and the latest samples of the config's other query modalities.
+    pub inputs: SensorData,
+    /// The triggering sample's header.
+    pub header: Header,
+    /// When the triggering sample arrived (an impact's: the chunk holding its onset).
+    pub at: Duration,
+}
+
+/// A sensor message that could not be used (nothing is triggered by it).
+#[derive(Debug, thiserror::Error)]
+#[error("{what}: {source}")]
+pub struct Dropped {
+    pub what: &'static str,
+    #[source]
+    pub source: SampleError,
+}
+
+/// A due retrieval whose other query modalities are missing or stale.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", config.name())]
+pub struct Incomplete {
+    pub config: QueryConfig,
+    #[source]
+    pub source: EngineError,
+}
+
+/// What one sensor message triggered, per configuration in order.
+pub type Due = Vec<Result<Job, Incomplete>>;
+
+/// An impact onset waiting for `audio_window_s` of sound after it.
+struct PendingOnset {
+    position: u64,
+    header: Header,
+    at: Duration,
+}
+
+pub struct Triggers {
+    mode: TriggerMode,
+    /// (triggering modality, configuration), in the order they are queried.
+    configs: Vec<(Modality, QueryConfig)>,
+    touch: TouchOnset,
+    audio: AudioOnset,
+    pending_audio_onset: Option<PendingOnset>,
+    last_vision_job: Option<Duration>,
+    /// Format of /audio and /audio_stamped; /audio_info replaces it.
+    audio_format: AudioFormat,
+}
+
+fn drop_as(what: &'static str) -> impl FnOnce(SampleError) -> Dropped {
+    move |source| Dropped { what, source }
+}
+
+impl Triggers {
+    pub fn new(mode: TriggerMode, configs: Vec<(Modality, QueryConfig)>, p: &NodeParams) -> Self {
+        Triggers {
+            mode,
+            configs,
+            touch: TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s),
+            audio: AudioOnset::new(p.audio_sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s),
+            pending_audio_onset: None,
+            last_vision_job: None,
+            audio_format: AudioFormat { channels: p.audio_channels, sample_rate_hz: p.audio_sample_rate_hz, encoding: p.audio_encoding.clone() },
+        }
+    }
+
+    /// Jobs of every configuration that `m` triggers, completed from `slots`.
+    fn jobs(&self, m: Modality, slots: &Slots, inputs: SensorData, header: &Header, at: Duration, now: Duration, p: &NodeParams) -> Due {
+        let max_age = Duration::from_secs_f64(p.max_sample_age_s);
+        let configs: Vec<&QueryConfig> = self.configs.iter().filter(|(t, _)| *t == m).map(|(_, c)| c).collect();
+        let mut inputs = Some(inputs);
+        let mut due = Vec::with_capacity(configs.len());
+        for (i, c) in configs.iter().enumerate() {
+            // The triggering sample is moved into the last job, cloned for the others.
+            let mine = if i + 1 == configs.len() { inputs.take().unwrap_or_default() } else { inputs.clone().unwrap_or_default() };
+            due.push(match slots.complete(c.query, mine, now, max_age, p.audio_window_s) {
+                Ok(inputs) => Ok(Job { config: **c, inputs, header: header.clone(), at }),
+                Err(source) => Err(Incomplete { config: **c, source }),
+            });
+        }
+        due
+    }
+
+    fn vision_due(&mut self, now: Duration, p: &NodeParams) -> bool {
+        if self.mode == TriggerMode::Every {
+            return true;
+        }
+        let rate = p.vision_rate_hz;
+        let due = rate > 0.0 && self.last_vision_job.is_none_or(|l| now.saturating_sub(l).as_nanos() as f64 / 1e9 >= 1.0 / rate);
+        if due {
+            self.last_vision_job = Some(now);
+        }
+        due
+    }
+
+    /// A camera frame (raw or compressed). A raw frame is decoded only when
+    /// queried (a 640x480 frame at 30 Hz is most of the traffic), and checked
+    /// otherwise; a compressed one is decoded to be checked.
+    pub fn on_vision(&mut self, slots: &mut Slots, msg: VisionMsg, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
+        let due = self.vision_due(now, p);
+        let frame = match (&msg, due) {
+            (VisionMsg::Raw(i), false) => sample::check_image(i).map(|()| None),
+            _ => msg.decode().map(Some),
+        }
+        .map_err(drop_as("camera frame"))?;
+        let header = msg.header().clone();
+        slots.vision = Some(Stamped { at: now, value: msg });
+        match (due, frame) {
+            (true, Some(f)) => Ok(self.jobs(Modality::Vision, slots, SensorData { vision: Some(f), ..Default::default() }, &header, now, now, p)),
+            _ => Ok(Vec::new()),
+        }
+    }
+
+    /// A tactile frame: a query on a contact onset (or on every frame).
+    pub fn on_touch(&mut self, slots: &mut Slots, img: Image, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
+        let frame = sample::image_from_msg(&img).map_err(drop_as("tactile frame"))?;
+        let header = img.header.clone();
+        slots.touch = Some(Stamped { at: now, value: img });
+        self.touch.threshold = p.touch_onset_threshold as f32;
+        self.touch.alpha = p.touch_background_alpha as f32;
+        self.touch.refractory_s = p.onset_refractory_s;
+        let onset = self.touch.update(&frame, now.as_nanos() as f64 / 1e9);
+        if onset {
+            log::debug!("contact onset");
+        }
+        if !(onset || self.mode == TriggerMode::Every) {
+            return Ok(Vec::new());
+        }
+        Ok(self.jobs(Modality::Touch, slots, SensorData { touch: Some(frame), ..Default::default() }, &header, now, now, p))
+    }
+
+    /// A PCM chunk of /audio or /audio_stamped in the current audio format:
+    /// an audio query once `audio_window_s` of sound after an impact onset is in.
+    pub fn on_pcm(&mut self, slots: &mut Slots, data: &[u8], header: Header, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
+        let a = self.audio_format.decode(data).map_err(drop_as("audio chunk"))?;
+        if self.audio.sample_rate_hz() != a.sample_rate_hz {
+            self.audio = AudioOnset::new(a.sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s);
+        }
+        self.audio.ratio = p.audio_onset_ratio as f32;
+        self.audio.min_rms = p.audio_onset_min_rms as f32;
+        self.audio.refractory_s = p.onset_refractory_s;
+        let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
+        let onsets = self.audio.update(&a.samples);
+        if slots.audio.sample_rate_hz != a.sample_rate_hz {
+            // The onset detector's positions restart with the ring.
+            self.pending_audio_onset = None;
+            slots.last_audio_onset = None;
+        }
+        slots.audio.push(&a, now, header.clone());
+        if let Some(&position) = onsets.last() {
+            log::debug!("impact onset");
+            slots.last_audio_onset = Some(position);
+            self.pending_audio_onset = Some(PendingOnset { position, header, at: now });
+        }
+        let ready = self.pending_audio_onset.as_ref().is_some_and(|o| slots.audio.end() >= o.position + window as u64);
+        if !ready {
+            return Ok(Vec::new());
+        }
+        let o = self.pending_audio_onset.take().expect("checked above");
+        let Some(clip) = slots.audio.window(o.position, window) else { return Ok(Vec::new()) };
+        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(clip), ..Default::default() }, &o.header, o.at, now, p))
+    }
+
+    /// A complete clip on /audio_clip: always an audio query (from its onset).
+    pub fn on_clip(&mut self, slots: &mut Slots, clip: AudioClip, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
+        let a = sample::audio_from_clip(&clip).map_err(drop_as("audio clip"))?;
+        let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
+        let query = crop_at_onset(&a, window);
+        slots.clip = Some(Stamped { at: now, value: a });
+        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(query), ..Default::default() }, &clip.header, now, now, p))
+    }
+
+    /// An /audio_info: the format of the PCM streams from now on (None: one the
+    /// node cannot decode, ignored).
+    pub fn on_audio_info(&mut self, info: &AudioInfo) -> Option<&AudioFormat> {
+        let f = AudioFormat::from_info(info)?;
+        self.audio_format = f;
+        Some(&self.audio_format)
+    }
+}
