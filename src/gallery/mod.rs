@@ -223,7 +223,23 @@ impl Gallery {
         GalleryError::Corrupt { path: self.path.clone(), reason: reason.into() }
     }
 
+    /// Reads the whole gallery: schema version, meta, bundles, entries, the
+    /// embedding matrix of each side, and the configurations.
     fn load(&mut self) -> Result<(), GalleryError> {
+        self.schema_version = self.read_schema_version()?;
+        let sql = self.sql();
+        self.meta = self
+            .conn
+            .prepare("SELECT key, value FROM meta")
+            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect())
+            .map_err(sql)?;
+        self.load_bundles()?;
+        self.load_entries()?;
+        self.load_sides()?;
+        self.load_configurations()
+    }
+
+    fn read_schema_version(&self) -> Result<i64, GalleryError> {
         let has_version: Option<String> = self
             .conn
             .query_row("SELECT name FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'", [], |r| r.get(0))
@@ -242,24 +258,25 @@ impl Gallery {
         if version < 1 {
             return Err(self.corrupt(format!("schema version {version}")));
         }
-        self.schema_version = version;
-        let conn = &self.conn;
-        let path = &self.path;
-        let sql = |e| sql_err(path, e);
-        self.meta = conn
-            .prepare("SELECT key, value FROM meta")
-            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect())
-            .map_err(sql)?;
-        let rows: Vec<(String, i64, String)> = conn
+        Ok(version)
+    }
+
+    fn load_bundles(&mut self) -> Result<(), GalleryError> {
+        let rows: Vec<(String, i64, String)> = self
+            .conn
             .prepare("SELECT name, embedding_dim, files_sha256 FROM bundles")
             .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))?.collect())
-            .map_err(sql)?;
+            .map_err(self.sql())?;
         for (name, dim, files) in rows {
-            let files: BTreeMap<String, String> = serde_json::from_str(&files)
-                .map_err(|e| GalleryError::Corrupt { path: path.clone(), reason: format!("bundle {name}: {e}") })?;
+            let files: BTreeMap<String, String> = serde_json::from_str(&files).map_err(|e| self.corrupt(format!("bundle {name}: {e}")))?;
             self.bundles.insert(name, (dim as usize, files));
         }
-        self.entries = conn
+        Ok(())
+    }
+
+    fn load_entries(&mut self) -> Result<(), GalleryError> {
+        self.entries = self
+            .conn
             .prepare("SELECT id, object_id, label, sample_index FROM entries ORDER BY id")
             .and_then(|mut s| {
                 s.query_map([], |r| {
@@ -272,63 +289,64 @@ impl Gallery {
                 })?
                 .collect()
             })
-            .map_err(sql)?;
-        let row_of: BTreeMap<i64, usize> = self.entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
-        let sides: Vec<(i64, String, String, i64)> = conn
+            .map_err(self.sql())?;
+        Ok(())
+    }
+
+    fn load_sides(&mut self) -> Result<(), GalleryError> {
+        let sides: Vec<(i64, String, String, i64)> = self
+            .conn
             .prepare("SELECT id, bundle, side, dim FROM sides ORDER BY id")
             .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?.collect())
-            .map_err(sql)?;
-        let n = self.entries.len();
+            .map_err(self.sql())?;
         for (id, bundle, side, dim) in sides {
-            let side: Side = side
-                .parse()
-                .map_err(|e| GalleryError::Corrupt { path: path.clone(), reason: format!("side {side:?}: {e}") })?;
-            let dim = dim as usize;
-            let mut data = vec![0f32; n * dim];
-            let mut seen = vec![false; n];
-            let mut stmt = conn.prepare("SELECT entry_id, vector FROM embeddings WHERE side_id = ?1").map_err(sql)?;
-            let mut rows = stmt.query([id]).map_err(sql)?;
-            while let Some(r) = rows.next().map_err(sql)? {
-                let entry: i64 = r.get(0).map_err(sql)?;
-                let blob = r.get_ref(1).map_err(sql)?.as_blob().map_err(|e| sql(e.into()))?;
-                let row = *row_of.get(&entry).ok_or_else(|| GalleryError::Corrupt {
-                    path: path.clone(),
-                    reason: format!("embedding for missing entry {entry}"),
-                })?;
-                if blob.len() != dim * 4 {
-                    return Err(GalleryError::Corrupt {
-                        path: path.clone(),
-                        reason: format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4),
-                    });
-                }
-                for (dst, b) in data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
-                    *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-                }
-                seen[row] = true;
-            }
-            if let Some(row) = seen.iter().position(|s| !s) {
-                return Err(GalleryError::Corrupt {
-                    path: path.clone(),
-                    reason: format!("entry {} has no {side} embedding", self.entries[row].id),
-                });
-            }
-            let matrix = EmbeddingMatrix::from_rows(dim, data)
-                .map_err(|e| GalleryError::Corrupt { path: path.clone(), reason: format!("side {side}: {e}") })?;
+            let side: Side = side.parse().map_err(|e| self.corrupt(format!("side {side:?}: {e}")))?;
+            let matrix = self.read_side_matrix(id, side, dim as usize)?;
             self.sides.push(SideData { id, key: SideKey { bundle, side }, matrix });
         }
-        let configs: Vec<(String, i64)> = conn
+        Ok(())
+    }
+
+    /// The embeddings of side `id`, one row per entry in entry order; every entry must have one.
+    fn read_side_matrix(&self, id: i64, side: Side, dim: usize) -> Result<EmbeddingMatrix, GalleryError> {
+        let sql = self.sql();
+        let row_of: BTreeMap<i64, usize> = self.entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
+        let n = self.entries.len();
+        let mut data = vec![0f32; n * dim];
+        let mut seen = vec![false; n];
+        let mut stmt = self.conn.prepare("SELECT entry_id, vector FROM embeddings WHERE side_id = ?1").map_err(&sql)?;
+        let mut rows = stmt.query([id]).map_err(&sql)?;
+        while let Some(r) = rows.next().map_err(&sql)? {
+            let entry: i64 = r.get(0).map_err(&sql)?;
+            let blob = r.get_ref(1).map_err(&sql)?.as_blob().map_err(|e| sql(e.into()))?;
+            let row = *row_of.get(&entry).ok_or_else(|| self.corrupt(format!("embedding for missing entry {entry}")))?;
+            if blob.len() != dim * 4 {
+                return Err(self.corrupt(format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4)));
+            }
+            for (dst, b) in data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
+                *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+            }
+            seen[row] = true;
+        }
+        if let Some(row) = seen.iter().position(|s| !s) {
+            return Err(self.corrupt(format!("entry {} has no {side} embedding", self.entries[row].id)));
+        }
+        EmbeddingMatrix::from_rows(dim, data).map_err(|e| self.corrupt(format!("side {side}: {e}")))
+    }
+
+    fn load_configurations(&mut self) -> Result<(), GalleryError> {
+        let configs: Vec<(String, i64)> = self
+            .conn
             .prepare("SELECT name, side_id FROM configurations")
             .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect())
-            .map_err(sql)?;
+            .map_err(self.sql())?;
         for (name, side_id) in configs {
-            let c: Configuration = name
-                .parse()
-                .map_err(|e| GalleryError::Corrupt { path: path.clone(), reason: format!("configuration {name:?}: {e}") })?;
+            let c: Configuration = name.parse().map_err(|e| self.corrupt(format!("configuration {name:?}: {e}")))?;
             let ix = self
                 .sides
                 .iter()
                 .position(|s| s.id == side_id)
-                .ok_or_else(|| GalleryError::Corrupt { path: path.clone(), reason: format!("{name} names missing side {side_id}") })?;
+                .ok_or_else(|| self.corrupt(format!("{name} names missing side {side_id}")))?;
             self.configurations.insert(c, ix);
         }
         Ok(())

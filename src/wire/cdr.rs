@@ -3,7 +3,7 @@
 //! message (in DDS samples, rosbag2 bags and MCAP files alike).
 //!
 //! The body is (de)serialized by `cdr-encoding`, the serde CDR implementation
-//! rustdds uses, so bytes written here are the bytes the node publishes.
+//! the node's DDS stack uses too, so bytes written here are the bytes the node publishes.
 //! Alignment is relative to the first byte after the encapsulation header.
 
 use byteorder::{BigEndian, LittleEndian};
