@@ -203,7 +203,7 @@ impl Engine {
             index: None,
             vision_png: png(v)?,
             touch_png: png(t)?,
-            audio_wav: crate::preprocess::wav::encode_wav_s16(&a.samples, a.sample_rate_hz),
+            audio_wav: crate::dataset::writer::encode_wav(&a.samples, a.sample_rate_hz),
         };
         let id = g.enrol(&self.bundles, sample, WindowStart::Beginning).map_err(EngineError::Enrol)?;
         Ok(id as u32)

@@ -6,7 +6,6 @@
 //! - `slots`: the latest sample of each modality and a ring of recent audio;
 //! - `topics`: the node's endpoint names;
 //! - `triggers`: which messages trigger which retrievals (node and replay);
-//! - `onset`: the contact and impact onset detectors;
 //! - `engine`: the retrieval engine (bundles + gallery) and its errors;
 //! - `services`: /retrieve and /enroll request handling;
 //! - `params`: the node's parameters and the ROS 2 argument conventions;
@@ -16,7 +15,6 @@
 //! Like image_pipeline's processors, nothing here knows about the node.
 
 pub mod engine;
-pub mod onset;
 pub mod params;
 pub mod sample;
 pub mod services;

@@ -172,7 +172,7 @@ impl Slots {
 
 /// `window` samples from the impact onset found by energy (the core's detector).
 pub fn crop_at_onset(a: &AudioSamples, window: usize) -> AudioSamples {
-    let onset = crate::preprocess::audio::detect_onset(&a.samples, a.sample_rate_hz).min(a.samples.len().saturating_sub(1));
+    let onset = crate::preprocess::onset::detect_onset(&a.samples, a.sample_rate_hz).min(a.samples.len().saturating_sub(1));
     let end = (onset + window).min(a.samples.len());
     AudioSamples { sample_rate_hz: a.sample_rate_hz, samples: a.samples[onset..end].to_vec() }
 }

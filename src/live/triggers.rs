@@ -17,7 +17,7 @@
 use std::time::Duration;
 
 use super::engine::{EngineError, Modality, QueryConfig, SensorData};
-use super::onset::{AudioOnset, TouchOnset};
+use crate::preprocess::onset::{AudioOnset, TouchOnset};
 use super::params::NodeParams;
 use super::sample::{self, AudioFormat, SampleError};
 use super::slots::{crop_at_onset, Slots, Stamped, VisionMsg};

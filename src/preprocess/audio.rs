@@ -4,6 +4,7 @@
 //! resampled (see `resample`), cut at the start or at the detected impact
 //! onset, zero-padded to the window.
 
+pub use super::onset::detect_onset;
 use super::resample::resample;
 use super::PreprocessError;
 use super::AudioSpec;
@@ -42,25 +43,6 @@ pub fn check(mono: &[f32]) -> Result<(), PreprocessError> {
         return Err(PreprocessError::Silent { peak });
     }
     Ok(())
-}
-
-/// First sample of the impact: frames of 2 ms; the onset is the first frame
-/// whose energy reaches max(1 % of the loudest frame, 10 x the noise floor
-/// (20th percentile of frame energies)), moved back by 5 ms of pre-roll.
-pub fn detect_onset(mono: &[f32], sample_rate_hz: u32) -> usize {
-    let frame = ((sample_rate_hz as usize) / 500).max(1);
-    let energies: Vec<f32> = mono.chunks(frame).map(|c| c.iter().map(|v| v * v).sum::<f32>() / c.len() as f32).collect();
-    if energies.is_empty() {
-        return 0;
-    }
-    let mut sorted = energies.clone();
-    sorted.sort_by(|a, b| a.total_cmp(b));
-    let floor = sorted[sorted.len() / 5];
-    let peak = sorted[sorted.len() - 1];
-    let threshold = (0.01 * peak).max(10.0 * floor);
-    let first = energies.iter().position(|&e| e >= threshold).unwrap_or(0);
-    let preroll = sample_rate_hz as usize / 200;
-    (first * frame).saturating_sub(preroll)
 }
 
 /// The encoder input `[1, 1, N]` from checked mono samples at `rate_hz`.

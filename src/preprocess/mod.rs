@@ -6,6 +6,7 @@
 
 pub mod audio;
 pub mod image;
+pub mod onset;
 pub mod resample;
 pub mod wav;
 

@@ -1,6 +1,6 @@
 //! WAV bytes (as the dataset stores them and the gallery keeps them) to mono
 //! f32 in [-1, 1]: integer PCM divided by 2^(bits-1), float as is, channels
-//! averaged.
+//! averaged. The one WAV writer is the dataset's (`dataset::writer::encode_wav`).
 
 use super::PreprocessError;
 
@@ -35,23 +35,10 @@ pub fn decode_wav(bytes: &[u8]) -> Result<(Vec<f32>, u32), PreprocessError> {
     Ok((mono, spec.sample_rate))
 }
 
-/// Mono 16-bit PCM WAV bytes (for enrolling live samples).
-pub fn encode_wav_s16(mono: &[f32], sample_rate_hz: u32) -> Vec<u8> {
-    let spec = hound::WavSpec { channels: 1, sample_rate: sample_rate_hz, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
-    let mut cur = std::io::Cursor::new(Vec::new());
-    {
-        let mut w = hound::WavWriter::new(&mut cur, spec).expect("in-memory WAV header");
-        for &v in mono {
-            let _ = w.write_sample((v.clamp(-1.0, 1.0) * 32767.0).round() as i16);
-        }
-        let _ = w.finalize();
-    }
-    cur.into_inner()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::writer::encode_wav as encode_wav_s16;
 
     #[test]
     fn wav_round_trip_and_bad_bytes() {

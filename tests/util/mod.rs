@@ -79,9 +79,7 @@ pub fn read_manifest(path: &Path) -> Vec<ManifestRow> {
 }
 
 pub fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::Digest;
-    let digest = sha2::Sha256::digest(bytes);
-    digest.iter().map(|b| format!("{b:02x}")).collect()
+    vat_cmr::hash::sha256_hex(bytes)
 }
 
 // ---- model bundles and synthetic datasets (retrieval core tests)
@@ -89,7 +87,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 
 use image::RgbImage;
-use vat_cmr::preprocess::wav::encode_wav_s16;
+use vat_cmr::dataset::writer::encode_wav as encode_wav_s16;
 
 pub fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")

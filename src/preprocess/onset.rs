@@ -1,8 +1,35 @@
-//! Onset detectors for continuous retrieval: tactile contact onset against the
-//! gel's resting background, and audio impact onset from short-term energy.
-//! Pure state machines fed with samples and times; no DDS here.
+//! Onset detection, in one place. Which detector is used where:
+//!
+//! - `TouchOnset` (contact against the gel's resting background) and
+//!   `AudioOnset` (impact from short-term energy over a running background)
+//!   are streaming state machines fed sample by sample: they decide *when* a
+//!   live retrieval is due (`live::triggers`, for the node and `bag eval`).
+//! - `detect_onset` finds the impact inside one complete clip (2 ms frames
+//!   against the clip's own loudest frame and noise floor): it decides *where*
+//!   a query window starts in an `/audio_clip`, a request's clip or the ring
+//!   when no streaming onset is known (`live::slots::crop_at_onset`), and for
+//!   `WindowStart::Onset` in `preprocess::audio::to_tensor`.
 
 use image::RgbImage;
+
+/// First sample of the impact: frames of 2 ms; the onset is the first frame
+/// whose energy reaches max(1 % of the loudest frame, 10 x the noise floor
+/// (20th percentile of frame energies)), moved back by 5 ms of pre-roll.
+pub fn detect_onset(mono: &[f32], sample_rate_hz: u32) -> usize {
+    let frame = ((sample_rate_hz as usize) / 500).max(1);
+    let energies: Vec<f32> = mono.chunks(frame).map(|c| c.iter().map(|v| v * v).sum::<f32>() / c.len() as f32).collect();
+    if energies.is_empty() {
+        return 0;
+    }
+    let mut sorted = energies.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let floor = sorted[sorted.len() / 5];
+    let peak = sorted[sorted.len() - 1];
+    let threshold = (0.01 * peak).max(10.0 * floor);
+    let first = energies.iter().position(|&e| e >= threshold).unwrap_or(0);
+    let preroll = sample_rate_hz as usize / 200;
+    (first * frame).saturating_sub(preroll)
+}
 
 /// Side of the grey thumbnail the tactile detector compares (cheap at 30 Hz).
 const THUMB: u32 = 32;
