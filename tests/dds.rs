@@ -7,6 +7,8 @@
 //! multicast), so a plain `cargo test` never sends DDS traffic outside it. The
 //! node child inherits the namespace.
 
+#[path = "integration/util/mod.rs"]
+#[allow(dead_code)] // the harness of the integration binary: dds uses a few of its helpers
 mod util;
 
 use std::io::{BufRead, BufReader};
@@ -64,9 +66,9 @@ fn gallery_copy(dir: &Path) -> String {
 fn start_node(extra: &[&str]) -> NodeProc {
     let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
     std::fs::remove_file(&ready).unwrap();
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
-    // an empty cache: a test never builds or touches the user's default gallery
-    c.arg("node").args(extra).env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-dds-test-cache")).stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
+    // util::vat_cmr: an empty cache, so a test never builds or touches the user's default gallery
+    let mut c = util::vat_cmr();
+    c.arg("node").args(extra).stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
     c.env("VAT_CMR_READY_FILE", &ready);
     let mut child = c.spawn().expect("start vat-cmr node");
     let stderr = child.stderr.take().unwrap();
@@ -334,13 +336,12 @@ fn bad_input_keeps_serving() {
 fn bag_play_gives_the_bag_eval_answers() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("rec");
-    let bin = env!("CARGO_BIN_EXE_vat-cmr");
     let ok = |c: &mut Command| drop(util::run_ok(c));
-    ok(Command::new(bin).args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
+    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
     let g = shared_gallery().to_str().unwrap().to_string();
     let jsonl = dir.path().join("eval.jsonl");
     let configs = ["--config", "touch->vision+audio", "--config", "audio->vision+touch"];
-    ok(Command::new(bin).args(["bag", "eval"]).arg(&bag).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
+    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
     let offline: Vec<(String, String)> = std::fs::read_to_string(&jsonl)
         .unwrap()
         .lines()

@@ -6,8 +6,6 @@
 //! project venv with onnxruntime ($VAT_CMR_VENV); skips, saying so, without it
 //! (fails instead under scripts/test.sh).
 
-mod util;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -49,11 +47,11 @@ struct Case {
 
 #[test]
 fn tract_matches_onnxruntime_on_every_model() {
-    let Some(python) = util::venv_python() else {
+    let Some(python) = crate::util::venv_python() else {
         eprintln!("SKIPPED tract_matches_onnxruntime_on_every_model: no Python venv (set VAT_CMR_VENV or run onnx/install.sh)");
         return;
     };
-    let mut sets = vec![BundleSet::load(&util::bundles_dir()).unwrap()];
+    let mut sets = vec![BundleSet::load(&crate::util::bundles_dir()).unwrap()];
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
     let has_bundles = std::fs::read_dir(&shipped).map(|d| d.flatten().any(|e| e.path().join("bundle.json").exists())).unwrap_or(false);
     if has_bundles {
@@ -112,7 +110,7 @@ fn tract_matches_onnxruntime_on_every_model() {
     }
     let spec = tmp.path().join("spec.json");
     std::fs::write(&spec, serde_json::to_vec(&serde_json::json!({ "runs": runs })).unwrap()).unwrap();
-    let out = Command::new(&python).arg(util::fixtures().join("ort_run.py")).arg(&spec).output().unwrap();
+    let out = Command::new(&python).arg(crate::util::fixtures().join("ort_run.py")).arg(&spec).output().unwrap();
     assert!(out.status.success(), "onnxruntime helper failed: {}", String::from_utf8_lossy(&out.stderr));
     let mut worst = 0f32;
     for c in &cases {

@@ -1,8 +1,6 @@
 //! The MCAP bag writer, read back by Python rosbags (an independent reader)
 //! and by this crate's reader.
 
-mod util;
-
 use std::collections::BTreeMap;
 
 use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
@@ -37,7 +35,7 @@ fn write_bag(dir: &std::path::Path, options: WriteOptions) -> Vec<(String, u64, 
     let t0 = 1_700_000_000_000_000_000u64;
     for i in 0..30u64 {
         let t = t0 + i * 33_000_000;
-        let mut result = util::samples::result();
+        let mut result = crate::util::samples::result();
         result.header.stamp = Time::from_nanos(t as i64);
         result.matches[0].gallery_id = i as u32;
         result.matches[1].distance = i as f32 * 0.5;
@@ -66,7 +64,7 @@ fn rosbags_reads_what_the_writer_wrote() {
         let dir = tmp.path().join(name);
         let written = write_bag(&dir, options);
         let out = tmp.path().join("read.json");
-        if util::run_fixture(&["read", dir.to_str().unwrap(), out.to_str().unwrap()]).is_none() {
+        if crate::util::run_fixture(&["read", dir.to_str().unwrap(), out.to_str().unwrap()]).is_none() {
             return;
         }
         let view: RosbagsView = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
@@ -77,7 +75,7 @@ fn rosbags_reads_what_the_writer_wrote() {
         assert_eq!(view.messages.len(), written.len());
         for (row, (topic, t, cdr)) in view.messages.iter().zip(&written) {
             assert_eq!((&row.topic, row.log_time_ns), (topic, *t), "{name}");
-            assert_eq!(row.sha256, util::sha256_hex(cdr), "{name} {topic} {t}");
+            assert_eq!(row.sha256, crate::util::sha256_hex(cdr), "{name} {topic} {t}");
             if row.type_name == "vat_cmr_msgs/msg/RetrievalResult" {
                 let i = (t - 1_700_000_000_000_000_000) / 33_000_000;
                 assert_eq!(row.query.as_deref(), Some("audio"));

@@ -3,25 +3,22 @@
 //! preprocessing, `vatcmr.metrics`): MAP@5 and mAP of all twelve
 //! configurations within 0.005 on a small generated split.
 
-mod util;
-
 use std::process::Command;
 
 #[test]
 fn rust_eval_matches_the_python_evaluation_within_0_005() {
-    let Some(python) = util::venv_python() else {
+    let Some(python) = crate::util::venv_python() else {
         eprintln!("SKIP: no Python venv (scripts/setup.sh makes it)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let bin = env!("CARGO_BIN_EXE_vat-cmr");
-    let run = |c: &mut Command| drop(util::run_ok(c));
+    let run = |c: &mut Command| drop(crate::util::run_ok(c));
     // 10 train and 5 test samples of each of the 20 objects.
-    run(Command::new(bin).args(["dataset", "generate", "--out"]).arg(&data).args(["--train", "200", "--val", "0", "--test", "100", "--seed", "7"]));
+    run(crate::util::vat_cmr().args(["dataset", "generate", "--out"]).arg(&data).args(["--train", "200", "--val", "0", "--test", "100", "--seed", "7"]));
     let models = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models");
     let (rs, py) = (dir.path().join("rs.json"), dir.path().join("py.json"));
-    run(Command::new(bin).args(["eval", "--data"]).arg(&data).args(["--models", models, "--out"]).arg(&rs));
+    run(crate::util::vat_cmr().args(["eval", "--data"]).arg(&data).args(["--models", models, "--out"]).arg(&rs));
     run(Command::new(&python).args(["-m", "vatcmr_train.eval_bundles", "--data"]).arg(&data).args(["--models", models, "--out"]).arg(&py).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/onnx")));
     let read = |p: &std::path::Path| -> serde_json::Map<String, serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let (rs, py) = (read(&rs), read(&py));

@@ -5,8 +5,6 @@
 //! changes the seed; a failure prints the seed and the input to replay.
 //! (The cargo-fuzz targets in fuzz/ cover the same code with coverage guidance.)
 
-mod util;
-
 use std::io::Cursor;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -129,7 +127,7 @@ fn hex(bytes: &[u8]) -> String {
 #[test]
 fn cdr_decoders_survive_mutated_messages() {
     let mut corpus = Vec::new();
-    util::samples::for_each_sample(|_, sample| corpus.push(sample.encode()));
+    crate::util::samples::for_each_sample(|_, sample| corpus.push(sample.encode()));
     let mut rng = Rng(seed());
     let mut decoded = 0;
     for i in 0..iterations(20_000) {
@@ -155,8 +153,8 @@ fn mcap_corpus() -> Vec<Vec<u8>> {
             BagWriter::create(&dir, WriteOptions::default().with_compression(compression).with_chunk_size_bytes(512)).unwrap();
         for t in 0..6u64 {
             writer.write("/audio", t * 10, &AudioData { data: vec![t as u8; 40] }).unwrap();
-            writer.write("/camera/image_raw", t * 10 + 1, &util::samples::image()).unwrap();
-            writer.write("/clip", t * 10 + 2, &util::samples::clip()).unwrap();
+            writer.write("/camera/image_raw", t * 10 + 1, &crate::util::samples::image()).unwrap();
+            writer.write("/clip", t * 10 + 2, &crate::util::samples::clip()).unwrap();
         }
         writer.finish().unwrap();
         corpus.push(std::fs::read(dir.join(format!("b{i}_0.mcap"))).unwrap());

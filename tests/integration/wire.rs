@@ -2,8 +2,6 @@
 //! `msg/`, their serde field order, and bytes from an independent CDR
 //! implementation (Python rosbags).
 
-mod util;
-
 use std::collections::BTreeMap;
 
 use serde::de::{Deserializer, IgnoredAny, MapAccess, Visitor};
@@ -85,7 +83,7 @@ fn project_types_match_the_msg_and_srv_files() {
 }
 
 #[test]
-fn the_issue_5_contract_is_what_msg_says() {
+fn the_wire_contract_is_what_the_msg_files_say() {
     // Guards the user-facing field order of issue 5 against an edit of msg/ that the
     // Rust types would silently follow.
     let names = |f: Vec<Field>| f.iter().map(|f| f.name).collect::<Vec<_>>().join(",");
@@ -121,7 +119,7 @@ fn tables_follow_the_serde_serialization_order() {
 
 #[test]
 fn samples_round_trip() {
-    util::samples::for_each_sample(|name, sample| {
+    crate::util::samples::for_each_sample(|name, sample| {
         let bytes = sample.encode();
         assert!(sample.decodes_equal(&bytes).unwrap(), "{name}");
     });
@@ -131,7 +129,7 @@ fn samples_round_trip() {
 fn tables_match_rosbags_type_store() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("types.json");
-    if util::run_fixture(&["types", out.to_str().unwrap()]).is_none() {
+    if crate::util::run_fixture(&["types", out.to_str().unwrap()]).is_none() {
         return;
     }
     let tables: BTreeMap<String, Vec<(String, String)>> =
@@ -144,11 +142,11 @@ fn tables_match_rosbags_type_store() {
 #[test]
 fn cdr_matches_rosbags_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
-    if util::run_fixture(&["cdr", dir.path().to_str().unwrap()]).is_none() {
+    if crate::util::run_fixture(&["cdr", dir.path().to_str().unwrap()]).is_none() {
         return;
     }
     let mut checked = 0;
-    util::samples::for_each_sample(|name, sample| {
+    crate::util::samples::for_each_sample(|name, sample| {
         let reference = std::fs::read(dir.path().join(format!("{name}.cdr"))).unwrap();
         assert!(
             sample.decodes_equal(&reference).unwrap_or_else(|e| panic!("{name}: {e}")),

@@ -2,11 +2,9 @@
 //! rosbags: MCAP, zstd MCAP, sqlite3; Foxglove's Python mcap writer: lz4/zstd
 //! chunks with CRCs), and malformed versions of them made here.
 
-mod util;
-
 use std::path::{Path, PathBuf};
 
-use util::{read_manifest, run_fixture, sha256_hex, ManifestRow};
+use crate::util::{read_manifest, run_fixture, sha256_hex, ManifestRow};
 use vat_cmr::bag::{Bag, BagError, ReadOptions, RawMessage};
 use vat_cmr::wire::SensorMessage;
 

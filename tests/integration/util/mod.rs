@@ -1,8 +1,7 @@
 //! Shared test harness: the Python reference fixtures (rosbags, mcap), the
 //! sample messages both sides build, the committed tiny bundles, copies of
-//! them to break, and a small synthetic dataset in the generator's layout.
-#![allow(dead_code)]
-
+//! them to break, a small synthetic dataset in the generator's layout, and
+//! the one builder of the `vat-cmr` command (`vat_cmr`).
 
 pub mod samples;
 
@@ -30,6 +29,14 @@ pub fn venv_python() -> Option<PathBuf> {
         venv.display()
     );
     None
+}
+
+/// The `vat-cmr` binary under test, with a cache directory of the tests'
+/// own: a test never builds, reads or touches the user's default gallery.
+pub fn vat_cmr() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
+    c.env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-test-cache"));
+    c
 }
 
 /// Runs `c` and fails the test, with its output, unless it exits 0; returns its stdout.

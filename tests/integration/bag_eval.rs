@@ -2,36 +2,27 @@
 //! on the same recording re-written by an independent implementation (Python
 //! `rosbags`: its own CDR serializer and its own MCAP and sqlite3 writers).
 
-mod util;
-
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use util::run_ok;
-
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vat-cmr"));
-    c.env("VAT_CMR_CACHE", std::env::temp_dir().join("vat-cmr-replay-test-cache"));
-    c
-}
+use crate::util::{run_ok, vat_cmr};
 
 /// A synthetic gallery (2 train samples of each catalogue object) with the shipped models.
 fn gallery(dir: &Path) -> PathBuf {
     let g = dir.join("gallery.db");
-    run_ok(bin().args(["gallery", "build", "--per-object", "2", "--out"]).arg(&g));
+    run_ok(vat_cmr().args(["gallery", "build", "--per-object", "2", "--out"]).arg(&g));
     g
 }
 
 fn record(dir: &Path) -> PathBuf {
     let bag = dir.join("sim_bag");
-    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args([
+    run_ok(vat_cmr().args(["bag", "record-sim"]).arg(&bag).args([
         "--objects", "steel_pan", "ceramic_mug", "glass_bottle", "wood_bowl", "--duration-s", "12", "--camera-hz", "10", "--camera-size", "320x240",
     ]));
     bag
 }
 
 fn eval(bag: &Path, g: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
-    let stdout = run_ok(bin().args(["bag", "eval"]).arg(bag).arg("--gallery").arg(g).arg("--out").arg(out).arg("--json").args(extra));
+    let stdout = run_ok(vat_cmr().args(["bag", "eval"]).arg(bag).arg("--gallery").arg(g).arg("--out").arg(out).arg("--json").args(extra));
     serde_json::from_str(&stdout).expect("--json summary")
 }
 
@@ -76,7 +67,7 @@ fn recorded_streams_are_retrieved_alike_from_our_bag_and_from_rosbags_rewrites()
     // The same recording, re-serialized and re-written by rosbags: the same retrievals.
     for storage in ["mcap-zstd", "sqlite3"] {
         let theirs = dir.path().join(format!("rosbags_{storage}"));
-        if util::run_fixture(&["rewrite", ours.to_str().unwrap(), theirs.to_str().unwrap(), storage]).is_none() {
+        if crate::util::run_fixture(&["rewrite", ours.to_str().unwrap(), theirs.to_str().unwrap(), storage]).is_none() {
             return;
         }
         let t = eval(&theirs, &g, &jsonl(storage), &["--trigger", "onset"]);
@@ -90,7 +81,7 @@ fn every_message_mode_truth_file_and_results_bag() {
     let dir = tempfile::tempdir().unwrap();
     let g = gallery(dir.path());
     let bag = dir.path().join("one");
-    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "3", "--camera-hz", "5", "--tactile-hz", "5", "--camera-size", "160x120"]));
+    run_ok(vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "3", "--camera-hz", "5", "--tactile-hz", "5", "--camera-size", "160x120"]));
     // Truth from a file overrides the topic: a wrong truth makes every answer wrong.
     let truth = dir.path().join("truth.csv");
     std::fs::write(&truth, "time_ns,object_id\n0,steel_pan\n").unwrap();
@@ -106,7 +97,7 @@ fn every_message_mode_truth_file_and_results_bag() {
     assert_eq!(msgs.len(), 15);
     assert!(msgs.iter().all(|m| &*m.type_name == "vat_cmr_msgs/msg/RetrievalResult"));
     let read = dir.path().join("read.json");
-    if util::run_fixture(&["read", rec.to_str().unwrap(), read.to_str().unwrap()]).is_some() {
+    if crate::util::run_fixture(&["read", rec.to_str().unwrap(), read.to_str().unwrap()]).is_some() {
         let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(read).unwrap()).unwrap();
         assert_eq!(v["message_count"], 15);
         assert_eq!(v["messages"][0]["matches"][0][0], "iron_pot");
@@ -117,8 +108,8 @@ fn every_message_mode_truth_file_and_results_bag() {
 fn a_corrupt_chunk_is_an_error_on_the_fast_path_too() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("c");
-    run_ok(bin().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "2", "--camera-size", "160x120"]));
-    let ok = run_ok(bin().args(["bag", "eval"]).arg(&bag).arg("--decode-only"));
+    run_ok(vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "iron_pot", "--duration-s", "2", "--camera-size", "160x120"]));
+    let ok = run_ok(vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--decode-only"));
     assert!(ok.contains("decoded"), "{ok}");
     let file = std::fs::read_dir(&bag).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|e| e == "mcap")).unwrap();
     let mut bytes = std::fs::read(&file).unwrap();
@@ -128,7 +119,7 @@ fn a_corrupt_chunk_is_an_error_on_the_fast_path_too() {
     }
     std::fs::write(&file, bytes).unwrap();
     for args in [&["--decode-only"][..], &["--gallery", "/nonexistent-is-never-opened"][..]] {
-        let out = bin().args(["bag", "eval"]).arg(&bag).args(args).output().unwrap();
+        let out = vat_cmr().args(["bag", "eval"]).arg(&bag).args(args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && !err.contains("panicked"), "{args:?}: {err}");
         if args[0] == "--decode-only" {
@@ -140,15 +131,15 @@ fn a_corrupt_chunk_is_an_error_on_the_fast_path_too() {
 #[test]
 fn bad_arguments_and_bags_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let missing = bin().args(["bag", "eval"]).arg(dir.path().join("nope")).output().unwrap();
+    let missing = vat_cmr().args(["bag", "eval"]).arg(dir.path().join("nope")).output().unwrap();
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nope"), "{}", String::from_utf8_lossy(&missing.stderr));
     let bad_truth = dir.path().join("t.csv");
     std::fs::write(&bad_truth, "12,steel_pan\nnot a line\n").unwrap();
-    let out = bin().args(["bag", "eval", "x", "--truth"]).arg(&bad_truth).output().unwrap();
+    let out = vat_cmr().args(["bag", "eval", "x", "--truth"]).arg(&bad_truth).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains(":2: expected `time_ns,object_id`"), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = bin().args(["bag", "eval", "x", "--trigger", "sometimes"]).output().unwrap();
+    let out = vat_cmr().args(["bag", "eval", "x", "--trigger", "sometimes"]).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("expected every or onset"));
-    let out = bin().args(["bag", "record-sim"]).arg(dir.path().join("r")).args(["--objects", "unicorn"]).output().unwrap();
+    let out = vat_cmr().args(["bag", "record-sim"]).arg(dir.path().join("r")).args(["--objects", "unicorn"]).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("unknown object `unicorn`"), "{}", String::from_utf8_lossy(&out.stderr));
 }

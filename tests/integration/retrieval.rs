@@ -2,8 +2,6 @@
 //! a synthetic dataset: bundle loading and its errors, the query pipeline,
 //! the stored gallery (build, reopen, enrol, refusals) and evaluation.
 
-mod util;
-
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -17,14 +15,14 @@ use vat_cmr::search::EmbeddingMatrix;
 use vat_cmr::dataset::split::DatasetSplit;
 
 fn load_all() -> BundleSet {
-    BundleSet::load(&util::bundles_dir()).unwrap()
+    BundleSet::load(&crate::util::bundles_dir()).unwrap()
 }
 
 fn sensor(object: usize, seed: u64) -> SensorData {
     SensorData {
-        vision: Some(util::image(object, seed, 48)),
-        touch: Some(util::image(object + 7, seed + 1, 48)),
-        audio: Some(AudioSamples { samples: util::audio(object, seed + 2, 22050, 0.3), sample_rate_hz: 22050 }),
+        vision: Some(crate::util::image(object, seed, 48)),
+        touch: Some(crate::util::image(object + 7, seed + 1, 48)),
+        audio: Some(AudioSamples { samples: crate::util::audio(object, seed + 2, 22050, 0.3), sample_rate_hz: 22050 }),
     }
 }
 
@@ -71,7 +69,7 @@ fn a_query_without_its_modality_is_a_typed_error() {
 fn tmp_bundle(name: &str) -> (tempfile::TempDir, std::path::PathBuf) {
     let t = tempfile::tempdir().unwrap();
     let d = t.path().join(name);
-    util::copy_dir(&util::bundles_dir().join(name), &d);
+    crate::util::copy_dir(&crate::util::bundles_dir().join(name), &d);
     (t, d)
 }
 
@@ -101,7 +99,7 @@ fn a_file_that_differs_from_its_manifest_hash_is_refused() {
 fn a_corrupt_model_is_a_model_error_naming_the_file() {
     let (_t, d) = tmp_bundle("tiny_vt");
     std::fs::write(d.join("touch.onnx"), b"this is not protobuf at all \xff\xff\xff").unwrap();
-    util::rehash(&d, "touch.onnx");
+    crate::util::rehash(&d, "touch.onnx");
     let err = Bundle::load(&d).unwrap_err();
     assert!(matches!(&err, BundleError::Model { file, .. } if file.ends_with("touch.onnx")), "{err:?}");
 }
@@ -110,27 +108,27 @@ fn a_corrupt_model_is_a_model_error_naming_the_file() {
 fn a_model_whose_shapes_do_not_match_the_manifest_is_refused() {
     // the projector outputs 200 values; the manifest claims 128
     let (_t, d) = tmp_bundle("tiny_vt");
-    util::edit_manifest(&d, |v| v["embedding_dim"] = 128.into());
+    crate::util::edit_manifest(&d, |v| v["embedding_dim"] = 128.into());
     let err = Bundle::load(&d).unwrap_err();
     assert!(matches!(&err, BundleError::OutputShape { file, .. } if file.ends_with("projector.onnx")), "{err:?}");
     // a vision input of the wrong size
     let (_t2, d2) = tmp_bundle("tiny_vt");
-    util::edit_manifest(&d2, |v| v["encoders"]["vision"]["input_shape"] = serde_json::json!([1, 3, 20, 24]));
+    crate::util::edit_manifest(&d2, |v| v["encoders"]["vision"]["input_shape"] = serde_json::json!([1, 3, 20, 24]));
     let err = Bundle::load(&d2).unwrap_err();
     assert!(matches!(&err, BundleError::Inputs { file, .. } if file.ends_with("vision.onnx")), "{err:?}");
     // the fusion file as the projector: two inputs where one is expected
     let (_t3, d3) = tmp_bundle("tiny_vt");
-    util::edit_manifest(&d3, |v| v["projector"]["file"] = "fusion.onnx".into());
+    crate::util::edit_manifest(&d3, |v| v["projector"]["file"] = "fusion.onnx".into());
     assert!(matches!(Bundle::load(&d3), Err(BundleError::Inputs { file, .. }) if file.ends_with("fusion.onnx")));
 }
 
 #[test]
 fn manifest_errors_are_typed() {
     let (_t, d) = tmp_bundle("tiny_vt");
-    util::edit_manifest(&d, |v| v["format_version"] = 2.into());
+    crate::util::edit_manifest(&d, |v| v["format_version"] = 2.into());
     assert!(matches!(Bundle::load(&d), Err(BundleError::FormatVersion { found: 2, .. })));
     let (_t, d) = tmp_bundle("tiny_vt");
-    util::edit_manifest(&d, |v| v["configurations"] = serde_json::json!(["touch->vision+audio"]));
+    crate::util::edit_manifest(&d, |v| v["configurations"] = serde_json::json!(["touch->vision+audio"]));
     assert!(matches!(Bundle::load(&d), Err(BundleError::Invalid { .. })));
     let (_t, d) = tmp_bundle("tiny_vt");
     std::fs::write(d.join("bundle.json"), b"{\"format_version\": 1,").unwrap();
@@ -172,7 +170,7 @@ fn pipeline_ranking_matches_brute_force_over_independent_embeddings() {
 
 fn built_gallery(dir: &Path) -> (BundleSet, std::path::PathBuf, std::path::PathBuf) {
     let data = dir.join("data");
-    util::write_dataset(&data, 4, 3);
+    crate::util::write_dataset(&data, 4, 3);
     let set = load_all();
     let out = dir.join("gallery.db");
     build(&data, "train", &set, &out, &|_, _| {}).unwrap();
@@ -278,9 +276,9 @@ fn a_gallery_built_with_other_models_is_refused_with_a_message() {
     let (_set, _data, out) = built_gallery(t.path());
     // same bundle names, but tiny_vt's projector replaced by tiny_va's
     let models = t.path().join("models");
-    util::copy_dir(&util::bundles_dir(), &models);
+    crate::util::copy_dir(&crate::util::bundles_dir(), &models);
     std::fs::copy(models.join("tiny_va/projector.onnx"), models.join("tiny_vt/projector.onnx")).unwrap();
-    util::rehash(&models.join("tiny_vt"), "projector.onnx");
+    crate::util::rehash(&models.join("tiny_vt"), "projector.onnx");
     let other = BundleSet::load(&models).unwrap();
     let err = Gallery::open_for(&out, &other).unwrap_err();
     assert!(matches!(&err, GalleryError::ModelMismatch { bundle, .. } if bundle == "tiny_vt"), "{err:?}");
@@ -318,7 +316,7 @@ fn naive_scores(q: &[Vec<f32>], ql: &[u32], g: &[Vec<f32>], gl: &[u32], k: usize
 
 #[test]
 fn fast_scores_equal_a_naive_reimplementation() {
-    let mut r = util::Rng::new(3);
+    let mut r = crate::util::Rng::new(3);
     let (n, m, d, labels) = (300, 40, 16, 6u32);
     let centre: Vec<Vec<f32>> = (0..labels).map(|_| (0..d).map(|_| r.next_f32()).collect()).collect();
     let mut make = |count: usize| -> (Vec<Vec<f32>>, Vec<u32>) {
@@ -350,7 +348,7 @@ fn fast_scores_equal_a_naive_reimplementation() {
 fn evaluate_covers_every_served_configuration() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    util::write_dataset(&data, 4, 3);
+    crate::util::write_dataset(&data, 4, 3);
     let set = load_all();
     let scores = eval::evaluate(&set, &data, "train", "test", 5, &|_, _, _| {}).unwrap();
     let mut all = Configuration::all();
@@ -367,16 +365,16 @@ fn evaluate_covers_every_served_configuration() {
 // ---------- command line ----------
 
 fn vat_cmr(args: &[&std::ffi::OsStr]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_vat-cmr")).args(args).output().unwrap()
+    crate::util::vat_cmr().args(args).output().unwrap()
 }
 
 #[test]
 fn cli_eval_writes_json_keyed_by_canonical_configuration() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    util::write_dataset(&data, 3, 2);
+    crate::util::write_dataset(&data, 3, 2);
     let out = t.path().join("results.json");
-    let models = util::bundles_dir();
+    let models = crate::util::bundles_dir();
     let o = vat_cmr(&["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
@@ -395,9 +393,9 @@ fn cli_eval_writes_json_keyed_by_canonical_configuration() {
 fn cli_gallery_build_then_info_and_refusals() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    util::write_dataset(&data, 2, 2);
+    crate::util::write_dataset(&data, 2, 2);
     let db = t.path().join("g.db");
-    let models = util::bundles_dir();
+    let models = crate::util::bundles_dir();
     let o = vat_cmr(&["gallery".as_ref(), "build".as_ref(), "--data".as_ref(), data.as_os_str(), "--split".as_ref(), "train".as_ref(),
         "--models".as_ref(), models.as_os_str(), "--out".as_ref(), db.as_os_str()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
