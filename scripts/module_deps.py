@@ -4,8 +4,13 @@
 Prints one line per top-level module of the library (`src/<module>/` or
 `src/<module>.rs`): the other top-level modules it refers to through
 `crate::<module>` (or `vat_cmr::<module>` from the binary's `cli`; in `use` lines or inline paths), and whether it imports
-ros2_client or rustdds. `--dot` prints a Graphviz graph instead.
-Usage: python3 scripts/module_deps.py [--dot] [SRC_DIR]
+ros2_client or rustdds. `--dot` prints a Graphviz graph instead; `--check` also places each module
+in the layer table below and lists every import of a module in a higher
+layer and every import cycle between modules (exit status 1 if any).
+
+The tree of an older revision, for a before/after picture:
+    git archive REV src | tar -x -C /tmp/before && python3 scripts/module_deps.py --check /tmp/before/src
+Usage: python3 scripts/module_deps.py [--dot | --check] [SRC_DIR]
 """
 import pathlib
 import re
@@ -49,9 +54,38 @@ def edges(src: pathlib.Path):
     return deps, dds
 
 
+# Bottom to top (docs/architecture.md). Modules of older trees are placed by
+# what they held: `retrieval` (names, search and the pipeline) by its highest
+# part, `split` with the dataset.
+LAYERS = [
+    ["wire", "modality", "dataset", "split", "hash"],
+    ["preprocess", "bag"],
+    ["bundle", "search"],
+    ["pipeline", "gallery", "retrieval"],
+    ["live", "eval"],
+    ["ros", "replay"],
+    ["cli"],
+]
+LAYER = {m: i for i, ms in enumerate(LAYERS) for m in ms}
+
+
+def check(deps):
+    problems = []
+    for m, d in sorted(deps.items()):
+        for t in sorted(d):
+            if LAYER.get(t, -1) > LAYER.get(m, -1):
+                problems.append(f"upward: {m} (layer {LAYER.get(m)}) imports {t} (layer {LAYER.get(t)})")
+            if m < t and m in deps.get(t, set()):
+                problems.append(f"cycle: {m} <-> {t}")
+    unplaced = sorted(set(deps) - set(LAYER))
+    problems += [f"not in the layer table: {m}" for m in unplaced]
+    return problems
+
+
 def main(argv):
     dot = "--dot" in argv
-    args = [a for a in argv if a != "--dot"]
+    checking = "--check" in argv
+    args = [a for a in argv if a not in ("--dot", "--check")]
     src = pathlib.Path(args[0] if args else "src")
     deps, dds = edges(src)
     if dot:
@@ -61,10 +95,15 @@ def main(argv):
                 print(f'  "{m}" -> "{t}";')
         print("}")
         return 0
-    for m, d in sorted(deps.items()):
+    for m, d in sorted(deps.items(), key=lambda kv: (-LAYER.get(kv[0], 99), kv[0])):
         mark = "  [DDS]" if dds.get(m) else ""
-        print(f"{m:10} -> {', '.join(sorted(d)) or '-'}{mark}")
-    return 0
+        layer = f"{LAYER[m]}" if m in LAYER else "?"
+        print(f"{layer} {m:10} -> {', '.join(sorted(d, key=lambda t: (-LAYER.get(t, 99), t))) or '-'}{mark}")
+    if not checking:
+        return 0
+    problems = check(deps)
+    print("\n".join(problems) if problems else "no upward imports, no cycles")
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":

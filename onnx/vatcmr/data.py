@@ -1,6 +1,6 @@
 """Dataset loading: samples.csv + PNG/WAV -> cached .npy memmaps -> normalised tensors.
 
-Layout (COMMON.md): DIR/{vision,touch}/{split}/{object}/{index}.png,
+Layout (docs/dataset.md): DIR/{vision,touch}/{split}/{object}/{index}.png,
 DIR/audio/{split}/{object}/{index}.wav, DIR/samples.csv, DIR/manifest.json.
 
 Preprocessing is the bundle contract's: images decoded to RGB, resized with PIL

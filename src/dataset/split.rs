@@ -1,4 +1,4 @@
-//! One split of a generated dataset directory (layout in COMMON.md):
+//! One split of a generated dataset directory (layout in docs/dataset.md):
 //! `DIR/{vision,touch,audio}/<split>/<object_id>/<index>.{png,wav}` with the
 //! labels from `DIR/manifest.json`. Samples are listed in (object, index)
 //! order and read as the bytes on disk.
