@@ -25,9 +25,8 @@ const K: usize = 5;
 const BATCH: usize = 64;
 
 fn python() -> Option<PathBuf> {
-    let venv = std::env::var_os("VAT_CMR_VENV").map(PathBuf::from).unwrap_or_else(|| {
-        std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| "/root".into()).join(".cache/vat-cmr/venv")
-    });
+    // $VAT_CMR_VENV, else the venv in the project cache (as scripts/test.sh has it).
+    let venv = std::env::var_os("VAT_CMR_VENV").map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join("venv"));
     let p = venv.join("bin/python");
     p.is_file().then_some(p)
 }

@@ -6,17 +6,17 @@
 # ImageNet ResNets), then gets the same stage-1 CE schedule (1 epoch, batch 32, on
 # a stratified 6,000-sample subset of train) and the same triplet schedule
 # (the paper's random negatives, Adam 1e-4, 5 epochs x 2,048 anchors). The gallery
-# is always the full train split. Resumable; at most VATCMR_JOBS (2) single-threaded
+# is always the full train split. Resumable; at most VAT_CMR_JOBS (2) single-threaded
 # cells run at once.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-DATA="${1:-/root/.cache/vat-cmr/data/default}"
-VENV="${2:-/root/.cache/vat-cmr/venv}"
+DATA="${1:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/data/default}"
+VENV="${2:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/venv}"
 PY="$VENV/bin/python"
-EPOCHS="${VATCMR_EPOCHS:-2}"
-HEAD="${VATCMR_RUN:-robot_default}"
-RUNS="${VATCMR_RUNS:-/root/.cache/vat-cmr/runs}"
-JOBS="${VATCMR_JOBS:-2}"
+EPOCHS="${VAT_CMR_EPOCHS:-2}"
+HEAD="${VAT_CMR_RUN:-robot_default}"
+RUNS="${VAT_CMR_RUNS:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/runs}"
+JOBS="${VAT_CMR_JOBS:-2}"
 cd "$here"
 cell() {  # cell RUN DOMINANT FUSION
   "$PY" -m vatcmr_train.train --data "$DATA" --preset robot --batch 32 --pre-epochs "$EPOCHS" \

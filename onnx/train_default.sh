@@ -11,16 +11,16 @@
 # (measured faster than one multi-threaded process on the 2-core machine).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-DATA="${1:-/root/.cache/vat-cmr/data/default}"
-VENV="${2:-/root/.cache/vat-cmr/venv}"
+DATA="${1:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/data/default}"
+VENV="${2:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/venv}"
 PY="$VENV/bin/python"
-RUN="${VATCMR_RUN:-robot_default}"            # encoders + the paper's triplet schedule
-SHIP="${VATCMR_SHIP_RUN:-robot_hard30}"      # the shipped bundles: same encoders, batch-hard triplets
-RUNS="${VATCMR_RUNS:-/root/.cache/vat-cmr/runs}"
-MODELS_OUT="${VATCMR_MODELS_OUT:-$here/models}"
-RESULTS_OUT="${VATCMR_RESULTS_OUT:-$here/results}"
-EPOCHS="${VATCMR_EPOCHS:-2}"
-TRIPLET_EPOCHS="${VATCMR_TRIPLET_EPOCHS:-5}"
+RUN="${VAT_CMR_RUN:-robot_default}"            # encoders + the paper's triplet schedule
+SHIP="${VAT_CMR_SHIP_RUN:-robot_hard30}"      # the shipped bundles: same encoders, batch-hard triplets
+RUNS="${VAT_CMR_RUNS:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/runs}"
+MODELS_OUT="${VAT_CMR_MODELS_OUT:-$here/models}"
+RESULTS_OUT="${VAT_CMR_RESULTS_OUT:-$here/results}"
+EPOCHS="${VAT_CMR_EPOCHS:-2}"
+TRIPLET_EPOCHS="${VAT_CMR_TRIPLET_EPOCHS:-5}"
 mkdir -p "$RUNS" "$RESULTS_OUT"
 TIMES="$RUNS/train_default.times"
 stamp() { echo "$(date -u +%FT%TZ) $*" | tee -a "$TIMES"; }

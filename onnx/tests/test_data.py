@@ -3,16 +3,17 @@ import numpy as np
 import pytest
 
 from vatcmr import data as D
+from vatcmr_train import tensors as T
 from vatcmr.constants import Preset
 
 from fakedata import make_fake_dataset, write_wav
 
 
 def test_cache_and_batches(tmp_path, monkeypatch):
-    monkeypatch.setattr(D, "CACHE_ROOT", tmp_path / "cache")
+    monkeypatch.setattr(T, "CACHE_ROOT", tmp_path / "cache")
     root = make_fake_dataset(tmp_path / "ds", n=(3, 1, 1), size=40, sr=8000)
     p = Preset("t", 32, 16000, 8000, "small", "small", 4)
-    t = D.load_tensors(root, p, workers=1)
+    t = T.load_tensors(root, p, workers=1)
     assert t["train"].n == 60 and t["val"].n == 20 and t["test"].n == 20
     assert t["train"].vision.shape == (60, 32, 32, 3)
     assert t["train"].audio.shape == (60, 8000)
@@ -26,7 +27,7 @@ def test_cache_and_batches(tmp_path, monkeypatch):
     x = t.batch(t["train"], np.arange(60), ("vision",))["vision"].numpy()
     assert np.abs(x.mean(axis=(0, 2, 3))).max() < 0.2
     # the second load hits the cache (same directory, no rebuild)
-    assert D.load_tensors(root, p, workers=1).dir == t.dir
+    assert T.load_tensors(root, p, workers=1).dir == t.dir
 
 
 def test_prepare_audio_resample_and_pad():

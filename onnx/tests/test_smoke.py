@@ -1,6 +1,6 @@
 """Smoke configuration: train (1 epoch per CE stage, 2 triplet epochs) -> export -> parity.
 
-Uses the small dataset (/root/.cache/vat-cmr/data/small, or $VATCMR_SMOKE_DATA) when
+Uses the small dataset ($VAT_CMR_SMOKE_DATA, else $VAT_CMR_CACHE/data/small) when
 present, otherwise a generated fake dataset in the same layout.
 """
 import hashlib
@@ -12,16 +12,17 @@ import numpy as np
 import pytest
 
 from fakedata import make_fake_dataset
+from vatcmr.paths import cache_path
 
-SMALL = Path(os.environ.get("VATCMR_SMOKE_DATA", "/root/.cache/vat-cmr/data/small"))
+SMALL = cache_path("VAT_CMR_SMOKE_DATA", "data/small")
 
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("smoke")
-    os.environ["VATCMR_TENSOR_CACHE"] = str(tmp / "cache")
-    from vatcmr import data as D
-    D.CACHE_ROOT = tmp / "cache"
+    os.environ["VAT_CMR_TENSOR_CACHE"] = str(tmp / "cache")
+    from vatcmr_train import tensors as T
+    T.CACHE_ROOT = tmp / "cache"
     data = SMALL if (SMALL / "manifest.json").is_file() else make_fake_dataset(tmp / "fake", n=(10, 3, 3), size=64, sr=44100, duration=1.0)
     from vatcmr_train import train, export
     run = tmp / "run"
@@ -66,7 +67,7 @@ def test_onnx_chain_reproduces_evaluation_embeddings(smoke):
     import onnxruntime as ort
     import torch
     from vatcmr.constants import BUNDLE_PAIRS, PRESETS
-    from vatcmr.data import load_tensors
+    from vatcmr_train.tensors import load_tensors
     from vatcmr_train.stages import BundleHead, embed_split
     data, run, res, models, _ = smoke
     d = models / "robot_vt"
@@ -96,7 +97,7 @@ def test_a_fine_tuned_bundle_exports_its_own_query_encoder(smoke):
     import onnxruntime as ort
     import torch
     from vatcmr.constants import PRESETS
-    from vatcmr.data import load_tensors
+    from vatcmr_train.tensors import load_tensors
     from vatcmr.model import make_encoder
     from vatcmr_train import export, finetune
     data, run, res, models, _ = smoke

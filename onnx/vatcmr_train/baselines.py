@@ -37,7 +37,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS, parse_config
-from vatcmr.data import load_tensors
+from .tensors import load_tensors
 from vatcmr.metrics import per_query_ap, retrieval_map
 
 from .common import Logger, load_features, run_dir, set_threads, sha256_file, write_json

@@ -15,7 +15,7 @@ def main(argv=None):
     p.add_argument("--batches", default="5,16,32,64")
     p.add_argument("--seconds", type=float, default=6.0)
     a = p.parse_args(argv)
-    import os; torch.set_num_threads(int(os.environ.get("VATCMR_THREADS", "1")))
+    import os; torch.set_num_threads(int(os.environ.get("VAT_CMR_THREADS", "1")))
     pr = PRESETS[a.preset]
     out = {}
     for m in ("vision", "audio"):

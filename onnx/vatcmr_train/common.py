@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-RUNS_ROOT = Path(os.environ.get("VATCMR_RUNS", "/root/.cache/vat-cmr/runs"))
+from vatcmr.paths import cache_path
+
+RUNS_ROOT = cache_path("VAT_CMR_RUNS", "runs")
 
 
 def run_dir(name_or_path) -> Path:
@@ -54,7 +56,7 @@ def write_json(path: Path, obj):
 
 
 def set_threads(n=None):
-    n = n or int(os.environ.get("VATCMR_THREADS", "1"))
+    n = n or int(os.environ.get("VAT_CMR_THREADS", "1"))
     torch.set_num_threads(n)
 
 

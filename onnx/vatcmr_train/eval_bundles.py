@@ -16,14 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from vatcmr.constants import MODALITIES, parse_side
 from vatcmr.data import load_image, prepare_audio, read_samples, read_wav, sample_paths
 from vatcmr.metrics import retrieval_map
 
-ORDER = ("vision", "touch", "audio")
-
 
 def side_mods(side: str):
-    return tuple(sorted(side.split("+"), key=ORDER.index))
+    return parse_side(side)
 
 
 class Bundle:
@@ -78,7 +77,7 @@ def evaluate(data_dir, models_dir, k=5):
     for d in dirs:
         b = Bundle(d)
         configs = b.manifest["configurations"]
-        mods = sorted({m for c in configs for side in c.split("->") for m in side_mods(side)}, key=ORDER.index)
+        mods = sorted({m for c in configs for side in c.split("->") for m in side_mods(side)}, key=MODALITIES.index)
         ft, fg = b.features(data_dir, test, mods), b.features(data_dir, train, mods)
         for c in configs:
             q, r = c.split("->")

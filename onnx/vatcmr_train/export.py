@@ -19,7 +19,7 @@ import torch
 
 from vatcmr.constants import (EMBEDDING_DIM, FEATURE_DIM, MODALITIES, PRESETS,
                               bundle_configurations, third_modality)
-from vatcmr.data import load_tensors
+from .tensors import load_tensors
 
 from .common import load_encoders, run_dir, sha256_file, write_json
 from .stages import BundleHead

@@ -28,7 +28,9 @@ import time
 import torch
 
 from vatcmr.constants import BUNDLE_PAIRS, PRESETS, bundle_configurations, third_modality
-from vatcmr.data import load_tensors, manifest_sha256
+from vatcmr.data import manifest_sha256
+
+from .tensors import load_tensors
 
 from .common import (Logger, extract_features, load_encoders, load_features, run_dir, save_features, set_threads,
                      write_json)

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, PRESETS, bundle_configurations, parse_config
-from vatcmr.data import load_tensors
+from .tensors import load_tensors
 from vatcmr.metrics import ap_at_k
 
 from .baselines import load_objectfolder_ap, objectfolder_ap_path, run_objectfolder

@@ -31,11 +31,12 @@ import torch
 import torch.nn.functional as F
 
 from vatcmr.constants import BUNDLE_PAIRS, MODALITIES, PRESETS, bundle_configurations, third_modality
-from vatcmr.data import load_tensors, manifest_sha256
+from vatcmr.data import manifest_sha256
 from vatcmr.model import Classifier, make_encoder, make_fusion
 
 from .common import Logger, extract_features, load_features, run_dir, save_features, set_threads, write_json
 from .stages import evaluate_head, train_ce, train_triplet
+from .tensors import load_tensors
 
 
 def seeded_encoder(m, preset, seed):

@@ -8,16 +8,13 @@ pub mod samples;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The project's Python venv (`VAT_CMR_VENV`, default ~/.cache/vat-cmr/venv),
+/// The project's Python venv (`VAT_CMR_VENV`, default `$VAT_CMR_CACHE/venv`),
 /// where the reference implementations live (rosbags, onnxruntime, faiss,
 /// Cyclone DDS). `None` when it is missing, which the caller reports as a
 /// skip; under `scripts/test.sh` (VAT_CMR_REQUIRE_PYTHON=1, as in CI) a
 /// missing venv is a failure instead, so no reference check is silently lost.
 pub fn venv_python() -> Option<PathBuf> {
-    let venv = std::env::var_os("VAT_CMR_VENV").map(PathBuf::from).unwrap_or_else(|| {
-        let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/root"));
-        home.join(".cache/vat-cmr/venv")
-    });
+    let venv = std::env::var_os("VAT_CMR_VENV").map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join("venv"));
     let python = venv.join("bin/python");
     if python.exists() {
         return Some(python);
