@@ -13,7 +13,8 @@ use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
 use vat_cmr::live::truth::{self, Truth};
 use vat_cmr::live::engine::{parse_config_name, RetrievalOutput};
 use vat_cmr::live::topics;
-use vat_cmr::replay::{self, ReplayOptions, ReplayResult, ReplaySummary, ReplayTopics, Trigger};
+use vat_cmr::live::triggers::TriggerMode;
+use vat_cmr::replay::{self, ReplayOptions, ReplayResult, ReplaySummary, ReplayTopics};
 use vat_cmr::live::sim::{SimMessage, SimOptions, SimStream};
 use vat_cmr::live::{Engine, NodeParams, RosArgs};
 use vat_cmr::ros::{bag_play, peer::Peer};
@@ -43,7 +44,7 @@ pub struct EvalArgs {
     pub configs: Vec<String>,
     /// `every` message of the query modality is a query, or only `onset`s (as the node live).
     #[arg(long, default_value = "every")]
-    pub trigger: Trigger,
+    pub trigger: TriggerMode,
     /// Topic of the ground truth (std_msgs/msg/String object ids).
     #[arg(long, default_value = vat_cmr::live::topics::TRUTH)]
     pub truth_topic: String,

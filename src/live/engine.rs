@@ -25,17 +25,17 @@ pub use crate::pipeline::SensorData;
 use crate::pipeline::{embed_query, PipelineError};
 use crate::modality::ModalityError;
 
-pub use crate::modality::{Configuration as QueryConfig, Modality, Side};
+pub use crate::modality::{Configuration, Modality, Side};
 
 /// A configuration from its query and retrieval sides as users spell them
 /// (`tactile`, `audio+visual`, any pair order).
-pub fn parse_config(query: &str, retrieval: &str) -> Result<QueryConfig, EngineError> {
-    Ok(QueryConfig::new(query.parse()?, retrieval.parse()?)?)
+pub fn parse_config(query: &str, retrieval: &str) -> Result<Configuration, EngineError> {
+    Ok(Configuration::new(query.parse()?, retrieval.parse()?)?)
 }
 
 /// A configuration from its `query->retrieval` name.
-pub fn parse_config_name(name: &str) -> Result<QueryConfig, EngineError> {
-    Ok(name.parse::<QueryConfig>()?)
+pub fn parse_config_name(name: &str) -> Result<Configuration, EngineError> {
+    Ok(name.parse::<Configuration>()?)
 }
 
 /// One retrieved gallery entry, with its stored samples when they were asked for.
@@ -49,7 +49,7 @@ pub struct RetrievedMatch {
 
 #[derive(Clone, Debug)]
 pub struct RetrievalOutput {
-    pub config: QueryConfig,
+    pub config: Configuration,
     /// Nearest first.
     pub matches: Vec<RetrievedMatch>,
     pub inference_ms: f32,
@@ -152,12 +152,12 @@ impl Engine {
     }
 
     /// Configurations the engine serves.
-    pub fn configurations(&self) -> Vec<QueryConfig> {
+    pub fn configurations(&self) -> Vec<Configuration> {
         self.bundles.configurations()
     }
 
     /// Ranks the gallery for `config` from the query modalities of `inputs`.
-    pub fn retrieve(&self, inputs: &SensorData, config: &QueryConfig, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
+    pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
         let t0 = Instant::now();
         if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
             return Err(EngineError::MissingInput(m.name()));
@@ -236,7 +236,7 @@ fn png(f: &RgbImage) -> Result<Vec<u8>, EngineError> {
 }
 
 /// A gallery entry's stored samples of the config's retrieval side.
-fn stored_samples(s: &SampleBytes, config: &QueryConfig) -> Result<SensorData, EngineError> {
+fn stored_samples(s: &SampleBytes, config: &Configuration) -> Result<SensorData, EngineError> {
     let keep = |m| config.retrieval.contains(m);
     let img = |b: &[u8]| crate::preprocess::image::decode_compressed(b);
     let (samples, rate) = crate::preprocess::wav::decode_wav(&s.audio_wav)?;

@@ -24,5 +24,5 @@ pub mod topics;
 pub mod triggers;
 pub mod truth;
 
-pub use engine::{Engine, EngineError, Modality, QueryConfig, SensorData, RetrievalOutput};
+pub use engine::{Engine, EngineError, Modality, Configuration, SensorData, RetrievalOutput};
 pub use params::{NodeParams, RosArgs};

@@ -16,11 +16,12 @@
 
 use std::time::Duration;
 
-use super::engine::{EngineError, Modality, QueryConfig, SensorData};
-use crate::preprocess::onset::{AudioOnset, TouchOnset};
+use super::engine::{EngineError, SensorData};
 use super::params::NodeParams;
 use super::sample::{self, AudioFormat, SampleError};
 use super::slots::{crop_at_onset, Slots, Stamped, VisionMsg};
+use crate::modality::{Configuration, Modality};
+use crate::preprocess::onset::{AudioOnset, TouchOnset};
 use crate::wire::{AudioClip, AudioInfo, Header, Image};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -46,7 +47,7 @@ impl std::str::FromStr for TriggerMode {
 /// A retrieval that is due.
 #[derive(Clone, Debug)]
 pub struct Job {
-    pub config: QueryConfig,
+    pub config: Configuration,
     /// The triggering sample and the latest samples of the config's other query modalities.
     pub inputs: SensorData,
     /// The triggering sample's header.
@@ -68,7 +69,7 @@ pub struct Dropped {
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {source}", config.name())]
 pub struct Incomplete {
-    pub config: QueryConfig,
+    pub config: Configuration,
     #[source]
     pub source: EngineError,
 }
@@ -86,7 +87,7 @@ struct PendingOnset {
 pub struct Triggers {
     mode: TriggerMode,
     /// (triggering modality, configuration), in the order they are queried.
-    configs: Vec<(Modality, QueryConfig)>,
+    configs: Vec<(Modality, Configuration)>,
     touch: TouchOnset,
     audio: AudioOnset,
     pending_audio_onset: Option<PendingOnset>,
@@ -100,7 +101,7 @@ fn drop_as(what: &'static str) -> impl FnOnce(SampleError) -> Dropped {
 }
 
 impl Triggers {
-    pub fn new(mode: TriggerMode, configs: Vec<(Modality, QueryConfig)>, p: &NodeParams) -> Self {
+    pub fn new(mode: TriggerMode, configs: Vec<(Modality, Configuration)>, p: &NodeParams) -> Self {
         Triggers {
             mode,
             configs,
@@ -115,7 +116,7 @@ impl Triggers {
     /// Jobs of every configuration that `m` triggers, completed from `slots`.
     fn jobs(&self, m: Modality, slots: &Slots, inputs: SensorData, header: &Header, at: Duration, now: Duration, p: &NodeParams) -> Due {
         let max_age = Duration::from_secs_f64(p.max_sample_age_s);
-        let configs: Vec<&QueryConfig> = self.configs.iter().filter(|(t, _)| *t == m).map(|(_, c)| c).collect();
+        let configs: Vec<&Configuration> = self.configs.iter().filter(|(t, _)| *t == m).map(|(_, c)| c).collect();
         let mut inputs = Some(inputs);
         let mut due = Vec::with_capacity(configs.len());
         for (i, c) in configs.iter().enumerate() {

@@ -14,15 +14,13 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::bag::{Bag, BagError, DecodeStats};
-use crate::live::engine::{Engine, Modality, QueryConfig, RetrievalOutput};
+use crate::live::engine::{Engine, RetrievalOutput};
 use crate::live::params::NodeParams;
 use crate::live::slots::{Slots, VisionMsg};
-use crate::live::triggers::{Due, Dropped, Job, Triggers};
-use crate::wire::{Header, SensorMessage};
-
+use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
 use crate::live::truth::{self, Truth};
-
-pub use crate::live::triggers::TriggerMode as Trigger;
+use crate::modality::{Configuration, Modality};
+use crate::wire::{Header, SensorMessage};
 
 /// Which topics carry which stream (the node's defaults, absolute).
 #[derive(Clone, Debug)]
@@ -55,8 +53,8 @@ impl Default for ReplayTopics {
 
 #[derive(Clone, Debug)]
 pub struct ReplayOptions {
-    pub configs: Vec<QueryConfig>,
-    pub trigger: Trigger,
+    pub configs: Vec<Configuration>,
+    pub trigger: TriggerMode,
     /// Matches per query (0: the `top_k` parameter).
     pub k: usize,
     /// Audio format of /audio, onset thresholds, windows, max age, vision rate.
@@ -130,7 +128,7 @@ pub enum ReplayError {
 
 /// The modality whose messages trigger `c`: its first query modality
 /// (vision, then touch, then audio).
-fn trigger_modality(c: &QueryConfig) -> Modality {
+fn trigger_modality(c: &Configuration) -> Modality {
     c.query.modalities()[0]
 }
 

@@ -15,11 +15,12 @@ use serde::de::DeserializeOwned;
 
 use super::qos::{info_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
-use crate::live::engine::{parse_config_name, Engine, Modality, QueryConfig};
+use crate::live::engine::{parse_config_name, Engine};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::services;
 use crate::live::slots::{Slots, VisionMsg};
 use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
+use crate::modality::{Configuration, Modality};
 use crate::wire::{AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse};
 
 #[derive(Debug, thiserror::Error)]
@@ -114,7 +115,7 @@ impl Shared {
 
 /// The continuous-retrieval configurations of the `*_configuration`
 /// parameters that the engine serves, with the modality that triggers each.
-fn continuous_configs(params: &NodeParams, engine: &Engine) -> Result<Vec<(Modality, QueryConfig)>, NodeError> {
+fn continuous_configs(params: &NodeParams, engine: &Engine) -> Result<Vec<(Modality, Configuration)>, NodeError> {
     let mut configs = Vec::new();
     for (m, name, value) in [
         (Modality::Touch, "touch_configuration", &params.touch_configuration),
