@@ -227,3 +227,94 @@ impl Triggers {
         Some(&self.audio_format)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::CompressedImage;
+
+    fn frame(v: u8) -> Image {
+        Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![v; 48], ..Default::default() }
+    }
+
+    fn config(name: &str) -> (Modality, Configuration) {
+        let c: Configuration = name.parse().unwrap();
+        (c.query.modalities()[0], c)
+    }
+
+    fn secs(s: f64) -> Duration {
+        Duration::from_secs_f64(s)
+    }
+
+    #[test]
+    fn vision_is_capped_at_vision_rate_hz_of_the_clock_in_onset_mode_only() {
+        let p = NodeParams { vision_rate_hz: 1.0, ..Default::default() };
+        for (mode, want) in [(TriggerMode::Onset, 2), (TriggerMode::Every, 4)] {
+            let mut t = Triggers::new(mode, vec![config("vision->touch")], &p);
+            let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+            let jobs: usize = [0.0, 0.5, 1.0, 1.5].iter().map(|&at| t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap().len()).sum();
+            assert_eq!(jobs, want, "{mode:?}");
+        }
+    }
+
+    #[test]
+    fn a_broken_frame_triggers_nothing_and_is_not_kept() {
+        let p = NodeParams::default();
+        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision->touch")], &p);
+        let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+        // A compressed frame is checked even when no query is due.
+        let junk = CompressedImage { format: "jpeg".into(), data: vec![1, 2, 3], ..Default::default() };
+        let e = t.on_vision(&mut s, VisionMsg::Compressed(junk), secs(0.0), &p).unwrap_err();
+        assert_eq!(e.what, "camera frame");
+        assert!(s.vision.is_none());
+        let mut short = frame(1);
+        short.data.truncate(5);
+        assert_eq!(t.on_touch(&mut s, short, secs(0.1), &p).unwrap_err().what, "tactile frame");
+        assert!(s.touch.is_none());
+    }
+
+    #[test]
+    fn a_pair_query_without_its_other_modality_is_incomplete() {
+        let p = NodeParams::default();
+        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision+touch->audio")], &p);
+        let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+        let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.0), &p).unwrap();
+        assert!(matches!(&due[..], [Err(Incomplete { source: EngineError::MissingInput("touch"), .. })]), "{due:?}");
+        t.on_touch(&mut s, frame(4), secs(0.1), &p).unwrap();
+        let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.2), &p).unwrap();
+        assert!(matches!(&due[..], [Ok(Job { inputs: SensorData { vision: Some(_), touch: Some(_), audio: None }, .. })]), "{due:?}");
+    }
+
+    #[test]
+    fn an_impact_query_comes_once_the_audio_window_after_the_onset_is_in() {
+        let p = NodeParams { audio_sample_rate_hz: 16_000, audio_window_s: 0.5, audio_buffer_s: 2.0, ..Default::default() };
+        let mut t = Triggers::new(TriggerMode::Onset, vec![config("audio->vision")], &p);
+        let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+        // 0.1 s chunks: quiet, then a decaying 440 Hz ring from the start of chunk 3.
+        let chunk = |k: usize| -> Vec<u8> {
+            let x: Vec<f32> = (0..1600)
+                .map(|i| {
+                    let n = k * 1600 + i;
+                    let t = n.saturating_sub(4800) as f32 / 16_000.0;
+                    let ring = if n >= 4800 { 0.5 * (-t * 4.0).exp() * (2.0 * std::f32::consts::PI * 440.0 * t).sin() } else { 0.0 };
+                    ring + 0.001 * ((n * 7919 % 13) as f32 / 13.0 - 0.5)
+                })
+                .collect();
+            sample::pcm_s16le(&x)
+        };
+        let mut due_at = Vec::new();
+        for k in 0..12 {
+            let header = Header { stamp: crate::wire::Time::from_nanos(k as i64 * 100_000_000), frame_id: String::new() };
+            for job in t.on_pcm(&mut s, &chunk(k), header, secs(k as f64 * 0.1), &p).unwrap() {
+                due_at.push((k, job.unwrap()));
+            }
+        }
+        // The onset is at the start of chunk 3 (sample 4800); the 8000 samples after it are in with chunk 7.
+        assert_eq!(due_at.len(), 1);
+        let (k, job) = &due_at[0];
+        assert_eq!(*k, 7);
+        assert_eq!(job.at, secs(0.3), "the job is stamped with the onset chunk");
+        assert_eq!(job.header.stamp.as_nanos(), 300_000_000);
+        assert_eq!(job.inputs.audio.as_ref().unwrap().samples.len(), 8000);
+    }
+}
