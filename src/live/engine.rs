@@ -86,7 +86,7 @@ pub enum EngineError {
     #[error("enrolment: {0}")]
     Enrol(#[source] GalleryError),
     #[error("PNG encoding: {0}")]
-    Png(#[from] image::ImageError),
+    Png(#[source] crate::dataset::writer::DatasetError),
     #[error("engine failure: the gallery lock is poisoned")]
     Poisoned,
 }
@@ -201,8 +201,8 @@ impl Engine {
             object_id: object_id.to_string(),
             label,
             index: None,
-            vision_png: png(v)?,
-            touch_png: png(t)?,
+            vision_png: png(v, "enrolled vision")?,
+            touch_png: png(t, "enrolled touch")?,
             audio_wav: crate::dataset::writer::encode_wav(&a.samples, a.sample_rate_hz),
         };
         let id = g.enrol(&self.bundles, sample, WindowStart::Beginning).map_err(EngineError::Enrol)?;
@@ -229,10 +229,9 @@ fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, EngineError> {
     Ok(g)
 }
 
-fn png(f: &RgbImage) -> Result<Vec<u8>, EngineError> {
-    let mut out = Vec::new();
-    f.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png)?;
-    Ok(out)
+/// PNG bytes of an enrolled image (the dataset's PNG encoder, as for every stored sample).
+fn png(f: &RgbImage, what: &str) -> Result<Vec<u8>, EngineError> {
+    crate::dataset::writer::encode_png(f, Path::new(what)).map_err(EngineError::Png)
 }
 
 /// A gallery entry's stored samples of the config's retrieval side.
