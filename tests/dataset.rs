@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
-use vat_cmr::dataset::{self, audio::spectrum, material::Material, rng::Rng, shape::build, GenerateOptions, Object, RenderOptions, SampleParams, Split};
+use vat_cmr::dataset::{self, audio::spectrum, material::Material, procedural, rng::Rng, shape::build, Catalogue, Conditions, GenerateOptions, Object, RenderOptions, SampleParams, Split};
 
 fn small(seed: u64) -> GenerateOptions {
     GenerateOptions {
@@ -65,7 +65,7 @@ fn layout_counts_and_recorded_parameters() {
     for (split, per_object) in [("train", 2), ("val", 1), ("test", 1)] {
         for o in &objects {
             for (modality, ext) in [("vision", "png"), ("touch", "png"), ("audio", "wav")] {
-                let d = out.join(modality).join(split).join(o.id);
+                let d = out.join(modality).join(split).join(&o.id);
                 let mut names: Vec<String> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
                 names.sort();
                 let expected: Vec<String> = (0..per_object).map(|i| format!("{i}.{ext}")).collect();
@@ -114,7 +114,7 @@ fn layout_counts_and_recorded_parameters() {
 
 /// A cup of one geometry in any material, for like-for-like physics checks.
 fn cup_of(material: Material) -> Object {
-    Object { id: "test_cup", label: 0, material, shape: build::vessel(0.04, 0.042, 0.1, 0.003, false), colour: [0.5; 3], shape_name: "cup" }
+    Object::keyed("test_cup", 0, "cup", material, build::vessel(0.04, 0.042, 0.1, 0.003, false), [0.5; 3])
 }
 
 fn strike(object: &Object) -> Vec<f32> {
@@ -289,4 +289,267 @@ fn preview_sheet_has_one_row_per_object() {
     assert!(sheet.height() > 20 * 128 && sheet.height() < 20 * 150, "height {}", sheet.height());
     let missing = cli(&["dataset", "preview", "--data", dir.path().join("nope").to_str().unwrap(), "--out", sheet_path.to_str().unwrap()]);
     assert!(!missing.status.success() && stderr(&missing).contains("manifest.json"));
+}
+
+/// sha256 over the sorted (path, sha256 of the bytes) of a dataset directory.
+fn tree_digest(root: &Path) -> String {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for (name, bytes) in tree(root) {
+        h.update(format!("{name}\0{}\n", dataset::writer::hex(&Sha256::digest(&bytes))));
+    }
+    dataset::writer::hex(&h.finalize())
+}
+
+fn procedural(object_seed: u64, objects: usize, per_object: (usize, usize, usize)) -> GenerateOptions {
+    GenerateOptions {
+        seed: 5,
+        train: objects * per_object.0,
+        val: objects * per_object.1,
+        test: objects * per_object.2,
+        catalogue: Catalogue::Procedural { object_seed },
+        objects,
+        render: RenderOptions { image_size: 32, duration_s: 0.1, ..Default::default() },
+        ..Default::default()
+    }
+}
+
+/// Guards the paper catalogue against any change of output: these digests of
+/// every file (images, sounds, samples.csv, manifest.json) were taken from
+/// generator 1.1.0 before the procedural catalogue and conditions existed.
+#[test]
+fn paper_catalogue_output_is_byte_identical_to_generator_1_1_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let small_run = dir.path().join("small");
+    dataset::generate(&small(7), &small_run, &|| {}).unwrap();
+    let full_size = dir.path().join("full");
+    dataset::generate(&GenerateOptions { seed: 3, train: 20, val: 0, test: 20, ..Default::default() }, &full_size, &|| {}).unwrap();
+    assert_eq!(tree_digest(&small_run), GOLDEN_SMALL, "32 px / 0.1 s paper dataset changed");
+    assert_eq!(tree_digest(&full_size), GOLDEN_FULL, "128 px / 1 s paper dataset changed");
+}
+
+/// `tree_digest` of `small(7)` and of seed 3 / 20 train + 20 test at the
+/// defaults, both written by generator 1.1.0 (`vat-cmr dataset generate`).
+const GOLDEN_SMALL: &str = "4bd128509bc3c48b502082afae3fede83d05b8c46882261bda173e599ad108c5";
+const GOLDEN_FULL: &str = "5d26fdfb2e12812bbb6f4810428d8d110e931d5f53b7e9d6282a1a15c9f52153";
+
+#[test]
+fn procedural_datasets_are_deterministic_per_seed_pair_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = procedural(4, 12, (2, 1, 1));
+    opts.render.conditions = Conditions::preset("robot").unwrap();
+    generate_with_threads(&opts, &dir.path().join("a"), 1);
+    generate_with_threads(&opts, &dir.path().join("b"), 2);
+    let (a, b) = (tree(&dir.path().join("a")), tree(&dir.path().join("b")));
+    assert_eq!(a, b, "thread count changed the output");
+    // Another sample seed keeps the objects and changes the samples.
+    let mut reseeded = opts.clone();
+    reseeded.seed = 6;
+    generate_with_threads(&reseeded, &dir.path().join("c"), 2);
+    let c = tree(&dir.path().join("c"));
+    let objects = |t: &BTreeMap<String, Vec<u8>>| serde_json::from_slice::<serde_json::Value>(&t["manifest.json"]).unwrap()["objects"].clone();
+    assert_eq!(objects(&a), objects(&c));
+    assert_ne!(a["samples.csv"], c["samples.csv"]);
+    // Another object seed gives other objects.
+    generate_with_threads(&procedural(5, 12, (2, 1, 1)), &dir.path().join("d"), 2);
+    let d = tree(&dir.path().join("d"));
+    let ids = |t: &BTreeMap<String, Vec<u8>>| objects(t).as_array().unwrap().iter().map(|o| o["id"].as_str().unwrap().to_string()).collect::<Vec<_>>();
+    assert!(ids(&a).iter().all(|id| !ids(&d).contains(id)));
+}
+
+#[test]
+fn object_i_is_byte_identical_in_a_catalogue_of_10_and_of_50() {
+    let dir = tempfile::tempdir().unwrap();
+    dataset::generate(&procedural(0, 10, (1, 1, 0)), &dir.path().join("ten"), &|| {}).unwrap();
+    dataset::generate(&procedural(0, 50, (1, 1, 0)), &dir.path().join("fifty"), &|| {}).unwrap();
+    let (ten, fifty) = (tree(&dir.path().join("ten")), tree(&dir.path().join("fifty")));
+    let mut compared = 0;
+    for (name, bytes) in &ten {
+        if name.ends_with(".png") || name.ends_with(".wav") {
+            assert_eq!(fifty.get(name), Some(bytes), "{name}");
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 10 * 2 * 3);
+    let objects = |t: &BTreeMap<String, Vec<u8>>| serde_json::from_slice::<serde_json::Value>(&t["manifest.json"]).unwrap()["objects"].clone();
+    assert_eq!(objects(&ten).as_array().unwrap()[..], objects(&fifty).as_array().unwrap()[..10]);
+    // The manifest records every drawn parameter.
+    let first = &objects(&fifty)[0]["procedural"];
+    for key in ["kind", "dimensions", "material", "physical", "colour_linear_rgb", "finish", "relief"] {
+        assert!(!first[key].is_null(), "{key} missing from {first}");
+    }
+    let csv = String::from_utf8(fifty["samples.csv"].clone()).unwrap();
+    let sixth = ten.keys().find(|k| k.starts_with("vision/train/s0_0005")).unwrap().split('/').nth(2).unwrap().to_string();
+    assert!(csv.lines().any(|l| l.starts_with(&format!("train,{sixth},5,0,"))), "labels are catalogue positions");
+}
+
+/// A procedural object of one drawn geometry in another material.
+fn procedural_in(material: Material, index: usize) -> Object {
+    let mut spec = procedural::spec(0, index);
+    spec.material = material;
+    spec.physical = material.physical();
+    spec.finish = dataset::surface::Finish::Matte;
+    procedural::from_spec(spec)
+}
+
+#[test]
+fn procedural_objects_keep_the_physics_of_materials_contact_and_size() {
+    // Material frequency order: steel rings higher and longer than plastic of the same shape.
+    let vessels: Vec<usize> = (0..60).filter(|&i| matches!(procedural::spec(0, i).kind, procedural::Kind::Cup | procedural::Kind::Mug | procedural::Kind::Pot)).take(3).collect();
+    assert_eq!(vessels.len(), 3);
+    for &i in &vessels {
+        let (steel, plastic) = (strike(&procedural_in(Material::Steel, i)), strike(&procedural_in(Material::Plastic, i)));
+        let (fs, fp) = (spectrum::dominant_frequency(&steel, 44_100), spectrum::dominant_frequency(&plastic, 44_100));
+        assert!(fs > 2.0 * fp, "object {i}: steel {fs} Hz vs plastic {fp} Hz");
+        assert!(spectrum::decay_time(&steel, 44_100) > 2.0 * spectrum::decay_time(&plastic, 44_100), "object {i}");
+    }
+    // Contact area grows with pressing depth.
+    let mut unsaturated = 0;
+    for i in 0..20 {
+        let object = procedural::object(0, i);
+        for seed in 0..3 {
+            let mut params = SampleParams::draw(&object, &Default::default(), &mut Rng::new(seed));
+            let mut area = |depth_mm: f32| {
+                params.gel_depth_mm = depth_mm;
+                dataset::touch::indentation(&object, &params, 64).iter().filter(|&&d| d > 1e-6).count()
+            };
+            let (shallow, mid, deep) = (area(0.5), area(1.2), area(2.0));
+            assert!(shallow <= mid && mid <= deep, "{}: contact area {shallow} / {mid} / {deep} px", object.id);
+            if shallow < 64 * 64 {
+                unsaturated += 1;
+                assert!(deep > shallow, "{}", object.id);
+            }
+        }
+    }
+    assert!(unsaturated >= 20, "only {unsaturated} presses had a partial contact patch");
+    // Size against pitch: of a pair differing only in size, the larger rings lower, by about the square of the scale.
+    let mut pairs = 0;
+    for i in 0..200 {
+        let s = procedural::spec(0, i);
+        let Some(sib) = s.sibling.filter(|sib| sib.varies == procedural::Varies::Size) else { continue };
+        let (small_or_large, original) = (procedural::from_spec(s.clone()), procedural::object(0, sib.of));
+        let scale = s.dimensions.radius_m / procedural::spec(0, sib.of).dimensions.radius_m;
+        // The same mode of both (the lowest they share: a larger object's
+        // lowest modes may fall below the audible floor).
+        let (ma, mb) = (dataset::audio::modes(&small_or_large, 22_050.0), dataset::audio::modes(&original, 22_050.0));
+        let (a, b) = ma.iter().find_map(|a| mb.iter().find(|b| b.order == a.order).map(|b| (a, b))).expect("a shared mode");
+        let ratio = a.frequency_hz / b.frequency_hz;
+        assert!((ratio * scale * scale - 1.0).abs() < 0.05, "scale {scale}: frequency ratio {ratio}");
+        pairs += 1;
+    }
+    assert!(pairs >= 5, "{pairs} size pairs");
+}
+
+#[test]
+fn confusable_groups_are_confused_by_one_modality_and_separated_by_another() {
+    let options = RenderOptions { image_size: 64, sample_rate_hz: 22_050, duration_s: 0.5, ..Default::default() };
+    let table = dataset::probe::probe(0, 80, 10, &options);
+    println!("{}", table.markdown());
+    // Chance is 0.5: the modality that must not tell a pair apart stays near it,
+    // the one that must is well above it.
+    let (confused, separated) = (0.65, 0.75);
+    let [v, t, a] = table.row("colour").unwrap();
+    assert!(v > separated && t < confused && a < confused, "colour pairs: vision {v}, touch {t}, audio {a}");
+    for group in ["material", "size", "wall"] {
+        let [v, _, a] = table.row(group).unwrap();
+        assert!(a > separated && v < confused, "{group} pairs: vision {v}, audio {a}");
+    }
+    let [v, t, a] = table.row("independent objects").unwrap();
+    assert!(v > 0.85 && t > separated && a > 0.85, "independent objects: {v} {t} {a}");
+}
+
+#[test]
+fn conditions_degrade_each_sensor_and_keep_the_sample_parameters() {
+    let object = procedural::object(1, 3);
+    let nominal = RenderOptions { image_size: 64, ..Default::default() };
+    let harsh = RenderOptions { image_size: 64, conditions: Conditions::preset("harsh").unwrap(), ..Default::default() };
+    let (mut vision, mut touch, mut audio) = (0.0, 0.0, 0.0);
+    for i in 0..6 {
+        let (a, b) = (dataset::render_sample(&object, 0, Split::Test, i, &nominal), dataset::render_sample(&object, 0, Split::Test, i, &harsh));
+        assert_eq!((a.params.light, a.params.touch_point, a.params.force), (b.params.light, b.params.touch_point, b.params.force));
+        vision += changed_fraction(&a.vision, &b.vision);
+        touch += changed_fraction(&a.touch, &b.touch);
+        audio += a.audio.iter().zip(&b.audio).map(|(x, y)| (x - y).abs()).sum::<f32>() / a.audio.len() as f32;
+    }
+    assert!(vision / 6.0 > 0.2 && touch / 6.0 > 0.05 && audio / 6.0 > 1e-3, "vision {vision} touch {touch} audio {audio}");
+    // Background noise lands at the SNR asked for, against the strike's power
+    // over the 20 ms from its peak (the noise is the only difference).
+    let mut noisy = Conditions::default();
+    noisy.set("audio.snr_db=10").unwrap();
+    for object in [&dataset::catalogue()[8], &dataset::catalogue()[16], &object] {
+        let clip = |c: &Conditions| dataset::render_sample(object, 0, Split::Train, 0, &RenderOptions { conditions: c.clone(), ..Default::default() }).audio;
+        let (clean, with_noise) = (clip(&Conditions::default()), clip(&noisy));
+        let peak = clean.iter().enumerate().fold((0, 0.0f32), |b, (i, x)| if x.abs() > b.1 { (i, x.abs()) } else { b }).0;
+        let power = |x: &[f32]| x.iter().map(|v| (*v as f64).powi(2)).sum::<f64>() / x.len() as f64;
+        let noise: Vec<f32> = with_noise.iter().zip(&clean).map(|(a, b)| a - b).collect();
+        let snr = 10.0 * (power(&clean[peak..peak + 882]) / power(&noise)).log10();
+        assert!((snr - 10.0).abs() < 1.5, "{}: SNR {snr:.1} dB for 10 dB asked", object.id);
+    }
+    // A left-out modality is blank and named in samples.csv.
+    let mut missing = Conditions::default();
+    missing.set("missing.touch=1").unwrap();
+    let s = dataset::render_sample(&object, 0, Split::Train, 0, &RenderOptions { image_size: 32, duration_s: 0.1, conditions: missing.clone(), ..Default::default() });
+    assert!(s.touch.as_raw().iter().all(|&x| x == 0) && s.vision.as_raw().iter().any(|&x| x > 0));
+    let dir = tempfile::tempdir().unwrap();
+    let mut opts = procedural(1, 4, (1, 0, 0));
+    opts.render.conditions = missing;
+    dataset::generate(&opts, &dir.path().join("m"), &|| {}).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("m/samples.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"missing"));
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(",touch") && l.split(',').count() == header.len()));
+    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("m/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["conditions"]["knobs"]["missing"]["touch"], 1.0);
+    assert_eq!(manifest["conditions"]["knobs"]["preset"], "custom");
+}
+
+#[test]
+fn bad_catalogue_and_condition_arguments_are_refused_with_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d");
+    let o = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--catalogue", "procedural", "--objects", "0"], "--objects must be between 1 and 10000 for the procedural catalogue, got 0"),
+        (&["--catalogue", "procedural", "--objects", "99999999"], "--objects must be between 1 and 10000"),
+        (&["--catalogue", "ycb"], "unknown catalogue `ycb`"),
+        (&["--object-seed", "3"], "--object-seed only applies to --catalogue procedural"),
+        (&["--conditions", "foggy"], "unknown condition preset `foggy`: expected nominal, robot or harsh"),
+        (&["--condition", "camera.zoom=2"], "unknown condition knob `camera.zoom`"),
+        (&["--condition", "audio.snr_db=9:3"], "condition audio.snr_db=9:3"),
+        (&["--catalogue", "procedural", "--objects", "7"], "not divisible by the 7 objects"),
+    ];
+    for (extra, message) in cases {
+        let mut args = vec!["dataset", "generate", "--out", o];
+        args.extend_from_slice(extra);
+        let result = cli(&args);
+        assert!(!result.status.success(), "{extra:?}");
+        assert!(stderr(&result).contains(message), "{extra:?}: {}", stderr(&result));
+        assert!(!out.exists(), "nothing is written for {extra:?}");
+    }
+}
+
+#[test]
+fn preview_shows_any_catalogue_from_a_position_or_an_id() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("d");
+    dataset::generate(&procedural(2, 30, (1, 0, 0)), &data, &|| {}).unwrap();
+    let sheet_path = dir.path().join("sheet.png");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["dataset", "preview", "--data", data.to_str().unwrap(), "--out", sheet_path.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        cli(&args)
+    };
+    let rows = |extra: &[&str]| {
+        let result = run(extra);
+        assert!(result.status.success(), "{extra:?}: {}", stderr(&result));
+        (image::open(&sheet_path).unwrap().height() - 24 - 6) / 134
+    };
+    assert_eq!(rows(&[]), 20);
+    assert_eq!(rows(&["--objects", "5", "--objects-from", "27"]), 3);
+    let id = procedural::object(2, 10).id;
+    assert_eq!(rows(&["--objects", "4", "--objects-from", &id]), 4);
+    for (extra, message) in [(&["--objects-from", "30"][..], "cannot show 20 from position 30"), (&["--objects-from", "nope"][..], "no object `nope`")] {
+        let result = run(extra);
+        assert!(!result.status.success() && stderr(&result).contains(message), "{extra:?}: {}", stderr(&result));
+    }
 }

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
-use vat_cmr::dataset::{self, GenerateOptions, RenderOptions};
+use vat_cmr::dataset::{self, preview::SheetOptions, Catalogue, Conditions, GenerateOptions, RenderOptions};
 
 #[derive(Debug, Subcommand)]
 pub enum DatasetCommand {
@@ -17,6 +17,23 @@ pub enum DatasetCommand {
         /// Output PNG.
         #[arg(long)]
         out: PathBuf,
+        /// How many objects to show.
+        #[arg(long, default_value_t = 20)]
+        objects: usize,
+        /// Start at this object: a position in the manifest (0-based) or an object id.
+        #[arg(long, default_value = "0")]
+        objects_from: String,
+    },
+    /// Probe a procedural catalogue's confusable groups: per modality, how well
+    /// 1-NN on raw features tells each object from the one it copies.
+    Probe {
+        #[arg(long, default_value_t = 0)]
+        object_seed: u64,
+        #[arg(long, default_value_t = 80)]
+        objects: usize,
+        /// Samples rendered per object (64 px, 22.05 kHz, 0.5 s).
+        #[arg(long, default_value_t = 12)]
+        samples: u64,
     },
 }
 
@@ -42,9 +59,23 @@ pub struct GenerateArgs {
     /// Audio clip length (s).
     #[arg(long, default_value_t = 1.0)]
     duration: f32,
+    /// Which objects: `paper` (the paper's 20 hand-written objects) or
+    /// `procedural` (as many as --objects asks, drawn from --object-seed).
+    #[arg(long, default_value = "paper")]
+    catalogue: String,
+    /// Seed of the procedural catalogue: another seed gives other, novel objects.
+    #[arg(long)]
+    object_seed: Option<u64>,
     /// Use the first N objects of the catalogue.
     #[arg(long, default_value_t = 20)]
     objects: usize,
+    /// Sensing conditions: nominal (studio), robot or harsh.
+    #[arg(long, default_value = "nominal")]
+    conditions: String,
+    /// Override one condition knob, KEY=VALUE or KEY=LO:HI (repeatable), e.g.
+    /// `--condition audio.snr_db=10:20 --condition missing.touch=0.2`.
+    #[arg(long = "condition", value_name = "KEY=VALUE")]
+    condition: Vec<String>,
     /// Overwrite the dataset files in a non-empty output directory.
     #[arg(long)]
     force: bool,
@@ -56,22 +87,40 @@ pub struct GenerateArgs {
 pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
     match cmd {
         DatasetCommand::Generate(args) => generate(args),
-        DatasetCommand::Preview { data, out } => {
-            dataset::preview::write_sheet(&data, &out).with_context(|| format!("previewing {}", data.display()))?;
+        DatasetCommand::Preview { data, out, objects, objects_from } => {
+            let from = match objects_from.parse::<usize>() {
+                Ok(position) => position,
+                Err(_) => dataset::preview::object_position(&data, &objects_from).with_context(|| format!("previewing {}", data.display()))?,
+            };
+            let options = SheetOptions::default().from(from).count(objects);
+            dataset::preview::write_sheet(&data, &out, &options).with_context(|| format!("previewing {}", data.display()))?;
             eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+        DatasetCommand::Probe { object_seed, objects, samples } => {
+            Catalogue::Procedural { object_seed }.check(objects)?;
+            anyhow::ensure!(samples >= 2, "--samples must be at least 2");
+            let options = RenderOptions { image_size: 64, sample_rate_hz: 22_050, duration_s: 0.5, ..Default::default() };
+            let table = dataset::probe::probe(object_seed, objects, samples, &options);
+            print!("{}", table.markdown());
             Ok(())
         }
     }
 }
 
 fn generate(args: GenerateArgs) -> anyhow::Result<()> {
+    let mut conditions = Conditions::preset(&args.conditions)?;
+    for assignment in &args.condition {
+        conditions.set(assignment)?;
+    }
     let opts = GenerateOptions {
         seed: args.seed,
         train: args.train,
         val: args.val,
         test: args.test,
+        catalogue: Catalogue::parse(&args.catalogue, args.object_seed)?,
         objects: args.objects,
-        render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, ..Default::default() },
+        render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, conditions, ..Default::default() },
         force: args.force,
     };
     opts.validate()?;

@@ -6,11 +6,14 @@
 //! with mode ratios from the shape family; damping is Rayleigh,
 //! d_k = (alpha + beta omega_k^2) / 2; gains are the force projected on the
 //! surface normal times the mode shape at the contact point. A short contact
-//! transient and microphone noise are added.
+//! transient and microphone noise are added. Under sensing conditions the
+//! room reverberates, background noise (motor hum, babble) is mixed in at a
+//! given SNR, the preamp may clip, and the strike may land later.
 
 use super::catalogue::Object;
+use super::conditions::{AudioDraw, SampleConditions};
 use super::params::SampleParams;
-use super::rng::{hash_str, Rng};
+use super::rng::Rng;
 use super::shape::{Family, Shape};
 use std::f64::consts::TAU;
 
@@ -30,23 +33,32 @@ const MIN_FREQUENCY_HZ: f32 = 60.0;
 /// Output loudness per newton of normal force.
 const LOUDNESS_PER_N: f32 = 0.07;
 const MIC_NOISE: f32 = 0.0015;
+/// The strike's power for the SNR of background noise is taken over this long from its peak (s).
+pub const SNR_WINDOW_S: f64 = 0.02;
 /// Relative spread of the per-strike detuning of all partials.
 const DETUNE_SIGMA: f32 = 0.04;
 
 /// The object's modes, below `nyquist_hz`.
 pub fn modes(object: &Object, nyquist_hz: f32) -> Vec<Mode> {
     let shape = &object.shape;
-    let phys = object.material.physical();
+    let phys = &object.physical;
     let size = shape.height.max(2.0 * shape.radius);
     let (kappa, orders) = family_modes(shape);
     let f0 = kappa * phys.plate_wave_speed() * shape.thickness / (size * size);
-    let mut jitter = Rng::keyed(&[hash_str(object.id), 0xa0d10]);
+    // The paper catalogue detunes each object's modes by a few percent, keyed
+    // by its id; procedural objects ring at exactly their parameters' modes.
+    let mut jitter = object.seeds.modes.map(|seed| Rng::keyed(&[seed, 0xa0d10]));
     let mut out: Vec<Mode> = orders
         .into_iter()
-        .map(|(ratio, order)| {
-            let frequency_hz = f0 * ratio * (1.0 + 0.03 * jitter.normal());
+        .enumerate()
+        .map(|(k, (ratio, order))| {
+            let (detune, phase) = match jitter.as_mut() {
+                Some(j) => (1.0 + 0.03 * j.normal(), j.range(0.0, std::f32::consts::TAU)),
+                None => (1.0, (k as f32 * 0.618_034).fract() * std::f32::consts::TAU),
+            };
+            let frequency_hz = f0 * ratio * detune;
             let omega = std::f32::consts::TAU * frequency_hz;
-            Mode { frequency_hz, damping_per_s: phys.modal_damping(omega), order, phase: jitter.range(0.0, std::f32::consts::TAU) }
+            Mode { frequency_hz, damping_per_s: phys.modal_damping(omega), order, phase }
         })
         .filter(|m| m.frequency_hz >= MIN_FREQUENCY_HZ && m.frequency_hz < 0.95 * nyquist_hz)
         .collect();
@@ -122,8 +134,13 @@ fn mode_shape(shape: &Shape, mode: &Mode, p: &super::shape::Vec3) -> f32 {
     0.08 + 0.92 * value.abs()
 }
 
-/// Renders the impact sound as mono samples in [-1, 1].
+/// Renders the impact sound as mono samples in [-1, 1] (nominal conditions).
 pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, duration_s: f32, rng: &mut Rng) -> Vec<f32> {
+    render_under(object, params, &SampleConditions::NOMINAL.audio, sample_rate_hz, duration_s, rng)
+}
+
+/// The impact sound under one sample's audio conditions.
+pub fn render_under(object: &Object, params: &SampleParams, cond: &AudioDraw, sample_rate_hz: u32, duration_s: f32, rng: &mut Rng) -> Vec<f32> {
     let shape = &object.shape;
     let fs = sample_rate_hz as f64;
     let n_samples = (duration_s as f64 * fs).round() as usize;
@@ -147,7 +164,7 @@ pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, durat
     let gain_sum: f32 = gains.iter().sum::<f32>().max(1e-6);
     let amplitude = LOUDNESS_PER_N * normal_force * mic_gain;
     // The strike lands a few milliseconds into the clip.
-    let onset = (rng.range(0.002, 0.02) as f64 * fs) as usize;
+    let onset = ((rng.range(0.002, 0.02) + cond.onset_delay_s) as f64 * fs) as usize;
     let mut out = vec![0.0f64; n_samples];
     for (mode, g) in modes.iter().zip(&gains) {
         // Damped sinusoid by a stable two-pole recurrence, stopped at -100 dB.
@@ -168,19 +185,104 @@ pub fn render(object: &Object, params: &SampleParams, sample_rate_hz: u32, durat
         }
     }
     // Contact transient: a short burst, sharper for stiffer materials.
-    let stiffness = (object.material.physical().youngs_modulus_pa / 1e9).sqrt();
+    let stiffness = (object.physical.youngs_modulus_pa / 1e9).sqrt();
     let click_len = ((0.004 / (1.0 + 0.2 * stiffness)) as f64 * fs).max(4.0) as usize;
     for k in 0..click_len.min(n_samples.saturating_sub(onset)) {
         let env = (-(k as f64) / (click_len as f64 / 4.0)).exp();
         out[onset + k] += 0.15 * amplitude as f64 * env * rng.normal() as f64;
     }
+    if cond.rt60_s > 0.0 {
+        reverberate(&mut out, fs, cond.rt60_s as f64, cond.wet as f64);
+    }
+    if let Some(snr_db) = cond.snr_db {
+        add_background(&mut out, fs, snr_db, cond);
+    }
     out.iter()
         .map(|&s| {
             let s = s as f32 + mic_noise * rng.noise();
             // Soft limiter: linear below 0.8, never beyond 1.
-            if s.abs() <= 0.8 { s } else { s.signum() * (0.8 + 0.2 * ((s.abs() - 0.8) / 0.2).tanh()) }
+            let s = if s.abs() <= 0.8 { s } else { s.signum() * (0.8 + 0.2 * ((s.abs() - 0.8) / 0.2).tanh()) };
+            // A preamp driven too hard clips at the converter's full scale.
+            if cond.clip_drive > 1.0 { (s * cond.clip_drive).clamp(-1.0, 1.0) } else { s }
         })
         .collect()
+}
+
+/// Room reverberation (Schroeder: four parallel feedback combs with decay
+/// RT60, then two all-passes), mixed in at `wet`.
+fn reverberate(signal: &mut [f64], fs: f64, rt60_s: f64, wet: f64) {
+    let comb_s = [0.0297, 0.0371, 0.0411, 0.0437];
+    let mut reverb = vec![0.0f64; signal.len()];
+    for d in comb_s {
+        let delay = (d * fs) as usize;
+        let g = 10f64.powf(-3.0 * d / rt60_s);
+        let mut line = vec![0.0f64; signal.len()];
+        for i in 0..signal.len() {
+            line[i] = signal[i] + if i >= delay { g * line[i - delay] } else { 0.0 };
+            reverb[i] += 0.25 * line[i];
+        }
+    }
+    for (d, g) in [(0.005, 0.7), (0.0017, 0.7)] {
+        let delay = ((d * fs) as usize).max(1);
+        let input = reverb.clone();
+        for i in 0..reverb.len() {
+            let x_old = if i >= delay { input[i - delay] } else { 0.0 };
+            let y_old = if i >= delay { reverb[i - delay] } else { 0.0 };
+            reverb[i] = -g * input[i] + x_old + g * y_old;
+        }
+    }
+    for (s, r) in signal.iter_mut().zip(&reverb) {
+        *s = (1.0 - wet) * *s + wet * r;
+    }
+}
+
+/// Background noise at `snr_db` below the strike's power (over the 20 ms
+/// from its loudest sample, so the SNR does not depend on the clip's length
+/// or on how fast the object dies away): motor hum (mains harmonics and a
+/// broadband whir) mixed with babble-like noise (band-passed noise voices with
+/// syllable-rate envelopes).
+fn add_background(signal: &mut [f64], fs: f64, snr_db: f32, cond: &AudioDraw) {
+    let n = signal.len();
+    let peak = signal.iter().enumerate().fold((0, 0.0f64), |best, (i, x)| if x.abs() > best.1 { (i, x.abs()) } else { best }).0;
+    let window = &signal[peak..n.min(peak + (SNR_WINDOW_S * fs) as usize)];
+    let power = window.iter().map(|x| x * x).sum::<f64>() / window.len().max(1) as f64;
+    if power <= 0.0 {
+        return;
+    }
+    let mut rng = Rng::new(cond.noise_seed);
+    let mut hum = vec![0.0f64; n];
+    let phases: Vec<f64> = (0..8).map(|_| rng.range(0.0, std::f32::consts::TAU) as f64).collect();
+    let mut whir = 0.0f64;
+    for (i, h) in hum.iter_mut().enumerate() {
+        let t = i as f64 / fs;
+        *h = (1..=8).map(|k| (TAU * cond.mains_hz as f64 * k as f64 * t + phases[k - 1]).sin() / k as f64).sum::<f64>();
+        whir = 0.97 * whir + 0.03 * rng.noise() as f64;
+        *h += 4.0 * whir;
+    }
+    let mut babble = vec![0.0f64; n];
+    for _ in 0..5 {
+        // A two-pole resonator around a formant-like frequency, on white noise.
+        let f = rng.range(250.0, 2500.0) as f64;
+        let (r, w) = (0.98f64, TAU * f / fs);
+        let (a1, a2) = (2.0 * r * w.cos(), -r * r);
+        let (rate, phase) = (rng.range(3.0, 6.0) as f64, rng.range(0.0, std::f32::consts::TAU) as f64);
+        let (mut y1, mut y2) = (0.0f64, 0.0f64);
+        for (i, b) in babble.iter_mut().enumerate() {
+            let y = rng.noise() as f64 + a1 * y1 + a2 * y2;
+            y2 = y1;
+            y1 = y;
+            let envelope = (TAU * rate * i as f64 / fs + phase).sin().max(0.0).powi(2);
+            *b += y * envelope;
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt().max(1e-12);
+    let (hum_rms, babble_rms) = (rms(&hum), rms(&babble));
+    let share = cond.hum_share as f64;
+    let level = (power / 10f64.powf(snr_db as f64 / 10.0)).sqrt();
+    for i in 0..n {
+        let mix = share.sqrt() * hum[i] / hum_rms + (1.0 - share).sqrt() * babble[i] / babble_rms;
+        signal[i] += level * mix;
+    }
 }
 
 /// Spectrum helpers shared by the preview sheet and the physics tests.

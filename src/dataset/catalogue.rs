@@ -1,22 +1,43 @@
-//! The built-in catalogue of twenty objects: stable ids, shapes, materials and
-//! colours. Materials and shapes are deliberately shared between objects (four
-//! ceramics, three bowls, three bottles, three boxes, two mugs, two pans, ...)
-//! so that no single modality separates them trivially.
+//! Which objects a dataset holds: the paper catalogue of twenty hand-written
+//! objects (the default, whose output is byte-identical to generator 1.1.0),
+//! or a procedural catalogue of as many objects as asked, drawn from an
+//! object seed (`procedural`).
+//!
+//! An `Object` carries everything the renderers need: geometry, the material
+//! and its own physical constants, how it looks (finish, colour) and what it
+//! feels like (relief, micro-texture). The renderers read only these fields.
 
-use super::material::Material;
+use super::material::{Appearance, Material, Physical};
+use super::procedural::{self, ObjectSpec};
+use super::rng::{hash_str, Rng};
 use super::shape::{build, Shape, Vec3};
+use super::surface::{Relief, SurfaceSeeds};
+
+/// Largest procedural catalogue `--objects` accepts: ids carry a four-digit index.
+pub const MAX_PROCEDURAL_OBJECTS: usize = 10_000;
 
 #[derive(Clone, Debug)]
 pub struct Object {
-    pub id: &'static str,
+    pub id: String,
     /// Position in the catalogue: the class label used for training.
     pub label: usize,
     pub material: Material,
+    /// This object's elastic and damping constants: the material's table values
+    /// for the paper catalogue, varied inside physical ranges for procedural objects.
+    pub physical: Physical,
+    /// How the surface looks under the camera and what micro-texture the gel feels.
+    pub look: Appearance,
     pub shape: Shape,
     /// Base albedo (linear RGB).
     pub colour: [f32; 3],
     /// Human-readable name of the shape.
     pub shape_name: &'static str,
+    /// Fingertip-scale surface relief (ribs, knurling, dimples).
+    pub relief: Relief,
+    /// Seeds of the object-fixed noise fields and modal detuning.
+    pub seeds: SurfaceSeeds,
+    /// Every drawn parameter of a procedural object (`None` for the paper catalogue).
+    pub spec: Option<ObjectSpec>,
 }
 
 impl Object {
@@ -24,9 +45,94 @@ impl Object {
     pub fn size_m(&self) -> f32 {
         self.shape.bound_radius * 2.0
     }
+
+    /// An object of the paper catalogue's kind: the material's own constants and
+    /// look, and a relief, texture and detuning keyed by the id (as generator 1.1.0).
+    pub fn keyed(id: &str, label: usize, shape_name: &'static str, material: Material, shape: Shape, colour: [f32; 3]) -> Object {
+        let key = hash_str(id);
+        let mut rng = Rng::keyed(&[key, 0x7e11ef]);
+        let relief = Relief::ribs(rng.range(20e-6, 70e-6), rng.range(0.6e-3, 2.4e-3), rng.range(0.0, std::f32::consts::PI), shape.radius);
+        Object {
+            id: id.to_string(),
+            label,
+            material,
+            physical: material.physical(),
+            look: material.appearance(),
+            shape,
+            colour,
+            shape_name,
+            relief,
+            seeds: SurfaceSeeds { texture: key, modes: Some(key) },
+            spec: None,
+        }
+    }
 }
 
-/// All twenty objects, in label order.
+/// Which catalogue a dataset draws its objects from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Catalogue {
+    /// The twenty hand-written objects below.
+    Paper,
+    /// Objects drawn from physical parameters by `procedural`, one independent
+    /// catalogue per object seed.
+    Procedural { object_seed: u64 },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CatalogueError {
+    #[error("unknown catalogue `{0}`: expected `paper` or `procedural`")]
+    Unknown(String),
+    #[error("--objects must be between 1 and {max} for the {catalogue} catalogue, got {got}")]
+    Objects { catalogue: &'static str, got: usize, max: usize },
+    #[error("--object-seed only applies to --catalogue procedural")]
+    SeedWithoutProcedural,
+}
+
+impl Catalogue {
+    /// `paper` or `procedural` (with its object seed).
+    pub fn parse(name: &str, object_seed: Option<u64>) -> Result<Catalogue, CatalogueError> {
+        match (name, object_seed) {
+            ("paper", None) => Ok(Catalogue::Paper),
+            ("paper", Some(_)) => Err(CatalogueError::SeedWithoutProcedural),
+            ("procedural", seed) => Ok(Catalogue::Procedural { object_seed: seed.unwrap_or(0) }),
+            (other, _) => Err(CatalogueError::Unknown(other.to_string())),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Catalogue::Paper => "paper",
+            Catalogue::Procedural { .. } => "procedural",
+        }
+    }
+
+    pub fn max_objects(&self) -> usize {
+        match self {
+            Catalogue::Paper => 20,
+            Catalogue::Procedural { .. } => MAX_PROCEDURAL_OBJECTS,
+        }
+    }
+
+    /// Checks `n` without building anything.
+    pub fn check(&self, n: usize) -> Result<(), CatalogueError> {
+        let max = self.max_objects();
+        if n == 0 || n > max {
+            return Err(CatalogueError::Objects { catalogue: self.name(), got: n, max });
+        }
+        Ok(())
+    }
+
+    /// The first `n` objects. Object `i` is the same whatever `n` is.
+    pub fn objects(&self, n: usize) -> Result<Vec<Object>, CatalogueError> {
+        self.check(n)?;
+        Ok(match self {
+            Catalogue::Paper => catalogue().into_iter().take(n).collect(),
+            Catalogue::Procedural { object_seed } => (0..n).map(|i| procedural::object(*object_seed, i)).collect(),
+        })
+    }
+}
+
+/// All twenty objects of the paper catalogue, in label order.
 pub fn catalogue() -> Vec<Object> {
     use Material::*;
     let white = [0.80, 0.80, 0.78];
@@ -55,7 +161,7 @@ pub fn catalogue() -> Vec<Object> {
     entries
         .into_iter()
         .enumerate()
-        .map(|(label, (id, shape_name, material, shape, colour))| Object { id, label, material, shape, colour, shape_name })
+        .map(|(label, (id, shape_name, material, shape, colour))| Object::keyed(id, label, shape_name, material, shape, colour))
         .collect()
 }
 
@@ -68,7 +174,7 @@ mod tests {
     fn twenty_distinct_objects_sharing_materials_and_shapes() {
         let objects = catalogue();
         assert_eq!(objects.len(), 20);
-        let ids: HashSet<_> = objects.iter().map(|o| o.id).collect();
+        let ids: HashSet<_> = objects.iter().map(|o| o.id.clone()).collect();
         assert_eq!(ids.len(), 20);
         let mut by_material: HashMap<Material, usize> = HashMap::new();
         let mut by_shape: HashMap<&str, usize> = HashMap::new();
@@ -80,5 +186,19 @@ mod tests {
         assert_eq!(by_material.len(), 7, "all seven ObjectFolder materials are used");
         assert!(by_material.values().all(|&n| n >= 2), "every material is shared");
         assert!(by_shape.values().filter(|&&n| n >= 2).count() >= 5, "several shapes are shared");
+    }
+
+    #[test]
+    fn catalogue_names_and_sizes_are_checked() {
+        assert!(matches!(Catalogue::parse("paper", None), Ok(Catalogue::Paper)));
+        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3 })));
+        assert!(matches!(Catalogue::parse("paper", Some(3)), Err(CatalogueError::SeedWithoutProcedural)));
+        let err = Catalogue::parse("ycb", None).unwrap_err().to_string();
+        assert!(err.contains("unknown catalogue `ycb`"), "{err}");
+        assert!(Catalogue::Paper.objects(21).is_err());
+        let p = Catalogue::Procedural { object_seed: 0 };
+        assert!(p.objects(0).unwrap_err().to_string().contains("between 1 and 10000"));
+        assert!(p.check(MAX_PROCEDURAL_OBJECTS + 1).is_err());
+        assert_eq!(p.objects(3).unwrap().len(), 3);
     }
 }

@@ -18,6 +18,10 @@ pub enum PreviewError {
     Decode { path: PathBuf, message: String },
     #[error("the dataset has no samples of object {0}")]
     NoSample(String),
+    #[error("the dataset has {objects} objects: cannot show {count} from position {from}")]
+    Range { from: usize, count: usize, objects: usize },
+    #[error("no object `{0}` in the dataset's manifest")]
+    UnknownObject(String),
     #[error(transparent)]
     Write(#[from] DatasetError),
 }
@@ -26,16 +30,49 @@ const CELL: u32 = 128;
 const LABEL_W: u32 = 230;
 const PAD: u32 = 6;
 
-/// Builds the sheet for the dataset in `data` (sample `index` of each object,
-/// from the first split that has one).
-pub fn render_sheet(data: &Path, index: u64) -> Result<RgbImage, PreviewError> {
+/// Which objects a sheet shows: `count` of them from position `from` of the
+/// manifest (`Default`: the first 20).
+#[derive(Clone, Debug)]
+pub struct SheetOptions {
+    pub from: usize,
+    pub count: usize,
+    /// Sample index shown for each object.
+    pub index: u64,
+}
+
+impl Default for SheetOptions {
+    fn default() -> Self {
+        Self { from: 0, count: 20, index: 0 }
+    }
+}
+
+impl SheetOptions {
+    pub fn from(mut self, from: usize) -> Self {
+        self.from = from;
+        self
+    }
+
+    pub fn count(mut self, count: usize) -> Self {
+        self.count = count;
+        self
+    }
+}
+
+/// Builds the sheet for the dataset in `data` (sample `options.index` of each
+/// object shown, from the first split that has one).
+pub fn render_sheet(data: &Path, options: &SheetOptions) -> Result<RgbImage, PreviewError> {
+    let index = options.index;
     let manifest_path = data.join("manifest.json");
     let text = std::fs::read_to_string(&manifest_path).map_err(|source| PreviewError::Io { path: manifest_path.clone(), source })?;
     let manifest: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| PreviewError::Manifest { path: manifest_path.clone(), message: e.to_string() })?;
-    let objects = manifest["objects"]
+    let all = manifest["objects"]
         .as_array()
         .ok_or_else(|| PreviewError::Manifest { path: manifest_path.clone(), message: "no objects array".into() })?;
+    if options.count == 0 || options.from >= all.len() {
+        return Err(PreviewError::Range { from: options.from, count: options.count, objects: all.len() });
+    }
+    let objects = &all[options.from..(options.from + options.count).min(all.len())];
     let header = 24;
     let width = LABEL_W + 4 * CELL + 4 * PAD;
     let height = header + objects.len() as u32 * (CELL + PAD) + PAD;
@@ -51,9 +88,19 @@ pub fn render_sheet(data: &Path, index: u64) -> Result<RgbImage, PreviewError> {
             .find(|s| data.join("vision").join(s.name()).join(id).join(format!("{index}.png")).exists())
             .ok_or_else(|| PreviewError::NoSample(id.to_string()))?;
         let file = |m: &str, ext: &str| data.join(m).join(split.name()).join(id).join(format!("{index}.{ext}"));
-        draw_text(&mut sheet, 6, y + 40, id, 2, [20, 20, 20]);
+        // Long (procedural) ids in the small font; they carry material and shape.
+        let id_scale = if id.len() * 12 > LABEL_W as usize - 8 { 1 } else { 2 };
+        draw_text(&mut sheet, 6, y + 40, id, id_scale, [20, 20, 20]);
         let sub = format!("{} / {}", obj["material"].as_str().unwrap_or("?"), obj["shape"].as_str().unwrap_or("?"));
         draw_text(&mut sheet, 6, y + 64, &sub, 1, [90, 90, 90]);
+        let spec = &obj["procedural"];
+        if spec.is_object() {
+            draw_text(&mut sheet, 6, y + 78, &format!("finish {}", spec["finish"].as_str().unwrap_or("?")), 1, [90, 90, 90]);
+            if let Some(sib) = spec["sibling"].as_object() {
+                let line = format!("copies {} ({})", sib["of"], sib["varies"].as_str().unwrap_or("?"));
+                draw_text(&mut sheet, 6, y + 92, &line, 1, [150, 60, 40]);
+            }
+        }
         let vision = load_png(&file("vision", "png"))?;
         let touch = load_png(&file("touch", "png"))?;
         let spec = spectrogram(&file("audio", "wav"), 2 * CELL + PAD, CELL)?;
@@ -110,9 +157,20 @@ fn inferno(v: f32) -> [u8; 3] {
     out
 }
 
+/// The manifest position of object `id` (for `--objects-from ID`).
+pub fn object_position(data: &Path, id: &str) -> Result<usize, PreviewError> {
+    let path = data.join("manifest.json");
+    let text = std::fs::read_to_string(&path).map_err(|source| PreviewError::Io { path: path.clone(), source })?;
+    let manifest: serde_json::Value = serde_json::from_str(&text).map_err(|e| PreviewError::Manifest { path: path.clone(), message: e.to_string() })?;
+    manifest["objects"]
+        .as_array()
+        .and_then(|objects| objects.iter().position(|o| o["id"].as_str() == Some(id)))
+        .ok_or_else(|| PreviewError::UnknownObject(id.to_string()))
+}
+
 /// Renders the sheet and writes it as PNG.
-pub fn write_sheet(data: &Path, out: &Path) -> Result<(), PreviewError> {
-    let sheet = render_sheet(data, 0)?;
+pub fn write_sheet(data: &Path, out: &Path, options: &SheetOptions) -> Result<(), PreviewError> {
+    let sheet = render_sheet(data, options)?;
     let bytes = super::writer::encode_png(&sheet, out)?;
     std::fs::write(out, bytes).map_err(|source| PreviewError::Io { path: out.to_path_buf(), source })
 }

@@ -3,12 +3,16 @@
 //! (theta, phi) from the surface normal; the gel's indentation is smoothed by
 //! the elastomer, and its normals are shaded by three coloured lights from
 //! three sides (photometric stereo, as Taxim and TACTO do), plus sensor noise.
+//! Under sensing conditions the pad may hang over an edge (partial contact),
+//! slip (the imprint smeared), differ from gel to gel (tint, light gain and
+//! direction), and have a lower resolution.
 
 use super::catalogue::Object;
-use super::material::Grain;
+use super::conditions::{SampleConditions, TouchDraw};
 use super::params::{frame, tilt, SampleParams};
-use super::rng::{hash_str, value_noise, Rng};
+use super::rng::Rng;
 use super::shape::Vec3;
+use super::surface::texture;
 use image::RgbImage;
 
 /// Side of the square sensing area (m), as on a GelSight Mini-sized pad.
@@ -25,15 +29,20 @@ const LIGHT_GAIN: f32 = 0.9;
 
 /// The gel's indentation depth map (m), row-major size x size, before shading.
 pub fn indentation(object: &Object, params: &SampleParams, size: u32) -> Vec<f32> {
+    indentation_under(object, params, &SampleConditions::NOMINAL.touch, size)
+}
+
+/// The indentation under one sample's touch conditions (edge, slip).
+pub fn indentation_under(object: &Object, params: &SampleParams, cond: &TouchDraw, size: u32) -> Vec<f32> {
     let shape = &object.shape;
     let p = params.touch_point;
     let n = shape.normal(&p);
     let m = tilt(&n, params.gel_theta_deg.to_radians(), params.gel_phi_deg.to_radians());
     let (g1, g2) = frame(&m);
     let press = params.gel_depth_mm * 1e-3;
-    let look = object.material.appearance();
-    let seed = hash_str(object.id);
-    let relief = Relief::of(object);
+    let (look, seed, relief) = (&object.look, object.seeds.texture, &object.relief);
+    // Partial contact: the pad beyond a line is off the object's edge.
+    let edge = cond.edge.map(|(angle, share)| (angle.cos(), angle.sin(), (0.5 - share) * PAD_SIZE_M));
     // Only surface heights above the pressed gel (h > -d) touch it, and the
     // tilt and curvature keep the surface within a few mm of the rest plane.
     let start = 0.004f32;
@@ -43,29 +52,54 @@ pub fn indentation(object: &Object, params: &SampleParams, size: u32) -> Vec<f32
         for i in 0..n_px {
             let u = ((i as f32 + 0.5) / size as f32 - 0.5) * PAD_SIZE_M;
             let v = ((j as f32 + 0.5) / size as f32 - 0.5) * PAD_SIZE_M;
+            if let Some((cx, cy, limit)) = edge {
+                if u * cx + v * cy > limit {
+                    continue;
+                }
+            }
             let base = p + g1 * u + g2 * v;
             // March from above the surface down along -m to the surface height h.
             let origin = base + m * start;
             let Some(t) = shape.march(&origin, &-m, 0.0, start + press, 2e-6, 32) else { continue };
             let surface = origin - m * t;
             let h = start - t
-                + texture(&look.grain, look.texture_amplitude_m, look.texture_period_m, seed, &surface)
+                + texture(look, seed, &surface)
                 + relief.height(&surface);
             depth[j * n_px + i] = (h + press).clamp(0.0, GEL_THICKNESS_M);
         }
+    }
+    if cond.shear_mm > 0.0 {
+        smear(&mut depth, n_px, cond.shear_mm * 1e-3 / PAD_SIZE_M * size as f32, cond.shear_angle_rad);
     }
     blur(&mut depth, n_px, GEL_BLUR_M / PAD_SIZE_M * size as f32);
     depth
 }
 
+/// The studio tactile image (nominal conditions).
 pub fn render(object: &Object, params: &SampleParams, size: u32, rng: &mut Rng) -> RgbImage {
+    render_under(object, params, &SampleConditions::NOMINAL.touch, size, rng)
+}
+
+/// The tactile image under one sample's touch conditions; a lower sensor
+/// resolution renders fewer pixels and scales them up to `size`.
+pub fn render_under(object: &Object, params: &SampleParams, cond: &TouchDraw, size: u32, rng: &mut Rng) -> RgbImage {
+    let sensed = ((size as f32 * cond.resolution).round() as u32).clamp(8, size);
+    let img = shade_gel(object, params, cond, sensed, rng);
+    if sensed == size {
+        img
+    } else {
+        image::imageops::resize(&img, size, size, image::imageops::FilterType::Triangle)
+    }
+}
+
+fn shade_gel(object: &Object, params: &SampleParams, cond: &TouchDraw, size: u32, rng: &mut Rng) -> RgbImage {
     let n_px = size as usize;
-    let depth = indentation(object, params, size);
+    let depth = indentation_under(object, params, cond, size);
     let pixel_m = PAD_SIZE_M / size as f32;
     let lights: Vec<Vec3> = LIGHTS
         .iter()
         .map(|&(az, el)| {
-            let (az, el) = (az.to_radians(), el.to_radians());
+            let (az, el) = ((az + cond.light_turn_deg).to_radians(), el.to_radians());
             Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
         })
         .collect();
@@ -84,7 +118,7 @@ pub fn render(object: &Object, params: &SampleParams, size: u32, rng: &mut Rng) 
             let mut rgb = [0u8; 3];
             for c in 0..3 {
                 let l = &lights[c];
-                let value = BACKGROUND[c] * vignette + LIGHT_GAIN * (normal.dot(l) - l.z) + NOISE_SIGMA * rng.noise();
+                let value = BACKGROUND[c] * cond.gel_tint[c] * vignette + LIGHT_GAIN * cond.light_gain * (normal.dot(l) - l.z) + NOISE_SIGMA * rng.noise();
                 rgb[c] = (value.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
             }
             img.put_pixel(i as u32, j as u32, image::Rgb(rgb));
@@ -93,43 +127,23 @@ pub fn render(object: &Object, params: &SampleParams, size: u32, rng: &mut Rng) 
     img
 }
 
-/// The object's own surface finish at fingertip scale (ribs, knurling,
-/// embossing, glaze ridges): a sinusoidal relief whose period, direction and
-/// depth are fixed per object, so touch carries the object's identity and not
-/// only its material.
-struct Relief {
-    amplitude_m: f32,
-    period_m: f32,
-    /// Direction of the ridges between the vertical axis (0) and around it (pi/2).
-    angle: f32,
-    radius_m: f32,
-}
-
-impl Relief {
-    fn of(object: &Object) -> Self {
-        let mut rng = Rng::keyed(&[hash_str(object.id), 0x7e11ef]);
-        Self {
-            amplitude_m: rng.range(20e-6, 70e-6),
-            period_m: rng.range(0.6e-3, 2.4e-3),
-            angle: rng.range(0.0, std::f32::consts::PI),
-            radius_m: object.shape.radius,
+/// Slip: the imprint dragged `length_px` along `angle` (mean of shifted copies).
+fn smear(data: &mut [f32], n: usize, length_px: f32, angle: f32) {
+    let taps = (length_px.ceil() as usize).clamp(2, 48);
+    let src = data.to_vec();
+    let (dx, dy) = (angle.cos() * length_px, angle.sin() * length_px);
+    for j in 0..n {
+        for i in 0..n {
+            let mut sum = 0.0;
+            for k in 0..taps {
+                let f = k as f32 / (taps - 1) as f32;
+                let (x, y) = ((i as f32 - f * dx).round(), (j as f32 - f * dy).round());
+                if x >= 0.0 && y >= 0.0 && (x as usize) < n && (y as usize) < n {
+                    sum += src[y as usize * n + x as usize];
+                }
+            }
+            data[j * n + i] = sum / taps as f32;
         }
-    }
-
-    fn height(&self, p: &Vec3) -> f32 {
-        let around = p.z.atan2(p.x) * self.radius_m;
-        let s = self.angle.cos() * p.y + self.angle.sin() * around;
-        self.amplitude_m * (std::f32::consts::TAU * s / self.period_m).sin()
-    }
-}
-
-/// Micro-texture height (m) at a surface point, object-fixed.
-fn texture(grain: &Grain, amplitude: f32, period: f32, seed: u64, p: &Vec3) -> f32 {
-    let f = 1.0 / period;
-    let noise = value_noise(seed, p.x * f, p.y * f, p.z * f) + 0.5 * value_noise(seed ^ 1, p.x * 2.0 * f, p.y * 2.0 * f, p.z * 2.0 * f);
-    match grain {
-        Grain::Noise => amplitude * noise / 1.5,
-        Grain::Stripes => amplitude * (0.7 * (p.y * f * std::f32::consts::TAU + 1.5 * noise).sin() + 0.3 * noise),
     }
 }
 

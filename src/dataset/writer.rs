@@ -6,10 +6,14 @@
 //! moved into place only when complete, so a failed run leaves no
 //! half-written dataset behind.
 
-use super::{catalogue, render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
+use super::catalogue::{Catalogue, CatalogueError};
+use super::conditions::{SampleConditions, CONDITIONS_VERSION};
+use super::procedural::{ObjectSpec, PROCEDURAL_VERSION};
+use super::{render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
 use rayon::prelude::*;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -20,8 +24,8 @@ pub enum DatasetError {
     Empty,
     #[error("--{split} {count} is not divisible by the {objects} objects (samples are split evenly over objects)")]
     Uneven { split: &'static str, count: usize, objects: usize },
-    #[error("--objects must be between 1 and {max}, got {got}")]
-    Objects { got: usize, max: usize },
+    #[error(transparent)]
+    Catalogue(#[from] CatalogueError),
     #[error("{name} must be within {min}..={max}, got {got}")]
     OutOfRange { name: &'static str, got: f64, min: f64, max: f64 },
     #[error("{} is not empty; pass --force to overwrite the dataset in it", .0.display())]
@@ -38,14 +42,15 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
     move |source| DatasetError::Io { path: path.to_path_buf(), source }
 }
 
-/// What to generate. `Default` is the paper's protocol: 34,500 samples over 20
-/// objects, split 25,500 / 4,500 / 4,500.
+/// What to generate. `Default` is the paper's protocol: 34,500 samples over
+/// the paper's 20 objects, split 25,500 / 4,500 / 4,500, nominal conditions.
 #[derive(Clone, Debug)]
 pub struct GenerateOptions {
     pub seed: u64,
     pub train: usize,
     pub val: usize,
     pub test: usize,
+    pub catalogue: Catalogue,
     pub objects: usize,
     pub render: RenderOptions,
     pub force: bool,
@@ -53,7 +58,7 @@ pub struct GenerateOptions {
 
 impl Default for GenerateOptions {
     fn default() -> Self {
-        Self { seed: 0, train: 25_500, val: 4_500, test: 4_500, objects: 20, render: RenderOptions::default(), force: false }
+        Self { seed: 0, train: 25_500, val: 4_500, test: 4_500, catalogue: Catalogue::Paper, objects: 20, render: RenderOptions::default(), force: false }
     }
 }
 
@@ -68,10 +73,7 @@ impl GenerateOptions {
 
     /// Checks the arguments without touching the file system.
     pub fn validate(&self) -> Result<(), DatasetError> {
-        let max = catalogue().len();
-        if self.objects == 0 || self.objects > max {
-            return Err(DatasetError::Objects { got: self.objects, max });
-        }
+        self.catalogue.check(self.objects)?;
         if self.train + self.val + self.test == 0 {
             return Err(DatasetError::Empty);
         }
@@ -115,7 +117,7 @@ struct Key {
 pub fn generate(opts: &GenerateOptions, out: &Path, progress: &(dyn Fn() + Sync)) -> Result<GenerateSummary, DatasetError> {
     opts.validate()?;
     check_target(out, opts.force)?;
-    let objects: Vec<Object> = catalogue().into_iter().take(opts.objects).collect();
+    let objects = opts.catalogue.objects(opts.objects)?;
     let staging = staging_dir(out);
     if staging.exists() {
         std::fs::remove_dir_all(&staging).map_err(io_err(&staging))?;
@@ -167,6 +169,10 @@ fn move_into_place(staging: &Path, out: &Path, force: bool) -> Result<(), Datase
     std::fs::remove_dir(staging).map_err(io_err(staging))
 }
 
+/// Samples rendered between two appends to `samples.csv`: memory stays flat
+/// whatever the dataset's size.
+const CHUNK: usize = 2048;
+
 fn write_all(opts: &GenerateOptions, objects: &[Object], root: &Path, progress: &(dyn Fn() + Sync)) -> Result<GenerateSummary, DatasetError> {
     let mut keys = Vec::new();
     for split in Split::ALL {
@@ -176,39 +182,42 @@ fn write_all(opts: &GenerateOptions, objects: &[Object], root: &Path, progress: 
                 continue;
             }
             for modality in ["vision", "touch", "audio"] {
-                let dir = root.join(modality).join(split.name()).join(o.id);
+                let dir = root.join(modality).join(split.name()).join(&o.id);
                 std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
             }
             keys.extend((0..per_object).map(|index| Key { split, object, index }));
         }
     }
-    let rows: Vec<String> = keys
-        .par_iter()
-        .map(|key| {
-            let row = write_sample(opts, &objects[key.object], *key, root);
-            progress();
-            row
-        })
-        .collect::<Result<_, _>>()?;
-
-    let mut csv = String::from(CSV_HEADER);
-    csv.push('\n');
-    for row in &rows {
-        csv.push_str(row);
-        csv.push('\n');
+    let with_conditions = !opts.render.conditions.is_nominal();
+    let csv_path = root.join("samples.csv");
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(&csv_path).map_err(io_err(&csv_path))?);
+    let header = if with_conditions { format!("{CSV_HEADER},{}", SampleConditions::CSV_COLUMNS) } else { CSV_HEADER.to_string() };
+    writeln!(csv, "{header}").map_err(io_err(&csv_path))?;
+    for chunk in keys.chunks(CHUNK) {
+        let rows: Vec<String> = chunk
+            .par_iter()
+            .map(|key| {
+                let row = write_sample(opts, &objects[key.object], *key, root, with_conditions);
+                progress();
+                row
+            })
+            .collect::<Result<_, _>>()?;
+        for row in &rows {
+            writeln!(csv, "{row}").map_err(io_err(&csv_path))?;
+        }
     }
-    write_file(&root.join("samples.csv"), csv.as_bytes())?;
+    csv.into_inner().map_err(|e| DatasetError::Io { path: csv_path.clone(), source: e.into_error() })?.sync_all().map_err(io_err(&csv_path))?;
     let manifest = serde_json::to_vec_pretty(&Manifest::new(opts, objects)).expect("manifest serialises");
     write_file(&root.join("manifest.json"), &manifest)?;
-    Ok(GenerateSummary { out: root.to_path_buf(), samples: rows.len(), manifest_sha256: hex(&Sha256::digest(&manifest)) })
+    Ok(GenerateSummary { out: root.to_path_buf(), samples: keys.len(), manifest_sha256: hex(&Sha256::digest(&manifest)) })
 }
 
 pub const CSV_HEADER: &str = "split,object,label,index,camera_x,camera_y,camera_z,light_x,light_y,light_z,\
 audio_x,audio_y,audio_z,force_x,force_y,force_z,touch_x,touch_y,touch_z,gel_theta,gel_phi,gel_d";
 
-fn write_sample(opts: &GenerateOptions, object: &Object, key: Key, root: &Path) -> Result<String, DatasetError> {
+fn write_sample(opts: &GenerateOptions, object: &Object, key: Key, root: &Path, with_conditions: bool) -> Result<String, DatasetError> {
     let sample = render_sample(object, opts.seed, key.split, key.index, &opts.render);
-    let rel = |modality: &str, ext: &str| root.join(modality).join(key.split.name()).join(object.id).join(format!("{}.{ext}", key.index));
+    let rel = |modality: &str, ext: &str| root.join(modality).join(key.split.name()).join(&object.id).join(format!("{}.{ext}", key.index));
     write_file(&rel("vision", "png"), &encode_png(&sample.vision, &rel("vision", "png"))?)?;
     write_file(&rel("touch", "png"), &encode_png(&sample.touch, &rel("touch", "png"))?)?;
     write_file(&rel("audio", "wav"), &encode_wav(&sample.audio, opts.render.sample_rate_hz))?;
@@ -217,6 +226,9 @@ fn write_sample(opts: &GenerateOptions, object: &Object, key: Key, root: &Path) 
     let (touch_point, gel) = sample.params.touch_arrays();
     for v in sample.params.vision_array().iter().chain(&audio_point).chain(&force).chain(&touch_point).chain(&gel) {
         write!(row, ",{v:.6}").expect("string write");
+    }
+    if with_conditions {
+        write!(row, ",{}", sample.conditions.csv_fields()).expect("string write");
     }
     Ok(row)
 }
@@ -258,7 +270,7 @@ pub fn hex(bytes: &[u8]) -> String {
 }
 
 #[derive(Serialize)]
-struct Manifest {
+struct Manifest<'a> {
     generator: &'static str,
     generator_version: &'static str,
     seed: u64,
@@ -270,7 +282,27 @@ struct Manifest {
     layout: &'static str,
     parameter_units: serde_json::Value,
     variation: super::Variation,
-    objects: Vec<ManifestObject>,
+    objects: Vec<ManifestObject<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    catalogue: Option<ManifestCatalogue>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    conditions: Option<ManifestConditions<'a>>,
+}
+
+#[derive(Serialize)]
+struct ManifestCatalogue {
+    kind: &'static str,
+    version: &'static str,
+    object_seed: u64,
+    /// How many objects are drawn independently and how many copy an earlier one, by what they vary.
+    groups: BTreeMap<&'static str, usize>,
+}
+
+#[derive(Serialize)]
+struct ManifestConditions<'a> {
+    version: &'static str,
+    knobs: &'a super::Conditions,
+    csv_columns: &'static str,
 }
 
 #[derive(Serialize)]
@@ -281,8 +313,8 @@ struct SplitCounts {
 }
 
 #[derive(Serialize)]
-struct ManifestObject {
-    id: &'static str,
+struct ManifestObject<'a> {
+    id: &'a str,
     label: usize,
     shape: &'static str,
     family: super::shape::Family,
@@ -291,10 +323,13 @@ struct ManifestObject {
     thickness_m: f32,
     colour_linear_rgb: [f32; 3],
     physical: super::material::Physical,
+    /// Every drawn parameter of a procedural object.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    procedural: Option<&'a ObjectSpec>,
 }
 
-impl Manifest {
-    fn new(opts: &GenerateOptions, objects: &[Object]) -> Self {
+impl<'a> Manifest<'a> {
+    fn new(opts: &'a GenerateOptions, objects: &'a [Object]) -> Self {
         Self {
             generator: "vat-cmr",
             generator_version: GENERATOR_VERSION,
@@ -318,7 +353,7 @@ impl Manifest {
             objects: objects
                 .iter()
                 .map(|o| ManifestObject {
-                    id: o.id,
+                    id: &o.id,
                     label: o.label,
                     shape: o.shape_name,
                     family: o.shape.family,
@@ -326,9 +361,24 @@ impl Manifest {
                     size_m: o.size_m(),
                     thickness_m: o.shape.thickness,
                     colour_linear_rgb: o.colour,
-                    physical: o.material.physical(),
+                    physical: o.physical,
+                    procedural: o.spec.as_ref(),
                 })
                 .collect(),
+            catalogue: match opts.catalogue {
+                Catalogue::Paper => None,
+                Catalogue::Procedural { object_seed } => Some(ManifestCatalogue {
+                    kind: "procedural",
+                    version: PROCEDURAL_VERSION,
+                    object_seed,
+                    groups: super::procedural::group_shares(object_seed, opts.objects).into_iter().collect(),
+                }),
+            },
+            conditions: (!opts.render.conditions.is_nominal()).then(|| ManifestConditions {
+                version: CONDITIONS_VERSION,
+                knobs: &opts.render.conditions,
+                csv_columns: SampleConditions::CSV_COLUMNS,
+            }),
         }
     }
 }

@@ -177,7 +177,7 @@ impl SimStream {
         let objects: Vec<usize> = o
             .objects
             .iter()
-            .map(|id| catalogue.iter().position(|c| c.id == id).ok_or_else(|| NodeError::Config { name: "object", message: format!("unknown object `{id}`") }))
+            .map(|id| catalogue.iter().position(|c| c.id == *id).ok_or_else(|| NodeError::Config { name: "object", message: format!("unknown object `{id}`") }))
             .collect::<Result<_, _>>()?;
         if objects.is_empty() {
             return Err(NodeError::Config { name: "object", message: "no objects to simulate".into() });

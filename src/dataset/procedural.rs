@@ -1,0 +1,465 @@
+//! The procedural catalogue: as many objects as asked, each drawn from
+//! physical parameters (shape family and dimensions, material and its
+//! constants, colour and finish, relief), so that what an object looks, feels
+//! and sounds like follows from those parameters alone.
+//!
+//! Object `i` of object seed `S` is drawn from its own generator keyed by
+//! `(S, i)`, so a larger catalogue extends a smaller one and another seed gives
+//! an independent catalogue (novel objects for a model trained on seed 0).
+//!
+//! About half of the objects are drawn as a *sibling* of the nearest earlier
+//! independently drawn object: a copy that differs in one thing only, so that
+//! no single modality identifies everything:
+//! - `material`: same shape, colour and finish, another material of the same
+//!   optical class (told apart by sound and touch);
+//! - `colour`: same material, shape and finish, another colour (told apart by sight);
+//! - `size` / `wall`: the same look scaled, or with another wall thickness
+//!   (told apart by sound).
+
+use super::catalogue::Object;
+use super::material::{Material, Physical};
+use super::rng::{hash_str, Rng};
+use super::shape::{build, Shape, Vec3};
+use super::surface::{Finish, Relief, ReliefKind, SurfaceSeeds, SHARED_TEXTURE_SEED};
+use serde::Serialize;
+
+/// Version of the procedural catalogue's drawing rules, recorded in manifests.
+pub const PROCEDURAL_VERSION: &str = "1.0.0";
+
+/// Probability that an object (other than the first) is a sibling of an earlier one.
+const SIBLING_SHARE: f32 = 0.5;
+const ROLE_STREAM: u64 = 0x401e;
+const BASE_STREAM: u64 = 0xba5e;
+const SIBLING_STREAM: u64 = 0x5151;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    Cup,
+    Mug,
+    Pot,
+    Can,
+    Bowl,
+    Plate,
+    Pan,
+    Bottle,
+    Vase,
+    Box,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 10] = [Kind::Cup, Kind::Mug, Kind::Pot, Kind::Can, Kind::Bowl, Kind::Plate, Kind::Pan, Kind::Bottle, Kind::Vase, Kind::Box];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Cup => "cup",
+            Kind::Mug => "mug",
+            Kind::Pot => "pot",
+            Kind::Can => "can",
+            Kind::Bowl => "bowl",
+            Kind::Plate => "plate",
+            Kind::Pan => "pan",
+            Kind::Bottle => "bottle",
+            Kind::Vase => "vase",
+            Kind::Box => "box",
+        }
+    }
+
+    /// Plausible ranges (m) of the main radius (half width for boxes), the
+    /// height and the wall, and of the family's extra proportion.
+    fn ranges(self) -> [(f32, f32); 4] {
+        match self {
+            Kind::Cup => [(0.026, 0.04), (0.08, 0.13), (0.002, 0.005), (1.0, 1.3)],
+            Kind::Mug => [(0.035, 0.046), (0.08, 0.11), (0.003, 0.006), (1.0, 1.08)],
+            Kind::Pot => [(0.07, 0.1), (0.08, 0.14), (0.003, 0.007), (1.0, 1.06)],
+            Kind::Can => [(0.025, 0.045), (0.08, 0.16), (0.001, 0.0025), (1.0, 1.0)],
+            Kind::Bowl => [(0.06, 0.1), (0.04, 0.08), (0.003, 0.008), (1.0, 1.0)],
+            Kind::Plate => [(0.09, 0.14), (0.015, 0.03), (0.004, 0.009), (1.0, 1.0)],
+            // Extra: handle length (m).
+            Kind::Pan => [(0.08, 0.12), (0.03, 0.055), (0.002, 0.006), (0.1, 0.16)],
+            // Extra: neck radius / body radius.
+            Kind::Bottle => [(0.028, 0.045), (0.18, 0.3), (0.002, 0.005), (0.3, 0.45)],
+            Kind::Vase => [(0.045, 0.075), (0.15, 0.25), (0.004, 0.008), (1.0, 1.0)],
+            // Extra: depth / width.
+            Kind::Box => [(0.05, 0.1), (0.06, 0.11), (0.003, 0.01), (0.6, 0.9)],
+        }
+    }
+
+    /// Materials such an object is plausibly made of.
+    fn materials(self) -> &'static [Material] {
+        use Material::*;
+        match self {
+            Kind::Pot | Kind::Pan => &[Ceramic, Glass, Iron, Steel],
+            Kind::Can => &[Steel, Iron, Plastic],
+            _ => &Material::ALL,
+        }
+    }
+}
+
+/// Shape dimensions (m); `extra` is the family's own proportion (see `Kind::ranges`).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Dimensions {
+    pub radius_m: f32,
+    pub height_m: f32,
+    pub wall_m: f32,
+    pub extra: f32,
+}
+
+/// How a sibling differs from the object it copies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Varies {
+    Material,
+    Colour,
+    Size,
+    Wall,
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Sibling {
+    /// Catalogue index of the object this one copies.
+    pub of: usize,
+    pub varies: Varies,
+}
+
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ReliefSpec {
+    pub kind: ReliefKind,
+    pub amplitude_m: f32,
+    pub pitch_m: f32,
+    pub angle_rad: f32,
+}
+
+/// Every drawn parameter of one procedural object (recorded in the manifest).
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectSpec {
+    pub object_seed: u64,
+    pub index: usize,
+    pub kind: Kind,
+    pub dimensions: Dimensions,
+    pub material: Material,
+    pub physical: Physical,
+    pub colour_linear_rgb: [f32; 3],
+    pub finish: Finish,
+    pub relief: ReliefSpec,
+    pub sibling: Option<Sibling>,
+}
+
+impl ObjectSpec {
+    pub fn shape(&self) -> Shape {
+        let Dimensions { radius_m: r, height_m: h, wall_m: w, extra } = self.dimensions;
+        match self.kind {
+            Kind::Cup | Kind::Pot => build::vessel(r, r * extra, h, w, false),
+            Kind::Mug => build::vessel(r, r * extra, h, w, true),
+            Kind::Can => build::can(r, h, w),
+            Kind::Bowl => build::bowl(r, h, w),
+            Kind::Plate => build::plate(r, h, w),
+            Kind::Pan => build::pan(r, h, w, extra),
+            Kind::Bottle => build::bottle(r, r * extra, h, w, 0.55),
+            Kind::Vase => build::vase(r, h, w),
+            Kind::Box => build::boxed(Vec3::new(r, h / 2.0, r * extra), (0.12 * h).min(0.01), w),
+        }
+    }
+
+    /// A stable id from the seed, the index and a digest of the parameters.
+    pub fn id(&self) -> String {
+        let d = &self.dimensions;
+        let p = &self.physical;
+        let canonical = format!(
+            "{}|{}|{:?}|{:.6}|{:.6}|{:.6}|{:.6}|{:?}|{:.3}|{:.4e}|{:.4}|{:.4e}|{:?}|{:?}|{:?}|{:.3e}|{:.3e}|{:.4}",
+            self.object_seed,
+            self.index,
+            self.kind,
+            d.radius_m,
+            d.height_m,
+            d.wall_m,
+            d.extra,
+            self.material,
+            p.density_kg_m3,
+            p.youngs_modulus_pa,
+            p.rayleigh_alpha,
+            p.rayleigh_beta,
+            self.colour_linear_rgb,
+            self.finish,
+            self.relief.kind,
+            self.relief.amplitude_m,
+            self.relief.pitch_m,
+            self.relief.angle_rad
+        );
+        format!(
+            "s{}_{:04}_{}_{}_{:06x}",
+            self.object_seed,
+            self.index,
+            self.material.name(),
+            self.kind.name(),
+            hash_str(&canonical) & 0xff_ffff
+        )
+    }
+}
+
+/// Object `index` of the catalogue of `object_seed`.
+pub fn object(object_seed: u64, index: usize) -> Object {
+    from_spec(spec(object_seed, index))
+}
+
+/// The object these parameters describe (its label is its index).
+pub fn from_spec(spec: ObjectSpec) -> Object {
+    let index = spec.index;
+    let shape = spec.shape();
+    let relief = Relief {
+        kind: spec.relief.kind,
+        amplitude_m: spec.relief.amplitude_m,
+        pitch_m: spec.relief.pitch_m,
+        angle_rad: spec.relief.angle_rad,
+        radius_m: shape.radius,
+    };
+    Object {
+        id: spec.id(),
+        label: index,
+        material: spec.material,
+        physical: spec.physical,
+        look: spec.finish.look(spec.material),
+        colour: spec.colour_linear_rgb,
+        shape_name: spec.kind.name(),
+        relief,
+        seeds: SurfaceSeeds { texture: SHARED_TEXTURE_SEED, modes: None },
+        shape,
+        spec: Some(spec),
+    }
+}
+
+fn is_sibling(object_seed: u64, index: usize) -> bool {
+    index > 0 && Rng::keyed(&[object_seed, index as u64, ROLE_STREAM]).unit() < SIBLING_SHARE
+}
+
+/// The drawn parameters of object `index`.
+pub fn spec(object_seed: u64, index: usize) -> ObjectSpec {
+    if !is_sibling(object_seed, index) {
+        return independent(object_seed, index);
+    }
+    // Object 0 is always independent, so the search ends.
+    let of = (0..index).rev().find(|&j| !is_sibling(object_seed, j)).unwrap_or(0);
+    let mut rng = Rng::keyed(&[object_seed, index as u64, SIBLING_STREAM]);
+    let mut s = independent(object_seed, of);
+    s.index = index;
+    let varies = match rng.next_u64() % 4 {
+        0 => Varies::Material,
+        1 => Varies::Colour,
+        2 => Varies::Size,
+        _ => Varies::Wall,
+    };
+    let varies = match varies {
+        Varies::Material => match other_material(&s, &mut rng) {
+            Some(m) => {
+                s.material = m;
+                s.physical = draw_physical(m, &mut rng);
+                Varies::Material
+            }
+            None => {
+                s.colour_linear_rgb = other_colour(s.colour_linear_rgb, &mut rng);
+                Varies::Colour
+            }
+        },
+        Varies::Colour => {
+            s.colour_linear_rgb = other_colour(s.colour_linear_rgb, &mut rng);
+            Varies::Colour
+        }
+        Varies::Size => {
+            let f = away_from_one(&mut rng, 0.16, 0.32);
+            let d = &mut s.dimensions;
+            d.radius_m *= f;
+            d.height_m *= f;
+            if s.kind == Kind::Pan {
+                d.extra *= f;
+            }
+            Varies::Size
+        }
+        Varies::Wall => {
+            let d = &mut s.dimensions;
+            d.wall_m = (d.wall_m * away_from_one(&mut rng, 0.35, 0.7)).min(0.2 * d.radius_m.min(d.height_m));
+            Varies::Wall
+        }
+    };
+    s.sibling = Some(Sibling { of, varies });
+    s
+}
+
+/// A factor in [1 - hi, 1 - lo] or [1 + lo, 1 + hi], either side equally likely.
+fn away_from_one(rng: &mut Rng, lo: f32, hi: f32) -> f32 {
+    let delta = rng.range(lo, hi);
+    if rng.unit() < 0.5 {
+        1.0 - delta.min(0.6)
+    } else {
+        1.0 + delta
+    }
+}
+
+fn independent(object_seed: u64, index: usize) -> ObjectSpec {
+    let mut rng = Rng::keyed(&[object_seed, index as u64, BASE_STREAM]);
+    let kind = Kind::ALL[(rng.next_u64() % Kind::ALL.len() as u64) as usize];
+    let [r, h, w, e] = kind.ranges();
+    let radius_m = rng.range(r.0, r.1);
+    let height_m = rng.range(h.0, h.1);
+    let dimensions = Dimensions { radius_m, height_m, wall_m: rng.range(w.0, w.1).min(0.2 * radius_m.min(height_m)), extra: rng.range(e.0, e.1) };
+    let choices = kind.materials();
+    let material = choices[(rng.next_u64() % choices.len() as u64) as usize];
+    let physical = draw_physical(material, &mut rng);
+    let colour_linear_rgb = hsv(rng.unit(), rng.range(0.05, 0.75), rng.range(0.15, 0.85));
+    let finish = Finish::ALL[(rng.next_u64() % 4) as usize];
+    let relief = ReliefSpec {
+        kind: ReliefKind::ALL[(rng.next_u64() % 4) as usize],
+        amplitude_m: rng.range(20e-6, 70e-6),
+        pitch_m: rng.range(0.6e-3, 2.4e-3),
+        angle_rad: rng.range(0.0, std::f32::consts::PI),
+    };
+    ObjectSpec { object_seed, index, kind, dimensions, material, physical, colour_linear_rgb, finish, relief, sibling: None }
+}
+
+/// The material's constants varied inside physical ranges: density +-8%,
+/// Young's modulus and both Rayleigh terms log-uniform over about x0.75-1.33 and x0.7-1.4.
+fn draw_physical(material: Material, rng: &mut Rng) -> Physical {
+    let table = material.physical();
+    let log_uniform = |rng: &mut Rng, lo: f32, hi: f32| rng.range(lo.ln(), hi.ln()).exp();
+    Physical {
+        density_kg_m3: table.density_kg_m3 * rng.range(0.92, 1.08),
+        youngs_modulus_pa: table.youngs_modulus_pa * log_uniform(rng, 0.75, 1.33),
+        poisson_ratio: table.poisson_ratio,
+        rayleigh_alpha: table.rayleigh_alpha * log_uniform(rng, 0.7, 1.4),
+        rayleigh_beta: table.rayleigh_beta * log_uniform(rng, 0.7, 1.4),
+    }
+}
+
+/// Which materials look alike under a finish: paint hides everything;
+/// otherwise the transparent ones, wood, and the other opaque ones.
+fn optical_class(material: Material, finish: Finish) -> u8 {
+    match (finish, material) {
+        (Finish::Painted, _) => 0,
+        (_, Material::Glass | Material::Polycarbonate) => 1,
+        (_, Material::Wood) => 2,
+        _ => 3,
+    }
+}
+
+fn other_material(s: &ObjectSpec, rng: &mut Rng) -> Option<Material> {
+    let class = optical_class(s.material, s.finish);
+    let options: Vec<Material> =
+        s.kind.materials().iter().copied().filter(|&m| m != s.material && optical_class(m, s.finish) == class).collect();
+    (!options.is_empty()).then(|| options[(rng.next_u64() % options.len() as u64) as usize])
+}
+
+/// A clearly different colour: the hue turned by 70-290 degrees, with enough
+/// saturation for the turn to show, at the same brightness.
+fn other_colour(rgb: [f32; 3], rng: &mut Rng) -> [f32; 3] {
+    let (h, s, v) = to_hsv(rgb);
+    hsv((h + rng.range(0.2, 0.8)).fract(), s.max(rng.range(0.4, 0.7)), v)
+}
+
+fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
+    let k = |n: f32| {
+        let k = (n + h * 6.0) % 6.0;
+        v - v * s * k.min(4.0 - k).clamp(0.0, 1.0)
+    };
+    [k(5.0), k(3.0), k(1.0)]
+}
+
+fn to_hsv([r, g, b]: [f32; 3]) -> (f32, f32, f32) {
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let d = max - min;
+    let h = if d <= 0.0 {
+        0.0
+    } else if max == r {
+        ((g - b) / d).rem_euclid(6.0) / 6.0
+    } else if max == g {
+        ((b - r) / d + 2.0) / 6.0
+    } else {
+        ((r - g) / d + 4.0) / 6.0
+    };
+    (h, if max > 0.0 { d / max } else { 0.0 }, max)
+}
+
+/// Counts of each kind of object in the first `n` of a catalogue: independent
+/// ones and siblings by what they vary.
+pub fn group_shares(object_seed: u64, n: usize) -> Vec<(&'static str, usize)> {
+    let mut counts = [("independent", 0), ("material", 0), ("colour", 0), ("size", 0), ("wall", 0)];
+    for i in 0..n {
+        let k = match spec(object_seed, i).sibling.map(|s| s.varies) {
+            None => 0,
+            Some(Varies::Material) => 1,
+            Some(Varies::Colour) => 2,
+            Some(Varies::Size) => 3,
+            Some(Varies::Wall) => 4,
+        };
+        counts[k].1 += 1;
+    }
+    counts.to_vec()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn object_i_does_not_depend_on_the_catalogue_size_and_seeds_are_independent() {
+        let a: Vec<String> = (0..10).map(|i| spec(0, i).id()).collect();
+        let b: Vec<String> = (0..50).map(|i| spec(0, i).id()).collect();
+        assert_eq!(a[..], b[..10]);
+        let other: HashSet<String> = (0..50).map(|i| spec(1, i).id()).collect();
+        assert!(b.iter().all(|id| !other.contains(id)));
+        assert_eq!(b.iter().collect::<HashSet<_>>().len(), 50, "ids are unique");
+        assert!(b.iter().all(|id| id.starts_with("s0_")));
+    }
+
+    #[test]
+    fn siblings_differ_from_their_original_in_exactly_what_they_vary() {
+        let mut seen = HashSet::new();
+        for i in 0..300 {
+            let s = spec(0, i);
+            let Some(sib) = s.sibling else { continue };
+            let o = spec(0, sib.of);
+            assert!(o.sibling.is_none() && sib.of < i);
+            seen.insert(sib.varies);
+            assert_eq!(s.kind, o.kind);
+            let same_look = s.colour_linear_rgb == o.colour_linear_rgb && s.finish == o.finish;
+            let same_dims = s.dimensions.radius_m == o.dimensions.radius_m && s.dimensions.wall_m == o.dimensions.wall_m;
+            match sib.varies {
+                Varies::Material => {
+                    assert!(same_look && same_dims && s.material != o.material);
+                    assert_eq!(optical_class(s.material, s.finish), optical_class(o.material, o.finish));
+                }
+                Varies::Colour => assert!(!same_look && same_dims && s.material == o.material),
+                Varies::Size => assert!(same_look && s.material == o.material && s.dimensions.radius_m != o.dimensions.radius_m),
+                Varies::Wall => assert!(same_look && s.material == o.material && s.dimensions.wall_m != o.dimensions.wall_m),
+            }
+        }
+        assert_eq!(seen.len(), 4, "every kind of sibling occurs in 300 objects");
+        let shares = group_shares(0, 300);
+        assert!(shares[0].1 > 100 && shares[0].1 < 200, "{shares:?}");
+    }
+
+    #[test]
+    fn drawn_parameters_stay_in_their_ranges() {
+        for i in 0..200 {
+            let s = spec(2, i);
+            let [r, h, ..] = s.kind.ranges();
+            assert!(s.dimensions.radius_m >= r.0 * 0.39 && s.dimensions.radius_m <= r.1 * 1.33);
+            assert!(s.dimensions.height_m >= h.0 * 0.39 && s.dimensions.height_m <= h.1 * 1.33);
+            assert!(s.dimensions.wall_m > 0.0 && s.dimensions.wall_m <= 0.2 * s.dimensions.radius_m.min(s.dimensions.height_m) + 1e-9);
+            assert!(s.kind.materials().contains(&s.material));
+            let t = s.material.physical();
+            assert!((s.physical.density_kg_m3 / t.density_kg_m3 - 1.0).abs() <= 0.081);
+            assert!(s.colour_linear_rgb.iter().all(|c| (0.0..=1.0).contains(c)));
+            let shape = s.shape();
+            assert!(shape.bound_radius > 0.0 && shape.bound_radius < 0.5, "{}", s.id());
+        }
+    }
+
+    #[test]
+    fn hsv_round_trips() {
+        for &(h, s, v) in &[(0.1f32, 0.5f32, 0.7f32), (0.55, 0.2, 0.3), (0.9, 0.7, 0.85)] {
+            let (h2, s2, v2) = to_hsv(hsv(h, s, v));
+            assert!((h - h2).abs() < 1e-4 && (s - s2).abs() < 1e-4 && (v - v2).abs() < 1e-4, "{h} {s} {v} -> {h2} {s2} {v2}");
+        }
+    }
+}
