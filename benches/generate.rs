@@ -1,10 +1,11 @@
-//! Generation throughput: each renderer on its own, one whole sample, and a
-//! 200-sample dataset written to disk (the full 34,500-sample run is measured
-//! by `scripts/bench_generate.sh`).
+//! Generation throughput: each renderer on its own, one whole sample (paper
+//! and procedural objects, nominal and harsh conditions), and a 200-sample
+//! dataset written to disk (the full 34,500-sample run is measured by
+//! `scripts/bench_generate.sh`).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use vat_cmr::dataset::{self, rng::Rng, GenerateOptions, RenderOptions, SampleParams, Split};
+use vat_cmr::dataset::{self, procedural, rng::Rng, Conditions, GenerateOptions, RenderOptions, SampleParams, Split};
 
 fn renderers(c: &mut Criterion) {
     let objects = dataset::catalogue();
@@ -23,6 +24,14 @@ fn renderers(c: &mut Criterion) {
     });
     group.bench_function("sample_all_objects", |b| {
         b.iter(|| for o in &objects { black_box(dataset::render_sample(o, 0, Split::Train, 0, &opts)); })
+    });
+    let drawn: Vec<dataset::Object> = (0..20).map(|i| procedural::object(0, i)).collect();
+    group.bench_function("sample_20_procedural_objects", |b| {
+        b.iter(|| for o in &drawn { black_box(dataset::render_sample(o, 0, Split::Train, 0, &opts)); })
+    });
+    let harsh = RenderOptions { conditions: Conditions::preset("harsh").expect("preset"), ..Default::default() };
+    group.bench_function("sample_20_procedural_objects_harsh", |b| {
+        b.iter(|| for o in &drawn { black_box(dataset::render_sample(o, 0, Split::Train, 0, &harsh)); })
     });
     group.finish();
 

@@ -137,10 +137,10 @@ fn smear(data: &mut [f32], n: usize, length_px: f32, angle: f32) {
             let mut sum = 0.0;
             for k in 0..taps {
                 let f = k as f32 / (taps - 1) as f32;
-                let (x, y) = ((i as f32 - f * dx).round(), (j as f32 - f * dy).round());
-                if x >= 0.0 && y >= 0.0 && (x as usize) < n && (y as usize) < n {
-                    sum += src[y as usize * n + x as usize];
-                }
+                // Clamped at the border: the gel beyond the image moved like its edge.
+                let x = (i as f32 - f * dx).round().clamp(0.0, n as f32 - 1.0) as usize;
+                let y = (j as f32 - f * dy).round().clamp(0.0, n as f32 - 1.0) as usize;
+                sum += src[y * n + x];
             }
             data[j * n + i] = sum / taps as f32;
         }
