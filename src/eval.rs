@@ -10,9 +10,22 @@
 //!   MAP@k is its mean over queries. (DSCMR's `fx_calc_map_label` divides by the
 //!   hits inside the top k instead, which scores that list 1; we follow the
 //!   reference implementation and onnx/vatcmr/metrics.py.)
+//! - AP@k (reference normaliser) = sum_{i<=k} P(i) rel(i) / min(k, |G|), with
+//!   |G| the gallery's size: it differs from the paper's when an object has
+//!   fewer than k gallery items (an enrolment of K < k samples), where a perfect
+//!   ranking scores K/k instead of 1.
+//! - Recall@1: the share of queries whose nearest gallery item is relevant.
 //! - AP (full ranking) = sum_{i<=n} P(i) rel(i) / R, with R all relevant items in
 //!   the gallery (0 when R = 0); mAP is its mean over queries.
 //! Ties in distance are broken by gallery order (stable sort).
+//!
+//! Open set (`unknown_objects` > 0): the last U objects of the dataset (sorted
+//! by id) are left out of the gallery and their queries are unknowns. A
+//! query's rejection score is its nearest gallery distance (higher: more
+//! likely unknown), and, as an alternative, the margin to the nearest item of
+//! another object (lower: more likely unknown). For each, AUROC of telling
+//! known from unknown queries and the share of unknown queries accepted at
+//! the threshold that accepts 95% of the known ones (FPR at 95% TPR).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -33,6 +46,11 @@ pub fn ap_at_k(relevant: &[bool], k: usize, total_relevant: usize) -> f64 {
     if total_relevant == 0 || k == 0 {
         return 0.0;
     }
+    precision_sum(relevant, k) / k.min(total_relevant) as f64
+}
+
+/// Sum of P(i) over the relevant ranks i <= k.
+fn precision_sum(relevant: &[bool], k: usize) -> f64 {
     let mut hits = 0usize;
     let mut sum = 0.0;
     for (i, &r) in relevant.iter().take(k).enumerate() {
@@ -41,7 +59,15 @@ pub fn ap_at_k(relevant: &[bool], k: usize, total_relevant: usize) -> f64 {
             sum += hits as f64 / (i + 1) as f64;
         }
     }
-    sum / k.min(total_relevant) as f64
+    sum
+}
+
+/// AP@k with the reference implementation's normaliser min(k, |G|).
+pub fn ap_at_k_ref(relevant: &[bool], k: usize, gallery_len: usize) -> f64 {
+    if k == 0 || gallery_len == 0 {
+        return 0.0;
+    }
+    precision_sum(relevant, k) / k.min(gallery_len) as f64
 }
 
 /// AP over the full ranking, normalised by all `total_relevant` items.
@@ -60,15 +86,46 @@ pub fn average_precision(relevant: &[bool], total_relevant: usize) -> f64 {
     sum / total_relevant as f64
 }
 
-/// MAP@k and mAP of one configuration.
+/// The retrieval scores of one configuration.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Scores {
     pub map_at_k: f64,
+    /// MAP@k with the min(k, |G|) normaliser.
+    pub map_at_k_ref: f64,
+    pub recall_at_1: f64,
     pub map: f64,
 }
 
-/// Scores from query and gallery embeddings and labels.
-pub fn score(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, gallery_labels: &[u32], k: usize) -> Scores {
+/// How well a rejection score tells unknown queries from known ones.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Rejection {
+    pub auroc: f64,
+    pub fpr_at_95_tpr: f64,
+}
+
+/// Open-set results of one configuration, for both rejection scores.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OpenSet {
+    pub known_queries: usize,
+    pub unknown_queries: usize,
+    pub nearest_distance: Rejection,
+    pub margin: Rejection,
+}
+
+/// What one query's ranking tells: its AP values, whether rank 1 is right,
+/// its nearest distance and the margin to the nearest other object.
+#[derive(Debug, Clone, Copy)]
+struct QueryResult {
+    ap_k: f64,
+    ap_k_ref: f64,
+    hit_1: bool,
+    ap: f64,
+    nearest: f32,
+    margin: f32,
+}
+
+/// Ranks every query against the gallery.
+fn rank_all(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, gallery_labels: &[u32], k: usize) -> Vec<QueryResult> {
     let d = gallery.dim();
     let n = gallery.len();
     let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
@@ -76,27 +133,98 @@ pub fn score(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, g
         *counts.entry(l).or_default() += 1;
     }
     // 64 queries at a time keeps the distance block small
-    let per_query: Vec<(f64, f64)> = queries
+    queries
         .par_chunks(64 * d)
         .zip(query_labels.par_chunks(64))
         .flat_map_iter(|(qb, labels)| {
             let dist = gallery.distances_batch(qb).expect("queries of gallery dimension");
             let counts = &counts;
-            labels.iter().enumerate().map(move |(qi, &label)| {
-                let row = &dist[qi * n..(qi + 1) * n];
-                let mut order: Vec<usize> = (0..n).collect();
-                order.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
-                let rel: Vec<bool> = order.iter().map(|&i| gallery_labels[i] == label).collect();
-                let total = counts.get(&label).copied().unwrap_or(0);
-                (ap_at_k(&rel, k, total), average_precision(&rel, total))
-            }).collect::<Vec<_>>()
+            labels
+                .iter()
+                .enumerate()
+                .map(move |(qi, &label)| {
+                    let row = &dist[qi * n..(qi + 1) * n];
+                    let mut order: Vec<usize> = (0..n).collect();
+                    order.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
+                    let rel: Vec<bool> = order.iter().map(|&i| gallery_labels[i] == label).collect();
+                    let total = counts.get(&label).copied().unwrap_or(0);
+                    let first = order.first().copied();
+                    let nearest = first.map_or(f32::INFINITY, |i| row[i]);
+                    let other = first.and_then(|f| order.iter().find(|&&i| gallery_labels[i] != gallery_labels[f]));
+                    QueryResult {
+                        ap_k: ap_at_k(&rel, k, total),
+                        ap_k_ref: ap_at_k_ref(&rel, k, n),
+                        hit_1: rel.first() == Some(&true),
+                        ap: average_precision(&rel, total),
+                        nearest,
+                        margin: other.map_or(f32::INFINITY, |&i| row[i] - nearest),
+                    }
+                })
+                .collect::<Vec<_>>()
         })
-        .collect();
-    let m = per_query.len().max(1) as f64;
+        .collect()
+}
+
+fn mean_scores(results: &[QueryResult]) -> Scores {
+    let m = results.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&QueryResult) -> f64| results.iter().map(f).sum::<f64>() / m;
     Scores {
-        map_at_k: per_query.iter().map(|p| p.0).sum::<f64>() / m,
-        map: per_query.iter().map(|p| p.1).sum::<f64>() / m,
+        map_at_k: mean(&|r| r.ap_k),
+        map_at_k_ref: mean(&|r| r.ap_k_ref),
+        recall_at_1: mean(&|r| if r.hit_1 { 1.0 } else { 0.0 }),
+        map: mean(&|r| r.ap),
     }
+}
+
+/// Scores from query and gallery embeddings and labels.
+pub fn score(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, gallery_labels: &[u32], k: usize) -> Scores {
+    mean_scores(&rank_all(queries, query_labels, gallery, gallery_labels, k))
+}
+
+/// AUROC of `known` scoring above `unknown` (ties count half), by ranks:
+/// the Mann-Whitney U statistic over the product of the class sizes.
+pub fn auroc(known: &[f32], unknown: &[f32]) -> f64 {
+    if known.is_empty() || unknown.is_empty() {
+        return f64::NAN;
+    }
+    let mut all: Vec<(f32, bool)> = known.iter().map(|&s| (s, true)).chain(unknown.iter().map(|&s| (s, false))).collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Mid-ranks (1-based) over runs of equal scores.
+    let mut rank_sum_known = 0.0f64;
+    let mut i = 0;
+    while i < all.len() {
+        let j = (i..all.len()).find(|&j| all[j].0 != all[i].0).unwrap_or(all.len());
+        let mid = (i + 1 + j) as f64 / 2.0;
+        rank_sum_known += mid * all[i..j].iter().filter(|x| x.1).count() as f64;
+        i = j;
+    }
+    let (nk, nu) = (known.len() as f64, unknown.len() as f64);
+    (rank_sum_known - nk * (nk + 1.0) / 2.0) / (nk * nu)
+}
+
+/// The share of `unknown` accepted (score >= threshold) at the highest
+/// threshold that accepts at least 95% of `known` (scores: higher = more known).
+pub fn fpr_at_95_tpr(known: &[f32], unknown: &[f32]) -> f64 {
+    if known.is_empty() || unknown.is_empty() {
+        return f64::NAN;
+    }
+    let mut k = known.to_vec();
+    k.sort_by(|a, b| b.total_cmp(a));
+    let needed = ((0.95 * k.len() as f64).ceil() as usize).clamp(1, k.len());
+    let threshold = k[needed - 1];
+    unknown.iter().filter(|&&u| u >= threshold).count() as f64 / unknown.len() as f64
+}
+
+fn rejection(known: &[f32], unknown: &[f32]) -> Rejection {
+    Rejection { auroc: auroc(known, unknown), fpr_at_95_tpr: fpr_at_95_tpr(known, unknown) }
+}
+
+/// Open-set results from the rankings of known and unknown queries.
+fn open_set(known: &[QueryResult], unknown: &[QueryResult]) -> OpenSet {
+    // Higher = more likely known: minus the distance; the margin as it is.
+    let (kd, ud): (Vec<f32>, Vec<f32>) = (known.iter().map(|r| -r.nearest).collect(), unknown.iter().map(|r| -r.nearest).collect());
+    let (km, um): (Vec<f32>, Vec<f32>) = (known.iter().map(|r| r.margin).collect(), unknown.iter().map(|r| r.margin).collect());
+    OpenSet { known_queries: known.len(), unknown_queries: unknown.len(), nearest_distance: rejection(&kd, &ud), margin: rejection(&km, &um) }
 }
 
 /// Embeds every sample of a split on `keys`; rows in sample order.
@@ -124,21 +252,42 @@ pub fn embed_split(
         .collect()
 }
 
-/// Runs the protocol for every configuration the bundles serve.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error("--unknown-objects {unknown} leaves no object in the gallery: the dataset has {objects}")]
+    TooManyUnknown { unknown: usize, objects: usize },
+    #[error(transparent)]
+    Split(#[from] crate::split::SplitError),
+    #[error(transparent)]
+    Gallery(#[from] GalleryError),
+}
+
+/// Every configuration's scores, and open-set results when objects were held out.
+#[derive(Debug, Clone)]
+pub struct EvalReport {
+    pub scores: BTreeMap<Configuration, Scores>,
+    pub open_set: BTreeMap<Configuration, OpenSet>,
+    /// The objects left out of the gallery (the last `unknown_objects` by id).
+    pub unknown_objects: Vec<String>,
+}
+
+/// Runs the protocol for every configuration the bundles serve, with the last
+/// `unknown_objects` objects (by id) left out of the gallery as unknowns.
 pub fn evaluate(
     bundles: &BundleSet,
     data_dir: &Path,
     gallery_split: &str,
     query_split: &str,
     k: usize,
+    unknown_objects: usize,
     progress: &(dyn Fn(&str, usize, usize) + Sync),
-) -> Result<BTreeMap<Configuration, Scores>, GalleryError> {
+) -> Result<EvalReport, EvalError> {
     let configs = bundles.configurations();
     let mut q_keys: Vec<SideKey> = Vec::new();
     let mut g_keys: Vec<SideKey> = Vec::new();
     let mut pairs = Vec::new();
     for &c in &configs {
-        let (q, r) = side_keys(bundles, c).map_err(crate::retrieval::pipeline::PipelineError::from)?;
+        let (q, r) = side_keys(bundles, c).map_err(|e| GalleryError::from(crate::retrieval::pipeline::PipelineError::from(e)))?;
         for (key, list) in [(&q, &mut q_keys), (&r, &mut g_keys)] {
             if !list.contains(key) {
                 list.push(key.clone());
@@ -146,22 +295,42 @@ pub fn evaluate(
         }
         pairs.push((c, q, r));
     }
-    let gs = DatasetSplit::open(data_dir, gallery_split)?;
+    let mut gs = DatasetSplit::open(data_dir, gallery_split)?;
     let qs = DatasetSplit::open(data_dir, query_split)?;
+    let unknown = held_out(&gs, &qs, unknown_objects)?;
+    gs.samples.retain(|s| !unknown.contains(&s.object_id));
     let g_emb = embed_split(bundles, &gs, &g_keys, &|d, t| progress(gallery_split, d, t))?;
     let q_emb = embed_split(bundles, &qs, &q_keys, &|d, t| progress(query_split, d, t))?;
     let g_labels: Vec<u32> = gs.samples.iter().map(|s| s.label).collect();
     let q_labels: Vec<u32> = qs.samples.iter().map(|s| s.label).collect();
-    let mut out = BTreeMap::new();
+    let is_unknown: Vec<bool> = qs.samples.iter().map(|s| unknown.contains(&s.object_id)).collect();
+    let mut report = EvalReport { scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: unknown.iter().cloned().collect() };
     for (c, q, r) in pairs {
         let gi = g_keys.iter().position(|k| *k == r).expect("key listed above");
         let qi = q_keys.iter().position(|k| *k == q).expect("key listed above");
         let dim = g_emb.first().map_or(0, |e| e[gi].len());
-        let gm = EmbeddingMatrix::from_rows(dim, g_emb.iter().flat_map(|e| e[gi].iter().copied()).collect())?;
+        let gm = EmbeddingMatrix::from_rows(dim, g_emb.iter().flat_map(|e| e[gi].iter().copied()).collect()).map_err(GalleryError::from)?;
         let qm: Vec<f32> = q_emb.iter().flat_map(|e| e[qi].iter().copied()).collect();
-        out.insert(c, score(&qm, &q_labels, &gm, &g_labels, k));
+        let results = rank_all(&qm, &q_labels, &gm, &g_labels, k);
+        let (known, unknown): (Vec<QueryResult>, Vec<QueryResult>) = {
+            let (a, b): (Vec<_>, Vec<_>) = results.iter().zip(&is_unknown).partition(|(_, &u)| !u);
+            (a.into_iter().map(|(r, _)| *r).collect(), b.into_iter().map(|(r, _)| *r).collect())
+        };
+        report.scores.insert(c, mean_scores(&known));
+        if !unknown.is_empty() {
+            report.open_set.insert(c, open_set(&known, &unknown));
+        }
     }
-    Ok(out)
+    Ok(report)
+}
+
+/// The last `count` object ids (sorted) of the two splits together.
+fn held_out(gallery: &DatasetSplit, queries: &DatasetSplit, count: usize) -> Result<std::collections::BTreeSet<String>, EvalError> {
+    let ids: std::collections::BTreeSet<&String> = gallery.samples.iter().chain(&queries.samples).map(|s| &s.object_id).collect();
+    if count >= ids.len() && count > 0 {
+        return Err(EvalError::TooManyUnknown { unknown: count, objects: ids.len() });
+    }
+    Ok(ids.into_iter().rev().take(count).cloned().collect())
 }
 
 #[cfg(test)]
@@ -181,5 +350,62 @@ mod tests {
         assert_eq!(average_precision(&[false; 3], 0), 0.0);
         // only the top k count
         assert_eq!(ap_at_k(&[false, false, false, false, false, true], 5, 1), 0.0);
+        // One enrolled sample at rank 1: the paper's normaliser gives 1, the reference's 1/5.
+        let one = [true, false, false, false, false, false];
+        assert_eq!(ap_at_k(&one, 5, 1), 1.0);
+        assert!((ap_at_k_ref(&one, 5, 100) - 0.2).abs() < 1e-12);
+        assert!((ap_at_k_ref(&one, 5, 2) - 0.5).abs() < 1e-12, "a gallery smaller than k normalises by its size");
+        assert_eq!(ap_at_k_ref(&one, 5, 0), 0.0);
+    }
+
+    /// Naive AUROC: every (known, unknown) pair, ties half.
+    fn auroc_pairs(known: &[f32], unknown: &[f32]) -> f64 {
+        let mut s = 0.0;
+        for &k in known {
+            for &u in unknown {
+                s += if k > u { 1.0 } else if k == u { 0.5 } else { 0.0 };
+            }
+        }
+        s / (known.len() * unknown.len()) as f64
+    }
+
+    #[test]
+    fn auroc_by_ranks_matches_the_pairwise_count() {
+        let mut rng = crate::dataset::rng::Rng::new(11);
+        for trial in 0..20 {
+            // Coarse values so that ties occur.
+            let known: Vec<f32> = (0..30 + trial).map(|_| (rng.range(0.0, 10.0) + 2.0).round()).collect();
+            let unknown: Vec<f32> = (0..17).map(|_| rng.range(0.0, 10.0).round()).collect();
+            assert!((auroc(&known, &unknown) - auroc_pairs(&known, &unknown)).abs() < 1e-12, "trial {trial}");
+        }
+        assert_eq!(auroc(&[2.0, 3.0], &[0.0, 1.0]), 1.0);
+        assert_eq!(auroc(&[0.0], &[1.0]), 0.0);
+        assert!(auroc(&[], &[1.0]).is_nan());
+    }
+
+    #[test]
+    fn fpr_at_95_tpr_on_a_hand_worked_case() {
+        // 20 known scores 1..=20: accepting 95% (19) puts the threshold at 2.
+        let known: Vec<f32> = (1..=20).map(|x| x as f32).collect();
+        assert_eq!(fpr_at_95_tpr(&known, &[0.0, 1.0, 1.5, 2.0, 3.0]), 2.0 / 5.0);
+        assert_eq!(fpr_at_95_tpr(&known, &[-1.0]), 0.0);
+        // Naive check: the threshold accepts >= 95% of known, one step higher would not.
+        let t = 2.0f32;
+        assert!(known.iter().filter(|&&k| k >= t).count() as f64 >= 0.95 * 20.0);
+        assert!((known.iter().filter(|&&k| k > t).count() as f64) < 0.95 * 20.0);
+    }
+
+    #[test]
+    fn rankings_give_recall_at_1_and_the_margin_to_another_object() {
+        let gallery = EmbeddingMatrix::from_rows(1, vec![0.0, 1.0, 5.0]).unwrap();
+        let labels = [0, 0, 1];
+        let r = rank_all(&[0.2, 4.0], &[0, 0], &gallery, &labels, 5);
+        assert!(r[0].hit_1 && !r[1].hit_1);
+        // Euclidean distances: 0.2 to the nearest, 4.8 to the other object's item.
+        assert!((r[0].nearest - 0.2).abs() < 1e-5 && (r[0].margin - 4.6).abs() < 1e-4, "{:?}", r[0]);
+        // Both relevant items lead a 3-item gallery: 2/min(5, 3) under the reference normaliser.
+        assert!((r[0].ap_k - 1.0).abs() < 1e-12 && (r[0].ap_k_ref - 2.0 / 3.0).abs() < 1e-12);
+        let s = mean_scores(&r);
+        assert_eq!(s.recall_at_1, 0.5);
     }
 }

@@ -85,3 +85,19 @@ def test_stable_order_equals_stable_argsort_with_ties():
     d[1] = rng.random(300, dtype=np.float32)
     d = torch.from_numpy(d)
     assert torch.equal(stable_order(d), torch.argsort(d, dim=1, stable=True))
+
+
+def test_per_query_results_on_a_hand_worked_gallery():
+    from vatcmr.metrics import per_query_results
+    g = np.array([[0.0], [1.0], [5.0]])
+    r = per_query_results(np.array([[0.2], [4.0]]), [0, 0], g, [0, 0, 1], k=5)
+    assert r["hit_1"].tolist() == [1.0, 0.0]
+    assert abs(r["nearest"][0] - 0.2) < 1e-12 and abs(r["margin"][0] - 4.6) < 1e-12
+    assert abs(r["ap_k"][0] - 1.0) < 1e-12 and abs(r["ap_k_ref"][0] - 2.0 / 3.0) < 1e-12
+
+
+def test_auroc_and_fpr_at_95_tpr():
+    from vatcmr.metrics import auroc, fpr_at_95_tpr
+    assert auroc([2, 3], [0, 1]) == 1.0 and auroc([0], [1]) == 0.0 and auroc([1, 1], [1]) == 0.5
+    known = np.arange(1, 21, dtype=float)
+    assert fpr_at_95_tpr(known, [0, 1, 1.5, 2, 3]) == 2 / 5

@@ -84,3 +84,47 @@ def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full:
         denom = torch.clamp(torch.minimum(R, torch.tensor(float(k))), min=1)
         ap_k.append(torch.where(R > 0, (preck * relk).sum(1) / denom, torch.zeros_like(R)))
     return torch.cat(ap_k).numpy(), (torch.cat(ap_full).numpy() if full else None)
+
+
+@torch.no_grad()
+def per_query_results(query, query_labels, gallery, gallery_labels, k: int = 5):
+    """Per query (float64 arrays [Nq]): AP@k (paper normaliser min(k, R)), AP@k
+    with the reference normaliser min(k, |G|), hit at rank 1, full-ranking AP,
+    the nearest Euclidean distance, and the margin from it to the nearest item
+    of another object (inf when the gallery holds one object)."""
+    q = np.asarray(query, dtype=np.float64)
+    g = np.asarray(gallery, dtype=np.float64)
+    ql, gl = np.asarray(query_labels), np.asarray(gallery_labels)
+    d = np.sqrt(np.maximum(((q[:, None, :] - g[None, :, :]) ** 2).sum(-1), 0.0))
+    order = np.argsort(d, axis=1, kind="stable")
+    rel = gl[order] == ql[:, None]
+    R = np.array([(gl == lab).sum() for lab in ql], dtype=np.float64)
+    prec = np.cumsum(rel, axis=1) / np.arange(1, len(g) + 1)
+    top = (prec * rel)[:, :k].sum(1)
+    ap_k = np.where(R > 0, top / np.maximum(np.minimum(R, k), 1), 0.0)
+    ap_k_ref = top / max(min(k, len(g)), 1)
+    ap = np.where(R > 0, (prec * rel).sum(1) / np.maximum(R, 1), 0.0)
+    rows = np.arange(len(q))
+    nearest = d[rows, order[:, 0]]
+    first_label = gl[order[:, 0]]
+    other = np.where(gl[None, :] != first_label[:, None], d, np.inf).min(1)
+    return {"ap_k": ap_k, "ap_k_ref": ap_k_ref, "hit_1": rel[:, 0].astype(np.float64), "ap": ap,
+            "nearest": nearest, "margin": other - nearest}
+
+
+def auroc(known, unknown) -> float:
+    """P(known score > unknown score) + P(tie)/2, over all pairs (higher = more known)."""
+    k, u = np.asarray(known, np.float64)[:, None], np.asarray(unknown, np.float64)[None, :]
+    if k.size == 0 or u.size == 0:
+        return float("nan")
+    return float(((k > u).sum() + 0.5 * (k == u).sum()) / (k.size * u.size))
+
+
+def fpr_at_95_tpr(known, unknown) -> float:
+    """Share of unknown scores >= the highest threshold accepting >= 95% of known."""
+    k = np.sort(np.asarray(known, np.float64))[::-1]
+    u = np.asarray(unknown, np.float64)
+    if k.size == 0 or u.size == 0:
+        return float("nan")
+    t = k[min(max(int(np.ceil(0.95 * k.size)), 1), k.size) - 1]
+    return float((u >= t).mean())

@@ -1,7 +1,8 @@
 """Evaluates exported bundles with onnxruntime, independently of the Rust core.
 
 The paper's protocol: test-split queries against the train split as the
-gallery, MAP@5 and full-ranking mAP (vatcmr.metrics) for every configuration
+gallery, MAP@5 (both normalisers), Recall@1 and full-ranking mAP
+(vatcmr.metrics), and with --unknown-objects the open set, for every configuration
 the bundles serve, from the bundle files alone (bundle.json + ONNX) and the
 dataset's PNG/WAV files, preprocessed as the bundle contract says
 (vatcmr.data). The Rust `vat-cmr eval` must agree with it within 0.005.
@@ -17,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from vatcmr.data import load_image, prepare_audio, read_samples, read_wav, sample_paths
-from vatcmr.metrics import retrieval_map
+from vatcmr.metrics import auroc, fpr_at_95_tpr, per_query_results, retrieval_map
 
 ORDER = ("vision", "touch", "audio")
 
@@ -68,11 +69,26 @@ class Bundle:
         return np.concatenate([self.run(self.projector, x[None]) for x in f])
 
 
-def evaluate(data_dir, models_dir, k=5):
+def open_set(known, unknown):
+    """AUROC and FPR at 95% TPR for both rejection scores (minus the nearest distance, the margin)."""
+    out = {}
+    for name, key, sign in (("nearest_distance", "nearest", -1.0), ("margin", "margin", 1.0)):
+        ks, us = sign * known[key], sign * unknown[key]
+        out[name] = {"auroc": auroc(ks, us), "fpr_at_95_tpr": fpr_at_95_tpr(ks, us)}
+    return out
+
+
+def evaluate(data_dir, models_dir, k=5, unknown_objects=0):
+    """Per configuration: MAP@k (both normalisers), Recall@1, mAP; with
+    `unknown_objects` U > 0 the last U objects by id are left out of the gallery,
+    the scores are over the other objects' queries, and "open_set" holds AUROC
+    and FPR at 95% TPR of telling their queries from the unknown objects'."""
     data_dir, models_dir = Path(data_dir), Path(models_dir)
     samples = read_samples(data_dir)
-    train = [s for s in samples if s.split == "train"]
+    held_out = set(sorted({s.obj for s in samples})[::-1][:unknown_objects]) if unknown_objects else set()
+    train = [s for s in samples if s.split == "train" and s.obj not in held_out]
     test = [s for s in samples if s.split == "test"]
+    unknown_mask = np.array([s.obj in held_out for s in test])
     dirs = [models_dir] if (models_dir / "bundle.json").is_file() else sorted(p for p in models_dir.iterdir() if (p / "bundle.json").is_file())
     out = {}
     for d in dirs:
@@ -84,8 +100,15 @@ def evaluate(data_dir, models_dir, k=5):
             q, r = c.split("->")
             if c in out:
                 continue  # served by an earlier bundle in name order, as in Rust
-            m5, m = retrieval_map(b.embed(ft, q), [s.label for s in test], b.embed(fg, r), [s.label for s in train], k=k, full=True)
-            out[c] = {f"map_at_{k}": float(m5), "map": float(m)}
+            qe, ge = b.embed(ft, q), b.embed(fg, r)
+            ql, gl = np.array([s.label for s in test]), np.array([s.label for s in train])
+            m5, m = retrieval_map(qe[~unknown_mask], ql[~unknown_mask], ge, gl, k=k, full=True)
+            res = per_query_results(qe, ql, ge, gl, k=k)
+            known = {n: v[~unknown_mask] for n, v in res.items()}
+            out[c] = {f"map_at_{k}": float(m5), f"map_at_{k}_ref": float(known["ap_k_ref"].mean()),
+                      "recall_at_1": float(known["hit_1"].mean()), "map": float(m)}
+            if held_out:
+                out[c]["open_set"] = open_set(known, {n: v[unknown_mask] for n, v in res.items()})
     return out
 
 
@@ -94,9 +117,10 @@ def main(argv=None):
     p.add_argument("--data", required=True)
     p.add_argument("--models", required=True)
     p.add_argument("--k", type=int, default=5)
+    p.add_argument("--unknown-objects", type=int, default=0)
     p.add_argument("--out", required=True)
     a = p.parse_args(argv)
-    res = evaluate(a.data, a.models, a.k)
+    res = evaluate(a.data, a.models, a.k, a.unknown_objects)
     Path(a.out).write_text(json.dumps(res, indent=2, sort_keys=True))
     for c, v in sorted(res.items()):
         print(f"{c:<24} MAP@{a.k} {v[f'map_at_{a.k}']:.4f}  mAP {v['map']:.4f}")

@@ -1,6 +1,8 @@
 //! `vat-cmr eval`: the paper's protocol (test queries, train gallery) for
 //! every configuration the bundles serve, computed in Rust from tract
-//! embeddings; prints a table and writes JSON keyed by configuration name.
+//! embeddings, on any catalogue (labels from the manifest); with
+//! `--unknown-objects U` also the open set (the last U objects by id held out
+//! as unknowns). Prints a table and writes JSON keyed by configuration name.
 
 use std::path::PathBuf;
 
@@ -27,6 +29,10 @@ pub struct EvalArgs {
     /// Split the queries come from.
     #[arg(long, default_value = "test")]
     query_split: String,
+    /// Leave the last U objects (sorted by id) out of the gallery and score
+    /// their queries as unknown objects (AUROC, FPR at 95% TPR).
+    #[arg(long, default_value_t = 0)]
+    unknown_objects: usize,
     /// Write JSON results here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -35,19 +41,43 @@ pub struct EvalArgs {
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.k > 0, "--k must be positive");
     let bundles = BundleSet::load(&a.models).with_context(|| format!("loading bundles from {}", a.models.display()))?;
-    let scores = evaluate(&bundles, &a.data, &a.gallery_split, &a.query_split, a.k, &|split, done, total| {
+    let report = evaluate(&bundles, &a.data, &a.gallery_split, &a.query_split, a.k, a.unknown_objects, &|split, done, total| {
         eprint!("\rencoding {split}: {done}/{total}   ");
         if done == total {
             eprintln!();
         }
     })
     .with_context(|| format!("evaluating on {}", a.data.display()))?;
-    let key = format!("map_at_{}", a.k);
+    let k = a.k;
     let mut json = serde_json::Map::new();
-    println!("{:<24} {:>9} {:>9}", "configuration", format!("MAP@{}", a.k), "mAP");
-    for (c, s) in &scores {
-        println!("{:<24} {:>9.4} {:>9.4}", c.name(), s.map_at_k, s.map);
-        json.insert(c.name(), serde_json::json!({ key.clone(): s.map_at_k, "map": s.map }));
+    println!("{:<24} {:>9} {:>9} {:>9} {:>9}", "configuration", format!("MAP@{k}"), format!("ref@{k}"), "R@1", "mAP");
+    for (c, s) in &report.scores {
+        println!("{:<24} {:>9.4} {:>9.4} {:>9.4} {:>9.4}", c.name(), s.map_at_k, s.map_at_k_ref, s.recall_at_1, s.map);
+        let mut entry = serde_json::json!({
+            format!("map_at_{k}"): s.map_at_k,
+            format!("map_at_{k}_ref"): s.map_at_k_ref,
+            "recall_at_1": s.recall_at_1,
+            "map": s.map,
+        });
+        if let Some(o) = report.open_set.get(c) {
+            entry["open_set"] = serde_json::json!({
+                "auroc": o.nearest_distance.auroc,
+                "fpr_at_95_tpr": o.nearest_distance.fpr_at_95_tpr,
+                "score": "nearest_distance",
+                "margin": { "auroc": o.margin.auroc, "fpr_at_95_tpr": o.margin.fpr_at_95_tpr },
+                "known_queries": o.known_queries,
+                "unknown_queries": o.unknown_queries,
+            });
+        }
+        json.insert(c.name(), entry);
+    }
+    if !report.open_set.is_empty() {
+        println!("unknown objects ({}): {}", report.unknown_objects.len(), report.unknown_objects.join(", "));
+        println!("{:<24} {:>14} {:>14} {:>14} {:>14}", "configuration", "AUROC (dist)", "FPR95 (dist)", "AUROC (margin)", "FPR95 (margin)");
+        for (c, o) in &report.open_set {
+            let (d, m) = (o.nearest_distance, o.margin);
+            println!("{:<24} {:>14.4} {:>14.4} {:>14.4} {:>14.4}", c.name(), d.auroc, d.fpr_at_95_tpr, m.auroc, m.fpr_at_95_tpr);
+        }
     }
     if let Some(out) = a.out {
         let text = serde_json::to_string_pretty(&serde_json::Value::Object(json))?;
