@@ -139,17 +139,17 @@ fn wood_impacts_decay_faster_than_glass() {
     assert!(tw < 0.5 * tg, "wood decays in {tw} s, glass in {tg} s");
 }
 
-#[test]
-fn deeper_gel_press_gives_a_larger_contact_area() {
-    // On a flat face the whole pad is in contact at any depth; elsewhere the
-    // contact patch must grow with depth.
+/// Presses each object three times at 0.5, 1.2 and 2 mm: on a flat face the
+/// whole pad is in contact at any depth; elsewhere the contact patch must grow
+/// with depth. Returns how many presses had a partial patch.
+fn assert_contact_area_grows_with_depth(objects: &[Object]) -> usize {
     let mut unsaturated = 0;
-    for object in dataset::catalogue() {
+    for object in objects {
         for seed in 0..3 {
-            let mut params = SampleParams::draw(&object, &Default::default(), &mut Rng::new(seed));
+            let mut params = SampleParams::draw(object, &Default::default(), &mut Rng::new(seed));
             let mut area = |depth_mm: f32| {
                 params.gel_depth_mm = depth_mm;
-                dataset::touch::indentation(&object, &params, 64).iter().filter(|&&d| d > 1e-6).count()
+                dataset::touch::indentation(object, &params, 64).iter().filter(|&&d| d > 1e-6).count()
             };
             let (shallow, mid, deep) = (area(0.5), area(1.2), area(2.0));
             assert!(shallow <= mid && mid <= deep, "{}: contact area {shallow} / {mid} / {deep} px", object.id);
@@ -159,6 +159,12 @@ fn deeper_gel_press_gives_a_larger_contact_area() {
             }
         }
     }
+    unsaturated
+}
+
+#[test]
+fn deeper_gel_press_gives_a_larger_contact_area() {
+    let unsaturated = assert_contact_area_grows_with_depth(&dataset::catalogue());
     assert!(unsaturated >= 20, "only {unsaturated} presses had a partial contact patch");
 }
 
@@ -404,23 +410,8 @@ fn procedural_objects_keep_the_physics_of_materials_contact_and_size() {
         assert!(spectrum::decay_time(&steel, 44_100) > 2.0 * spectrum::decay_time(&plastic, 44_100), "object {i}");
     }
     // Contact area grows with pressing depth.
-    let mut unsaturated = 0;
-    for i in 0..20 {
-        let object = procedural::object(0, i);
-        for seed in 0..3 {
-            let mut params = SampleParams::draw(&object, &Default::default(), &mut Rng::new(seed));
-            let mut area = |depth_mm: f32| {
-                params.gel_depth_mm = depth_mm;
-                dataset::touch::indentation(&object, &params, 64).iter().filter(|&&d| d > 1e-6).count()
-            };
-            let (shallow, mid, deep) = (area(0.5), area(1.2), area(2.0));
-            assert!(shallow <= mid && mid <= deep, "{}: contact area {shallow} / {mid} / {deep} px", object.id);
-            if shallow < 64 * 64 {
-                unsaturated += 1;
-                assert!(deep > shallow, "{}", object.id);
-            }
-        }
-    }
+    let drawn: Vec<Object> = (0..20).map(|i| procedural::object(0, i)).collect();
+    let unsaturated = assert_contact_area_grows_with_depth(&drawn);
     assert!(unsaturated >= 20, "only {unsaturated} presses had a partial contact patch");
     // Size against pitch: of a pair differing only in size, the larger rings lower, by about the square of the scale.
     let mut pairs = 0;
