@@ -544,3 +544,23 @@ fn preview_shows_any_catalogue_from_a_position_or_an_id() {
         assert!(!result.status.success() && stderr(&result).contains(message), "{extra:?}: {}", stderr(&result));
     }
 }
+
+#[test]
+fn procedural_objects_with_equal_parameters_are_indistinguishable() {
+    let spec = procedural::spec(0, 5);
+    let mut twin = spec.clone();
+    twin.index = 77;
+    let (a, b) = (procedural::from_spec(spec), procedural::from_spec(twin));
+    assert_ne!(a.id, b.id);
+    let opts = RenderOptions { image_size: 48, duration_s: 0.3, ..Default::default() };
+    let params = SampleParams::draw(&a, &opts.variation, &mut Rng::new(3));
+    let (sa, sb) = (dataset::render_with(&a, &params, &opts, &mut Rng::new(4)), dataset::render_with(&b, &params, &opts, &mut Rng::new(4)));
+    assert!(sa.vision == sb.vision && sa.touch == sb.touch && sa.audio == sb.audio, "identity leaked from the id or index");
+    // The paper catalogue's objects are keyed by id (generator 1.1.0): the same
+    // geometry under another id feels and sounds different.
+    let mug = &dataset::catalogue()[0];
+    let renamed = Object::keyed("another_mug", 0, mug.shape_name, mug.material, mug.shape.clone(), mug.colour);
+    let params = SampleParams::draw(mug, &opts.variation, &mut Rng::new(3));
+    let (sa, sb) = (dataset::render_with(mug, &params, &opts, &mut Rng::new(4)), dataset::render_with(&renamed, &params, &opts, &mut Rng::new(4)));
+    assert!(sa.touch != sb.touch && sa.audio != sb.audio);
+}
