@@ -12,7 +12,6 @@ use super::procedural::{ObjectSpec, PROCEDURAL_VERSION};
 use super::{render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
 use rayon::prelude::*;
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -209,7 +208,7 @@ fn write_all(opts: &GenerateOptions, objects: &[Object], root: &Path, progress: 
     csv.into_inner().map_err(|e| DatasetError::Io { path: csv_path.clone(), source: e.into_error() })?.sync_all().map_err(io_err(&csv_path))?;
     let manifest = serde_json::to_vec_pretty(&Manifest::new(opts, objects)).expect("manifest serialises");
     write_file(&root.join("manifest.json"), &manifest)?;
-    Ok(GenerateSummary { out: root.to_path_buf(), samples: keys.len(), manifest_sha256: hex(&Sha256::digest(&manifest)) })
+    Ok(GenerateSummary { out: root.to_path_buf(), samples: keys.len(), manifest_sha256: crate::hash::sha256_hex(&manifest) })
 }
 
 pub const CSV_HEADER: &str = "split,object,label,index,camera_x,camera_y,camera_z,light_x,light_y,light_z,\
@@ -262,12 +261,6 @@ pub fn encode_wav(samples: &[f32], sample_rate_hz: u32) -> Vec<u8> {
     cursor.into_inner()
 }
 
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().fold(String::new(), |mut s, b| {
-        write!(s, "{b:02x}").expect("string write");
-        s
-    })
-}
 
 #[derive(Serialize)]
 struct Manifest<'a> {

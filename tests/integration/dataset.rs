@@ -3,7 +3,6 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use vat_cmr::dataset::{self, audio::spectrum, material::Material, procedural, rng::Rng, shape::build, Catalogue, Conditions, GenerateOptions, Object, RenderOptions, SampleParams, Split};
 
 fn small(seed: u64) -> GenerateOptions {
@@ -215,7 +214,7 @@ fn objects_of_the_same_material_differ_in_vision_and_touch() {
 }
 
 fn cli(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_vat-cmr")).args(args).output().unwrap()
+    crate::util::vat_cmr().args(args).output().unwrap()
 }
 
 fn stderr(out: &std::process::Output) -> String {
@@ -302,9 +301,9 @@ fn tree_digest(root: &Path) -> String {
     use sha2::{Digest, Sha256};
     let mut h = Sha256::new();
     for (name, bytes) in tree(root) {
-        h.update(format!("{name}\0{}\n", dataset::writer::hex(&Sha256::digest(&bytes))));
+        h.update(format!("{name}\0{}\n", vat_cmr::hash::hex(&Sha256::digest(&bytes))));
     }
-    dataset::writer::hex(&h.finalize())
+    vat_cmr::hash::hex(&h.finalize())
 }
 
 fn procedural(object_seed: u64, objects: usize, per_object: (usize, usize, usize)) -> GenerateOptions {
