@@ -54,3 +54,13 @@ def test_missing_files_are_typed_errors(tmp_path):
     (tmp_path / "samples.csv").write_text("split,object\ntrain,x\n")
     with pytest.raises(D.DatasetError):
         D.read_samples(tmp_path)
+
+
+def test_labels_are_checked_against_the_manifests_objects(tmp_path):
+    # A procedural catalogue has as many objects as it was asked for.
+    root = make_fake_dataset(tmp_path / "d", n=(1, 0, 1), size=16, duration=0.05, n_objects=25)
+    assert max(s.label for s in D.read_samples(root)) == 24
+    csv_path = root / "samples.csv"
+    csv_path.write_text(csv_path.read_text().replace("\ntest,obj24,24,", "\ntest,obj24,25,"))
+    with pytest.raises(D.DatasetError, match="label 25 out of range for the manifest's 25 objects"):
+        D.read_samples(root)

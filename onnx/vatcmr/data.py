@@ -47,10 +47,23 @@ class Sample:
     index: int
 
 
+def object_count(data_dir) -> int:
+    """How many objects the dataset's manifest lists (20 for the paper catalogue)."""
+    p = Path(data_dir) / "manifest.json"
+    if not p.is_file():
+        raise DatasetError(f"{p} not found")
+    try:
+        return len(json.loads(p.read_text())["objects"])
+    except (ValueError, KeyError, TypeError) as e:
+        raise DatasetError(f"{p}: no objects list ({e})") from e
+
+
 def read_samples(data_dir) -> list:
+    """The rows of samples.csv; labels are positions in the manifest's objects."""
     p = Path(data_dir) / "samples.csv"
     if not p.is_file():
         raise DatasetError(f"{p} not found")
+    objects = object_count(data_dir)
     out = []
     with open(p, newline="") as f:
         reader = csv.DictReader(f)
@@ -61,8 +74,8 @@ def read_samples(data_dir) -> list:
             if row["split"] not in SPLITS:
                 raise DatasetError(f"{p}: unknown split {row['split']!r}")
             lab = int(row["label"])
-            if not 0 <= lab < 20:
-                raise DatasetError(f"{p}: label {lab} out of range")
+            if not 0 <= lab < objects:
+                raise DatasetError(f"{p}: label {lab} out of range for the manifest's {objects} objects")
             out.append(Sample(row["split"], row["object"], lab, int(row["index"])))
     return out
 
