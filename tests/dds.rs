@@ -493,13 +493,147 @@ fn cyclone_dds_peer() {
     assert_eq!((r6["matches"][0].as_str(), &r6["sample_bytes"][0]), (Some("glass_bottle"), &serde_json::json!([0, 128 * 128 * 3, 0])), "{r6}");
 }
 
+/// The ROS 2 environment `scripts/setup_ros2.sh` writes (rclpy on Fast DDS
+/// from the ros-jazzy-* wheels, vat_cmr_msgs built from msg/):
+/// `VAT_CMR_ROS2_ENV`, or `$VAT_CMR_CACHE/ros2-jazzy/env.sh`.
+fn ros2_env() -> Option<PathBuf> {
+    let env = std::env::var_os("VAT_CMR_ROS2_ENV").map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join("ros2-jazzy/env.sh"));
+    if env.is_file() {
+        return Some(env);
+    }
+    assert!(std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(), "the ROS 2 environment {} is missing; create it with scripts/setup_ros2.sh", env.display());
+    None
+}
+
+/// Writes `img` as raw rgb8 into `dir/name` and returns its spec.json entry.
+fn raw_image(dir: &Path, name: &str, img: &Image) -> serde_json::Value {
+    assert_eq!((img.encoding.as_str(), img.step), ("rgb8", img.width * 3));
+    std::fs::write(dir.join(name), &img.data).unwrap();
+    serde_json::json!({ "file": name, "width": img.width, "height": img.height })
+}
+
+/// A real ROS 2 user: rclpy on Fast DDS (`tests/fixtures/rclpy_peer.py`,
+/// in this namespace) sees the node in the graph, lists/gets/sets its
+/// parameters (and is refused a bad value), publishes the simulated camera,
+/// tactile sensor and an audio clip of steel_pan and gets `~/retrieval`
+/// results and `/retrieve` answers naming it, sends 1920x1080 frames, and
+/// enrols a new object through `/enroll` that `/retrieve` then finds.
+fn rclpy_fast_dds_peer() {
+    let Some(env) = ros2_env() else {
+        eprintln!("    SKIP: no ROS 2 environment (scripts/setup_ros2.sh makes it)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let g = gallery_copy(dir.path());
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=2.0", "-p", "rmw:=fastrtps"]);
+    // The sim's first cycle of steel_pan (test split): camera, resting and touching gel.
+    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into()], period_s: 4.0, duration_s: Some(1.5), ..Default::default() };
+    let (mut camera, mut rest, mut contact) = (None, None, None);
+    for (t, m) in vat_cmr::live::sim::SimStream::new(&o, 0).unwrap() {
+        match m {
+            vat_cmr::live::sim::SimMessage::Camera(i) if camera.is_none() => camera = Some(i),
+            vat_cmr::live::sim::SimMessage::Tactile(i) if rest.is_none() => rest = Some(i),
+            vat_cmr::live::sim::SimMessage::Tactile(i) if t >= 1.2 && contact.is_none() => contact = Some(i),
+            _ => {}
+        }
+    }
+    let cat = catalogue();
+    let opts = RenderOptions::default();
+    let sample = |id: &str, i: u64| generator_sample(cat.iter().find(|o| o.id == id).unwrap(), 2026, Split::Test, i, &opts);
+    let pan = sample("steel_pan", 0);
+    let bottle = sample("glass_bottle", 3);
+    let d = dir.path();
+    std::fs::write(d.join("audio.s16"), pcm_s16le(&pan.audio.as_ref().unwrap().samples)).unwrap();
+    std::fs::write(d.join("enroll_audio.s16"), pcm_s16le(&bottle.audio.as_ref().unwrap().samples)).unwrap();
+    let full_hd = image_to_msg(&vat_cmr::live::sample::resize(pan.vision.as_ref().unwrap(), 1920, 1080), Default::default());
+    let spec = serde_json::json!({
+        "camera": raw_image(d, "camera.rgb", &camera.unwrap()),
+        "tactile_rest": raw_image(d, "rest.rgb", &rest.unwrap()),
+        "tactile_contact": raw_image(d, "contact.rgb", &contact.unwrap()),
+        "audio": { "file": "audio.s16", "rate": opts.sample_rate_hz },
+        "camera_1080p": raw_image(d, "full_hd.rgb", &full_hd),
+        "enroll_vision": raw_image(d, "enroll_vision.rgb", &image_to_msg(bottle.vision.as_ref().unwrap(), Default::default())),
+        "enroll_touch": raw_image(d, "enroll_touch.rgb", &image_to_msg(bottle.touch.as_ref().unwrap(), Default::default())),
+        "enroll_audio": { "file": "enroll_audio.s16", "rate": opts.sample_rate_hz },
+        "gallery_entries": catalogue().len() as u32 * PER_OBJECT,
+    });
+    std::fs::write(d.join("spec.json"), spec.to_string()).unwrap();
+    // Fast DDS on UDPv4 only: its shared-memory transport would reach outside the namespace.
+    let out = Command::new("timeout")
+        .args(["300", "sh", "-c", ". \"$0\" && exec python3 \"$@\""])
+        .arg(&env)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rclpy_peer.py"))
+        .arg(d)
+        .env_remove("PYTHONPATH")
+        .env_remove("PYTHONHOME")
+        .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+        .env("ROS_DOMAIN_ID", "0")
+        .output()
+        .expect("run the rclpy peer");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    eprintln!("    rclpy| {}", stdout.trim().replace('\n', "\n    rclpy| "));
+    assert!(out.status.success(), "rclpy peer failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let event = |e: &str| lines.iter().find(|l| l["event"] == e).unwrap_or_else(|| panic!("no {e} event: {stdout}"));
+    let tagged = |e: &str, tag: &str| lines.iter().find(|l| l["event"] == e && l["tag"] == tag).unwrap_or_else(|| panic!("no {e} {tag}: {stdout}"));
+    let s = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
+    assert!(lines.iter().any(|l| l["event"] == "done"), "the peer did not finish: {stdout}");
+
+    let nodes = &event("graph")["nodes"];
+    assert!(nodes.as_array().unwrap().contains(&serde_json::json!(["vat_cmr", "/"])), "get_node_names_and_namespaces: {nodes}");
+    assert_eq!(event("services")["ready"], true);
+
+    let p = event("parameters");
+    for n in ["top_k", "gallery", "rmw", "vision_rate_hz", "touch_onset_threshold"] {
+        assert!(p["names"].as_array().unwrap().iter().any(|x| x == n), "{n} not listed: {p}");
+    }
+    assert_eq!((p["top_k_before"].as_i64(), &p["set_3"][0], p["top_k_after"].as_i64()), (Some(5), &serde_json::json!(true), Some(3)), "{p}");
+    assert!(p["set_0"][0] == false && s(&p["set_0"][1]).contains("top_k") && p["top_k_after_refused"] == 3, "refused value: {p}");
+    let r = tagged("retrieve", "k0_after_set");
+    assert!(r["success"] == true && r["matches"].as_array().unwrap().len() == 3, "k = 0 after top_k := 3: {r}");
+
+    let m = event("matched");
+    assert!(m["camera"].as_i64() > Some(0) && m["tactile"].as_i64() > Some(0) && m["audio_clip"].as_i64() > Some(0), "the node did not subscribe: {m}");
+    let r = tagged("retrieve", "from_topics");
+    assert!(r["success"] == true && r["matches"].as_array().unwrap().len() == 3, "{r}");
+    assert_eq!(r["matches"][0][0], "steel_pan", "{r}");
+    let r = tagged("retrieve", "with_samples");
+    assert_eq!((r["success"].as_bool(), s(&r["query"]), s(&r["retrieval"])), (Some(true), "touch".into(), "vision+audio".into()), "{r}");
+    assert_eq!(r["matches"][0][0], "steel_pan", "{r}");
+    assert_eq!(r["sample_bytes"].as_array().unwrap().len(), 5, "k = 0 uses top_k = 5: {r}");
+    assert_eq!(r["sample_bytes"][0], serde_json::json!([128 * 128 * 3, 0, 88_200]), "{r}");
+    let r = tagged("retrieve", "bad_modality");
+    assert!(r["success"] == false && s(&r["message"]).contains("unknown modality"), "{r}");
+    let results = event("results")["results"].as_array().unwrap().clone();
+    let kinds: Vec<String> = results.iter().map(|r| format!("{}->{}", s(&r["query"]), s(&r["retrieval"]))).collect();
+    for want in ["touch->vision+audio", "audio->vision+touch", "vision->touch+audio"] {
+        assert!(kinds.iter().any(|k| k == want), "no {want} result on ~/retrieval: {kinds:?}");
+    }
+    let right = results.iter().filter(|r| r["top"] == "steel_pan").count();
+    assert!(right * 4 >= results.len() * 3, "{right}/{} ~/retrieval results name steel_pan", results.len());
+
+    let f = event("full_hd");
+    assert!(f["answered"].as_i64() > Some(0), "no result for a 1920x1080 frame: {f}");
+    assert_eq!(f["tops"][0], "steel_pan", "{f}");
+
+    let e = tagged("enroll", "bad_id");
+    assert!(e["success"] == false && s(&e["message"]).contains("bad object id"), "{e}");
+    let e = tagged("enroll", "rclpy_bottle");
+    assert_eq!(e["success"], true, "{e}");
+    let r = tagged("retrieve", "after_enroll_all");
+    assert!(r["success"] == true && r["matches"].as_array().unwrap().contains(&serde_json::json!(["rclpy_bottle", e["gallery_id"]])), "the enrolled entry is not searched: {r}");
+    let r = tagged("retrieve", "after_enroll_too_many");
+    let n = catalogue().len() as u32 * PER_OBJECT + 1;
+    assert!(r["success"] == false && s(&r["message"]).contains(&format!("({n} entries)")), "{r}");
+}
+
 fn main() {
     if let Err(e) = netns::enter_private_netns() {
         eprintln!("cannot enter a private network namespace: {e}");
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 7] = [
+    let tests: [(&str, fn()); 8] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
@@ -507,6 +641,7 @@ fn main() {
         ("bad_input_keeps_serving", bad_input_keeps_serving),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),
+        ("rclpy_fast_dds_peer", rclpy_fast_dds_peer),
     ];
     let mut failed = 0;
     for (name, f) in tests {
