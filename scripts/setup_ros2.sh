@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# Creates or updates a ROS 2 Jazzy environment from PyPI's ros-jazzy-* wheels
-# (rclpy on Fast DDS, rmw_fastrtps_cpp) with vat_cmr_msgs built from msg/ by
-# rosidl, for driving the node from rclpy and for the rclpy interop test.
-#   scripts/setup_ros2.sh [PREFIX]   (default: $VAT_CMR_CACHE/ros2-jazzy,
+# Creates or updates a ROS 2 environment from PyPI's ros-jazzy-* (or
+# ros-kilted-*) wheels, rclpy on Fast DDS (rmw_fastrtps_cpp), with vat_cmr_msgs
+# built from msg/ by rosidl, for driving the node from rclpy and for the rclpy
+# interop test.
+#   scripts/setup_ros2.sh [PREFIX]   (default: $VAT_CMR_CACHE/ros2-$DISTRO,
 #                                     VAT_CMR_CACHE defaults to ~/.cache/vat-cmr)
-# PREFIX/venv          the wheels (scripts/requirements-ros2-jazzy.txt)
+#   VAT_CMR_ROS2_DISTRO=jazzy (default) or kilted
+# PREFIX/venv          the wheels (scripts/requirements-ros2-$DISTRO.txt)
 # PREFIX/vat_cmr_msgs  the built interface package (cmake + make install)
 # PREFIX/env.sh        source it to use them: `. PREFIX/env.sh && python3 ...`
 # Idempotent: each part carries a stamp of its inputs and an up-to-date part is
@@ -13,28 +15,30 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 repo="$(pwd)"
 cache="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
-prefix="${1:-$cache/ros2-jazzy}"
+distro="${VAT_CMR_ROS2_DISTRO:-jazzy}"
+reqs="$repo/scripts/requirements-ros2-$distro.txt"
+die() { echo "scripts/setup_ros2.sh: $*" >&2; exit 1; }
+[ -f "$reqs" ] || die "no $reqs: VAT_CMR_ROS2_DISTRO is jazzy or kilted"
+prefix="${1:-$cache/ros2-$distro}"
 mkdir -p "$prefix"
 prefix="$(cd "$prefix" && pwd)"
 venv="$prefix/venv"
 msgs="$prefix/vat_cmr_msgs"
 build="$prefix/build/vat_cmr_msgs"
-reqs="$repo/scripts/requirements-ros2-jazzy.txt"
 py="${PYTHON:-python3}"
-die() { echo "scripts/setup_ros2.sh: $*" >&2; exit 1; }
 
 # 1. The wheels, in a venv of their own (they pin numpy, cmake, empy, ...).
 want_venv="$(sha256sum "$reqs" | cut -d' ' -f1)"
 venv_stamp="$venv/.vatcmr-ros2-requirements.sha256"
 if [ -f "$venv_stamp" ] && [ "$(cat "$venv_stamp")" = "$want_venv" ]; then
-  echo "ROS 2 wheels in $venv are up to date"
+  echo "ROS 2 $distro wheels in $venv are up to date"
 else
   "$py" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' \
-    || die "the ros-jazzy-* wheels are built for CPython 3.11 (cp311); $py is $("$py" -V 2>&1): set PYTHON=python3.11"
+    || die "the ros-$distro-* wheels are built for CPython 3.11 (cp311); $py is $("$py" -V 2>&1): set PYTHON=python3.11"
   [ -x "$venv/bin/python" ] || "$py" -m venv "$venv"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$reqs"
   echo "$want_venv" > "$venv_stamp"
-  echo "ROS 2 wheels installed in $venv"
+  echo "ROS 2 $distro wheels installed in $venv"
 fi
 vpy="$venv/bin/python"
 
@@ -78,17 +82,17 @@ fi
 
 # 3. The environment to source (rewritten each run: it only names paths).
 cat > "$prefix/env.sh.tmp" <<EOF
-# ROS 2 Jazzy (PyPI wheels, Fast DDS) with vat_cmr_msgs; written by scripts/setup_ros2.sh.
+# ROS 2 $distro (PyPI wheels, Fast DDS) with vat_cmr_msgs; written by scripts/setup_ros2.sh.
 export VIRTUAL_ENV="$venv"
 export PATH="$venv/bin\${PATH:+:\$PATH}"
 export AMENT_PREFIX_PATH="$msgs:$venv\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}"
 export PYTHONPATH="$msgs/lib/python3.11/site-packages\${PYTHONPATH:+:\$PYTHONPATH}"
 export LD_LIBRARY_PATH="$msgs/lib:$venv/lib\${LD_LIBRARY_PATH:+:\$LD_LIBRARY_PATH}"
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
-export ROS_DISTRO=jazzy
+export ROS_DISTRO=$distro
 EOF
 mv "$prefix/env.sh.tmp" "$prefix/env.sh"
 # A cheap check that the environment loads (imports only: no DDS traffic).
 (. "$prefix/env.sh" && python3 -c 'import rclpy, sensor_msgs.msg, vat_cmr_msgs.msg, vat_cmr_msgs.srv') \
   || die "rclpy or vat_cmr_msgs does not import from $prefix/env.sh"
-echo "ROS 2 environment ready: . $prefix/env.sh"
+echo "ROS 2 $distro environment ready: . $prefix/env.sh"

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: Rust unit and integration tests (with the Python
 # reference implementations: onnxruntime, rosbags, Cyclone DDS, and rclpy on
-# Fast DDS from the ros-jazzy-* wheels), then the Python training/export
-# package in onnx/.
+# Fast DDS from the ros-jazzy-* and ros-kilted-* wheels), then the Python
+# training/export package in onnx/.
 # Build outputs and the virtual environment live in a cache directory outside
 # the clone (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are
 # incremental and a cold run still works.
@@ -11,8 +11,6 @@ cd "$(dirname "$0")/.."
 export VAT_CMR_CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$VAT_CMR_CACHE/target}"
 export VAT_CMR_VENV="${VAT_CMR_VENV:-$VAT_CMR_CACHE/venv}"
-export VAT_CMR_ROS2="${VAT_CMR_ROS2:-$VAT_CMR_CACHE/ros2-jazzy}"
-export VAT_CMR_ROS2_ENV="$VAT_CMR_ROS2/env.sh"
 # A missing reference implementation fails the run instead of skipping tests.
 export VAT_CMR_REQUIRE_PYTHON=1
 mkdir -p "$VAT_CMR_CACHE"
@@ -20,8 +18,11 @@ mkdir -p "$VAT_CMR_CACHE"
 echo "== Python environment ($VAT_CMR_VENV)"
 scripts/setup.sh "$VAT_CMR_VENV"
 
-echo "== ROS 2 Jazzy environment for the rclpy peer ($VAT_CMR_ROS2)"
-scripts/setup_ros2.sh "$VAT_CMR_ROS2"
+# The rclpy peers' ROS 2 environments ($VAT_CMR_CACHE/ros2-jazzy, ros2-kilted).
+for distro in jazzy kilted; do
+  echo "== ROS 2 $distro environment for the rclpy peer"
+  VAT_CMR_ROS2_DISTRO=$distro scripts/setup_ros2.sh
+done
 
 echo "== Rust: unit and integration tests (release profile: the renderers are slow unoptimised)"
 cargo test --release --locked

@@ -493,15 +493,20 @@ fn cyclone_dds_peer() {
     assert_eq!((r6["matches"][0].as_str(), &r6["sample_bytes"][0]), (Some("glass_bottle"), &serde_json::json!([0, 128 * 128 * 3, 0])), "{r6}");
 }
 
-/// The ROS 2 environment `scripts/setup_ros2.sh` writes (rclpy on Fast DDS
-/// from the ros-jazzy-* wheels, vat_cmr_msgs built from msg/):
-/// `VAT_CMR_ROS2_ENV`, or `$VAT_CMR_CACHE/ros2-jazzy/env.sh`.
-fn ros2_env() -> Option<PathBuf> {
-    let env = std::env::var_os("VAT_CMR_ROS2_ENV").map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join("ros2-jazzy/env.sh"));
+/// The ROS 2 environment `scripts/setup_ros2.sh` writes for `distro` (rclpy
+/// on Fast DDS from the ros-<distro>-* wheels, vat_cmr_msgs built from msg/):
+/// `VAT_CMR_ROS2_<DISTRO>_ENV`, or `$VAT_CMR_CACHE/ros2-<distro>/env.sh`.
+fn ros2_env(distro: &str) -> Option<PathBuf> {
+    let var = format!("VAT_CMR_ROS2_{}_ENV", distro.to_uppercase());
+    let env = std::env::var_os(&var).map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join(format!("ros2-{distro}/env.sh")));
     if env.is_file() {
         return Some(env);
     }
-    assert!(std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(), "the ROS 2 environment {} is missing; create it with scripts/setup_ros2.sh", env.display());
+    assert!(
+        std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(),
+        "the ROS 2 {distro} environment {} is missing; create it with VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh (or set {var})",
+        env.display()
+    );
     None
 }
 
@@ -512,15 +517,25 @@ fn raw_image(dir: &Path, name: &str, img: &Image) -> serde_json::Value {
     serde_json::json!({ "file": name, "width": img.width, "height": img.height })
 }
 
+/// rclpy on Fast DDS from the ROS 2 Jazzy wheels (see [`rclpy_peer`]).
+fn rclpy_fast_dds_peer() {
+    rclpy_peer("jazzy");
+}
+
+/// The same user on ROS 2 Kilted's wheels.
+fn rclpy_kilted_fast_dds_peer() {
+    rclpy_peer("kilted");
+}
+
 /// A real ROS 2 user: rclpy on Fast DDS (`tests/fixtures/rclpy_peer.py`,
 /// in this namespace) sees the node in the graph, lists/gets/sets its
 /// parameters (and is refused a bad value), publishes the simulated camera,
 /// tactile sensor and an audio clip of steel_pan and gets `~/retrieval`
 /// results and `/retrieve` answers naming it, sends 1920x1080 frames, and
 /// enrols a new object through `/enroll` that `/retrieve` then finds.
-fn rclpy_fast_dds_peer() {
-    let Some(env) = ros2_env() else {
-        eprintln!("    SKIP: no ROS 2 environment (scripts/setup_ros2.sh makes it)");
+fn rclpy_peer(distro: &str) {
+    let Some(env) = ros2_env(distro) else {
+        eprintln!("    SKIP: no ROS 2 {distro} environment (VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh makes it)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -633,7 +648,7 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 8] = [
+    let tests: [(&str, fn()); 9] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
@@ -642,6 +657,7 @@ fn main() {
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),
         ("rclpy_fast_dds_peer", rclpy_fast_dds_peer),
+        ("rclpy_kilted_fast_dds_peer", rclpy_kilted_fast_dds_peer),
     ];
     let mut failed = 0;
     for (name, f) in tests {
