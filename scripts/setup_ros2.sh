@@ -42,9 +42,9 @@ else
 fi
 vpy="$venv/bin/python"
 
-# 2. vat_cmr_msgs, rebuilt from scratch whenever msg/ or the wheels change
-# (a clean install: a removed .msg leaves no stale type behind).
-want_msgs="$( { echo "$want_venv"; find msg -type f | LC_ALL=C sort | xargs sha256sum; } | sha256sum | cut -d' ' -f1)"
+# 2. vat_cmr_msgs, rebuilt from scratch whenever msg/, the wheels or this
+# script change (a clean install: a removed .msg leaves no stale type behind).
+want_msgs="$( { echo "$want_venv"; find msg scripts/setup_ros2.sh -type f | LC_ALL=C sort | xargs sha256sum; } | sha256sum | cut -d' ' -f1)"
 msgs_stamp="$msgs/.vatcmr-msgs.sha256"
 if [ -f "$msgs_stamp" ] && [ "$(cat "$msgs_stamp")" = "$want_msgs" ]; then
   echo "vat_cmr_msgs in $msgs is up to date"

@@ -573,7 +573,7 @@ fn rclpy_peer(distro: &str) {
         "gallery_entries": catalogue().len() as u32 * PER_OBJECT,
     });
     std::fs::write(d.join("spec.json"), spec.to_string()).unwrap();
-    // Fast DDS on UDPv4 only: its shared-memory transport would reach outside the namespace.
+    // Fast DDS on UDPv4 only: shared memory is not confined by the network namespace.
     let out = Command::new("timeout")
         .args(["300", "sh", "-c", ". \"$0\" && exec python3 \"$@\""])
         .arg(&env)
