@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: Rust unit and integration tests (with the Python
-# reference implementations: onnxruntime, rosbags, Cyclone DDS), then the
-# Python training/export package in onnx/.
+# reference implementations: onnxruntime, rosbags, Cyclone DDS, and rclpy on
+# Fast DDS from the ros-jazzy-* and ros-kilted-* wheels), then the Python
+# training/export package in onnx/.
 # Build outputs and the virtual environment live in a cache directory outside
 # the clone (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are
 # incremental and a cold run still works.
@@ -16,6 +17,12 @@ mkdir -p "$VAT_CMR_CACHE"
 
 echo "== Python environment ($VAT_CMR_VENV)"
 scripts/setup.sh "$VAT_CMR_VENV"
+
+# The rclpy peers' ROS 2 environments ($VAT_CMR_CACHE/ros2-jazzy, ros2-kilted).
+for distro in jazzy kilted; do
+  echo "== ROS 2 $distro environment for the rclpy peer"
+  VAT_CMR_ROS2_DISTRO=$distro scripts/setup_ros2.sh
+done
 
 echo "== Rust: unit and integration tests (release profile: the renderers are slow unoptimised)"
 cargo test --release --locked
