@@ -196,6 +196,18 @@ impl EmbeddingMatrix {
         Ok(())
     }
 
+    /// Keeps the rows `i` with `keep(i)`, in order (gallery removal).
+    pub fn retain_rows(&mut self, keep: impl Fn(usize) -> bool) {
+        let d = self.dim;
+        let rows: Vec<usize> = (0..self.len()).filter(|&i| keep(i)).collect();
+        let mut data = Vec::with_capacity(rows.len() * d);
+        for &i in &rows {
+            data.extend_from_slice(&self.data[i * d..(i + 1) * d]);
+        }
+        self.norms = rows.iter().map(|&i| self.norms[i]).collect();
+        self.data = data;
+    }
+
     fn check_query(&self, q: &[f32]) -> Result<(), SearchError> {
         if q.len() != self.dim {
             return Err(SearchError::Dimension { expected: self.dim, got: q.len() });
@@ -366,6 +378,18 @@ mod tests {
         all.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
         all.truncate(k);
         all
+    }
+
+    #[test]
+    fn retain_rows_searches_like_a_matrix_of_the_kept_rows() {
+        let d = 16;
+        let g = lcg(7, 40 * d);
+        let mut m = EmbeddingMatrix::from_rows(d, g.clone()).unwrap();
+        m.retain_rows(|i| i % 3 != 1);
+        let kept: Vec<f32> = g.chunks(d).enumerate().filter(|(i, _)| i % 3 != 1).flat_map(|(_, r)| r.to_vec()).collect();
+        assert_eq!(m.as_slice(), kept.as_slice());
+        let q = lcg(8, d);
+        check(&m.search(&q, 5).unwrap(), &naive(&kept, d, &q, 5));
     }
 
     fn check(got: &[Neighbour], want: &[(usize, f32)]) {

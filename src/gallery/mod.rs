@@ -3,7 +3,9 @@
 //! on every retrieval side the served configurations use, plus the sha256
 //! of the bundle files and of the dataset manifest it was built from.
 //! Opening it loads every side into an in-memory `EmbeddingMatrix` for
-//! exact search; enrolment adds an entry in one transaction.
+//! exact search; enrolment adds entries and removal deletes them, each in one
+//! transaction, and memory follows only after the commit. Entry ids are never
+//! reused: the highest id ever given is kept in `meta` across removals.
 
 pub mod build;
 pub mod default;
@@ -45,6 +47,14 @@ pub enum GalleryError {
     Exists { path: PathBuf },
     #[error("no entry {id} in the gallery")]
     NoEntry { id: i64 },
+    #[error("no object `{0}` in the gallery")]
+    UnknownObject(String),
+    #[error("no gallery entries {ids} (nothing removed)")]
+    UnknownEntries { ids: String },
+    #[error("gallery entry {id} is of object `{found}`, not `{asked}` (nothing removed)")]
+    EntryOfOtherObject { id: u32, found: String, asked: String },
+    #[error("nothing to remove: give an object_id, gallery_ids, or both")]
+    NothingToRemove,
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
     #[error(transparent)]
@@ -62,6 +72,23 @@ pub struct EntryMeta {
     pub object_id: String,
     pub label: u32,
     pub sample_index: Option<u32>,
+}
+
+/// The entries of one object (`Gallery::objects`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectEntries {
+    pub object_id: String,
+    /// Ascending.
+    pub gallery_ids: Vec<u32>,
+}
+
+/// At most ten ids, then how many more (a message stays short for any request).
+fn id_list(ids: &[u32]) -> String {
+    let head: Vec<String> = ids.iter().take(10).map(|i| i.to_string()).collect();
+    match ids.len() {
+        n if n > 10 => format!("{} and {} more", head.join(", "), n - 10),
+        _ => head.join(", "),
+    }
 }
 
 /// A search result.
@@ -108,6 +135,10 @@ impl std::fmt::Debug for Gallery {
         f.debug_struct("Gallery").field("path", &self.path).field("entries", &self.entries.len()).finish()
     }
 }
+
+/// The `meta` key holding the highest entry id ever given (so a removed id is
+/// never given again to another object).
+pub const ID_HIGH_WATER_KEY: &str = "entry_id_high_water";
 
 fn f32_blob(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
@@ -463,22 +494,24 @@ impl Gallery {
         }
         let path = self.path.clone();
         let sql = |e| sql_err(&path, e);
+        let mut next_id = self.id_high_water() + 1;
         let tx = self.conn.transaction().map_err(sql)?;
         let mut ids = Vec::with_capacity(items.len());
         {
             let mut ins_entry = tx
                 .prepare_cached(
-                    "INSERT INTO entries (object_id, label, sample_index, vision_png, touch_png, audio_wav) VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                    "INSERT INTO entries (id, object_id, label, sample_index, vision_png, touch_png, audio_wav) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
                 )
                 .map_err(sql)?;
             let mut ins_emb = tx
                 .prepare_cached("INSERT INTO embeddings (entry_id, side_id, vector) VALUES (?1, ?2, ?3)")
                 .map_err(sql)?;
             for (s, embs) in items {
+                let id = next_id;
+                next_id += 1;
                 ins_entry
-                    .execute(params![s.object_id, s.label as i64, s.index.map(|v| v as i64), s.vision_png, s.touch_png, s.audio_wav])
+                    .execute(params![id, s.object_id, s.label as i64, s.index.map(|v| v as i64), s.vision_png, s.touch_png, s.audio_wav])
                     .map_err(sql)?;
-                let id = tx.last_insert_rowid();
                 for (e, side) in embs.iter().zip(&self.sides) {
                     ins_emb.execute(params![id, side.id, f32_blob(e)]).map_err(sql)?;
                 }
@@ -494,6 +527,101 @@ impl Gallery {
             self.entries.push(EntryMeta { id, object_id: s.object_id.clone(), label: s.label, sample_index: s.index });
         }
         Ok(ids)
+    }
+
+    /// The highest entry id ever given: the largest present, or a larger one
+    /// that was removed.
+    fn id_high_water(&self) -> i64 {
+        let present = self.entries.iter().map(|e| e.id).max().unwrap_or(0);
+        let removed = self.meta.get(ID_HIGH_WATER_KEY).and_then(|v| v.parse().ok()).unwrap_or(0);
+        present.max(removed)
+    }
+
+    /// Removes the entries `ids` (duplicates ignored) in one transaction: an
+    /// id that is not in the gallery removes nothing and is an error. The
+    /// in-memory entries and matrices change only after the commit, so a
+    /// caller holding the gallery sees all of the removal or none of it.
+    pub fn remove(&mut self, ids: &[i64]) -> Result<usize, GalleryError> {
+        let ids: std::collections::BTreeSet<i64> = ids.iter().copied().collect();
+        let present: std::collections::BTreeSet<i64> = self.entries.iter().map(|e| e.id).collect();
+        if let Some(&id) = ids.iter().find(|id| !present.contains(id)) {
+            return Err(GalleryError::NoEntry { id });
+        }
+        if ids.is_empty() {
+            return Ok(0);
+        }
+        let high = self.id_high_water().to_string();
+        let path = self.path.clone();
+        let sql = |e| sql_err(&path, e);
+        let tx = self.conn.transaction().map_err(sql)?;
+        {
+            let mut del_emb = tx.prepare_cached("DELETE FROM embeddings WHERE entry_id = ?1").map_err(sql)?;
+            let mut del_entry = tx.prepare_cached("DELETE FROM entries WHERE id = ?1").map_err(sql)?;
+            for id in &ids {
+                del_emb.execute([id]).map_err(sql)?;
+                del_entry.execute([id]).map_err(sql)?;
+            }
+            tx.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?1, ?2)", params![ID_HIGH_WATER_KEY, high]).map_err(sql)?;
+        }
+        tx.commit().map_err(sql)?;
+        // only after the commit: memory mirrors what is durable
+        let keep: Vec<bool> = self.entries.iter().map(|e| !ids.contains(&e.id)).collect();
+        for side in &mut self.sides {
+            side.matrix.retain_rows(|i| keep[i]);
+        }
+        self.entries.retain(|e| !ids.contains(&e.id));
+        self.meta.insert(ID_HIGH_WATER_KEY.to_string(), high);
+        Ok(ids.len())
+    }
+
+    /// The entries of `object_id` (`""` = every object), objects in id order;
+    /// an object that is not there is an error.
+    pub fn objects(&self, object_id: &str) -> Result<Vec<ObjectEntries>, GalleryError> {
+        let mut by_object: BTreeMap<&str, Vec<u32>> = BTreeMap::new();
+        for e in self.entries.iter().filter(|e| object_id.is_empty() || e.object_id == object_id) {
+            by_object.entry(&e.object_id).or_default().push(e.id as u32);
+        }
+        if !object_id.is_empty() && by_object.is_empty() {
+            return Err(GalleryError::UnknownObject(object_id.to_string()));
+        }
+        Ok(by_object
+            .into_iter()
+            .map(|(o, mut ids)| {
+                ids.sort_unstable();
+                ObjectEntries { object_id: o.to_string(), gallery_ids: ids }
+            })
+            .collect())
+    }
+
+    /// Removes `gallery_ids`, or every entry of `object_id`, or (both given)
+    /// those ids once each is checked to be an entry of that object. All or
+    /// nothing: an unknown object or id removes nothing and is an error.
+    pub fn remove_selected(&mut self, object_id: &str, gallery_ids: &[u32]) -> Result<usize, GalleryError> {
+        if object_id.is_empty() && gallery_ids.is_empty() {
+            return Err(GalleryError::NothingToRemove);
+        }
+        let ids: Vec<i64> = if gallery_ids.is_empty() {
+            let ids: Vec<i64> = self.entries.iter().filter(|e| e.object_id == object_id).map(|e| e.id).collect();
+            if ids.is_empty() {
+                return Err(GalleryError::UnknownObject(object_id.to_string()));
+            }
+            ids
+        } else {
+            let of_id: BTreeMap<i64, &str> = self.entries.iter().map(|e| (e.id, e.object_id.as_str())).collect();
+            let mut unknown: Vec<u32> = gallery_ids.iter().copied().filter(|&id| !of_id.contains_key(&(id as i64))).collect();
+            unknown.sort_unstable();
+            unknown.dedup();
+            if !unknown.is_empty() {
+                return Err(GalleryError::UnknownEntries { ids: id_list(&unknown) });
+            }
+            if !object_id.is_empty() {
+                if let Some(&id) = gallery_ids.iter().find(|&&id| of_id[&(id as i64)] != object_id) {
+                    return Err(GalleryError::EntryOfOtherObject { id, found: of_id[&(id as i64)].to_string(), asked: object_id.to_string() });
+                }
+            }
+            gallery_ids.iter().map(|&id| id as i64).collect()
+        };
+        self.remove(&ids)
     }
 
     /// Enrols one sample: embeds it on every side with `bundles` (which must

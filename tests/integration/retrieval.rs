@@ -238,6 +238,41 @@ fn enrolment_is_durable_and_searchable() {
 }
 
 #[test]
+fn removal_is_durable_all_or_nothing_and_never_reuses_an_id() {
+    let t = tempfile::tempdir().unwrap();
+    let (set, data, out) = built_gallery(t.path());
+    let mut g = Gallery::open_for(&out, &set).unwrap();
+    let c: Configuration = "vision->touch".parse().unwrap();
+    let last = g.entries().last().unwrap().clone();
+    let survivor = g.entries()[0].clone();
+    let survivor_row = g.side(c).unwrap().row(0).to_vec();
+    // an unknown id among known ones removes nothing
+    assert!(matches!(g.remove(&[survivor.id + 1, 9999]), Err(GalleryError::NoEntry { id: 9999 })));
+    assert_eq!(g.len(), 12);
+    // the last entry and one in the middle (given twice): memory and file agree
+    assert_eq!(g.remove(&[last.id, 5, 5]).unwrap(), 2);
+    assert_eq!(g.len(), 10);
+    assert_eq!(g.side(c).unwrap().len(), 10);
+    assert!(g.entries().iter().all(|e| e.id != last.id && e.id != 5));
+    assert_eq!(g.search(c, &survivor_row, 1).unwrap()[0].entry, survivor);
+    // a new entry gets a new id, not the removed last one
+    let test = DatasetSplit::open(&data, "test").unwrap();
+    let id = g.enrol(&set, test.samples[0].read().unwrap(), WindowStart::Beginning).unwrap();
+    assert_eq!(id, last.id + 1);
+    drop(g);
+    let mut g = Gallery::open_for(&out, &set).unwrap();
+    assert_eq!(g.len(), 11);
+    assert!(g.entries().iter().all(|e| e.id != 5));
+    assert_eq!(g.side(c).unwrap().len(), 11);
+    assert!(matches!(g.sample(5), Err(GalleryError::NoEntry { id: 5 })));
+    let all: Vec<i64> = g.entries().iter().map(|e| e.id).collect();
+    assert_eq!(g.remove(&all).unwrap(), 11);
+    assert!(g.is_empty());
+    let id2 = g.enrol(&set, test.samples[1].read().unwrap(), WindowStart::Beginning).unwrap();
+    assert_eq!(id2, id + 1, "ids stay unique after the gallery was emptied");
+}
+
+#[test]
 fn a_truncated_gallery_file_is_reported_as_truncated() {
     let t = tempfile::tempdir().unwrap();
     let (_set, _data, out) = built_gallery(t.path());
