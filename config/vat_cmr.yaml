@@ -7,6 +7,10 @@ vat_cmr:
     models: "onnx/models"
     # Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
     gallery: ""
+    # Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.
+    gallery_read_only: false
+    # Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.
+    max_entries_per_object: 100
     # Default number of matches (a request's k = 0 uses this).
     top_k: 5
     # Latest topic samples older than this are not used for queries.

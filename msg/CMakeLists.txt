@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RetrievalResult.msg"
   "srv/Retrieve.srv"
   "srv/Enroll.srv"
+  "srv/GalleryList.srv"
+  "srv/GalleryRemove.srv"
   DEPENDENCIES builtin_interfaces std_msgs sensor_msgs
 )
 

@@ -238,6 +238,7 @@ fn enroll_then_restart_keeps_objects() {
                     vision: image_to_msg(s.vision.as_ref().unwrap(), Default::default()),
                     touch: image_to_msg(s.touch.as_ref().unwrap(), Default::default()),
                     audio: clip_of(&s),
+                    ..Default::default()
                 };
                 let e = peer::call(&enroll, r, Duration::from_secs(30)).unwrap();
                 assert!(e.success, "{}", e.message);

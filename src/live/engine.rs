@@ -1,7 +1,9 @@
 //! The retrieval engine the node and replay call: tract bundles and the
 //! SQLite gallery, configurations as users spell them, and the engine's
-//! errors. Enrolment is one committed transaction before it returns, so a
-//! restarted node serves what it enrolled. No DDS here.
+//! errors. Enrolment and removal are each one committed transaction before
+//! they return, so a restarted node serves what it was left with; the
+//! in-memory gallery changes under the same lock searches take, so a search
+//! sees all of an enrolment or removal or none of it. No DDS here.
 //!
 //! The gallery parameter: empty means the default gallery (the generator's
 //! catalogue encoded with these models, built on first start and cached, see
@@ -19,10 +21,11 @@ use super::sample::{AudioSamples, SampleError};
 use crate::bundle::{BundleError, BundleSet};
 use crate::dataset::split::SampleBytes;
 use crate::gallery::{default, Gallery, GalleryError};
+pub use crate::gallery::ObjectEntries;
 use crate::preprocess::audio::WindowStart;
 use crate::preprocess::PreprocessError;
 pub use crate::pipeline::SensorData;
-use crate::pipeline::{embed_query, PipelineError};
+use crate::pipeline::{embed_query, embed_sides, PipelineError};
 use crate::modality::ModalityError;
 
 pub use crate::modality::{Configuration, Modality, Side};
@@ -69,8 +72,14 @@ pub enum EngineError {
     KTooLarge { k: usize, gallery: usize },
     #[error("the gallery is empty")]
     EmptyGallery,
-    #[error("bad object id `{0}`: use 1..64 characters [A-Za-z0-9_-]")]
-    BadObjectId(String),
+    #[error("bad object id {preview} ({bytes} bytes): use 1..64 characters [A-Za-z0-9_-]")]
+    BadObjectId { preview: String, bytes: usize },
+    #[error("object `{object_id}` has {have} entries; {adding} more would pass the cap of {cap} per object (parameter max_entries_per_object); remove some with /gallery/remove first")]
+    TooManyEntries { object_id: String, have: usize, adding: usize, cap: u32 },
+    #[error("enrolment request: {0}")]
+    MoreSamples(String),
+    #[error("the gallery is read-only (parameter gallery_read_only): {0} refused")]
+    ReadOnly(&'static str),
     #[error("{what}: {source}")]
     Sample { what: &'static str, source: SampleError },
     #[error("configuration {config} is not served by the loaded models: {source}")]
@@ -100,14 +109,17 @@ impl From<ModalityError> for EngineError {
     }
 }
 
-/// Validates an object id for enrolment (kept printable and file-safe).
+/// Validates an object id (kept printable and file-safe). The error quotes at
+/// most 64 characters of a bad id, escaped, so a 100 kB id or control
+/// characters never come back verbatim in a reply or a log line.
 pub fn check_object_id(id: &str) -> Result<(), EngineError> {
     let ok = !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     if ok {
-        Ok(())
-    } else {
-        Err(EngineError::BadObjectId(id.to_string()))
+        return Ok(());
     }
+    let head: String = id.chars().take(64).collect();
+    let more = if head.len() < id.len() { "..." } else { "" };
+    Err(EngineError::BadObjectId { preview: format!("\"{}\"{more}", head.escape_default()), bytes: id.len() })
 }
 
 /// The retrieval engine, shared by the service handlers and the
@@ -183,31 +195,81 @@ impl Engine {
         Ok(RetrievalOutput { config: *config, matches, inference_ms })
     }
 
-    /// Adds a gallery entry (all three modalities) and persists it before returning its id.
-    pub fn enroll(&self, object_id: &str, inputs: &SensorData) -> Result<u32, EngineError> {
+    /// Adds one gallery entry per sample of `samples` (each with all three
+    /// modalities) for `object_id`, all in one transaction, and returns their
+    /// ids once committed. Refused when the object would hold more than
+    /// `max_per_object` entries (0 = no cap). The samples are encoded
+    /// without holding the gallery, so searches go on meanwhile.
+    pub fn enroll(&self, object_id: &str, samples: &[SensorData], max_per_object: u32) -> Result<Vec<u32>, EngineError> {
         check_object_id(object_id)?;
-        let (Some(v), Some(t), Some(a)) = (&inputs.vision, &inputs.touch, &inputs.audio) else {
-            let missing = Modality::ALL.into_iter().find(|m| !inputs.has(*m)).map(|m| m.name()).unwrap_or("audio");
-            return Err(EngineError::MissingInput(missing));
+        let keys = {
+            let g = self.gallery()?;
+            let have = g.entries().iter().filter(|e| e.object_id == object_id).count();
+            check_cap(object_id, have, samples.len(), max_per_object)?;
+            g.check_models(&self.bundles).map_err(EngineError::Enrol)?;
+            g.side_keys()
         };
+        let mut items = Vec::with_capacity(samples.len());
+        for inputs in samples {
+            let (Some(v), Some(t), Some(a)) = (&inputs.vision, &inputs.touch, &inputs.audio) else {
+                let missing = Modality::ALL.into_iter().find(|m| !inputs.has(*m)).map(|m| m.name()).unwrap_or("audio");
+                return Err(EngineError::MissingInput(missing));
+            };
+            let sample = SampleBytes {
+                object_id: object_id.to_string(),
+                label: 0,
+                index: None,
+                vision_png: png(v, "enrolled vision")?,
+                touch_png: png(t, "enrolled touch")?,
+                audio_wav: crate::dataset::writer::encode_wav(&a.samples, a.sample_rate_hz),
+            };
+            // the stored bytes are what is embedded, as for every gallery entry
+            let data = SensorData::from_bytes(&sample).map_err(|e| EngineError::Enrol(e.into()))?;
+            let embs = embed_sides(&self.bundles, &keys, &data, WindowStart::Beginning).map_err(|e| EngineError::Enrol(e.into()))?;
+            items.push((sample, embs));
+        }
         let mut g = self.gallery()?;
+        // checked again: another enrolment may have landed while encoding
+        let have = g.entries().iter().filter(|e| e.object_id == object_id).count();
+        check_cap(object_id, have, items.len(), max_per_object)?;
         let label = g
             .entries()
             .iter()
             .find(|e| e.object_id == object_id)
             .map(|e| e.label)
             .unwrap_or_else(|| g.entries().iter().map(|e| e.label + 1).max().unwrap_or(0));
-        let sample = SampleBytes {
-            object_id: object_id.to_string(),
-            label,
-            index: None,
-            vision_png: png(v, "enrolled vision")?,
-            touch_png: png(t, "enrolled touch")?,
-            audio_wav: crate::dataset::writer::encode_wav(&a.samples, a.sample_rate_hz),
-        };
-        let id = g.enrol(&self.bundles, sample, WindowStart::Beginning).map_err(EngineError::Enrol)?;
-        Ok(id as u32)
+        for (s, _) in &mut items {
+            s.label = label;
+        }
+        let ids = g.insert(&items).map_err(EngineError::Enrol)?;
+        Ok(ids.into_iter().map(|id| id as u32).collect())
     }
+
+    /// The entries of `object_id` (`""` = every object), objects in id order.
+    pub fn list(&self, object_id: &str) -> Result<Vec<ObjectEntries>, EngineError> {
+        if !object_id.is_empty() {
+            check_object_id(object_id)?;
+        }
+        Ok(self.gallery()?.objects(object_id)?)
+    }
+
+    /// Removes `gallery_ids`, or every entry of `object_id`, or (both given)
+    /// those ids after checking they are entries of that object; all or
+    /// nothing, committed before it returns the number removed. It holds the
+    /// gallery lock throughout, as searches do.
+    pub fn remove(&self, object_id: &str, gallery_ids: &[u32]) -> Result<usize, EngineError> {
+        if !object_id.is_empty() {
+            check_object_id(object_id)?;
+        }
+        Ok(self.gallery()?.remove_selected(object_id, gallery_ids)?)
+    }
+}
+
+fn check_cap(object_id: &str, have: usize, adding: usize, cap: u32) -> Result<(), EngineError> {
+    if cap > 0 && have + adding > cap as usize {
+        return Err(EngineError::TooManyEntries { object_id: object_id.to_string(), have, adding, cap });
+    }
+    Ok(())
 }
 
 fn open_default(bundles: &BundleSet) -> Result<Gallery, EngineError> {

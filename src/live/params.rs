@@ -206,6 +206,8 @@ macro_rules! node_params {
 node_params! {
     models: String = "onnx/models", "Directory of model bundles (onnx/models/<name>/bundle.json).";
     gallery: String = "", "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
+    gallery_read_only: bool = false, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
+    max_entries_per_object: u32 [max 1_000_000] = 100u32, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";
     top_k: u32 [max 10_000] = 5u32, "Default number of matches (a request's k = 0 uses this).";
     max_sample_age_s: f64 = 2.0, "Latest topic samples older than this are not used for queries.";
     rmw: String = "auto", "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds.";

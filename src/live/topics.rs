@@ -14,6 +14,8 @@ pub const AUDIO_CLIP: &str = "audio_clip";
 pub const RETRIEVAL: &str = "~/retrieval";
 pub const RETRIEVE: &str = "retrieve";
 pub const ENROLL: &str = "enroll";
+pub const GALLERY_LIST: &str = "gallery/list";
+pub const GALLERY_REMOVE: &str = "gallery/remove";
 
 /// The ground truth of recordings: std_msgs/msg/String object ids.
 pub const TRUTH: &str = "/vat_cmr/truth";

@@ -1,7 +1,8 @@
 //! The vat-cmr ROS 2 node on ros2-client: it declares the parameters (visible
 //! to `ros2 param`), adapts the sensor subscriptions to the live layer's
 //! triggers, runs the continuous-retrieval worker that publishes on
-//! ~/retrieval, and serves /retrieve and /enroll. The logic is `crate::live`;
+//! ~/retrieval, and serves /retrieve, /enroll, /gallery/list and
+//! /gallery/remove. The logic is `crate::live`;
 //! this file is only DDS wiring.
 
 use std::future::Future;
@@ -21,7 +22,10 @@ use crate::live::services;
 use crate::live::slots::{Slots, VisionMsg};
 use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
 use crate::modality::{Configuration, Modality};
-use crate::wire::{AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse};
+use crate::wire::{
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
+    GalleryRemoveRequest, GalleryRemoveResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -289,6 +293,8 @@ struct Endpoints {
     results: Publisher<RetrievalResult>,
     retrieve: Server<RetrieveRequest, RetrieveResponse>,
     enroll: Server<EnrollRequest, EnrollResponse>,
+    gallery_list: Server<GalleryListRequest, GalleryListResponse>,
+    gallery_remove: Server<GalleryRemoveRequest, GalleryRemoveResponse>,
 }
 
 impl Endpoints {
@@ -301,7 +307,13 @@ impl Endpoints {
         let enroll = node
             .create_server(mapping, &resolved(args, topics::ENROLL)?, &topics::enroll_type(), reliable_qos(), reliable_qos())
             .map_err(dds("/enroll server"))?;
-        Ok(Endpoints { results, retrieve, enroll })
+        let gallery_list = node
+            .create_server(mapping, &resolved(args, topics::GALLERY_LIST)?, &topics::gallery_list_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/gallery/list server"))?;
+        let gallery_remove = node
+            .create_server(mapping, &resolved(args, topics::GALLERY_REMOVE)?, &topics::gallery_remove_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/gallery/remove server"))?;
+        Ok(Endpoints { results, retrieve, enroll, gallery_list, gallery_remove })
     }
 }
 
@@ -324,7 +336,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     let sensors = Sensors::new(&mut node, args)?;
-    let Endpoints { results, retrieve, enroll } = Endpoints::new(&mut node, args, mapping)?;
+    let Endpoints { results, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
     let worker = spawn_worker(shared.clone(), jobs_rx, results, stop.clone())?;
     let spinner = node.spinner().map_err(dds("spinner"))?;
     let ex = smol::LocalExecutor::new();
@@ -335,8 +347,14 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     })
     .detach();
     let services = smol::future::or(
-        serve(&retrieve, "/retrieve", &shared, services::retrieve, |r| if !r.success { log::warn!("/retrieve: {}", r.message) }),
-        serve(&enroll, "/enroll", &shared, services::enroll, |r| log::info!("/enroll: {}", r.message)),
+        smol::future::or(
+            serve(&retrieve, "/retrieve", &shared, services::retrieve, |r| if !r.success { log::warn!("/retrieve: {}", r.message) }),
+            serve(&enroll, "/enroll", &shared, services::enroll, |r| log::info!("/enroll: {}", r.message)),
+        ),
+        smol::future::or(
+            serve(&gallery_list, "/gallery/list", &shared, services::gallery_list, |r| if !r.success { log::warn!("/gallery/list: {}", r.message) }),
+            serve(&gallery_remove, "/gallery/remove", &shared, services::gallery_remove, |r| log::info!("/gallery/remove: {}", r.message)),
+        ),
     );
     let stopper = async {
         while !stop.load(Ordering::Relaxed) {

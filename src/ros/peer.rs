@@ -1,6 +1,7 @@
 //! The other side of the node, for `sim`, `call`, `demo`, the tests and the
 //! benchmark: a ros2-client participant with publishers of the sensor topics,
-//! a ~/retrieval subscriber and /retrieve, /enroll clients.
+//! a ~/retrieval subscriber and /retrieve, /enroll, /gallery/list and
+//! /gallery/remove clients.
 
 use std::time::Duration;
 
@@ -12,7 +13,10 @@ use super::node::NodeError;
 use crate::live::params::RosArgs;
 use super::qos::reliable_qos;
 use super::topics::{self, resolved};
-use crate::wire::{EnrollRequest, EnrollResponse, RetrievalResult, RetrieveRequest, RetrieveResponse};
+use crate::wire::{
+    EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, RetrievalResult,
+    RetrieveRequest, RetrieveResponse,
+};
 
 /// Extra wait after a service is matched (see [`Peer::wait_for_service`]).
 const SERVICE_SETTLE: Duration = Duration::from_millis(300);
@@ -77,6 +81,18 @@ impl Peer {
         self.node
             .create_client(mapping, &resolved(&self.args, topics::ENROLL)?, &topics::enroll_type(), reliable_qos(), reliable_qos())
             .map_err(dds("/enroll client"))
+    }
+
+    pub fn gallery_list_client(&mut self, mapping: ServiceMapping) -> Result<Client<GalleryListRequest, GalleryListResponse>, NodeError> {
+        self.node
+            .create_client(mapping, &resolved(&self.args, topics::GALLERY_LIST)?, &topics::gallery_list_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/gallery/list client"))
+    }
+
+    pub fn gallery_remove_client(&mut self, mapping: ServiceMapping) -> Result<Client<GalleryRemoveRequest, GalleryRemoveResponse>, NodeError> {
+        self.node
+            .create_client(mapping, &resolved(&self.args, topics::GALLERY_REMOVE)?, &topics::gallery_remove_type(), reliable_qos(), reliable_qos())
+            .map_err(dds("/gallery/remove client"))
     }
 
     /// A client of any service by absolute name (`/vat_cmr/list_parameters`), as

@@ -5,8 +5,8 @@ use ros2_client::{Message, MessageTypeName, Name, ServiceTypeName};
 
 use crate::live::params::{split_name, RosArgs};
 use crate::wire::{
-    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, Image, RetrievalResult,
-    RetrieveRequest, RetrieveResponse,
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, GalleryListRequest,
+    GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
 };
 
 impl Message for Image {}
@@ -20,9 +20,13 @@ impl Message for RetrieveRequest {}
 impl Message for RetrieveResponse {}
 impl Message for EnrollRequest {}
 impl Message for EnrollResponse {}
+impl Message for GalleryListRequest {}
+impl Message for GalleryListResponse {}
+impl Message for GalleryRemoveRequest {}
+impl Message for GalleryRemoveResponse {}
 
 /// The endpoint names, defined in the live layer.
-pub use crate::live::topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, ENROLL, RETRIEVAL, RETRIEVE, TACTILE};
+pub use crate::live::topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, ENROLL, GALLERY_LIST, GALLERY_REMOVE, RETRIEVAL, RETRIEVE, TACTILE};
 
 pub fn image_type() -> MessageTypeName {
     MessageTypeName::new("sensor_msgs", "Image")
@@ -50,6 +54,12 @@ pub fn retrieve_type() -> ServiceTypeName {
 }
 pub fn enroll_type() -> ServiceTypeName {
     ServiceTypeName::new("vat_cmr_msgs", "Enroll")
+}
+pub fn gallery_list_type() -> ServiceTypeName {
+    ServiceTypeName::new("vat_cmr_msgs", "GalleryList")
+}
+pub fn gallery_remove_type() -> ServiceTypeName {
+    ServiceTypeName::new("vat_cmr_msgs", "GalleryRemove")
 }
 
 #[derive(Debug, thiserror::Error)]

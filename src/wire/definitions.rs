@@ -30,6 +30,10 @@ pub const RETRIEVAL_RESULT_MSG: &str = include_str!("../../msg/msg/RetrievalResu
 pub const RETRIEVE_SRV: &str = include_str!("../../msg/srv/Retrieve.srv");
 /// `vat_cmr_msgs/srv/Enroll` (msg/srv/Enroll.srv).
 pub const ENROLL_SRV: &str = include_str!("../../msg/srv/Enroll.srv");
+/// `vat_cmr_msgs/srv/GalleryList` (msg/srv/GalleryList.srv).
+pub const GALLERY_LIST_SRV: &str = include_str!("../../msg/srv/GalleryList.srv");
+/// `vat_cmr_msgs/srv/GalleryRemove` (msg/srv/GalleryRemove.srv).
+pub const GALLERY_REMOVE_SRV: &str = include_str!("../../msg/srv/GalleryRemove.srv");
 
 /// The `.msg` text of a message type (long name), if known.
 pub fn msg_text(type_name: &str) -> Option<&'static str> {

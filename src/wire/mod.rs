@@ -17,6 +17,7 @@ pub use ros_std::{CompressedImage, Header, Image, Time};
 pub use schema::{Field, WireField, WireMessage};
 pub use sensor::SensorMessage;
 pub use vat_cmr_msgs::{
-    AudioClip, EnrollRequest, EnrollResponse, Match, RetrievalResult, RetrieveRequest,
+    AudioClip, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
+    GalleryRemoveRequest, GalleryRemoveResponse, Match, RetrievalResult, RetrieveRequest,
     RetrieveResponse,
 };

@@ -1,5 +1,6 @@
 //! Mirrors of the project's own interface package `vat_cmr_msgs` (the files in
-//! `msg/`): the audio clip, a match, a retrieval result and the two services.
+//! `msg/`): the audio clip, a match, a retrieval result and the services
+//! (retrieve, enroll, gallery list and remove).
 
 use super::ros_std::{Header, Image};
 use super::schema::wire_message;
@@ -76,6 +77,9 @@ wire_message! {
         pub vision: Image,
         pub touch: Image,
         pub audio: AudioClip,
+        pub more_vision: Vec<Image>,
+        pub more_touch: Vec<Image>,
+        pub more_audio: Vec<AudioClip>,
     }
 }
 
@@ -85,5 +89,42 @@ wire_message! {
         pub success: bool,
         pub message: String,
         pub gallery_id: u32,
+        pub gallery_ids: Vec<u32>,
+    }
+}
+
+wire_message! {
+    /// Request of `vat_cmr_msgs/srv/GalleryList`; an empty `object_id` lists every object.
+    pub struct GalleryListRequest = "vat_cmr_msgs/srv/GalleryList_Request" {
+        pub object_id: String,
+    }
+}
+
+wire_message! {
+    /// Response of `vat_cmr_msgs/srv/GalleryList`: `gallery_ids` holds the
+    /// `entry_counts[i]` ids of `object_ids[i]`, object after object.
+    pub struct GalleryListResponse = "vat_cmr_msgs/srv/GalleryList_Response" {
+        pub success: bool,
+        pub message: String,
+        pub object_ids: Vec<String>,
+        pub entry_counts: Vec<u32>,
+        pub gallery_ids: Vec<u32>,
+    }
+}
+
+wire_message! {
+    /// Request of `vat_cmr_msgs/srv/GalleryRemove` (either field, or both).
+    pub struct GalleryRemoveRequest = "vat_cmr_msgs/srv/GalleryRemove_Request" {
+        pub object_id: String,
+        pub gallery_ids: Vec<u32>,
+    }
+}
+
+wire_message! {
+    /// Response of `vat_cmr_msgs/srv/GalleryRemove`.
+    pub struct GalleryRemoveResponse = "vat_cmr_msgs/srv/GalleryRemove_Response" {
+        pub success: bool,
+        pub message: String,
+        pub removed: u32,
     }
 }

@@ -118,6 +118,10 @@ fn decode_as_every_type(bytes: &[u8]) -> usize {
         + one::<RetrieveResponse>(bytes)
         + one::<EnrollRequest>(bytes)
         + one::<EnrollResponse>(bytes)
+        + one::<GalleryListRequest>(bytes)
+        + one::<GalleryListResponse>(bytes)
+        + one::<GalleryRemoveRequest>(bytes)
+        + one::<GalleryRemoveResponse>(bytes)
 }
 
 fn hex(bytes: &[u8]) -> String {

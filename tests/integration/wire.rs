@@ -29,6 +29,10 @@ fn all_types() -> Vec<(&'static str, Vec<Field>, Vec<String>)> {
         entry::<RetrieveResponse>(),
         entry::<EnrollRequest>(),
         entry::<EnrollResponse>(),
+        entry::<GalleryListRequest>(),
+        entry::<GalleryListResponse>(),
+        entry::<GalleryRemoveRequest>(),
+        entry::<GalleryRemoveResponse>(),
     ]
 }
 
@@ -80,6 +84,12 @@ fn project_types_match_the_msg_and_srv_files() {
     let (req, res) = parse_srv(pkg, &read("srv/Enroll.srv")).unwrap();
     assert_eq!(pairs(&EnrollRequest::fields()), pairs(&req));
     assert_eq!(pairs(&EnrollResponse::fields()), pairs(&res));
+    let (req, res) = parse_srv(pkg, &read("srv/GalleryList.srv")).unwrap();
+    assert_eq!(pairs(&GalleryListRequest::fields()), pairs(&req));
+    assert_eq!(pairs(&GalleryListResponse::fields()), pairs(&res));
+    let (req, res) = parse_srv(pkg, &read("srv/GalleryRemove.srv")).unwrap();
+    assert_eq!(pairs(&GalleryRemoveRequest::fields()), pairs(&req));
+    assert_eq!(pairs(&GalleryRemoveResponse::fields()), pairs(&res));
 }
 
 #[test]
@@ -92,8 +102,18 @@ fn the_wire_contract_is_what_the_msg_files_say() {
     assert_eq!(names(RetrievalResult::fields()), "header,query,retrieval,matches,inference_ms");
     assert_eq!(names(RetrieveRequest::fields()), "query,retrieval,k,include_samples,vision,touch,audio");
     assert_eq!(names(RetrieveResponse::fields()), "success,message,result");
-    assert_eq!(names(EnrollRequest::fields()), "object_id,vision,touch,audio");
-    assert_eq!(names(EnrollResponse::fields()), "success,message,gallery_id");
+    // Enroll grew at the end only (issue 16): the first four request fields are unchanged.
+    assert_eq!(names(EnrollRequest::fields()), "object_id,vision,touch,audio,more_vision,more_touch,more_audio");
+    assert_eq!(names(EnrollResponse::fields()), "success,message,gallery_id,gallery_ids");
+    // The interface text of issue 16, field for field with its types.
+    let typed = |f: Vec<Field>| f.iter().map(|f| format!("{} {}", f.ros_type, f.name)).collect::<Vec<_>>().join(", ");
+    assert_eq!(typed(GalleryListRequest::fields()), "string object_id");
+    assert_eq!(
+        typed(GalleryListResponse::fields()),
+        "bool success, string message, string[] object_ids, uint32[] entry_counts, uint32[] gallery_ids"
+    );
+    assert_eq!(typed(GalleryRemoveRequest::fields()), "string object_id, uint32[] gallery_ids");
+    assert_eq!(typed(GalleryRemoveResponse::fields()), "bool success, string message, uint32 removed");
 }
 
 #[test]
@@ -155,5 +175,5 @@ fn cdr_matches_rosbags_byte_for_byte() {
         assert_eq!(sample.encode(), reference, "{name} ({}): encoding differs from rosbags", sample.type_name());
         checked += 1;
     });
-    assert_eq!(checked, 15);
+    assert_eq!(checked, 20);
 }

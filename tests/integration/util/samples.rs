@@ -79,9 +79,34 @@ pub fn for_each_sample(mut check: impl FnMut(&str, &dyn Sample)) {
     check("retrieve_response", &RetrieveResponse { success: true, message: "ok".into(), result: result() });
     check(
         "enroll_request",
-        &EnrollRequest { object_id: "new_mug".into(), vision: image(), touch: touch(), audio: AudioClip::default() },
+        &EnrollRequest {
+            object_id: "new_mug".into(),
+            vision: image(),
+            touch: touch(),
+            audio: AudioClip::default(),
+            more_vision: vec![image(), Image::default()],
+            more_touch: vec![touch(), touch()],
+            more_audio: vec![clip(), AudioClip::default()],
+        },
     );
-    check("enroll_response", &EnrollResponse { success: false, message: "no audio yet".into(), gallery_id: 0 });
+    check("enroll_response", &EnrollResponse { success: false, message: "no audio yet".into(), gallery_id: 0, gallery_ids: vec![] });
+    check("enroll_response_many", &EnrollResponse { success: true, message: "3 entries".into(), gallery_id: 41, gallery_ids: vec![41, 42, 43] });
+    check("gallery_list_request", &GalleryListRequest { object_id: String::new() });
+    check(
+        "gallery_list_response",
+        &GalleryListResponse {
+            success: true,
+            message: "2 objects, 3 entries".into(),
+            object_ids: vec!["my_mug".into(), "steel_pan".into()],
+            entry_counts: vec![1, 2],
+            gallery_ids: vec![7, 1, 2],
+        },
+    );
+    check("gallery_remove_request", &GalleryRemoveRequest { object_id: "steel_pan".into(), gallery_ids: vec![1, 70000] });
+    check(
+        "gallery_remove_response",
+        &GalleryRemoveResponse { success: false, message: "no gallery entries 70000 (nothing removed)".into(), removed: 0 },
+    );
 }
 
 /// Object-safe view of a sample: encode it, and decode bytes as its type and compare.
