@@ -1,10 +1,10 @@
-//! `vat-cmr call retrieve|enroll`: service clients of a running node.
+//! `vat-cmr call retrieve|enroll|list|remove`: service clients of a running node.
 
 use std::time::Duration;
 
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::peer;
-use vat_cmr::wire::{EnrollRequest, RetrieveRequest};
+use vat_cmr::wire::{EnrollRequest, GalleryListRequest, GalleryListResponse, GalleryRemoveRequest, RetrieveRequest};
 
 #[derive(Debug, clap::Subcommand)]
 pub enum CallCommand {
@@ -30,6 +30,33 @@ pub enum CallCommand {
         #[command(flatten)]
         common: Common,
     },
+    /// Call /gallery/list: the node's gallery objects and their entry ids.
+    List {
+        /// One object (default: all).
+        #[arg(long, default_value = "")]
+        object_id: String,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Call /gallery/remove: every entry of --object-id, or the entries --gallery-ids (of --object-id if both).
+    Remove {
+        #[arg(long, default_value = "")]
+        object_id: String,
+        /// Entry ids, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        gallery_ids: Vec<u32>,
+        #[command(flatten)]
+        common: Common,
+    },
+}
+
+/// Prints a /gallery/list answer (also `vat-cmr gallery list`), one object a line.
+pub fn print_list(r: &GalleryListResponse) {
+    let mut ids = r.gallery_ids.iter();
+    for (o, &n) in r.object_ids.iter().zip(&r.entry_counts) {
+        let mine: Vec<String> = ids.by_ref().take(n as usize).map(|i| i.to_string()).collect();
+        println!("{o:<24} {n:>5} entries: {}", mine.join(" "));
+    }
 }
 
 #[derive(Debug, clap::Args)]
@@ -74,6 +101,25 @@ pub fn run(cmd: CallCommand) -> anyhow::Result<()> {
             let r = peer::call(&client, EnrollRequest { object_id, ..Default::default() }, t)?;
             println!("success: {}\nmessage: {}\ngallery_id: {}", r.success, r.message, r.gallery_id);
             anyhow::ensure!(r.success, "enrolment failed");
+        }
+        CallCommand::List { object_id, common } => {
+            let (mut p, cyclone) = setup(&common)?;
+            let client = p.gallery_list_client(peer::mapping(cyclone))?;
+            let t = Duration::from_secs_f64(common.timeout_s);
+            anyhow::ensure!(p.wait_for_service(&client, t), "no /gallery/list server within {t:?}");
+            let r = peer::call(&client, GalleryListRequest { object_id }, t)?;
+            println!("success: {}\nmessage: {}", r.success, r.message);
+            print_list(&r);
+            anyhow::ensure!(r.success, "listing failed");
+        }
+        CallCommand::Remove { object_id, gallery_ids, common } => {
+            let (mut p, cyclone) = setup(&common)?;
+            let client = p.gallery_remove_client(peer::mapping(cyclone))?;
+            let t = Duration::from_secs_f64(common.timeout_s);
+            anyhow::ensure!(p.wait_for_service(&client, t), "no /gallery/remove server within {t:?}");
+            let r = peer::call(&client, GalleryRemoveRequest { object_id, gallery_ids }, t)?;
+            println!("success: {}\nmessage: {}\nremoved: {}", r.success, r.message, r.removed);
+            anyhow::ensure!(r.success, "removal failed");
         }
     }
     Ok(())

@@ -1,5 +1,6 @@
-//! `vat-cmr gallery build|info`: encode a dataset split (or samples straight
-//! from the generator) into a gallery file, or print what one holds.
+//! `vat-cmr gallery build|info|list|remove`: encode a dataset split (or
+//! samples straight from the generator) into a gallery file, print what one
+//! holds, list its objects, or remove entries from it (offline, on the file).
 
 use std::path::PathBuf;
 
@@ -9,6 +10,8 @@ use clap::Subcommand;
 use vat_cmr::bundle::BundleSet;
 use vat_cmr::gallery::build::{build, synthetic, SyntheticSpec};
 use vat_cmr::gallery::Gallery;
+use vat_cmr::live::engine::check_object_id;
+use vat_cmr::wire::GalleryListResponse;
 
 #[derive(Debug, Subcommand)]
 pub enum GalleryCommand {
@@ -44,6 +47,23 @@ pub enum GalleryCommand {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+    },
+    /// List a gallery file's objects and their entry ids (as /gallery/list answers).
+    List {
+        gallery: PathBuf,
+        /// One object (default: all).
+        #[arg(long, default_value = "")]
+        object_id: String,
+    },
+    /// Remove entries from a gallery file (as /gallery/remove does; not while a node has it open).
+    Remove {
+        gallery: PathBuf,
+        /// Every entry of this object (or, with --gallery-ids, the object they must belong to).
+        #[arg(long, default_value = "")]
+        object_id: String,
+        /// Entry ids, comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        gallery_ids: Vec<u32>,
     },
 }
 
@@ -81,6 +101,28 @@ pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
                 g.check_models(&bundles)?;
             }
             print_info(&g, json);
+        }
+        GalleryCommand::List { gallery, object_id } => {
+            let g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            if !object_id.is_empty() {
+                check_object_id(&object_id)?;
+            }
+            let mut r = GalleryListResponse { success: true, ..Default::default() };
+            for o in g.objects(&object_id)? {
+                r.object_ids.push(o.object_id);
+                r.entry_counts.push(o.gallery_ids.len() as u32);
+                r.gallery_ids.extend(o.gallery_ids);
+            }
+            println!("{} objects, {} entries", r.object_ids.len(), r.gallery_ids.len());
+            super::call::print_list(&r);
+        }
+        GalleryCommand::Remove { gallery, object_id, gallery_ids } => {
+            let mut g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            if !object_id.is_empty() {
+                check_object_id(&object_id)?;
+            }
+            let n = g.remove_selected(&object_id, &gallery_ids)?;
+            println!("removed {n} entries; {} left", g.len());
         }
     }
     Ok(())

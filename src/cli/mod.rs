@@ -24,7 +24,7 @@ pub enum Command {
     /// Generate or inspect the synthetic visual-audio-tactile dataset.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
-    /// Build a gallery file from a dataset split, or show one.
+    /// Build a gallery file from a dataset split, show one, list or remove its entries.
     #[command(subcommand)]
     Gallery(gallery::GalleryCommand),
     /// Evaluate MAP@k and mAP (test queries, train gallery) for every served configuration.
@@ -36,7 +36,7 @@ pub enum Command {
     Node(node::NodeArgs),
     /// Publish simulated camera, tactile and microphone streams of objects.
     Sim(sim::SimArgs),
-    /// Call a running node's /retrieve or /enroll.
+    /// Call a running node's /retrieve, /enroll, /gallery/list or /gallery/remove.
     #[command(subcommand)]
     Call(call::CallCommand),
     /// Node + simulated sensors + client in a private network namespace, with a live accuracy table.
