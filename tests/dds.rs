@@ -27,7 +27,7 @@ use vat_cmr::live::sample::{image_to_msg, pcm_s16le};
 use vat_cmr::live::sim::generator_sample;
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, simulate, topics};
-use vat_cmr::wire::{AudioClip, EnrollRequest, Image, RetrievalResult, RetrieveRequest};
+use vat_cmr::wire::{AudioClip, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
 
 struct NodeProc(Child);
 
@@ -332,6 +332,142 @@ fn bad_input_keeps_serving() {
     drop(node);
 }
 
+/// A copy of the shared gallery padded to `total` entries with one-entry
+/// objects `obj_00000`, ... (the embedding of one real sample, no stored
+/// samples: they are read only when asked for).
+fn big_gallery(dir: &Path, total: usize) -> String {
+    let path = dir.join("big.db");
+    std::fs::copy(shared_gallery(), &path).unwrap();
+    let mut g = vat_cmr::gallery::Gallery::open(&path).unwrap();
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+    let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+    let s = generator_sample(&catalogue()[0], 5, Split::Train, 0, &RenderOptions::default());
+    let embs = vat_cmr::pipeline::embed_sides(&bundles, &g.side_keys(), &s, vat_cmr::preprocess::audio::WindowStart::Beginning).unwrap();
+    let items: Vec<_> = (0..total - g.len())
+        .map(|i| {
+            let s = vat_cmr::dataset::split::SampleBytes { object_id: format!("obj_{i:05}"), label: 100 + i as u32, index: None, vision_png: vec![], touch_png: vec![], audio_wav: vec![] };
+            (s, embs.clone())
+        })
+        .collect();
+    g.insert(&items).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// /gallery/list and /gallery/remove through DDS on a 10,000-entry gallery,
+/// with the bad input of issue 16 (an empty id, a 100 kB id, control
+/// characters, removing what is not there, 10,000 ids), the CLI clients, and
+/// `gallery_read_only` set live; after each a clear answer, and the node
+/// keeps serving /retrieve.
+fn gallery_services_and_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = big_gallery(dir.path(), 10_000);
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
+    let mut p = Peer::new("gallery_peer", RosArgs::default()).unwrap();
+    let t = Duration::from_secs(30);
+    let list = p.gallery_list_client(peer::mapping(false)).unwrap();
+    let remove = p.gallery_remove_client(peer::mapping(false)).unwrap();
+    let enroll = p.enroll_client(peer::mapping(false)).unwrap();
+    assert!(p.wait_for_service(&list, t) && p.wait_for_service(&remove, t) && p.wait_for_service(&enroll, t));
+    let ls = |id: &str| peer::call(&list, GalleryListRequest { object_id: id.into() }, t).expect("/gallery/list answered");
+    let rm = |id: &str, ids: &[u32]| peer::call(&remove, GalleryRemoveRequest { object_id: id.into(), gallery_ids: ids.to_vec() }, t).expect("/gallery/remove answered");
+    let cat = catalogue();
+    let pan = generator_sample(cat.iter().find(|o| o.id == "steel_pan").unwrap(), 9, Split::Test, 0, &RenderOptions::default());
+    let pan_query = RetrieveRequest { audio: clip_of(&pan), ..req("audio", "vision+touch", 3) };
+    let r = retrieve(&mut p, pan_query.clone());
+    assert!(r.success && r.result.matches[0].object_id == "steel_pan", "{}: {:?}", r.message, r.result.matches.first());
+
+    // A list of 10,000 entries (empty id = all), and one object.
+    let all = ls("");
+    assert!(all.success && all.message == "9980 objects, 10000 entries", "{}", all.message);
+    assert_eq!((all.gallery_ids.len(), all.entry_counts.iter().sum::<u32>()), (10_000, 10_000));
+    let one = ls("steel_pan");
+    assert!(one.success && one.object_ids == ["steel_pan"] && one.entry_counts == [PER_OBJECT], "{one:?}");
+
+    // Bad ids: short, clear answers without the id's raw bytes.
+    let huge = "x".repeat(100_000);
+    let control = "pan\u{0}\u{7}\r\n";
+    for (id, why) in [(huge.as_str(), "(100000 bytes)"), (control, "\\u{0}\\u{7}\\r\\n")] {
+        let e = peer::call(&enroll, EnrollRequest { object_id: id.into(), ..Default::default() }, t).unwrap();
+        for m in [ls(id).message, rm(id, &[]).message, e.message] {
+            assert!(m.contains("bad object id") && m.contains(why) && m.len() < 300, "{why}: {m:?}");
+        }
+    }
+    let cases = [
+        (rm("", &[]), "nothing to remove"),
+        (rm("no_such_object", &[]), "no object `no_such_object`"),
+        (rm("", &[4_000_000_000]), "no gallery entries 4000000000 (nothing removed)"),
+        (rm("steel_pan", &[all.gallery_ids[0], 4_000_000_000]), "no gallery entries 4000000000"),
+        (rm("", &(2_000_000..2_010_000).collect::<Vec<u32>>()), "and 9990 more (nothing removed)"),
+    ];
+    for (r, why) in cases {
+        assert!(!r.success && r.removed == 0 && r.message.contains(why), "{why}: {}", r.message);
+    }
+    assert_eq!(ls("").gallery_ids.len(), 10_000, "failed removals removed nothing");
+
+    // Removal: committed before the reply, gone from /retrieve and the list.
+    let r = rm("steel_pan", &[]);
+    assert!(r.success && r.removed == PER_OBJECT, "{}", r.message);
+    let after = vat_cmr::gallery::Gallery::open(Path::new(&g)).unwrap();
+    assert!(after.len() == 10_000 - PER_OBJECT as usize && after.entries().iter().all(|e| e.object_id != "steel_pan"));
+    drop(after);
+    let l = ls("steel_pan");
+    assert!(!l.success && l.message.contains("no object `steel_pan`"), "{}", l.message);
+    let r = retrieve(&mut p, pan_query.clone());
+    assert!(r.success && r.result.matches.iter().all(|m| m.object_id != "steel_pan"), "{}", r.message);
+    // 10,000 gallery ids in one request (the padding objects and more).
+    let owners = all.object_ids.iter().zip(&all.entry_counts).flat_map(|(o, &n)| std::iter::repeat_n(o, n as usize));
+    let padding: Vec<u32> = owners.zip(&all.gallery_ids).filter(|(o, _)| o.starts_with("obj_")).map(|(_, &id)| id).collect();
+    assert_eq!(padding.len(), 10_000 - 20 * PER_OBJECT as usize);
+    let r = rm("", &padding);
+    assert!(r.success && r.removed as usize == padding.len(), "{}", r.message);
+
+    // The CLI clients of the same services.
+    let o = util::run_ok(util::vat_cmr().args(["call", "list", "--object-id", "wood_bowl"]));
+    assert!(o.contains("wood_bowl") && o.contains(&format!("{PER_OBJECT} entries")), "{o}");
+    let o = util::run_ok(util::vat_cmr().args(["call", "remove", "--object-id", "wood_bowl"]));
+    assert!(o.contains(&format!("removed: {PER_OBJECT}")), "{o}");
+    let o = util::vat_cmr().args(["call", "remove", "--object-id", "wood_bowl"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stdout).contains("no object `wood_bowl`"), "{o:?}");
+
+    // gallery_read_only, set live: /enroll and /gallery/remove refuse, /retrieve and /gallery/list answer.
+    use ros2_client::parameters::raw;
+    use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+    let set = p
+        .client::<SetParametersRequest, SetParametersResponse>(peer::mapping(false), "/vat_cmr/set_parameters", &ros2_client::ServiceTypeName::new("rcl_interfaces", "SetParameters"))
+        .unwrap();
+    assert!(p.wait_for_service(&set, t));
+    let param = raw::Parameter { name: "gallery_read_only".into(), value: ros2_client::ParameterValue::Boolean(true).into() };
+    let r = peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap();
+    assert!(r.results[0].successful, "{:?}", r.results);
+    let s = generator_sample(&cat[4], 9, Split::Train, 0, &RenderOptions::default());
+    let full = EnrollRequest {
+        object_id: "my_mug".into(),
+        vision: image_to_msg(s.vision.as_ref().unwrap(), Default::default()),
+        touch: image_to_msg(s.touch.as_ref().unwrap(), Default::default()),
+        audio: clip_of(&s),
+        ..Default::default()
+    };
+    let e = peer::call(&enroll, full.clone(), t).unwrap();
+    assert!(!e.success && e.message.contains("read-only (parameter gallery_read_only): /enroll refused"), "{}", e.message);
+    let r = rm("glass_bottle", &[]);
+    assert!(!r.success && r.message.contains("read-only (parameter gallery_read_only): /gallery/remove refused"), "{}", r.message);
+    assert!(ls("glass_bottle").success);
+    assert!(retrieve(&mut p, pan_query.clone()).success);
+    // and back: enrolment of three samples at once
+    let param = raw::Parameter { name: "gallery_read_only".into(), value: ros2_client::ParameterValue::Boolean(false).into() };
+    assert!(peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap().results[0].successful);
+    let more: Vec<_> = (1..3).map(|i| generator_sample(&cat[4], 9, Split::Train, i, &RenderOptions::default())).collect();
+    let many = EnrollRequest {
+        more_vision: more.iter().map(|m| image_to_msg(m.vision.as_ref().unwrap(), Default::default())).collect(),
+        more_touch: more.iter().map(|m| image_to_msg(m.touch.as_ref().unwrap(), Default::default())).collect(),
+        more_audio: more.iter().map(clip_of).collect(),
+        ..full
+    };
+    let e = peer::call(&enroll, many, t).unwrap();
+    assert!(e.success && e.gallery_ids.len() == 3, "{}", e.message);
+    assert_eq!(ls("my_mug").entry_counts, [3]);
+}
+
 /// `bag play` of a recording into a running node gives the answers `bag eval
 /// --trigger onset` gives offline on the same bag (contact and impact onsets).
 fn bag_play_gives_the_bag_eval_answers() {
@@ -500,12 +636,13 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 7] = [
+    let tests: [(&str, fn()); 8] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
+        ("gallery_services_and_bad_input", gallery_services_and_bad_input),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),
     ];
