@@ -444,3 +444,30 @@ fn cli_gallery_build_then_info_and_refusals() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
 }
+
+#[test]
+fn cli_gallery_list_then_remove_offline() {
+    let t = tempfile::tempdir().unwrap();
+    let (_, _, db) = built_gallery(t.path());
+    let o = vat_cmr(&["gallery".as_ref(), "list".as_ref(), db.as_os_str()]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success() && text.starts_with("4 objects, 12 entries\n"), "{text}");
+    let first = text.lines().nth(1).unwrap().split_whitespace().collect::<Vec<_>>();
+    assert_eq!(first[1..3], ["3", "entries:"], "{text}");
+    let (object, ids) = (first[0], &first[3..]);
+    let o = vat_cmr(&["gallery".as_ref(), "remove".as_ref(), db.as_os_str(), "--gallery-ids".as_ref(), ids[0].as_ref()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("removed 1 entries; 11 left"), "{o:?}");
+    let o = vat_cmr(&["gallery".as_ref(), "remove".as_ref(), db.as_os_str(), "--object-id".as_ref(), object.as_ref()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("removed 2 entries; 9 left"), "{o:?}");
+    // what is not there: exit code 1 with the reason, and nothing removed
+    for args in [["--object-id", object], ["--gallery-ids", ids[1]], ["--object-id", "bad id\u{7}"]] {
+        let mut a: Vec<&std::ffi::OsStr> = vec!["gallery".as_ref(), "remove".as_ref(), db.as_os_str()];
+        a.extend(args.iter().map(|s| s.as_ref() as &std::ffi::OsStr));
+        let o = vat_cmr(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(1) && (err.contains("no object") || err.contains("no gallery entries") || err.contains("bad object id")), "{err}");
+    }
+    let o = vat_cmr(&["gallery".as_ref(), "list".as_ref(), db.as_os_str(), "--object-id".as_ref(), object.as_ref()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(Gallery::open(&db).unwrap().len(), 9);
+}
