@@ -7,7 +7,7 @@
 //! - `topics`: the node's endpoint names;
 //! - `triggers`: which messages trigger which retrievals (node and replay);
 //! - `engine`: the retrieval engine (bundles + gallery) and its errors;
-//! - `services`: /retrieve and /enroll request handling;
+//! - `services`: /retrieve, /enroll, /gallery/list and /gallery/remove handling;
 //! - `params`: the node's parameters and the ROS 2 argument conventions;
 //! - `sim`: simulated sensor streams from the dataset generator;
 //! - `truth`: ground truth of a recording (which object was shown when).
