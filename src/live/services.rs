@@ -107,9 +107,6 @@ fn enroll_samples(req: &EnrollRequest, slots: &Mutex<Slots>, params: &NodeParams
             req.more_audio.len()
         )));
     }
-    if n + 1 > params.max_entries_per_object as usize && params.max_entries_per_object > 0 {
-        return Err(EngineError::MoreSamples(format!("{} samples in one request, more than max_entries_per_object = {}", n + 1, params.max_entries_per_object)));
-    }
     let mut out = vec![gather(&Modality::ALL, &req.vision, &req.touch, &req.audio, slots, params, now)?];
     for (i, ((v, t), a)) in req.more_vision.iter().zip(&req.more_touch).zip(&req.more_audio).enumerate() {
         if v.is_empty() || t.is_empty() || a.is_empty() {
