@@ -202,6 +202,9 @@ impl Engine {
     /// without holding the gallery, so searches go on meanwhile.
     pub fn enroll(&self, object_id: &str, samples: &[SensorData], max_per_object: u32) -> Result<Vec<u32>, EngineError> {
         check_object_id(object_id)?;
+        if samples.is_empty() {
+            return Err(EngineError::MoreSamples("no samples to enrol".into()));
+        }
         let keys = {
             let g = self.gallery()?;
             let have = g.entries().iter().filter(|e| e.object_id == object_id).count();
