@@ -238,6 +238,41 @@ fn enrolment_is_durable_and_searchable() {
 }
 
 #[test]
+fn removal_is_durable_all_or_nothing_and_never_reuses_an_id() {
+    let t = tempfile::tempdir().unwrap();
+    let (set, data, out) = built_gallery(t.path());
+    let mut g = Gallery::open_for(&out, &set).unwrap();
+    let c: Configuration = "vision->touch".parse().unwrap();
+    let last = g.entries().last().unwrap().clone();
+    let survivor = g.entries()[0].clone();
+    let survivor_row = g.side(c).unwrap().row(0).to_vec();
+    // an unknown id among known ones removes nothing
+    assert!(matches!(g.remove(&[survivor.id + 1, 9999]), Err(GalleryError::NoEntry { id: 9999 })));
+    assert_eq!(g.len(), 12);
+    // the last entry and one in the middle (given twice): memory and file agree
+    assert_eq!(g.remove(&[last.id, 5, 5]).unwrap(), 2);
+    assert_eq!(g.len(), 10);
+    assert_eq!(g.side(c).unwrap().len(), 10);
+    assert!(g.entries().iter().all(|e| e.id != last.id && e.id != 5));
+    assert_eq!(g.search(c, &survivor_row, 1).unwrap()[0].entry, survivor);
+    // a new entry gets a new id, not the removed last one
+    let test = DatasetSplit::open(&data, "test").unwrap();
+    let id = g.enrol(&set, test.samples[0].read().unwrap(), WindowStart::Beginning).unwrap();
+    assert_eq!(id, last.id + 1);
+    drop(g);
+    let mut g = Gallery::open_for(&out, &set).unwrap();
+    assert_eq!(g.len(), 11);
+    assert!(g.entries().iter().all(|e| e.id != 5));
+    assert_eq!(g.side(c).unwrap().len(), 11);
+    assert!(matches!(g.sample(5), Err(GalleryError::NoEntry { id: 5 })));
+    let all: Vec<i64> = g.entries().iter().map(|e| e.id).collect();
+    assert_eq!(g.remove(&all).unwrap(), 11);
+    assert!(g.is_empty());
+    let id2 = g.enrol(&set, test.samples[1].read().unwrap(), WindowStart::Beginning).unwrap();
+    assert_eq!(id2, id + 1, "ids stay unique after the gallery was emptied");
+}
+
+#[test]
 fn a_truncated_gallery_file_is_reported_as_truncated() {
     let t = tempfile::tempdir().unwrap();
     let (_set, _data, out) = built_gallery(t.path());
@@ -408,4 +443,31 @@ fn cli_gallery_build_then_info_and_refusals() {
         "--out".as_ref(), db.as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+}
+
+#[test]
+fn cli_gallery_list_then_remove_offline() {
+    let t = tempfile::tempdir().unwrap();
+    let (_, _, db) = built_gallery(t.path());
+    let o = vat_cmr(&["gallery".as_ref(), "list".as_ref(), db.as_os_str()]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success() && text.starts_with("4 objects, 12 entries\n"), "{text}");
+    let first = text.lines().nth(1).unwrap().split_whitespace().collect::<Vec<_>>();
+    assert_eq!(first[1..3], ["3", "entries:"], "{text}");
+    let (object, ids) = (first[0], &first[3..]);
+    let o = vat_cmr(&["gallery".as_ref(), "remove".as_ref(), db.as_os_str(), "--gallery-ids".as_ref(), ids[0].as_ref()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("removed 1 entries; 11 left"), "{o:?}");
+    let o = vat_cmr(&["gallery".as_ref(), "remove".as_ref(), db.as_os_str(), "--object-id".as_ref(), object.as_ref()]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("removed 2 entries; 9 left"), "{o:?}");
+    // what is not there: exit code 1 with the reason, and nothing removed
+    for args in [["--object-id", object], ["--gallery-ids", ids[1]], ["--object-id", "bad id\u{7}"]] {
+        let mut a: Vec<&std::ffi::OsStr> = vec!["gallery".as_ref(), "remove".as_ref(), db.as_os_str()];
+        a.extend(args.iter().map(|s| s.as_ref() as &std::ffi::OsStr));
+        let o = vat_cmr(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.code() == Some(1) && (err.contains("no object") || err.contains("no gallery entries") || err.contains("bad object id")), "{err}");
+    }
+    let o = vat_cmr(&["gallery".as_ref(), "list".as_ref(), db.as_os_str(), "--object-id".as_ref(), object.as_ref()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(Gallery::open(&db).unwrap().len(), 9);
 }
