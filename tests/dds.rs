@@ -777,6 +777,23 @@ fn rclpy_peer(distro: &str) {
     let r = tagged("retrieve", "after_enroll_too_many");
     let n = catalogue().len() as u32 * PER_OBJECT + 1;
     assert!(r["success"] == false && s(&r["message"]).contains(&format!("({n} entries)")), "{r}");
+
+    // /gallery/list and /gallery/remove from rclpy.
+    let all = tagged("gallery_list", "all");
+    assert_eq!(all["success"], true, "{all}");
+    let ids = all["object_ids"].as_array().unwrap();
+    assert_eq!(ids.len(), catalogue().len() + 1, "{all}");
+    let counts: Vec<u64> = all["entry_counts"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).collect();
+    assert_eq!(counts.iter().sum::<u64>(), n as u64);
+    assert_eq!(all["gallery_ids"].as_array().unwrap().len(), n as usize);
+    let mine = tagged("gallery_list", "rclpy_bottle");
+    assert_eq!((mine["object_ids"].clone(), mine["gallery_ids"].clone()), (serde_json::json!(["rclpy_bottle"]), serde_json::json!([e["gallery_id"]])), "{mine}");
+    let r = tagged("gallery_remove", "rclpy_bottle");
+    assert!(r["success"] == true && r["removed"] == 1, "{r}");
+    let r = tagged("gallery_remove", "again");
+    assert!(r["success"] == false && r["removed"] == 0 && !s(&r["message"]).is_empty(), "removing it twice: {r}");
+    let gone = tagged("gallery_list", "after_remove");
+    assert!(gone["success"] == false || gone["object_ids"].as_array().unwrap().is_empty(), "{gone}");
 }
 
 fn main() {
