@@ -421,12 +421,19 @@ fn gallery_services_and_bad_input() {
     let r = rm("", &padding);
     assert!(r.success && r.removed as usize == padding.len(), "{}", r.message);
 
-    // The CLI clients of the same services.
-    let o = util::run_ok(util::vat_cmr().args(["call", "list", "--object-id", "wood_bowl"]));
+    // The CLI clients of the same services. Each is a new DDS participant:
+    // discovery can take more than the CLI's default 10 s on a loaded machine
+    // (seen once in a cold CI rehearsal), and the wait ends as soon as it is done.
+    let call = |args: &[&str]| {
+        let mut c = util::vat_cmr();
+        c.args(["call"]).args(args).args(["--timeout-s", "60"]);
+        c
+    };
+    let o = util::run_ok(&mut call(&["list", "--object-id", "wood_bowl"]));
     assert!(o.contains("wood_bowl") && o.contains(&format!("{PER_OBJECT} entries")), "{o}");
-    let o = util::run_ok(util::vat_cmr().args(["call", "remove", "--object-id", "wood_bowl"]));
+    let o = util::run_ok(&mut call(&["remove", "--object-id", "wood_bowl"]));
     assert!(o.contains(&format!("removed: {PER_OBJECT}")), "{o}");
-    let o = util::vat_cmr().args(["call", "remove", "--object-id", "wood_bowl"]).output().unwrap();
+    let o = call(&["remove", "--object-id", "wood_bowl"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stdout).contains("no object `wood_bowl`"), "{o:?}");
 
     // gallery_read_only, set live: /enroll and /gallery/remove refuse, /retrieve and /gallery/list answer.
