@@ -38,9 +38,10 @@ pub struct CameraKnobs {
     pub occlusion_max: f32,
     /// Up to this many other things in the background.
     pub clutter: u32,
-    /// Viewpoint range: elevation (deg) and distance (bounding radii).
-    pub elevation_deg: (f32, f32),
-    pub distance: (f32, f32),
+    /// Viewpoint range, elevation (deg) and distance (bounding radii); `None`
+    /// keeps the render options' own `Variation` ranges.
+    pub elevation_deg: Option<(f32, f32)>,
+    pub distance: Option<(f32, f32)>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -104,8 +105,14 @@ pub enum ConditionsError {
 
 impl Default for Conditions {
     fn default() -> Self {
-        Conditions::preset("nominal").expect("nominal exists")
+        nominal().clone()
     }
+}
+
+/// The nominal preset, built once (`draw` compares against it for every sample).
+fn nominal() -> &'static Conditions {
+    static NOMINAL: std::sync::OnceLock<Conditions> = std::sync::OnceLock::new();
+    NOMINAL.get_or_init(|| Conditions::preset("nominal").expect("nominal exists"))
 }
 
 impl Conditions {
@@ -128,8 +135,8 @@ impl Conditions {
                     occlusion_prob: 0.0,
                     occlusion_max: 0.0,
                     clutter: 0,
-                    elevation_deg: (-10.0, 70.0),
-                    distance: (2.3, 3.6),
+                    elevation_deg: None,
+                    distance: None,
                 },
                 TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0 },
                 AudioKnobs { snr_db: None, rt60_s: (0.0, 0.0), clip_prob: 0.0, clip_drive: (1.0, 1.0), onset_jitter_s: 0.0 },
@@ -149,8 +156,8 @@ impl Conditions {
                     occlusion_prob: 0.2,
                     occlusion_max: 0.25,
                     clutter: 2,
-                    elevation_deg: (-10.0, 70.0),
-                    distance: (2.3, 3.6),
+                    elevation_deg: None,
+                    distance: None,
                 },
                 TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0 },
                 AudioKnobs { snr_db: Some((20.0, 35.0)), rt60_s: (0.1, 0.4), clip_prob: 0.05, clip_drive: (1.5, 3.0), onset_jitter_s: 0.03 },
@@ -168,8 +175,8 @@ impl Conditions {
                     occlusion_prob: 0.5,
                     occlusion_max: 0.45,
                     clutter: 4,
-                    elevation_deg: (-25.0, 85.0),
-                    distance: (2.0, 4.5),
+                    elevation_deg: Some((-25.0, 85.0)),
+                    distance: Some((2.0, 4.5)),
                 },
                 TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5 },
                 AudioKnobs { snr_db: Some((5.0, 20.0)), rt60_s: (0.3, 0.9), clip_prob: 0.25, clip_drive: (2.0, 6.0), onset_jitter_s: 0.1 },
@@ -179,10 +186,10 @@ impl Conditions {
         Ok(Conditions { preset: name.to_string(), camera, touch, audio, missing: MissingKnobs { vision: 0.0, touch: 0.0, audio: 0.0 } })
     }
 
+    /// Whether every knob is the studio's (whatever the preset is called).
     pub fn is_nominal(&self) -> bool {
-        let mut nominal = Conditions::default();
-        nominal.preset = self.preset.clone();
-        *self == nominal
+        let n = nominal();
+        self.camera == n.camera && self.touch == n.touch && self.audio == n.audio && self.missing == n.missing
     }
 
     /// The knob names `set` accepts.
@@ -232,8 +239,8 @@ impl Conditions {
             "camera.occlusion_prob" => c.occlusion_prob = num(0.0, 1.0)?,
             "camera.occlusion_max" => c.occlusion_max = num(0.0, 0.9)?,
             "camera.clutter" => c.clutter = num(0.0, 8.0)? as u32,
-            "camera.elevation_deg" => c.elevation_deg = range(-89.0, 89.0)?,
-            "camera.distance" => c.distance = range(1.5, 10.0)?,
+            "camera.elevation_deg" => c.elevation_deg = Some(range(-89.0, 89.0)?),
+            "camera.distance" => c.distance = Some(range(1.5, 10.0)?),
             "touch.edge_prob" => t.edge_prob = num(0.0, 1.0)?,
             "touch.edge_max" => t.edge_max = num(0.0, 0.9)?,
             "touch.shear_mm" => t.shear_mm = num(0.0, 5.0)?,

@@ -94,10 +94,15 @@ pub fn render_sample(object: &Object, seed: u64, split: Split, index: u64, optio
     let key = [seed, split as u64, object.label as u64, index];
     let mut rng = Rng::keyed(&key);
     let conditions = options.conditions.draw(&key);
-    let mut variation = options.variation.clone();
-    variation.camera_elevation_deg = options.conditions.camera.elevation_deg;
-    variation.camera_distance = options.conditions.camera.distance;
-    let params = SampleParams::draw(object, &variation, &mut rng);
+    let camera = &options.conditions.camera;
+    let params = if camera.elevation_deg.is_none() && camera.distance.is_none() {
+        SampleParams::draw(object, &options.variation, &mut rng)
+    } else {
+        let mut variation = options.variation.clone();
+        variation.camera_elevation_deg = camera.elevation_deg.unwrap_or(variation.camera_elevation_deg);
+        variation.camera_distance = camera.distance.unwrap_or(variation.camera_distance);
+        SampleParams::draw(object, &variation, &mut rng)
+    };
     render_under(object, &params, conditions, options, &mut rng)
 }
 

@@ -54,8 +54,9 @@ fn colour_histogram(img: &image::RgbImage) -> Vec<f32> {
 /// Log power of the grey tactile image in 12 radial spatial-frequency bands
 /// (translation invariant: texture and relief pitch, not where the contact is).
 fn texture_spectrum(img: &image::RgbImage) -> Vec<f32> {
-    let n = img.width().min(img.height()).next_power_of_two() / 2 * 2;
-    let n = n.min(img.width()) as usize;
+    // The FFT needs a power of two: the largest that fits the image.
+    let side = img.width().min(img.height());
+    let n = 1usize << (31 - side.leading_zeros());
     let grey: Vec<f32> = img.pixels().map(|p| (p.0[0] as f32 + p.0[1] as f32 + p.0[2] as f32) / 765.0).collect();
     let w = img.width() as usize;
     let mean = grey.iter().sum::<f32>() / grey.len() as f32;

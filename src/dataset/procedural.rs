@@ -378,12 +378,12 @@ fn to_hsv([r, g, b]: [f32; 3]) -> (f32, f32, f32) {
     (h, if max > 0.0 { d / max } else { 0.0 }, max)
 }
 
-/// Counts of each kind of object in the first `n` of a catalogue: independent
-/// ones and siblings by what they vary.
-pub fn group_shares(object_seed: u64, n: usize) -> Vec<(&'static str, usize)> {
+/// How many objects are drawn independently and how many copy an earlier
+/// one, by what they vary, from each object's `sibling` (`None`: independent).
+pub fn group_counts(siblings: impl IntoIterator<Item = Option<Sibling>>) -> Vec<(&'static str, usize)> {
     let mut counts = [("independent", 0), ("material", 0), ("colour", 0), ("size", 0), ("wall", 0)];
-    for i in 0..n {
-        let k = match spec(object_seed, i).sibling.map(|s| s.varies) {
+    for sibling in siblings {
+        let k = match sibling.map(|s| s.varies) {
             None => 0,
             Some(Varies::Material) => 1,
             Some(Varies::Colour) => 2,
@@ -434,7 +434,7 @@ mod tests {
             }
         }
         assert_eq!(seen.len(), 4, "every kind of sibling occurs in 300 objects");
-        let shares = group_shares(0, 300);
+        let shares = group_counts((0..300).map(|i| spec(0, i).sibling));
         assert!(shares[0].1 > 100 && shares[0].1 < 200, "{shares:?}");
     }
 

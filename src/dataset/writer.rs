@@ -364,7 +364,7 @@ impl<'a> Manifest<'a> {
                     kind: "procedural",
                     version: PROCEDURAL_VERSION,
                     object_seed,
-                    groups: super::procedural::group_shares(object_seed, opts.objects).into_iter().collect(),
+                    groups: super::procedural::group_counts(objects.iter().map(|o| o.spec.as_ref().and_then(|s| s.sibling))).into_iter().collect(),
                 }),
             },
             conditions: (!opts.render.conditions.is_nominal()).then(|| ManifestConditions {
