@@ -92,7 +92,8 @@ def test_per_query_results_on_a_hand_worked_gallery():
     g = np.array([[0.0], [1.0], [5.0]])
     r = per_query_results(np.array([[0.2], [4.0]]), [0, 0], g, [0, 0, 1], k=5)
     assert r["hit_1"].tolist() == [1.0, 0.0]
-    assert abs(r["nearest"][0] - 0.2) < 1e-12 and abs(r["margin"][0] - 4.6) < 1e-12
+    # Distances come from float32 embeddings, as the ranking does.
+    assert abs(r["nearest"][0] - 0.2) < 1e-6 and abs(r["margin"][0] - 4.6) < 1e-5
     assert abs(r["ap_k"][0] - 1.0) < 1e-12 and abs(r["ap_k_ref"][0] - 2.0 / 3.0) < 1e-12
 
 
@@ -101,3 +102,13 @@ def test_auroc_and_fpr_at_95_tpr():
     assert auroc([2, 3], [0, 1]) == 1.0 and auroc([0], [1]) == 0.0 and auroc([1, 1], [1]) == 0.5
     known = np.arange(1, 21, dtype=float)
     assert fpr_at_95_tpr(known, [0, 1, 1.5, 2, 3]) == 2 / 5
+
+
+def test_per_query_results_agree_with_per_query_ap():
+    from vatcmr.metrics import per_query_ap, per_query_results
+    rng = np.random.default_rng(4)
+    g, q = rng.normal(size=(60, 8)), rng.normal(size=(25, 8))
+    gl, ql = rng.integers(0, 6, 60), rng.integers(0, 6, 25)
+    ap_k, ap = per_query_ap(q, ql, g, gl, k=5, chunk=7)
+    r = per_query_results(q, ql, g, gl, k=5, chunk=7)
+    assert np.allclose(r["ap_k"], ap_k) and np.allclose(r["ap"], ap)

@@ -87,29 +87,43 @@ def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full:
 
 
 @torch.no_grad()
-def per_query_results(query, query_labels, gallery, gallery_labels, k: int = 5):
+def per_query_results(query, query_labels, gallery, gallery_labels, k: int = 5, chunk: int = 512):
     """Per query (float64 arrays [Nq]): AP@k (paper normaliser min(k, R)), AP@k
     with the reference normaliser min(k, |G|), hit at rank 1, full-ranking AP,
     the nearest Euclidean distance, and the margin from it to the nearest item
-    of another object (inf when the gallery holds one object)."""
-    q = np.asarray(query, dtype=np.float64)
-    g = np.asarray(gallery, dtype=np.float64)
-    ql, gl = np.asarray(query_labels), np.asarray(gallery_labels)
-    d = np.sqrt(np.maximum(((q[:, None, :] - g[None, :, :]) ** 2).sum(-1), 0.0))
-    order = np.argsort(d, axis=1, kind="stable")
-    rel = gl[order] == ql[:, None]
-    R = np.array([(gl == lab).sum() for lab in ql], dtype=np.float64)
-    prec = np.cumsum(rel, axis=1) / np.arange(1, len(g) + 1)
-    top = (prec * rel)[:, :k].sum(1)
-    ap_k = np.where(R > 0, top / np.maximum(np.minimum(R, k), 1), 0.0)
-    ap_k_ref = top / max(min(k, len(g)), 1)
-    ap = np.where(R > 0, (prec * rel).sum(1) / np.maximum(R, 1), 0.0)
-    rows = np.arange(len(q))
-    nearest = d[rows, order[:, 0]]
-    first_label = gl[order[:, 0]]
-    other = np.where(gl[None, :] != first_label[:, None], d, np.inf).min(1)
-    return {"ap_k": ap_k, "ap_k_ref": ap_k_ref, "hit_1": rel[:, 0].astype(np.float64), "ap": ap,
-            "nearest": nearest, "margin": other - nearest}
+    of another object (inf when the gallery holds one object). Ranked in
+    float32 chunks with `stable_order`, as `per_query_ap` ranks."""
+    q = torch.as_tensor(np.asarray(query, dtype=np.float32))
+    g = torch.as_tensor(np.asarray(gallery, dtype=np.float32))
+    ql = torch.as_tensor(np.asarray(query_labels))
+    gl = torch.as_tensor(np.asarray(gallery_labels))
+    if q.ndim != 2 or g.ndim != 2 or q.shape[1] != g.shape[1]:
+        raise ValueError(f"bad shapes {tuple(q.shape)} / {tuple(g.shape)}")
+    if len(ql) != len(q) or len(gl) != len(g):
+        raise ValueError("labels do not match embeddings")
+    g2 = (g * g).sum(1)
+    counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1)
+    ranks = torch.arange(1, len(g) + 1, dtype=torch.float64)
+    parts = {n: [] for n in ("ap_k", "ap_k_ref", "hit_1", "ap", "nearest", "margin")}
+    for s in range(0, len(q), chunk):
+        d = _sq_dist(q[s:s + chunk], g, g2)
+        lab = ql[s:s + chunk]
+        order = stable_order(d)
+        rel = (gl[order] == lab[:, None]).to(torch.float64)
+        R = counts[lab].to(torch.float64)
+        prec_rel = rel.cumsum(1) / ranks * rel
+        top = prec_rel[:, :k].sum(1)
+        parts["ap_k"].append(torch.where(R > 0, top / torch.clamp(torch.minimum(R, torch.tensor(float(k))), min=1), torch.zeros_like(R)))
+        parts["ap_k_ref"].append(top / max(min(k, len(g)), 1))
+        parts["hit_1"].append(rel[:, 0])
+        parts["ap"].append(torch.where(R > 0, prec_rel.sum(1) / R.clamp_min(1), torch.zeros_like(R)))
+        dist = d.to(torch.float64).sqrt()
+        first = order[:, 0]
+        nearest = dist.gather(1, first[:, None])[:, 0]
+        other = torch.where(gl[None, :] != gl[first][:, None], dist, torch.tensor(float("inf"), dtype=torch.float64)).min(1).values
+        parts["nearest"].append(nearest)
+        parts["margin"].append(other - nearest)
+    return {n: torch.cat(v).numpy() for n, v in parts.items()}
 
 
 def auroc(known, unknown) -> float:

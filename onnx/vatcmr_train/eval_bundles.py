@@ -19,7 +19,7 @@ import numpy as np
 
 from vatcmr.constants import MODALITIES, parse_side
 from vatcmr.data import load_image, prepare_audio, read_samples, read_wav, sample_paths
-from vatcmr.metrics import auroc, fpr_at_95_tpr, per_query_results, retrieval_map
+from vatcmr.metrics import auroc, fpr_at_95_tpr, per_query_results
 
 
 def side_mods(side: str):
@@ -101,11 +101,10 @@ def evaluate(data_dir, models_dir, k=5, unknown_objects=0):
                 continue  # served by an earlier bundle in name order, as in Rust
             qe, ge = b.embed(ft, q), b.embed(fg, r)
             ql, gl = np.array([s.label for s in test]), np.array([s.label for s in train])
-            m5, m = retrieval_map(qe[~unknown_mask], ql[~unknown_mask], ge, gl, k=k, full=True)
             res = per_query_results(qe, ql, ge, gl, k=k)
             known = {n: v[~unknown_mask] for n, v in res.items()}
-            out[c] = {f"map_at_{k}": float(m5), f"map_at_{k}_ref": float(known["ap_k_ref"].mean()),
-                      "recall_at_1": float(known["hit_1"].mean()), "map": float(m)}
+            out[c] = {f"map_at_{k}": float(known["ap_k"].mean()), f"map_at_{k}_ref": float(known["ap_k_ref"].mean()),
+                      "recall_at_1": float(known["hit_1"].mean()), "map": float(known["ap"].mean())}
             if held_out:
                 out[c]["open_set"] = open_set(known, {n: v[unknown_mask] for n, v in res.items()})
     return out
