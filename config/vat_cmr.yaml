@@ -37,6 +37,12 @@ vat_cmr:
     vision_rate_hz: 1.0
     # Continuous results on ~/retrieval carry the matches' stored samples.
     include_samples: false
+    # Answer known: false when the best match is farther than the rejection distance (false = every result is known).
+    reject_unknown: true
+    # Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.
+    unknown_threshold_scale: 1.0
+    # Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.
+    unknown_threshold: 0.0
     # Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.
     touch_onset_threshold: 0.012
     # Adaptation rate of the tactile resting background while not in contact.

@@ -110,6 +110,9 @@ pub struct OpenSet {
     pub unknown_queries: usize,
     pub nearest_distance: Rejection,
     pub margin: Rejection,
+    /// The nearest distance that accepts 95% of the known queries (at most
+    /// it: known), the node's rejection threshold when calibrated on these data.
+    pub distance_at_95_tpr: f32,
 }
 
 /// What one query's ranking tells: its AP values, whether rank 1 is right,
@@ -208,11 +211,20 @@ pub fn fpr_at_95_tpr(known: &[f32], unknown: &[f32]) -> f64 {
     if known.is_empty() || unknown.is_empty() {
         return f64::NAN;
     }
+    let threshold = threshold_at_tpr(known, 0.95);
+    unknown.iter().filter(|&&u| u >= threshold).count() as f64 / unknown.len() as f64
+}
+
+/// The highest threshold that accepts (score >= threshold) at least `tpr` of
+/// `known` (scores: higher = more known); NaN when `known` is empty.
+pub fn threshold_at_tpr(known: &[f32], tpr: f64) -> f32 {
+    if known.is_empty() {
+        return f32::NAN;
+    }
     let mut k = known.to_vec();
     k.sort_by(|a, b| b.total_cmp(a));
-    let needed = ((0.95 * k.len() as f64).ceil() as usize).clamp(1, k.len());
-    let threshold = k[needed - 1];
-    unknown.iter().filter(|&&u| u >= threshold).count() as f64 / unknown.len() as f64
+    let needed = ((tpr * k.len() as f64).ceil() as usize).clamp(1, k.len());
+    k[needed - 1]
 }
 
 fn rejection(known: &[f32], unknown: &[f32]) -> Rejection {
@@ -224,7 +236,13 @@ fn open_set(known: &[QueryResult], unknown: &[QueryResult]) -> OpenSet {
     // Higher = more likely known: minus the distance; the margin as it is.
     let (kd, ud): (Vec<f32>, Vec<f32>) = (known.iter().map(|r| -r.nearest).collect(), unknown.iter().map(|r| -r.nearest).collect());
     let (km, um): (Vec<f32>, Vec<f32>) = (known.iter().map(|r| r.margin).collect(), unknown.iter().map(|r| r.margin).collect());
-    OpenSet { known_queries: known.len(), unknown_queries: unknown.len(), nearest_distance: rejection(&kd, &ud), margin: rejection(&km, &um) }
+    OpenSet {
+        known_queries: known.len(),
+        unknown_queries: unknown.len(),
+        nearest_distance: rejection(&kd, &ud),
+        margin: rejection(&km, &um),
+        distance_at_95_tpr: -threshold_at_tpr(&kd, 0.95),
+    }
 }
 
 /// Embeds every sample of a split on `keys`; rows in sample order.
@@ -393,6 +411,10 @@ mod tests {
         let t = 2.0f32;
         assert!(known.iter().filter(|&&k| k >= t).count() as f64 >= 0.95 * 20.0);
         assert!((known.iter().filter(|&&k| k > t).count() as f64) < 0.95 * 20.0);
+        assert_eq!(threshold_at_tpr(&known, 0.95), t);
+        assert_eq!(threshold_at_tpr(&known, 1.0), 1.0);
+        assert_eq!(threshold_at_tpr(&known, 0.5), 11.0);
+        assert!(threshold_at_tpr(&[], 0.95).is_nan());
     }
 
     #[test]

@@ -6,3 +6,9 @@ string query
 string retrieval
 Match[] matches
 float32 inference_ms
+# False when the best match is farther than the rejection distance: an object
+# the gallery does not hold (the matches are still the nearest entries).
+bool known
+# The rejection distance applied; 0 when none applies (reject_unknown false, or
+# no calibrated threshold for this configuration): then known is true.
+float32 unknown_threshold

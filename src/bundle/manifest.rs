@@ -31,6 +31,33 @@ pub struct Manifest {
     #[serde(default)]
     pub map: BTreeMap<String, MapScores>,
     pub files_sha256: BTreeMap<String, String>,
+    /// Per configuration name: how its unknown objects are rejected (written
+    /// by `vat-cmr eval --calibrate`; absent = every result counts as known).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub unknown_rejection: BTreeMap<String, UnknownRejection>,
+}
+
+/// The score a rejection rule compares with its threshold.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectionScore {
+    /// The best match's distance: above the threshold, the query is an unknown object.
+    NearestDistance,
+}
+
+/// A configuration's calibrated unknown-object rule, and how it did on the
+/// calibration data (validation objects, never test objects).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct UnknownRejection {
+    pub score: RejectionScore,
+    pub threshold: f32,
+    /// Share of known objects' queries accepted on the calibration data.
+    pub tpr: f64,
+    /// Share of unknown objects' queries accepted there, and the score's AUROC.
+    #[serde(default)]
+    pub fpr: Option<f64>,
+    #[serde(default)]
+    pub auroc: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -105,6 +132,15 @@ impl Manifest {
                         format!("configuration {c} needs {side}, which this bundle's files cannot embed"),
                     ));
                 }
+            }
+        }
+        for (name, r) in &self.unknown_rejection {
+            let served = name.parse::<Configuration>().is_ok_and(|c| self.configurations.contains(&c));
+            if !served {
+                return Err(Self::invalid(path, format!("unknown_rejection names {name}, which this bundle does not serve")));
+            }
+            if !(r.threshold.is_finite() && r.threshold >= 0.0) {
+                return Err(Self::invalid(path, format!("unknown_rejection {name}: threshold must be finite and >= 0")));
             }
         }
         for file in self.files() {

@@ -242,6 +242,12 @@ impl BundleSet {
         self.bundles.iter().find(|b| b.name() == name)
     }
 
+    /// The calibrated unknown-object rule of a configuration, from the
+    /// bundle that serves it (None: not calibrated, or not served).
+    pub fn unknown_rejection(&self, c: Configuration) -> Option<&manifest::UnknownRejection> {
+        self.for_configuration(c).ok()?.manifest.unknown_rejection.get(&c.name())
+    }
+
     /// Served configurations, in `Configuration::all()` order.
     pub fn configurations(&self) -> Vec<Configuration> {
         Configuration::all().into_iter().filter(|c| self.bundles.iter().any(|b| b.serves(*c))).collect()

@@ -10,7 +10,8 @@ use anyhow::Context;
 use clap::Args;
 
 use vat_cmr::bundle::BundleSet;
-use vat_cmr::eval::evaluate;
+use vat_cmr::bundle::manifest::{RejectionScore, UnknownRejection};
+use vat_cmr::eval::{evaluate, EvalReport};
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -36,6 +37,12 @@ pub struct EvalArgs {
     /// Write JSON results here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Calibrate the node's unknown-object rejection on these data (validation
+    /// objects only, never test objects): write each configuration's nearest
+    /// distance at 95% TPR of the known queries into its bundle's bundle.json
+    /// (`unknown_rejection`), with where it came from. Needs --unknown-objects.
+    #[arg(long)]
+    calibrate: bool,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
@@ -79,9 +86,56 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             println!("{:<24} {:>14.4} {:>14.4} {:>14.4} {:>14.4}", c.name(), d.auroc, d.fpr_at_95_tpr, m.auroc, m.fpr_at_95_tpr);
         }
     }
-    if let Some(out) = a.out {
+    if let Some(out) = &a.out {
         let text = serde_json::to_string_pretty(&serde_json::Value::Object(json))?;
-        std::fs::write(&out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
+        std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
+    }
+    if a.calibrate {
+        anyhow::ensure!(!report.open_set.is_empty(), "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
+        write_calibration(&bundles, &report, &a)?;
+    }
+    Ok(())
+}
+
+/// Writes each configuration's rejection rule into the bundle.json of the
+/// bundle serving it, keys in place (the rest of the file is kept as it is).
+fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> anyhow::Result<()> {
+    let data_manifest = std::fs::read(a.data.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", a.data.display()))?;
+    let dataset: serde_json::Value = serde_json::from_slice(&data_manifest)?;
+    for b in &bundles.bundles {
+        let mut rules = serde_json::Map::new();
+        for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {
+            let rule = UnknownRejection {
+                score: RejectionScore::NearestDistance,
+                threshold: o.distance_at_95_tpr,
+                tpr: 0.95,
+                fpr: Some(o.nearest_distance.fpr_at_95_tpr),
+                auroc: Some(o.nearest_distance.auroc),
+            };
+            rules.insert(c.name(), serde_json::to_value(rule)?);
+            println!("{}: {} unknown above distance {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
+        }
+        if rules.is_empty() {
+            continue;
+        }
+        let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
+        let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&path)?).with_context(|| format!("reading {}", path.display()))?;
+        let open = report.open_set.values().next().expect("checked non-empty");
+        doc["unknown_rejection"] = serde_json::Value::Object(rules);
+        doc["unknown_rejection_calibration"] = serde_json::json!({
+            "dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&data_manifest),
+            "catalogue": dataset.get("catalogue").cloned().unwrap_or_else(|| serde_json::json!({"kind": "paper"})),
+            "splits": {"gallery": a.gallery_split, "queries": a.query_split},
+            "k": a.k,
+            "unknown_objects": report.unknown_objects,
+            "known_queries": open.known_queries,
+            "unknown_queries": open.unknown_queries,
+        });
+        let mut out = Vec::new();
+        let mut ser = serde_json::Serializer::with_formatter(&mut out, serde_json::ser::PrettyFormatter::with_indent(b" "));
+        serde::Serialize::serialize(&doc, &mut ser)?;
+        std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -56,6 +56,33 @@ pub struct RetrievalOutput {
     /// Nearest first.
     pub matches: Vec<RetrievedMatch>,
     pub inference_ms: f32,
+    /// False when the best match is farther than `threshold`: an object the
+    /// gallery does not hold. True when no threshold applies.
+    pub known: bool,
+    /// The rejection distance applied (None: rejection off or not calibrated).
+    pub threshold: Option<f32>,
+}
+
+/// The unknown-object rule a retrieval applies: the calibrated distance of
+/// the configuration (bundle.json `unknown_rejection`) times `scale`, or
+/// `distance` for every configuration; nothing when `enabled` is false.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnknownRule {
+    pub enabled: bool,
+    pub scale: f64,
+    /// Overrides the calibrated thresholds (the same distance for every configuration).
+    pub distance: Option<f64>,
+}
+
+impl UnknownRule {
+    /// The bundles' calibrated thresholds as they are.
+    pub const CALIBRATED: UnknownRule = UnknownRule { enabled: true, scale: 1.0, distance: None };
+
+    /// The rule of the node's parameters `reject_unknown`,
+    /// `unknown_threshold_scale` and `unknown_threshold` (0 = calibrated).
+    pub fn from_params(p: &super::params::NodeParams) -> UnknownRule {
+        UnknownRule { enabled: p.reject_unknown, scale: p.unknown_threshold_scale, distance: (p.unknown_threshold > 0.0).then_some(p.unknown_threshold) }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -168,8 +195,19 @@ impl Engine {
         self.bundles.configurations()
     }
 
-    /// Ranks the gallery for `config` from the query modalities of `inputs`.
-    pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
+    /// The rejection distance `rule` gives `config` (None: rejection off, or
+    /// no calibrated threshold and no override).
+    pub fn threshold(&self, config: Configuration, rule: &UnknownRule) -> Option<f32> {
+        if !rule.enabled {
+            return None;
+        }
+        let base = rule.distance.or_else(|| self.bundles.unknown_rejection(config).map(|r| r.threshold as f64))?;
+        Some((base * rule.scale) as f32)
+    }
+
+    /// Ranks the gallery for `config` from the query modalities of `inputs`,
+    /// and judges the best match known or unknown by `rule`.
+    pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool, rule: &UnknownRule) -> Result<RetrievalOutput, EngineError> {
         let t0 = Instant::now();
         if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
             return Err(EngineError::MissingInput(m.name()));
@@ -192,7 +230,12 @@ impl Engine {
             let samples = if include_samples { stored_samples(&g.sample(h.entry.id)?, config)? } else { SensorData::default() };
             matches.push(RetrievedMatch { object_id: h.entry.object_id, gallery_id: h.entry.id as u32, distance: h.distance, samples });
         }
-        Ok(RetrievalOutput { config: *config, matches, inference_ms })
+        let threshold = self.threshold(*config, rule);
+        let known = match (threshold, matches.first()) {
+            (Some(t), Some(best)) => best.distance <= t,
+            _ => true,
+        };
+        Ok(RetrievalOutput { config: *config, matches, inference_ms, known, threshold })
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three

@@ -221,6 +221,9 @@ node_params! {
     vision_configuration: String = "vision->touch+audio", "Retrieved from the camera at vision_rate_hz; empty disables.";
     vision_rate_hz: f64 = 1.0, "Cap on continuous vision retrievals per second (0 disables).";
     include_samples: bool = false, "Continuous results on ~/retrieval carry the matches' stored samples.";
+    reject_unknown: bool = true, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
+    unknown_threshold_scale: f64 = 1.0, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
+    unknown_threshold: f64 = 0.0, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
     touch_onset_threshold: f64 = 0.012, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
     touch_background_alpha: f64 = 0.05, "Adaptation rate of the tactile resting background while not in contact.";
     audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";

@@ -6,7 +6,7 @@
 use std::sync::Mutex;
 use std::time::Duration;
 
-use super::engine::{Engine, EngineError, Modality, SensorData, RetrievalOutput};
+use super::engine::{Engine, EngineError, Modality, SensorData, RetrievalOutput, UnknownRule};
 use super::params::NodeParams;
 use super::sample::{self, audio_to_clip, image_to_msg};
 use super::slots::{crop_at_onset, Slots};
@@ -65,7 +65,15 @@ pub fn result_msg(out: &RetrievalOutput, header: Header) -> RetrievalResult {
             audio: m.samples.audio.as_ref().map(|a| audio_to_clip(a, header.clone())).unwrap_or_default(),
         })
         .collect();
-    RetrievalResult { header, query: out.config.query.to_string(), retrieval: out.config.retrieval.to_string(), matches, inference_ms: out.inference_ms }
+    RetrievalResult {
+        header,
+        query: out.config.query.to_string(),
+        retrieval: out.config.retrieval.to_string(),
+        matches,
+        inference_ms: out.inference_ms,
+        known: out.known,
+        unknown_threshold: out.threshold.unwrap_or(0.0),
+    }
 }
 
 fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> Result<RetrievalResult, EngineError> {
@@ -79,7 +87,7 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, 
         return Err(EngineError::KTooLarge { k, gallery });
     }
     let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params, now)?;
-    let out = engine.retrieve(&inputs, &config, k, req.include_samples)?;
+    let out = engine.retrieve(&inputs, &config, k, req.include_samples, &UnknownRule::from_params(params))?;
     Ok(result_msg(&out, Header { stamp: now_stamp(), frame_id: String::new() }))
 }
 
@@ -182,6 +190,7 @@ mod tests {
     use crate::dataset::{catalogue, RenderOptions, Split};
     use crate::gallery::build::{synthetic, SyntheticSpec};
     use crate::live::engine::Engine;
+    use crate::live::params::ParamValue;
     use crate::live::sample::pcm_s16le;
     use crate::live::sim::generator_sample;
 
@@ -476,5 +485,40 @@ mod tests {
         assert!(resp.result.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
         assert_eq!(resp.result.matches[0].vision.width, 128);
         assert!(resp.result.matches[0].audio.data.is_empty());
+    }
+
+    #[test]
+    fn the_unknown_rule_follows_the_calibrated_threshold_and_the_parameters() {
+        let (e, s, p) = setup();
+        let c = crate::live::engine::parse_config("touch+audio", "vision").unwrap();
+        let calibrated = crate::bundle::BundleSet::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models"))
+            .unwrap()
+            .unknown_rejection(c)
+            .expect("the shipped bundles are calibrated")
+            .threshold;
+        let q = generator_sample(&catalogue()[4], 3, Split::Test, 5, &RenderOptions::default());
+        let mut r = req("touch+audio", "vision", 2);
+        r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
+        r.audio = AudioClip { sample_rate: 44100, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&q.audio.as_ref().unwrap().samples), ..Default::default() };
+        let answer = |p: &NodeParams| {
+            let resp = retrieve(&r, e, &s, p, Duration::ZERO);
+            assert!(resp.success, "{}", resp.message);
+            resp.result
+        };
+        let base = answer(&p);
+        let d = base.matches[0].distance;
+        assert_eq!(base.unknown_threshold, calibrated);
+        assert_eq!(base.known, d <= calibrated, "distance {d}, threshold {calibrated}");
+        // An override just below and just above the best distance flips the verdict;
+        // the scale multiplies it; the matches stay the nearest entries either way.
+        let set = |p: &NodeParams, n: &str, v: ParamValue| p.with(n, v).unwrap();
+        let below = answer(&set(&p, "unknown_threshold", ParamValue::Double(d as f64 * 0.99)));
+        assert!(!below.known && below.matches[0].gallery_id == base.matches[0].gallery_id);
+        assert!(answer(&set(&p, "unknown_threshold", ParamValue::Double(d as f64 * 1.01))).known);
+        let scaled = set(&set(&p, "unknown_threshold", ParamValue::Double(d as f64 * 1.01)), "unknown_threshold_scale", ParamValue::Double(0.5));
+        let half = answer(&scaled);
+        assert!(!half.known && (half.unknown_threshold - d * 1.01 * 0.5).abs() < 1e-5, "{}", half.unknown_threshold);
+        let off = answer(&set(&scaled, "reject_unknown", ParamValue::Bool(false)));
+        assert!(off.known && off.unknown_threshold == 0.0);
     }
 }

@@ -14,7 +14,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::bag::{Bag, BagError, DecodeStats};
-use crate::live::engine::{Engine, RetrievalOutput};
+use crate::live::engine::{Engine, RetrievalOutput, UnknownRule};
 use crate::live::params::NodeParams;
 use crate::live::slots::{Slots, VisionMsg};
 use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
@@ -74,6 +74,8 @@ pub struct ReplayResult {
     pub gallery_ids: Vec<u32>,
     pub distances: Vec<f32>,
     pub inference_ms: f32,
+    /// False when the best match is farther than the rejection distance.
+    pub known: bool,
     /// The object shown then, when the ground truth is known.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<String>,
@@ -169,7 +171,7 @@ impl State<'_> {
 
     fn query(&mut self, job: Job, log_ns: u64, sink: Sink) {
         let c = &job.config;
-        let out = match self.engine.retrieve(&job.inputs, c, self.k, false) {
+        let out = match self.engine.retrieve(&job.inputs, c, self.k, false, &UnknownRule::from_params(&self.opts.params)) {
             Ok(o) => o,
             Err(e) => return self.skip(format!("{}: {e}", c.name())),
         };
@@ -183,6 +185,7 @@ impl State<'_> {
             gallery_ids: out.matches.iter().map(|m| m.gallery_id).collect(),
             distances: out.matches.iter().map(|m| m.distance).collect(),
             inference_ms: out.inference_ms,
+            known: out.known,
             truth: truth.clone(),
         };
         let score = self.summary.scores.entry(c.name()).or_default();

@@ -16,7 +16,7 @@ use serde::de::DeserializeOwned;
 
 use super::qos::{info_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
-use crate::live::engine::{parse_config_name, Engine};
+use crate::live::engine::{parse_config_name, Engine, UnknownRule};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::services;
 use crate::live::slots::{Slots, VisionMsg};
@@ -142,6 +142,25 @@ fn continuous_configs(params: &NodeParams, engine: &Engine) -> Result<Vec<(Modal
     Ok(configs)
 }
 
+/// Says at start-up which rejection distance each configuration uses, and
+/// warns about configurations whose results can never be "unknown".
+fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
+    let rule = UnknownRule::from_params(params);
+    if !rule.enabled {
+        return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
+    }
+    let (with, without): (Vec<Configuration>, Vec<Configuration>) = engine.configurations().into_iter().partition(|c| engine.threshold(*c, &rule).is_some());
+    let listed: Vec<String> = with.iter().map(|c| format!("{} {:.3}", c.name(), engine.threshold(*c, &rule).unwrap_or_default())).collect();
+    log::info!("unknown objects: best match farther than {}", listed.join(", "));
+    if !without.is_empty() {
+        let names: Vec<String> = without.iter().map(|c| c.name()).collect();
+        log::warn!(
+            "no calibrated unknown-object threshold for {} (bundle.json unknown_rejection): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate`",
+            names.join(", ")
+        );
+    }
+}
+
 /// Node options with every parameter declared, validated and applied on change.
 fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions {
     let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
@@ -243,11 +262,12 @@ fn spawn_worker(
             let Some(job) = next else { continue };
             let p = shared.params();
             let k = (p.top_k as usize).min(shared.engine.gallery_len());
-            match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples) {
+            match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples, &UnknownRule::from_params(&p)) {
                 Ok(out) => {
                     let msg = services::result_msg(&out, job.header);
                     if let Some(m) = msg.matches.first() {
-                        log::info!("{}: {} ({:.3}) in {:.1} ms", msg.query.clone() + "->" + &msg.retrieval, m.object_id, m.distance, msg.inference_ms);
+                        let verdict = if msg.known { "" } else { ", unknown object" };
+                        log::info!("{}: {} ({:.3}{verdict}) in {:.1} ms", job.config.name(), m.object_id, m.distance, msg.inference_ms);
                     }
                     if let Err(e) = results.publish(msg) {
                         log::warn!("publishing ~/retrieval failed: {e:?}");
@@ -321,6 +341,7 @@ impl Endpoints {
 /// serves. Blocks.
 pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
     let configs = continuous_configs(&params, &engine)?;
+    log_unknown_rule(&engine, &params);
     let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
     let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);

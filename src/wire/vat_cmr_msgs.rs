@@ -45,6 +45,8 @@ wire_message! {
         pub retrieval: String,
         pub matches: Vec<Match>,
         pub inference_ms: f32,
+        pub known: bool,
+        pub unknown_threshold: f32,
     }
 }
 

@@ -42,6 +42,8 @@ pub fn result() -> RetrievalResult {
         retrieval: "vision+touch".into(),
         matches: vec![match_a(), match_b()],
         inference_ms: 12.5,
+        known: false,
+        unknown_threshold: 1.25,
     }
 }
 
