@@ -756,6 +756,9 @@ fn rclpy_peer(distro: &str) {
     let r = tagged("retrieve", "from_topics");
     assert!(r["success"] == true && r["matches"].as_array().unwrap().len() == 3, "{r}");
     assert_eq!(r["matches"][0][0], "steel_pan", "{r}");
+    // The verdict reaches rclpy: the calibrated threshold, and known = best distance <= it.
+    let (t, d) = (r["unknown_threshold"].as_f64().unwrap(), r["best_distance"].as_f64().unwrap());
+    assert!(t > 0.0 && r["known"] == (d <= t), "{r}");
     let r = tagged("retrieve", "with_samples");
     assert_eq!((r["success"].as_bool(), s(&r["query"]), s(&r["retrieval"])), (Some(true), "touch".into(), "vision+audio".into()), "{r}");
     assert_eq!(r["matches"][0][0], "steel_pan", "{r}");
@@ -764,6 +767,7 @@ fn rclpy_peer(distro: &str) {
     let r = tagged("retrieve", "bad_modality");
     assert!(r["success"] == false && s(&r["message"]).contains("unknown modality"), "{r}");
     let results = event("results")["results"].as_array().unwrap().clone();
+    assert!(results.iter().all(|r| r["known"].is_boolean() && r["unknown_threshold"].as_f64() > Some(0.0)), "~/retrieval verdicts: {results:?}");
     let kinds: Vec<String> = results.iter().map(|r| format!("{}->{}", s(&r["query"]), s(&r["retrieval"]))).collect();
     for want in ["touch->vision+audio", "audio->vision+touch", "vision->touch+audio"] {
         assert!(kinds.iter().any(|k| k == want), "no {want} result on ~/retrieval: {kinds:?}");
@@ -803,14 +807,93 @@ fn rclpy_peer(distro: &str) {
     assert!(gone["success"] == false || gone["object_ids"].as_array().unwrap().is_empty(), "{gone}");
 }
 
+/// A request with every modality of `d` (the node takes the query side's).
+fn request_of(d: &vat_cmr::live::SensorData, config: &str) -> RetrieveRequest {
+    let (q, r) = config.split_once("->").unwrap();
+    RetrieveRequest {
+        vision: image_to_msg(d.vision.as_ref().unwrap(), Default::default()),
+        touch: image_to_msg(d.touch.as_ref().unwrap(), Default::default()),
+        audio: clip_of(d),
+        ..req(q, r, 5)
+    }
+}
+
+/// Novel objects (procedural object seed 3: in no training, validation or
+/// test catalogue) enrolled through /enroll, 5 samples each; queries of
+/// them and of objects never enrolled through /retrieve, on every served
+/// configuration, at the default (calibrated) threshold. Checks the verdict
+/// is the rule (best distance <= the configuration's calibrated threshold)
+/// and prints the shares: the node-level report of docs/ros2.md.
+fn unknown_rejection_through_the_node() {
+    const ENROLLED: usize = 20;
+    const UNKNOWN: usize = 10;
+    const QUERIES: u64 = 4;
+    let dir = tempfile::tempdir().unwrap();
+    let g = dir.path().join("novel.db").to_str().unwrap().to_string();
+    let objects = vat_cmr::dataset::Catalogue::Procedural { object_seed: 3 }.objects(ENROLLED + UNKNOWN).unwrap();
+    let opts = RenderOptions::default();
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
+    let mut p = Peer::new("unknown_peer", RosArgs::default()).unwrap();
+    let enroll = p.enroll_client(peer::mapping(false)).unwrap();
+    assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
+    for o in &objects[..ENROLLED] {
+        let s: Vec<_> = (0..5).map(|i| generator_sample(o, 0, Split::Train, i, &opts)).collect();
+        let img = |f: &Option<image::RgbImage>| image_to_msg(f.as_ref().unwrap(), Default::default());
+        let r = EnrollRequest {
+            object_id: o.id.clone(),
+            vision: img(&s[0].vision),
+            touch: img(&s[0].touch),
+            audio: clip_of(&s[0]),
+            more_vision: s[1..].iter().map(|d| img(&d.vision)).collect(),
+            more_touch: s[1..].iter().map(|d| img(&d.touch)).collect(),
+            more_audio: s[1..].iter().map(clip_of).collect(),
+        };
+        let e = peer::call(&enroll, r, Duration::from_secs(60)).unwrap();
+        assert!(e.success && e.gallery_ids.len() == 5, "{}", e.message);
+    }
+    let bundles = vat_cmr::bundle::BundleSet::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models")).unwrap();
+    let queries: Vec<(bool, vat_cmr::live::SensorData)> = objects
+        .iter()
+        .enumerate()
+        .flat_map(|(i, o)| (0..QUERIES).map(move |q| (i < ENROLLED, o, q)))
+        .map(|(enrolled, o, q)| (enrolled, generator_sample(o, 0, Split::Test, q, &opts)))
+        .collect();
+    let (mut tpr_sum, mut tnr_sum) = (0.0, 0.0);
+    println!("unknown rejection through the node: {ENROLLED} novel objects enrolled (5 samples each), {UNKNOWN} never enrolled, {QUERIES} queries per object");
+    println!("{:<24} {:>9} {:>22} {:>24}", "configuration", "threshold", "enrolled: known=true", "not enrolled: known=false");
+    for c in bundles.configurations() {
+        let t = bundles.unknown_rejection(c).expect("calibrated").threshold;
+        let (mut kk, mut uu) = (0usize, 0usize);
+        for (enrolled, q) in &queries {
+            let r = retrieve(&mut p, request_of(q, &c.name()));
+            assert!(r.success, "{}", r.message);
+            let best = r.result.matches[0].distance;
+            assert_eq!(r.result.unknown_threshold, t, "{}", c.name());
+            assert_eq!(r.result.known, best <= t, "{}: distance {best}, threshold {t}", c.name());
+            match (enrolled, r.result.known) {
+                (true, true) => kk += 1,
+                (false, false) => uu += 1,
+                _ => {}
+            }
+        }
+        let (tpr, tnr) = (kk as f64 / (ENROLLED as f64 * QUERIES as f64), uu as f64 / (UNKNOWN as f64 * QUERIES as f64));
+        println!("{:<24} {t:>9.4} {tpr:>22.3} {tnr:>24.3}", c.name());
+        tpr_sum += tpr;
+        tnr_sum += tnr;
+    }
+    let n = bundles.configurations().len() as f64;
+    println!("{:<24} {:>9} {:>22.3} {:>24.3}", "mean", "", tpr_sum / n, tnr_sum / n);
+}
+
 fn main() {
     if let Err(e) = netns::enter_private_netns() {
         eprintln!("cannot enter a private network namespace: {e}");
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 10] = [
+    let tests: [(&str, fn()); 11] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
+        ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
