@@ -126,3 +126,19 @@ def test_a_fine_tuned_bundle_exports_its_own_query_encoder(smoke):
         want = enc(x).numpy()
     got = np.concatenate([sess.run(None, {"input": x[i:i + 1].numpy()})[0] for i in range(2)])
     assert np.abs(got - want).max() < 1e-4
+
+
+def test_heads_cover_the_training_catalogue(tmp_path):
+    """A procedural training catalogue is not 20 objects: the cross-entropy heads
+    have one output per object of the dataset's manifest."""
+    os.environ["VAT_CMR_TENSOR_CACHE"] = str(tmp_path / "cache")
+    from vatcmr_train import tensors as T
+    T.CACHE_ROOT = tmp_path / "cache"
+    data = make_fake_dataset(tmp_path / "fake27", n=(2, 1, 1), size=64, sr=44100, duration=1.0, n_objects=27)
+    from vatcmr_train import train
+    import torch
+    run = tmp_path / "run"
+    train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "1", "--batch", "16",
+                "--workers", "1", "--only", "pre_vision"])
+    head = torch.load(run / "pre_vision.pt", weights_only=False)["modules"]["head"]
+    assert head["weight"].shape == (27, 200)

@@ -1,7 +1,7 @@
 """VAT-CMR networks: image ResNet encoders, audio 1D-CNN, attention fusion, projector.
 
 Encoders map a preprocessed tensor to a 200-d feature (the "last hidden layer"
-of the paper). A per-modality linear head (200 -> 20) carries the
+of the paper). A per-modality linear head (200 -> the training objects) carries the
 cross-entropy loss of the dominant modality; the joint head classifies the
 concatenation [query feature, fused feature] (the conventional alternative).
 Fusion: F = 1/2 (MHA(Q_a, K_b, V_b) + MHA(Q_b, K_a, V_a)), one shared
@@ -193,9 +193,10 @@ class Projector(nn.Module):
 
 
 class Classifier(nn.Module):
-    """Linear heads for the cross-entropy stage (per modality, and the joint head)."""
+    """Linear heads for the cross-entropy stage (per modality, and the joint head),
+    over the training catalogue's objects (NUM_CLASSES for the paper's)."""
 
-    def __init__(self):
+    def __init__(self, num_classes: int = NUM_CLASSES):
         super().__init__()
-        self.heads = nn.ModuleDict({m: nn.Linear(FEATURE_DIM, NUM_CLASSES) for m in ("vision", "touch", "audio")})
-        self.joint = nn.Linear(2 * FEATURE_DIM, NUM_CLASSES)
+        self.heads = nn.ModuleDict({m: nn.Linear(FEATURE_DIM, num_classes) for m in ("vision", "touch", "audio")})
+        self.joint = nn.Linear(2 * FEATURE_DIM, num_classes)

@@ -179,10 +179,10 @@ def run_objectfolder(feats, labels, configs=CONFIGURATIONS, epochs=30, batch=256
                      log=print, full=True, keep_ap=None):
     """keep_ap: a dict that receives {config: per-query AP@5} (what paired.py compares)."""
     torch.manual_seed(seed)
-    net = DSCMR()
+    y = torch.from_numpy(np.asarray(labels["train"]))
+    net = DSCMR(classes=int(y.max()) + 1)   # the training objects (20 for the paper's catalogue)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     tr = {m: torch.from_numpy(feats["train"][m]) for m in MODALITIES}
-    y = torch.from_numpy(np.asarray(labels["train"]))
     n = len(y)
     rng = np.random.default_rng(seed)
     for ep in range(epochs):

@@ -31,7 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from vatcmr.constants import BUNDLE_PAIRS, MODALITIES, PRESETS, bundle_configurations, third_modality
-from vatcmr.data import manifest_sha256
+from vatcmr.data import manifest_sha256, object_count
 from vatcmr.model import Classifier, make_encoder, make_fusion
 
 from .common import Logger, extract_features, load_features, run_dir, save_features, set_threads, write_json
@@ -173,6 +173,7 @@ def main(argv=None):
     t_start = time.time()
     tensors = load_tensors(a.data, preset, a.workers, log)
     log(f"tensors ready: {tensors.dir} ({time.time() - t_start:.0f}s)")
+    n_classes = object_count(a.data)   # the training catalogue's objects (20 for the paper's)
     train_idx = stratified_subset(tensors["train"].labels, a.max_train, a.seed)
     if train_idx is not None and a.max_steps:
         train_idx = train_idx[:a.max_steps * batch]
@@ -191,7 +192,7 @@ def main(argv=None):
         enc = seeded_encoder(m, preset, a.seed)
         if m != "audio" and (a.only is None or a.only == "features" or f"pre_{m}" in a.only.split(",")
                              or (f"ce_{m}" in a.only.split(",") and a.dominant == m)):
-            head = Classifier().heads[m]
+            head = Classifier(n_classes).heads[m]
             t0 = time.time()
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
                                 a.seed, train_idx)
@@ -209,7 +210,7 @@ def main(argv=None):
         encs = dict(base)
         d = a.dominant
         if a.ce_epochs > 0:
-            head = Classifier().heads[d]
+            head = Classifier(n_classes).heads[d]
             if d != "audio":  # continue from the pretraining (encoder and head)
                 st = torch.load(src / f"pre_{d}.pt", weights_only=False)["modules"]
                 head.load_state_dict(st["head"])
@@ -227,7 +228,7 @@ def main(argv=None):
             for m in ("vision", "touch"):
                 encs[m].load_state_dict(base[m].state_dict())
             torch.manual_seed(a.seed)
-            fusion, joint = make_fusion(a.fusion), Classifier().joint
+            fusion, joint = make_fusion(a.fusion), Classifier(n_classes).joint
             hist = train_joint(tensors, rd, q, encs, fusion, joint, a.ce_epochs, batch, a.lr_ce, log, a.seed,
                                train_idx)
             timings[f"joint_{q}"] = sum(h["seconds"] for h in hist)
