@@ -71,6 +71,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 "auroc": o.nearest_distance.auroc,
                 "fpr_at_95_tpr": o.nearest_distance.fpr_at_95_tpr,
                 "score": "nearest_distance",
+                "distance_at_95_tpr": o.distance_at_95_tpr,
                 "margin": { "auroc": o.margin.auroc, "fpr_at_95_tpr": o.margin.fpr_at_95_tpr },
                 "known_queries": o.known_queries,
                 "unknown_queries": o.unknown_queries,
@@ -98,10 +99,21 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
 }
 
 /// Writes each configuration's rejection rule into the bundle.json of the
-/// bundle serving it, keys in place (the rest of the file is kept as it is).
+/// bundle serving it: `unknown_rejection` and `unknown_rejection_calibration`
+/// are replaced or appended, every other key is kept byte for byte.
 fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> anyhow::Result<()> {
     let data_manifest = std::fs::read(a.data.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", a.data.display()))?;
     let dataset: serde_json::Value = serde_json::from_slice(&data_manifest)?;
+    let open = report.open_set.values().next().expect("checked non-empty");
+    let provenance = serde_json::json!({
+        "dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&data_manifest),
+        "catalogue": dataset.get("catalogue").cloned().unwrap_or_else(|| serde_json::json!({"kind": "paper"})),
+        "splits": {"gallery": a.gallery_split, "queries": a.query_split},
+        "k": a.k,
+        "unknown_objects": report.unknown_objects,
+        "known_queries": open.known_queries,
+        "unknown_queries": open.unknown_queries,
+    });
     for b in &bundles.bundles {
         let mut rules = serde_json::Map::new();
         for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {
@@ -119,23 +131,58 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
             continue;
         }
         let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
-        let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&path)?).with_context(|| format!("reading {}", path.display()))?;
-        let open = report.open_set.values().next().expect("checked non-empty");
-        doc["unknown_rejection"] = serde_json::Value::Object(rules);
-        doc["unknown_rejection_calibration"] = serde_json::json!({
-            "dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&data_manifest),
-            "catalogue": dataset.get("catalogue").cloned().unwrap_or_else(|| serde_json::json!({"kind": "paper"})),
-            "splits": {"gallery": a.gallery_split, "queries": a.query_split},
-            "k": a.k,
-            "unknown_objects": report.unknown_objects,
-            "known_queries": open.known_queries,
-            "unknown_queries": open.unknown_queries,
-        });
-        let mut out = Vec::new();
-        let mut ser = serde_json::Serializer::with_formatter(&mut out, serde_json::ser::PrettyFormatter::with_indent(b" "));
-        serde::Serialize::serialize(&doc, &mut ser)?;
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let set = [("unknown_rejection", serde_json::Value::Object(rules)), ("unknown_rejection_calibration", provenance.clone())];
+        let out = with_keys(&text, &set).with_context(|| format!("{} is not a JSON object", path.display()))?;
         std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
     Ok(())
+}
+
+/// A JSON object's keys in file order, each value as its original text.
+struct OrderedObject(Vec<(String, Box<serde_json::value::RawValue>)>);
+
+impl<'de> serde::Deserialize<'de> for OrderedObject {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Entries;
+        impl<'de> serde::de::Visitor<'de> for Entries {
+            type Value = OrderedObject;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON object")
+            }
+            fn visit_map<M: serde::de::MapAccess<'de>>(self, mut m: M) -> Result<OrderedObject, M::Error> {
+                let mut v = Vec::new();
+                while let Some(entry) = m.next_entry()? {
+                    v.push(entry);
+                }
+                Ok(OrderedObject(v))
+            }
+        }
+        d.deserialize_map(Entries)
+    }
+}
+
+/// `text` (a pretty-printed JSON object, as bundle.json is) with the keys of
+/// `set` replaced in place or appended, in the file's indentation.
+fn with_keys(text: &str, set: &[(&str, serde_json::Value)]) -> anyhow::Result<String> {
+    let OrderedObject(mut entries) = serde_json::from_str(text)?;
+    // the indentation of the first key's line (json.dump(indent=1) writes one space)
+    let after_brace = text.trim_start().strip_prefix('{').unwrap_or_default();
+    let indent: String = after_brace.trim_start_matches(['\n', '\r']).chars().take_while(|c| *c == ' ').collect();
+    let indent = if indent.is_empty() { " ".to_string() } else { indent };
+    for (key, value) in set {
+        let mut pretty = Vec::new();
+        let mut ser = serde_json::Serializer::with_formatter(&mut pretty, serde_json::ser::PrettyFormatter::with_indent(indent.as_bytes()));
+        serde::Serialize::serialize(value, &mut ser)?;
+        // one level deeper than the top-level object
+        let raw = serde_json::value::RawValue::from_string(String::from_utf8(pretty)?.replace('\n', &format!("\n{indent}")))?;
+        match entries.iter_mut().find(|(k, _)| k == key) {
+            Some(e) => e.1 = raw,
+            None => entries.push((key.to_string(), raw)),
+        }
+    }
+    let body: Vec<String> = entries.iter().map(|(k, v)| format!("{indent}{}: {}", serde_json::Value::from(k.as_str()), v.get())).collect();
+    let end = if text.ends_with('\n') { "\n" } else { "" };
+    Ok(format!("{{\n{}\n}}{end}", body.join(",\n")))
 }

@@ -425,6 +425,51 @@ fn cli_eval_writes_json_keyed_by_canonical_configuration() {
 }
 
 #[test]
+fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    crate::util::write_dataset(&data, 5, 3);
+    let models = t.path().join("models");
+    let mut before = BTreeMap::new();
+    for e in std::fs::read_dir(crate::util::bundles_dir()).unwrap().map(|e| e.unwrap().path()) {
+        let dir = models.join(e.file_name().unwrap());
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in std::fs::read_dir(&e).unwrap().map(|f| f.unwrap().path()) {
+            std::fs::copy(&f, dir.join(f.file_name().unwrap())).unwrap();
+        }
+        before.insert(dir.clone(), std::fs::read_to_string(dir.join("bundle.json")).unwrap());
+    }
+    let out = t.path().join("results.json");
+    let run = |extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()];
+        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(a)));
+        vat_cmr(&args)
+    };
+    let refused = run(&["--calibrate"]);
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("--unknown-objects"));
+    for _ in 0..2 {
+        // twice: a second calibration replaces the keys, it does not append them again
+        let o = run(&["--unknown-objects", "1", "--calibrate"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let results: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    for (dir, old) in &before {
+        let new = std::fs::read_to_string(dir.join("bundle.json")).unwrap();
+        let kept = old.trim_end().strip_suffix('}').unwrap().trim_end();
+        let indent: String = old[1..].trim_start_matches('\n').chars().take_while(|c| *c == ' ').collect();
+        assert!(new.starts_with(kept) && new[kept.len()..].starts_with(&format!(",\n{indent}\"unknown_rejection\": {{")), "{}", dir.display());
+        assert_eq!(new.matches("\"unknown_rejection\"").count(), 1);
+    }
+    let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+    for c in bundles.configurations() {
+        let rule = bundles.unknown_rejection(c).unwrap_or_else(|| panic!("{c}: no rule"));
+        let want = results[c.name()]["open_set"]["distance_at_95_tpr"].as_f64().unwrap();
+        assert_eq!(rule.threshold as f64, want as f32 as f64, "{c}");
+        assert!(rule.threshold > 0.0 && rule.tpr == 0.95, "{c}: {rule:?}");
+    }
+}
+
+#[test]
 fn cli_gallery_build_then_info_and_refusals() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
