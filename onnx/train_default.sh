@@ -42,7 +42,14 @@ cp -n "$RUNS/$RUN/ce_audio.pt" "$RUNS/$RUN/encoders_shared.pt" "$RUNS/$RUN/featu
 $S --bundles vt & $S --bundles va & $S --bundles ta & wait
 $S; stamp "batch-hard triplet stages done"
 $PY -m vatcmr_train.export --run "$SHIP" --data "$DATA" --out "$MODELS_OUT" --bench
-stamp "part 1 done: shipped models exported to $MODELS_OUT"
+# The unknown-object thresholds (bundle.json unknown_rejection), on validation
+# objects only: procedural object seed 1, 40 enrolled (K = 5), 10 unknown.
+VAT_CMR="${VAT_CMR_BIN:-cargo run --release --quiet --manifest-path $here/../Cargo.toml --}"
+CAL="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/data/val_seed1_calibration"
+[ -f "$CAL/manifest.json" ] || $VAT_CMR dataset generate --out "$CAL" --catalogue procedural --object-seed 1 \
+  --objects 50 --train 250 --val 0 --test 1000 --force
+$VAT_CMR eval --data "$CAL" --models "$MODELS_OUT" --unknown-objects 10 --calibrate
+stamp "part 1 done: shipped models exported to $MODELS_OUT and calibrated"
 
 # Part 2: Table I's other columns.
 $T --bundles vt & $T --bundles va & $T --bundles ta & wait
