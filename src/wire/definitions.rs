@@ -20,6 +20,13 @@ pub const AUDIO_DATA_MSG: &str = "uint8[] data\n";
 pub const AUDIO_DATA_STAMPED_MSG: &str = "std_msgs/Header header\naudio_common_msgs/AudioData audio\n";
 /// `audio_common_msgs/msg/AudioInfo`.
 pub const AUDIO_INFO_MSG: &str = "uint8 channels\nuint32 sample_rate\nstring sample_format\nuint32 bitrate\nstring coding_format\n";
+/// `diagnostic_msgs/msg/KeyValue`.
+pub const KEY_VALUE_MSG: &str = "string key\nstring value\n";
+/// `diagnostic_msgs/msg/DiagnosticStatus` (its level constants, then the fields).
+pub const DIAGNOSTIC_STATUS_MSG: &str =
+    "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\nbyte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n";
+/// `diagnostic_msgs/msg/DiagnosticArray`.
+pub const DIAGNOSTIC_ARRAY_MSG: &str = "std_msgs/Header header\nDiagnosticStatus[] status\n";
 /// `vat_cmr_msgs/msg/AudioClip` (msg/msg/AudioClip.msg).
 pub const AUDIO_CLIP_MSG: &str = include_str!("../../msg/msg/AudioClip.msg");
 /// `vat_cmr_msgs/msg/Match` (msg/msg/Match.msg).
@@ -49,6 +56,9 @@ pub fn msg_text(type_name: &str) -> Option<&'static str> {
         "vat_cmr_msgs/msg/Match" => MATCH_MSG,
         "vat_cmr_msgs/msg/RetrievalResult" => RETRIEVAL_RESULT_MSG,
         "std_msgs/msg/String" => STRING_MSG,
+        "diagnostic_msgs/msg/KeyValue" => KEY_VALUE_MSG,
+        "diagnostic_msgs/msg/DiagnosticStatus" => DIAGNOSTIC_STATUS_MSG,
+        "diagnostic_msgs/msg/DiagnosticArray" => DIAGNOSTIC_ARRAY_MSG,
         _ => return None,
     })
 }
@@ -95,5 +105,9 @@ mod tests {
             assert_eq!(text.matches(&format!("MSG: {nested}\n")).count(), 1, "{nested}");
         }
         assert_eq!(full_definition("sensor_msgs/msg/Imu"), None);
+        let text = full_definition("diagnostic_msgs/msg/DiagnosticArray").unwrap();
+        for nested in ["std_msgs/Header", "diagnostic_msgs/DiagnosticStatus", "diagnostic_msgs/KeyValue"] {
+            assert_eq!(text.matches(&format!("MSG: {nested}\n")).count(), 1, "{nested}");
+        }
     }
 }

@@ -5,6 +5,7 @@
 pub mod audio_common;
 pub mod cdr;
 pub mod definitions;
+pub mod diagnostic;
 pub mod msg_def;
 pub mod ros_std;
 pub mod schema;
@@ -13,6 +14,7 @@ pub mod vat_cmr_msgs;
 
 pub use audio_common::{AudioData, AudioDataStamped, AudioInfo};
 pub use cdr::CdrError;
+pub use diagnostic::{DiagnosticArray, DiagnosticStatus, KeyValue};
 pub use ros_std::{CompressedImage, Header, Image, Time};
 pub use schema::{Field, WireField, WireMessage};
 pub use sensor::SensorMessage;
