@@ -3,6 +3,7 @@
 //! projection -> Euclidean ranking of a gallery side.
 
 use std::collections::BTreeMap;
+use std::time::Instant;
 
 use image::RgbImage;
 
@@ -120,16 +121,44 @@ pub fn embed_sides(bundles: &BundleSet, keys: &[SideKey], data: &SensorData, sta
     Ok(out)
 }
 
+/// Wall time of the stages of one query, in milliseconds: input tensors,
+/// encoders (a pair's concurrently), fusion with projection, and the
+/// gallery search (filled in by whoever searches).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageMs {
+    pub preprocess: f32,
+    pub encode: f32,
+    pub fuse: f32,
+    pub search: f32,
+}
+
+/// Milliseconds since `t0`.
+pub fn ms_since(t0: Instant) -> f32 {
+    t0.elapsed().as_secs_f32() * 1e3
+}
+
 /// Embeds the query side of a configuration; the encoders of a pair run
 /// concurrently.
 pub fn embed_query(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<Vec<f32>, PipelineError> {
+    embed_query_timed(bundles, c, data, start).map(|(q, _)| q)
+}
+
+/// [`embed_query`], with the time each stage took (`search` left at 0).
+pub fn embed_query_timed(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<(Vec<f32>, StageMs), PipelineError> {
     let b = bundles.for_configuration(c)?;
+    let t0 = Instant::now();
     let mut inputs = BTreeMap::new();
     for m in c.query.modalities() {
         let spec = b.input_spec(m).ok_or_else(|| BundleError::CannotEmbed { bundle: b.name().into(), side: c.query })?;
         inputs.insert(m, data.tensor(m, spec, start)?);
     }
-    Ok(b.embed(c.query, &inputs)?)
+    let preprocess = ms_since(t0);
+    let t0 = Instant::now();
+    let features = b.encode_side(c.query, &inputs)?;
+    let encode = ms_since(t0);
+    let t0 = Instant::now();
+    let q = b.embed_from_features(c.query, &features)?;
+    Ok((q, StageMs { preprocess, encode, fuse: ms_since(t0), search: 0.0 }))
 }
 
 /// Encode, fuse, project, rank: the `k` nearest gallery rows with distances.

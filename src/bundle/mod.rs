@@ -165,6 +165,12 @@ impl Bundle {
     /// Embeds a side from preprocessed input tensors; a pair's two encoders
     /// run concurrently.
     pub fn embed(&self, side: Side, inputs: &BTreeMap<Modality, Vec<f32>>) -> Result<Vec<f32>, BundleError> {
+        self.embed_from_features(side, &self.encode_side(side, inputs)?)
+    }
+
+    /// The encoder features of a side's modalities from their preprocessed
+    /// input tensors; a pair's two encoders run concurrently.
+    pub fn encode_side(&self, side: Side, inputs: &BTreeMap<Modality, Vec<f32>>) -> Result<BTreeMap<Modality, Vec<f32>>, BundleError> {
         let ms = side.modalities();
         let missing = || BundleError::CannotEmbed { bundle: self.name().into(), side };
         let feats: Vec<Result<(Modality, Vec<f32>), BundleError>> = ms
@@ -174,8 +180,7 @@ impl Bundle {
                 Ok((m, self.encode(m, x)?))
             })
             .collect();
-        let features = feats.into_iter().collect::<Result<BTreeMap<_, _>, _>>()?;
-        self.embed_from_features(side, &features)
+        feats.into_iter().collect()
     }
 
     /// The sha256 of every file the bundle is made of (as verified at load).

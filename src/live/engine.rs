@@ -16,6 +16,7 @@ use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
 
 use image::RgbImage;
+use sha2::Digest;
 
 use super::sample::{AudioSamples, SampleError};
 use crate::bundle::{BundleError, BundleSet};
@@ -25,7 +26,8 @@ pub use crate::gallery::ObjectEntries;
 use crate::preprocess::audio::WindowStart;
 use crate::preprocess::PreprocessError;
 pub use crate::pipeline::SensorData;
-use crate::pipeline::{embed_query, embed_sides, PipelineError};
+use crate::pipeline::{embed_query_timed, embed_sides, ms_since, PipelineError};
+pub use crate::pipeline::StageMs;
 use crate::modality::ModalityError;
 
 pub use crate::modality::{Configuration, Modality, Side};
@@ -53,9 +55,36 @@ pub struct RetrievedMatch {
 #[derive(Clone, Debug)]
 pub struct RetrievalOutput {
     pub config: Configuration,
+    /// How long each stage took (the node's /diagnostics percentiles).
+    pub stage_ms: StageMs,
     /// Nearest first.
     pub matches: Vec<RetrievedMatch>,
     pub inference_ms: f32,
+}
+
+/// Short digests (12 hex digits of SHA-256) that tell model sets and gallery
+/// contents apart, as /diagnostics reports them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Fingerprints {
+    /// Every bundle's name and file hashes (the default gallery's file name uses it).
+    pub models: String,
+    /// (bundle name, digest of its manifest's `files_sha256`), in name order.
+    pub bundles: Vec<(String, String)>,
+    /// The gallery's entries (ids and object ids): changes with every enrolment and removal.
+    pub gallery_entries: String,
+    /// The dataset manifest the gallery was built from (empty when none, e.g. enrolled).
+    pub gallery_dataset: String,
+}
+
+/// A digest of a bundle's `files_sha256` (file names and their hashes).
+fn files_digest(files: &BTreeMap<String, String>) -> String {
+    let mut h = sha2::Sha256::new();
+    for (f, sha) in files {
+        h.update(f.as_bytes());
+        h.update([0]);
+        h.update(sha.as_bytes());
+    }
+    crate::hash::hex(&h.finalize()[..6])
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -163,6 +192,31 @@ impl Engine {
         out
     }
 
+    /// What identifies the models and the gallery in use (see [`Fingerprints`]).
+    pub fn fingerprints(&self) -> Fingerprints {
+        let bundles = self.bundles.bundles.iter().map(|b| (b.name().to_string(), files_digest(b.files_sha256()))).collect();
+        let (entries, dataset) = match self.gallery() {
+            Ok(g) => {
+                let mut h = sha2::Sha256::new();
+                for e in g.entries() {
+                    h.update(e.id.to_le_bytes());
+                    h.update(e.object_id.as_bytes());
+                    h.update([0]);
+                }
+                (crate::hash::hex(&h.finalize()[..6]), g.meta().get("dataset_manifest_sha256").cloned().unwrap_or_default())
+            }
+            Err(_) => (String::new(), String::new()),
+        };
+        Fingerprints { models: default::models_fingerprint(&self.bundles), bundles, gallery_entries: entries, gallery_dataset: dataset }
+    }
+
+    /// The stored samples of gallery entry `gallery_id` on the retrieval side
+    /// of `config` (what a renderer shows of a match).
+    pub fn match_samples(&self, gallery_id: u32, config: &Configuration) -> Result<SensorData, EngineError> {
+        let s = self.gallery()?.sample(i64::from(gallery_id))?;
+        stored_samples(&s, config)
+    }
+
     /// Configurations the engine serves.
     pub fn configurations(&self) -> Vec<Configuration> {
         self.bundles.configurations()
@@ -174,7 +228,7 @@ impl Engine {
         if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
             return Err(EngineError::MissingInput(m.name()));
         }
-        let q = embed_query(&self.bundles, *config, inputs, WindowStart::Beginning).map_err(|e| match e {
+        let (q, mut stage_ms) = embed_query_timed(&self.bundles, *config, inputs, WindowStart::Beginning).map_err(|e| match e {
             PipelineError::Bundle(source) => EngineError::Unserved { config: config.name(), source },
             other => EngineError::Pipeline(other),
         })?;
@@ -185,14 +239,16 @@ impl Engine {
         if k > g.len() {
             return Err(EngineError::KTooLarge { k, gallery: g.len() });
         }
+        let t_search = Instant::now();
         let hits = g.search(*config, &q, k)?;
-        let inference_ms = t0.elapsed().as_secs_f32() * 1e3;
+        stage_ms.search = ms_since(t_search);
+        let inference_ms = ms_since(t0);
         let mut matches = Vec::with_capacity(hits.len());
         for h in hits {
             let samples = if include_samples { stored_samples(&g.sample(h.entry.id)?, config)? } else { SensorData::default() };
             matches.push(RetrievedMatch { object_id: h.entry.object_id, gallery_id: h.entry.id as u32, distance: h.distance, samples });
         }
-        Ok(RetrievalOutput { config: *config, matches, inference_ms })
+        Ok(RetrievalOutput { config: *config, stage_ms, matches, inference_ms })
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three
