@@ -7,6 +7,9 @@
 //! - `topics`: the node's endpoint names;
 //! - `triggers`: which messages trigger which retrievals (node and replay);
 //! - `engine`: the retrieval engine (bundles + gallery) and its errors;
+//! - `stats`: latencies per stage, messages dropped per topic and reason, onsets;
+//! - `diagnostics`: the node's /diagnostics statuses from those statistics;
+//! - `panel`: the rendered query-and-matches image of ~/retrieval/image;
 //! - `services`: /retrieve, /enroll, /gallery/list and /gallery/remove handling;
 //! - `params`: the node's parameters and the ROS 2 argument conventions;
 //! - `sim`: simulated sensor streams from the dataset generator;
@@ -14,12 +17,15 @@
 //!
 //! Like image_pipeline's processors, nothing here knows about the node.
 
+pub mod diagnostics;
 pub mod engine;
+pub mod panel;
 pub mod params;
 pub mod sample;
 pub mod services;
 pub mod sim;
 pub mod slots;
+pub mod stats;
 pub mod topics;
 pub mod triggers;
 pub mod truth;

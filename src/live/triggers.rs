@@ -74,6 +74,27 @@ pub struct Incomplete {
     pub source: EngineError,
 }
 
+/// What a sensor message did besides its jobs, for the node's statistics
+/// (`Triggers::take_events` hands over what happened since the last take).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TriggerEvents {
+    /// Time spent decoding messages to samples (None: nothing was decoded).
+    pub decode_ms: Option<f32>,
+    /// Valid camera frames with no vision query due (the `vision_rate_hz` cap).
+    pub rate_capped: u32,
+    /// Contact onsets detected.
+    pub touch_contacts: u32,
+    /// Impact onsets detected.
+    pub audio_impacts: u32,
+}
+
+/// `f()` and the milliseconds it took.
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f32) {
+    let t0 = std::time::Instant::now();
+    let out = f();
+    (out, crate::pipeline::ms_since(t0))
+}
+
 /// What one sensor message triggered, per configuration in order.
 pub type Due = Vec<Result<Job, Incomplete>>;
 
@@ -94,6 +115,7 @@ pub struct Triggers {
     last_vision_job: Option<Duration>,
     /// Format of /audio and /audio_stamped; /audio_info replaces it.
     audio_format: AudioFormat,
+    events: TriggerEvents,
 }
 
 fn drop_as(what: &'static str) -> impl FnOnce(SampleError) -> Dropped {
@@ -110,7 +132,18 @@ impl Triggers {
             pending_audio_onset: None,
             last_vision_job: None,
             audio_format: AudioFormat { channels: p.audio_channels, sample_rate_hz: p.audio_sample_rate_hz, encoding: p.audio_encoding.clone() },
+            events: TriggerEvents::default(),
         }
+    }
+
+    /// What happened since the last call (decode time, rate-capped frames, onsets).
+    pub fn take_events(&mut self) -> TriggerEvents {
+        std::mem::take(&mut self.events)
+    }
+
+    fn decoded<T>(&mut self, (out, ms): (T, f32)) -> T {
+        *self.events.decode_ms.get_or_insert(0.0) += ms;
+        out
     }
 
     /// Jobs of every configuration that `m` triggers, completed from `slots`.
@@ -149,9 +182,12 @@ impl Triggers {
         let due = self.vision_due(now, p);
         let frame = match (&msg, due) {
             (VisionMsg::Raw(i), false) => sample::check_image(i).map(|()| None),
-            _ => msg.decode().map(Some),
+            _ => self.decoded(timed(|| msg.decode())).map(Some),
         }
         .map_err(drop_as("camera frame"))?;
+        if !due && self.configs.iter().any(|(m, _)| *m == Modality::Vision) {
+            self.events.rate_capped += 1;
+        }
         let header = msg.header().clone();
         slots.vision = Some(Stamped { at: now, value: msg });
         match (due, frame) {
@@ -162,7 +198,7 @@ impl Triggers {
 
     /// A tactile frame: a query on a contact onset (or on every frame).
     pub fn on_touch(&mut self, slots: &mut Slots, img: Image, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
-        let frame = sample::image_from_msg(&img).map_err(drop_as("tactile frame"))?;
+        let frame = self.decoded(timed(|| sample::image_from_msg(&img))).map_err(drop_as("tactile frame"))?;
         let header = img.header.clone();
         slots.touch = Some(Stamped { at: now, value: img });
         self.touch.threshold = p.touch_onset_threshold as f32;
@@ -171,6 +207,7 @@ impl Triggers {
         let onset = self.touch.update(&frame, now.as_nanos() as f64 / 1e9);
         if onset {
             log::debug!("contact onset");
+            self.events.touch_contacts += 1;
         }
         if !(onset || self.mode == TriggerMode::Every) {
             return Ok(Vec::new());
@@ -181,7 +218,9 @@ impl Triggers {
     /// A PCM chunk of /audio or /audio_stamped in the current audio format:
     /// an audio query once `audio_window_s` of sound after an impact onset is in.
     pub fn on_pcm(&mut self, slots: &mut Slots, data: &[u8], header: Header, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
-        let a = self.audio_format.decode(data).map_err(drop_as("audio chunk"))?;
+        let format = &self.audio_format;
+        let decoded = timed(|| format.decode(data));
+        let a = self.decoded(decoded).map_err(drop_as("audio chunk"))?;
         if self.audio.sample_rate_hz() != a.sample_rate_hz {
             self.audio = AudioOnset::new(a.sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s);
         }
@@ -190,6 +229,7 @@ impl Triggers {
         self.audio.refractory_s = p.onset_refractory_s;
         let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
         let onsets = self.audio.update(&a.samples);
+        self.events.audio_impacts += onsets.len() as u32;
         if slots.audio.sample_rate_hz != a.sample_rate_hz {
             // The onset detector's positions restart with the ring.
             self.pending_audio_onset = None;
@@ -212,7 +252,7 @@ impl Triggers {
 
     /// A complete clip on /audio_clip: always an audio query (from its onset).
     pub fn on_clip(&mut self, slots: &mut Slots, clip: AudioClip, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
-        let a = sample::audio_from_clip(&clip).map_err(drop_as("audio clip"))?;
+        let a = self.decoded(timed(|| sample::audio_from_clip(&clip))).map_err(drop_as("audio clip"))?;
         let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
         let query = crop_at_onset(&a, window);
         slots.clip = Some(Stamped { at: now, value: a });
@@ -255,6 +295,22 @@ mod tests {
             let jobs: usize = [0.0, 0.5, 1.0, 1.5].iter().map(|&at| t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap().len()).sum();
             assert_eq!(jobs, want, "{mode:?}");
         }
+    }
+
+    #[test]
+    fn events_count_rate_capped_frames_and_decode_time() {
+        let p = NodeParams { vision_rate_hz: 1.0, ..Default::default() };
+        let mut t = Triggers::new(TriggerMode::Onset, vec![config("vision->touch")], &p);
+        let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+        for at in [0.0, 0.3, 0.6] {
+            t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap();
+        }
+        let e = t.take_events();
+        assert_eq!(e.rate_capped, 2, "{e:?}");
+        assert!(e.decode_ms.is_some_and(|ms| ms >= 0.0), "the due frame was decoded: {e:?}");
+        assert_eq!(t.take_events(), TriggerEvents::default(), "taken once");
+        t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(0.7), &p).unwrap();
+        assert_eq!(t.take_events().decode_ms, None, "a capped raw frame is only checked");
     }
 
     #[test]
