@@ -37,6 +37,8 @@ vat_cmr:
     vision_rate_hz: 1.0
     # Continuous results on ~/retrieval carry the matches' stored samples.
     include_samples: false
+    # Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.
+    retrieval_image: false
     # Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.
     touch_onset_threshold: 0.012
     # Adaptation rate of the tactile resting background while not in contact.

@@ -221,6 +221,7 @@ node_params! {
     vision_configuration: String = "vision->touch+audio", "Retrieved from the camera at vision_rate_hz; empty disables.";
     vision_rate_hz: f64 = 1.0, "Cap on continuous vision retrievals per second (0 disables).";
     include_samples: bool = false, "Continuous results on ~/retrieval carry the matches' stored samples.";
+    retrieval_image: bool = false, "Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.";
     touch_onset_threshold: f64 = 0.012, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
     touch_background_alpha: f64 = 0.05, "Adaptation rate of the tactile resting background while not in contact.";
     audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";

@@ -12,6 +12,10 @@ pub const AUDIO_STAMPED: &str = "audio_stamped";
 pub const AUDIO_INFO: &str = "audio_info";
 pub const AUDIO_CLIP: &str = "audio_clip";
 pub const RETRIEVAL: &str = "~/retrieval";
+/// The rendered query + matches panel (`sensor_msgs/Image`, rgb8).
+pub const RETRIEVAL_IMAGE: &str = "~/retrieval/image";
+/// Absolute, as every ROS node publishes its diagnostics.
+pub const DIAGNOSTICS: &str = "/diagnostics";
 pub const RETRIEVE: &str = "retrieve";
 pub const ENROLL: &str = "enroll";
 pub const GALLERY_LIST: &str = "gallery/list";

@@ -1,12 +1,13 @@
 //! The vat-cmr ROS 2 node on ros2-client: it declares the parameters (visible
 //! to `ros2 param`), adapts the sensor subscriptions to the live layer's
 //! triggers, runs the continuous-retrieval worker that publishes on
-//! ~/retrieval, and serves /retrieve, /enroll, /gallery/list and
-//! /gallery/remove. The logic is `crate::live`;
-//! this file is only DDS wiring.
+//! ~/retrieval, the renderer of ~/retrieval/image, publishes /diagnostics at
+//! 1 Hz, and serves /retrieve, /enroll, /gallery/list and /gallery/remove.
+//! The logic is `crate::live`; this file is only DDS wiring.
 
 use std::future::Future;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::{Duration, Instant};
 
@@ -14,16 +15,20 @@ use futures::{FutureExt, StreamExt};
 use ros2_client::{Context, Message, MessageTypeName, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Server, ServiceMapping, Subscription};
 use serde::de::DeserializeOwned;
 
-use super::qos::{info_qos, reliable_qos, sensor_qos};
+use super::qos::{diagnostics_qos, image_qos, info_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
-use crate::live::engine::{parse_config_name, Engine};
+use crate::live::diagnostics::{self, ReportContext};
+use crate::live::engine::{parse_config_name, Engine, RetrievalOutput, SensorData};
+use crate::live::panel::{self, PanelMatch};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
+use crate::live::sample::image_to_msg;
 use crate::live::services;
+use crate::live::stats::{DropReason, NodeStats};
 use crate::live::slots::{Slots, VisionMsg};
 use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
 use crate::modality::{Configuration, Modality};
 use crate::wire::{
-    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
     GalleryRemoveRequest, GalleryRemoveResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
 };
 
@@ -63,13 +68,16 @@ fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
 }
 
 /// What the DDS callbacks share: parameters, the live layer's slots and
-/// triggers, the engine, and the worker's queue.
+/// triggers, the engine, the worker's queue and the statistics.
 struct Shared {
     params: RwLock<NodeParams>,
     slots: Mutex<Slots>,
     triggers: Mutex<Triggers>,
     engine: Arc<Engine>,
     jobs: smol::channel::Sender<Job>,
+    stats: Mutex<NodeStats>,
+    /// Whether ~/retrieval/image has a subscriber (polled on the executor).
+    image_subscribed: AtomicBool,
     /// The live layer's clock starts here.
     started: Instant,
 }
@@ -79,40 +87,54 @@ impl Shared {
         self.params.read().map(|p| p.clone()).unwrap_or_default()
     }
 
-    /// Feeds one message to the triggers and queues what is due (the worker
-    /// takes one job at a time: one due while it is busy is dropped).
-    fn feed(&self, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
+    fn stats(&self, f: impl FnOnce(&mut NodeStats)) {
+        if let Ok(mut s) = self.stats.lock() {
+            f(&mut s);
+        }
+    }
+
+    /// Feeds one message of `topic` to the triggers and queues what is due
+    /// (the worker takes one job at a time: one due while it is busy is
+    /// dropped); every drop is counted with its reason.
+    fn feed(&self, topic: &'static str, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
         let p = self.params();
-        let due = {
+        let now = self.started.elapsed();
+        let (due, events) = {
             let (Ok(mut t), Ok(mut s)) = (self.triggers.lock(), self.slots.lock()) else { return };
-            f(&mut t, &mut s, self.started.elapsed(), &p)
+            let due = f(&mut t, &mut s, now, &p);
+            (due, t.take_events())
         };
+        self.stats(|st| st.received(topic, &events, now));
         let due = match due {
             Ok(d) => d,
-            Err(e) => return log::warn!("{} dropped: {}", e.what, e.source),
+            Err(e) => {
+                log::warn!("{} dropped: {}", e.what, e.source);
+                return self.stats(|st| st.dropped(topic, DropReason::Undecodable, &e.to_string()));
+            }
         };
         for job in due {
             match job {
                 Ok(job) => {
                     if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
                         log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
+                        self.stats(|st| st.dropped(topic, DropReason::WorkerBusy, &format!("a {} trigger", j.config.name())));
                     }
                 }
-                Err(e) => log::debug!("{e}"),
+                Err(e) => {
+                    log::debug!("{e}");
+                    self.stats(|st| st.dropped(topic, DropReason::Incomplete, &e.to_string()));
+                }
             }
         }
     }
 
     fn on_audio_info(&self, info: AudioInfo) {
         let known = self.triggers.lock().map(|mut t| t.on_audio_info(&info).is_some()).unwrap_or(true);
+        self.stats(|st| st.received(topics::AUDIO_INFO, &Default::default(), self.started.elapsed()));
         if !known {
-            log::warn!(
-                "audio_info ignored: {} channels at {} Hz, format `{}`, coding `{}`",
-                info.channels,
-                info.sample_rate,
-                info.sample_format,
-                info.coding_format
-            );
+            let what = format!("{} channels at {} Hz, format `{}`, coding `{}`", info.channels, info.sample_rate, info.sample_format, info.coding_format);
+            log::warn!("audio_info ignored: {what}");
+            self.stats(|st| st.dropped(topics::AUDIO_INFO, DropReason::Undecodable, &what));
         }
     }
 }
@@ -171,12 +193,16 @@ fn subscribe<M: Message + 'static>(node: &mut Node, args: &RosArgs, rel: &str, t
     node.create_subscription(&topic, Some(qos)).map_err(dds(rel))
 }
 
-/// Calls `f` on each message received on `sub`.
-fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, what: &'static str, f: impl Fn(M) + 'a) -> impl Future<Output = ()> + 'a {
+/// Calls `f` on each message received on `sub`; one that cannot be
+/// deserialised is logged and counted as dropped.
+fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, topic: &'static str, s: &'a Shared, f: impl Fn(M) + 'a) -> impl Future<Output = ()> + 'a {
     sub.async_stream().for_each(move |r| {
         match r {
             Ok((m, _info)) => f(m),
-            Err(e) => log::warn!("{what}: receive error {e:?}"),
+            Err(e) => {
+                log::warn!("{topic}: receive error {e:?}");
+                s.stats(|st| st.dropped(topic, DropReason::Undecodable, &format!("receive error {e:?}")));
+            }
         }
         futures::future::ready(())
     })
@@ -210,28 +236,38 @@ impl Sensors {
     async fn listen(&self, s: &Shared) {
         // /audio carries no header: its chunks are stamped on arrival.
         let arrival = || Header { stamp: services::now_stamp(), frame_id: String::new() };
+        use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, TACTILE};
         futures::future::join5(
-            listen(&self.camera, "camera", |m| s.feed(|t, sl, now, p| t.on_vision(sl, VisionMsg::Raw(m), now, p))),
-            listen(&self.camera_compressed, "compressed camera", |m| s.feed(|t, sl, now, p| t.on_vision(sl, VisionMsg::Compressed(m), now, p))),
-            listen(&self.tactile, "tactile", |m| s.feed(|t, sl, now, p| t.on_touch(sl, m, now, p))),
+            listen(&self.camera, CAMERA, s, |m| s.feed(CAMERA, |t, sl, now, p| t.on_vision(sl, VisionMsg::Raw(m), now, p))),
+            listen(&self.camera_compressed, CAMERA_COMPRESSED, s, |m| s.feed(CAMERA_COMPRESSED, |t, sl, now, p| t.on_vision(sl, VisionMsg::Compressed(m), now, p))),
+            listen(&self.tactile, TACTILE, s, |m| s.feed(TACTILE, |t, sl, now, p| t.on_touch(sl, m, now, p))),
             futures::future::join(
-                listen(&self.audio, "audio", |m: AudioData| s.feed(|t, sl, now, p| t.on_pcm(sl, &m.data, arrival(), now, p))),
-                listen(&self.audio_stamped, "audio_stamped", |m: AudioDataStamped| s.feed(|t, sl, now, p| t.on_pcm(sl, &m.audio.data, m.header, now, p))),
+                listen(&self.audio, AUDIO, s, |m: AudioData| s.feed(AUDIO, |t, sl, now, p| t.on_pcm(sl, &m.data, arrival(), now, p))),
+                listen(&self.audio_stamped, AUDIO_STAMPED, s, |m: AudioDataStamped| s.feed(AUDIO_STAMPED, |t, sl, now, p| t.on_pcm(sl, &m.audio.data, m.header, now, p))),
             ),
             futures::future::join(
-                listen(&self.audio_info, "audio_info", |m| s.on_audio_info(m)),
-                listen(&self.audio_clip, "audio_clip", |m| s.feed(|t, sl, now, p| t.on_clip(sl, m, now, p))),
+                listen(&self.audio_info, AUDIO_INFO, s, |m| s.on_audio_info(m)),
+                listen(&self.audio_clip, AUDIO_CLIP, s, |m| s.feed(AUDIO_CLIP, |t, sl, now, p| t.on_clip(sl, m, now, p))),
             ),
         )
         .await;
     }
 }
 
-/// The worker: one job at a time, publishing each result on ~/retrieval.
+/// A retrieval's query inputs and answer, for the renderer of ~/retrieval/image.
+struct PanelJob {
+    inputs: SensorData,
+    out: RetrievalOutput,
+    header: Header,
+}
+
+/// The worker: one job at a time, publishing each result on ~/retrieval,
+/// then offering it to the renderer.
 fn spawn_worker(
     shared: Arc<Shared>,
     jobs: smol::channel::Receiver<Job>,
     results: Publisher<RetrievalResult>,
+    panels: SyncSender<PanelJob>,
     stop: Arc<AtomicBool>,
 ) -> Result<std::thread::JoinHandle<()>, NodeError> {
     let work = move || {
@@ -240,24 +276,100 @@ fn spawn_worker(
                 smol::Timer::after(Duration::from_millis(200)).await;
                 None
             }));
-            let Some(job) = next else { continue };
-            let p = shared.params();
-            let k = (p.top_k as usize).min(shared.engine.gallery_len());
-            match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples) {
-                Ok(out) => {
-                    let msg = services::result_msg(&out, job.header);
-                    if let Some(m) = msg.matches.first() {
-                        log::info!("{}: {} ({:.3}) in {:.1} ms", msg.query.clone() + "->" + &msg.retrieval, m.object_id, m.distance, msg.inference_ms);
-                    }
-                    if let Err(e) = results.publish(msg) {
-                        log::warn!("publishing ~/retrieval failed: {e:?}");
-                    }
-                }
-                Err(e) => log::warn!("{}: {e}", job.config.name()),
+            if let Some(job) = next {
+                answer(&shared, job, &results, &panels);
             }
         }
     };
     std::thread::Builder::new().name("vat-cmr-retrieval".into()).spawn(work).map_err(|e| NodeError::Dds(format!("worker thread: {e}")))
+}
+
+/// Runs one job and publishes its result first; the panel comes after, off
+/// this thread, and is skipped (and counted) while the renderer is busy.
+fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panels: &SyncSender<PanelJob>) {
+    let p = shared.params();
+    let k = (p.top_k as usize).min(shared.engine.gallery_len());
+    let out = match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples) {
+        Ok(out) => out,
+        Err(e) => {
+            log::warn!("{}: {e}", job.config.name());
+            return shared.stats(|st| st.retrieval_failed(&format!("{}: {e}", job.config.name())));
+        }
+    };
+    shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms));
+    let msg = services::result_msg(&out, job.header.clone());
+    if let Some(m) = msg.matches.first() {
+        log::info!("{}: {} ({:.3}) in {:.1} ms", msg.query.clone() + "->" + &msg.retrieval, m.object_id, m.distance, msg.inference_ms);
+    }
+    if let Err(e) = results.publish(msg) {
+        log::warn!("publishing ~/retrieval failed: {e:?}");
+    }
+    if !(p.retrieval_image || shared.image_subscribed.load(Ordering::Relaxed)) {
+        return;
+    }
+    if let Err(TrySendError::Full(_)) = panels.try_send(PanelJob { inputs: job.inputs, out, header: job.header }) {
+        log::debug!("~/retrieval/image renderer busy: panel skipped");
+        shared.stats(|st| st.panel_skipped());
+    }
+}
+
+/// The renderer of ~/retrieval/image: fetches the matches' stored samples
+/// from the gallery, renders the panel and publishes it.
+fn spawn_renderer(shared: Arc<Shared>, panels: mpsc::Receiver<PanelJob>, images: Arc<Publisher<Image>>, stop: Arc<AtomicBool>) -> Result<std::thread::JoinHandle<()>, NodeError> {
+    let work = move || {
+        while !stop.load(Ordering::Relaxed) {
+            match panels.recv_timeout(Duration::from_millis(200)) {
+                Ok(job) => render_panel(&shared, job, &images),
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+    };
+    std::thread::Builder::new().name("vat-cmr-render".into()).spawn(work).map_err(|e| NodeError::Dds(format!("renderer thread: {e}")))
+}
+
+fn render_panel(shared: &Shared, job: PanelJob, images: &Publisher<Image>) {
+    let config = job.out.config;
+    let fetch = |m: &crate::live::engine::RetrievedMatch| {
+        if config.retrieval.modalities().iter().all(|x| m.samples.has(*x)) {
+            return m.samples.clone();
+        }
+        shared.engine.match_samples(m.gallery_id, &config).unwrap_or_else(|e| {
+            log::warn!("~/retrieval/image: gallery entry {}: {e}", m.gallery_id);
+            SensorData::default()
+        })
+    };
+    let samples: Vec<SensorData> = job.out.matches.iter().map(fetch).collect();
+    let matches: Vec<PanelMatch> = job.out.matches.iter().zip(&samples).map(|(m, s)| PanelMatch { object_id: &m.object_id, distance: m.distance, samples: s }).collect();
+    // verdict: RetrievalOutput.known once it lands
+    let img = panel::render(&config, &job.inputs, &matches, true);
+    match images.publish(image_to_msg(&img, job.header)) {
+        Ok(()) => shared.stats(|st| st.panel_rendered()),
+        Err(e) => log::warn!("publishing ~/retrieval/image failed: {e:?}"),
+    }
+}
+
+/// Every second: /diagnostics from the statistics; every 250 ms: whether
+/// ~/retrieval/image has a subscriber. Runs on the executor (it needs `node`).
+async fn report(node: &Node, args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArray>, images: &Publisher<Image>) {
+    let node_name = args.node_name();
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
+    let mut next = Instant::now();
+    loop {
+        shared.image_subscribed.store(images.get_subscription_count(node) > 0, Ordering::Relaxed);
+        if Instant::now() >= next {
+            next += Duration::from_secs(1);
+            let (fingerprints, gallery_len) = (shared.engine.fingerprints(), shared.engine.gallery_len());
+            let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
+            let mut status = Vec::new();
+            shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
+            let header = Header { stamp: services::now_stamp(), frame_id: String::new() };
+            if let Err(e) = diag.publish(DiagnosticArray { header, status }) {
+                log::warn!("publishing /diagnostics failed: {e:?}");
+            }
+        }
+        smol::Timer::after(Duration::from_millis(250)).await;
+    }
 }
 
 /// Answers each request of `srv` off the executor with `handle`.
@@ -291,6 +403,8 @@ async fn serve<Req, Resp>(
 /// The node's endpoints besides the sensor subscriptions.
 struct Endpoints {
     results: Publisher<RetrievalResult>,
+    images: Publisher<Image>,
+    diagnostics: Publisher<DiagnosticArray>,
     retrieve: Server<RetrieveRequest, RetrieveResponse>,
     enroll: Server<EnrollRequest, EnrollResponse>,
     gallery_list: Server<GalleryListRequest, GalleryListResponse>,
@@ -301,6 +415,10 @@ impl Endpoints {
     fn new(node: &mut Node, args: &RosArgs, mapping: ServiceMapping) -> Result<Endpoints, NodeError> {
         let t = node.create_topic(&resolved(args, topics::RETRIEVAL)?, topics::result_type(), &reliable_qos()).map_err(dds(topics::RETRIEVAL))?;
         let results = node.create_publisher(&t, Some(reliable_qos())).map_err(dds("retrieval publisher"))?;
+        let t = node.create_topic(&resolved(args, topics::RETRIEVAL_IMAGE)?, topics::image_type(), &image_qos()).map_err(dds(topics::RETRIEVAL_IMAGE))?;
+        let images = node.create_publisher(&t, Some(image_qos())).map_err(dds("retrieval image publisher"))?;
+        let t = node.create_topic(&resolved(args, topics::DIAGNOSTICS)?, topics::diagnostics_type(), &diagnostics_qos()).map_err(dds(topics::DIAGNOSTICS))?;
+        let diagnostics = node.create_publisher(&t, Some(diagnostics_qos())).map_err(dds("diagnostics publisher"))?;
         let retrieve = node
             .create_server(mapping, &resolved(args, topics::RETRIEVE)?, &topics::retrieve_type(), reliable_qos(), reliable_qos())
             .map_err(dds("/retrieve server"))?;
@@ -313,7 +431,7 @@ impl Endpoints {
         let gallery_remove = node
             .create_server(mapping, &resolved(args, topics::GALLERY_REMOVE)?, &topics::gallery_remove_type(), reliable_qos(), reliable_qos())
             .map_err(dds("/gallery/remove server"))?;
-        Ok(Endpoints { results, retrieve, enroll, gallery_list, gallery_remove })
+        Ok(Endpoints { results, images, diagnostics, retrieve, enroll, gallery_list, gallery_remove })
     }
 }
 
@@ -330,14 +448,19 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         params: RwLock::new(params.clone()),
         engine,
         jobs: jobs_tx,
+        stats: Mutex::new(NodeStats::default()),
+        image_subscribed: AtomicBool::new(false),
         started: Instant::now(),
     });
     let context = Context::new().map_err(dds("context"))?;
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     let sensors = Sensors::new(&mut node, args)?;
-    let Endpoints { results, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
-    let worker = spawn_worker(shared.clone(), jobs_rx, results, stop.clone())?;
+    let Endpoints { results, images, diagnostics, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
+    let (panels_tx, panels_rx) = mpsc::sync_channel::<PanelJob>(1);
+    let images = Arc::new(images);
+    let worker = spawn_worker(shared.clone(), jobs_rx, results, panels_tx, stop.clone())?;
+    let renderer = spawn_renderer(shared.clone(), panels_rx, images.clone(), stop.clone())?;
     let spinner = node.spinner().map_err(dds("spinner"))?;
     let ex = smol::LocalExecutor::new();
     ex.spawn(async move {
@@ -364,8 +487,10 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let service = if cyclone { "Cyclone" } else { "Enhanced" };
     log::info!("node {} up: {} gallery entries, service mapping {service}", args.fully_qualified_node_name(), shared.engine.gallery_len());
     ready();
-    smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), stopper)));
+    let report = report(&node, args, &shared, &diagnostics, &images);
+    smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), smol::future::or(stopper, report))));
     drop(shared);
     let _ = worker.join();
+    let _ = renderer.join();
     Ok(())
 }

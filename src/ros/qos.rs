@@ -21,3 +21,18 @@ pub fn reliable_qos() -> QosProfile {
 pub fn info_qos() -> QosProfile {
     QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 1 })
 }
+
+/// /diagnostics as diagnostic_updater publishes it: reliable, volatile,
+/// keep-last 1 (rclcpp's `QoS(1)`).
+pub fn diagnostics_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// Rendered images (~/retrieval/image): reliable keep-last 1, which a
+/// best-effort viewer (rqt_image_view, Foxglove) also matches; no backlog.
+pub fn image_qos() -> QosProfile {
+    diagnostics_qos()
+}

@@ -5,7 +5,7 @@ use ros2_client::{Message, MessageTypeName, Name, ServiceTypeName};
 
 use crate::live::params::{split_name, RosArgs};
 use crate::wire::{
-    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, GalleryListRequest,
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest,
     GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
 };
 
@@ -16,6 +16,7 @@ impl Message for AudioDataStamped {}
 impl Message for AudioInfo {}
 impl Message for AudioClip {}
 impl Message for RetrievalResult {}
+impl Message for DiagnosticArray {}
 impl Message for RetrieveRequest {}
 impl Message for RetrieveResponse {}
 impl Message for EnrollRequest {}
@@ -26,7 +27,10 @@ impl Message for GalleryRemoveRequest {}
 impl Message for GalleryRemoveResponse {}
 
 /// The endpoint names, defined in the live layer.
-pub use crate::live::topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, ENROLL, GALLERY_LIST, GALLERY_REMOVE, RETRIEVAL, RETRIEVE, TACTILE};
+pub use crate::live::topics::{
+    AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, DIAGNOSTICS, ENROLL, GALLERY_LIST, GALLERY_REMOVE, RETRIEVAL, RETRIEVAL_IMAGE, RETRIEVE,
+    TACTILE,
+};
 
 pub fn image_type() -> MessageTypeName {
     MessageTypeName::new("sensor_msgs", "Image")
@@ -48,6 +52,9 @@ pub fn audio_clip_type() -> MessageTypeName {
 }
 pub fn result_type() -> MessageTypeName {
     MessageTypeName::new("vat_cmr_msgs", "RetrievalResult")
+}
+pub fn diagnostics_type() -> MessageTypeName {
+    MessageTypeName::new("diagnostic_msgs", "DiagnosticArray")
 }
 pub fn retrieve_type() -> ServiceTypeName {
     ServiceTypeName::new("vat_cmr_msgs", "Retrieve")
