@@ -27,7 +27,7 @@ use vat_cmr::live::sample::{image_to_msg, pcm_s16le};
 use vat_cmr::live::sim::generator_sample;
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, simulate, topics};
-use vat_cmr::wire::{AudioClip, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
+use vat_cmr::wire::{AudioClip, DiagnosticArray, DiagnosticStatus, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
 
 struct NodeProc(Child);
 
@@ -475,6 +475,81 @@ fn gallery_services_and_bad_input() {
     assert_eq!(ls("my_mug").entry_counts, [3]);
 }
 
+/// The next /diagnostics array (within 5 s; the node publishes at 1 Hz) and its status named `vat_cmr: <task>`.
+fn next_diagnostics(sub: &ros2_client::Subscription<DiagnosticArray>) -> DiagnosticArray {
+    peer::next(sub, Duration::from_secs(5)).expect("no /diagnostics within 5 s")
+}
+
+fn status<'a>(a: &'a DiagnosticArray, task: &str) -> &'a DiagnosticStatus {
+    let name = format!("vat_cmr: {task}");
+    a.status.iter().find(|s| s.name == name).unwrap_or_else(|| panic!("no status {name} in {:?}", a.status.iter().map(|s| &s.name).collect::<Vec<_>>()))
+}
+
+fn count(s: &DiagnosticStatus, key: &str) -> u64 {
+    s.value(key).unwrap_or("0").parse().unwrap_or_else(|e| panic!("{key} = {:?}: {e}", s.value(key)))
+}
+
+/// Diagnostics until `f` holds for one of them (or 10 s pass), the last one seen.
+fn diagnostics_until(sub: &ros2_client::Subscription<DiagnosticArray>, f: impl Fn(&DiagnosticArray) -> bool) -> (bool, DiagnosticArray) {
+    let t0 = Instant::now();
+    loop {
+        let a = next_diagnostics(sub);
+        if f(&a) || t0.elapsed() > Duration::from_secs(10) {
+            return (f(&a), a);
+        }
+    }
+}
+
+/// /diagnostics: the node's statuses with latency keys, the gallery's size
+/// and fingerprints; an undecodable tactile frame counted as dropped with
+/// its reason (and a WARN), a clip counted and timed. ~/retrieval/image: no
+/// panel without a subscriber, then one of the panel's size per retrieval.
+fn diagnostics_and_retrieval_image() {
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap()), "-p", "vision_rate_hz:=0.0"]);
+    let mut p = Peer::new("diag_peer", RosArgs::default()).unwrap();
+    let diag = p.diagnostics().unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let a = next_diagnostics(&diag);
+    assert!(a.header.stamp.sec > 0, "stamped with the wall clock");
+    let r = status(&a, "retrieval");
+    for key in ["decode_ms_p50", "preprocess_ms_p90", "encode_ms_p99", "fuse_ms_max", "search_ms_p99", "window_s", "panels_skipped_renderer_busy"] {
+        assert!(r.value(key).is_some(), "no {key} in {:?}", r.values);
+    }
+    let g = status(&a, "gallery");
+    assert_eq!((g.level, count(g, "gallery_entries")), (DiagnosticStatus::OK, catalogue().len() as u64 * PER_OBJECT as u64), "{g:?}");
+    assert!(g.value("models_sha256").is_some_and(|v| v.len() == 12) && g.value("gallery_entries_sha256").is_some_and(|v| v.len() == 12), "{g:?}");
+
+    let tac = p.publisher::<Image>(topics::TACTILE, topics::image_type(), sensor_qos()).unwrap();
+    let clip = p.publisher::<AudioClip>(topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&tac, Duration::from_secs(20)) && p.wait_for_reader(&clip, Duration::from_secs(20)));
+    tac.publish(Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 10], ..Default::default() }).unwrap();
+    let s = generator_sample(&catalogue()[3], 9, Split::Test, 0, &RenderOptions::default());
+    clip.publish(clip_of(&s)).unwrap();
+    let result = peer::next(&results, Duration::from_secs(20)).expect("a ~/retrieval result for the clip");
+    let dropped = "dropped tactile/image_raw (undecodable)";
+    let (warned, _) = diagnostics_until(&diag, |a| status(a, "sensors").level == DiagnosticStatus::WARN && status(a, "sensors").message.contains("expected step"));
+    assert!(warned, "no WARN naming the bad frame");
+    let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "retrievals") >= 1);
+    let (r, sn) = (status(&a, "retrieval"), status(&a, "sensors"));
+    assert!(ok && r.value("encode_ms_p99").is_some_and(|v| v.parse::<f64>().is_ok_and(|ms| ms > 0.0)), "{:?}", r.values);
+    assert_eq!((count(sn, dropped), count(sn, "received audio_clip"), count(sn, "frames_dropped_total")), (1, 1, 1), "{:?}", sn.values);
+    assert!(sn.value("last_drop").is_some_and(|d| d.contains("tactile/image_raw (undecodable)")), "{:?}", sn.values);
+    assert_eq!(count(r, "panels_rendered"), 0, "no subscriber, no panel");
+
+    // Subscribed: a panel per retrieval, of the size for top_k = 5 matches.
+    let images = p.retrieval_images("/vat_cmr").unwrap();
+    assert!(p.wait_for_writer(&images, Duration::from_secs(20)));
+    std::thread::sleep(Duration::from_millis(600)); // the node polls its subscriber count every 250 ms
+    clip.publish(clip_of(&s)).unwrap();
+    let img = peer::next(&images, Duration::from_secs(20)).expect("a ~/retrieval/image panel");
+    let config: vat_cmr::live::Configuration = format!("{}->{}", result.query, result.retrieval).parse().unwrap();
+    let (w, h) = vat_cmr::live::panel::panel_size(&config, 5);
+    assert_eq!((img.width, img.height, img.encoding.as_str(), img.step, img.data.len()), (w, h, "rgb8", w * 3, (w * h * 3) as usize));
+    let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "panels_rendered") >= 1);
+    assert!(ok, "{:?}", status(&a, "retrieval").values);
+    assert_eq!(count(status(&a, "sensors"), "received audio_clip"), 2);
+}
+
 /// `bag play` of a recording into a running node gives the answers `bag eval
 /// --trigger onset` gives offline on the same bag (contact and impact onsets).
 fn bag_play_gives_the_bag_eval_answers() {
@@ -771,6 +846,16 @@ fn rclpy_peer(distro: &str) {
     let right = results.iter().filter(|r| r["top"] == "steel_pan").count();
     assert!(right * 4 >= results.len() * 3, "{right}/{} ~/retrieval results name steel_pan", results.len());
 
+    // /diagnostics as a ROS 2 tool sees it: the node's statuses with the latency keys.
+    let d = event("diagnostics");
+    let names: Vec<String> = d["names"].as_array().unwrap().iter().map(s).collect();
+    assert_eq!(names, ["vat_cmr: retrieval", "vat_cmr: sensors", "vat_cmr: gallery"], "{d}");
+    assert!(d["levels"].as_array().unwrap().iter().all(|l| l.as_u64().is_some_and(|l| l <= 2)), "{d}");
+    for key in ["decode_ms_p50", "preprocess_ms_p90", "encode_ms_p99", "fuse_ms_max", "search_ms_p99"] {
+        assert!(d["retrieval"][key].as_str().is_some_and(|v| v.parse::<f64>().is_ok()), "{key}: {d}");
+    }
+    assert!(s(&d["retrieval"]["retrievals"]).parse::<u64>().is_ok_and(|n| n > 0), "{d}");
+
     let f = event("full_hd");
     assert!(f["answered"].as_i64() > Some(0), "no result for a 1920x1080 frame: {f}");
     assert_eq!(f["tops"][0], "steel_pan", "{f}");
@@ -809,12 +894,13 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 10] = [
+    let tests: [(&str, fn()); 11] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
+        ("diagnostics_and_retrieval_image", diagnostics_and_retrieval_image),
         ("gallery_services_and_bad_input", gallery_services_and_bad_input),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),

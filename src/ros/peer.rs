@@ -1,7 +1,7 @@
 //! The other side of the node, for `sim`, `call`, `demo`, the tests and the
 //! benchmark: a ros2-client participant with publishers of the sensor topics,
-//! a ~/retrieval subscriber and /retrieve, /enroll, /gallery/list and
-//! /gallery/remove clients.
+//! ~/retrieval, ~/retrieval/image and /diagnostics subscribers and /retrieve,
+//! /enroll, /gallery/list and /gallery/remove clients.
 
 use std::time::Duration;
 
@@ -11,10 +11,10 @@ use serde::{de::DeserializeOwned, Serialize};
 
 use super::node::NodeError;
 use crate::live::params::RosArgs;
-use super::qos::reliable_qos;
+use super::qos::{image_qos, reliable_qos};
 use super::topics::{self, resolved};
 use crate::wire::{
-    EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, RetrievalResult,
+    DiagnosticArray, EnrollRequest, Image, EnrollResponse, GalleryListRequest, GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, RetrievalResult,
     RetrieveRequest, RetrieveResponse,
 };
 
@@ -61,14 +61,26 @@ impl Peer {
 
     /// Subscribes to the node's `~/retrieval` (`node` is the node's fully qualified name).
     pub fn results(&mut self, node_fq_name: &str) -> Result<Subscription<RetrievalResult>, NodeError> {
-        let full = format!("{node_fq_name}/retrieval");
-        let qos = reliable_qos();
-        let name = {
-            let (ns, base) = crate::live::params::split_name(&full);
-            ros2_client::Name::new(&ns, &base).map_err(|e| topics::NameError { name: full.clone(), message: format!("{e:?}") })?
-        };
-        let t = self.node.create_topic(&name, topics::result_type(), &qos).map_err(dds("retrieval"))?;
-        self.node.create_subscription(&t, Some(qos)).map_err(dds("retrieval"))
+        self.absolute(&format!("{node_fq_name}/retrieval"), topics::result_type(), reliable_qos())
+    }
+
+    /// Subscribes to the node's `~/retrieval/image`.
+    pub fn retrieval_images(&mut self, node_fq_name: &str) -> Result<Subscription<Image>, NodeError> {
+        self.absolute(&format!("{node_fq_name}/retrieval/image"), topics::image_type(), image_qos())
+    }
+
+    /// Subscribes to `/diagnostics`.
+    pub fn diagnostics(&mut self) -> Result<Subscription<DiagnosticArray>, NodeError> {
+        // keep-last 10 on this side: a test reads every report, not only the latest
+        self.absolute(topics::DIAGNOSTICS, topics::diagnostics_type(), reliable_qos())
+    }
+
+    /// A subscription to an absolute topic name (no namespace or remaps applied).
+    fn absolute<M: DeserializeOwned + 'static>(&mut self, full: &str, ty: MessageTypeName, qos: QosProfile) -> Result<Subscription<M>, NodeError> {
+        let (ns, base) = crate::live::params::split_name(full);
+        let name = ros2_client::Name::new(&ns, &base).map_err(|e| topics::NameError { name: full.to_string(), message: format!("{e:?}") })?;
+        let t = self.node.create_topic(&name, ty, &qos).map_err(dds(full))?;
+        self.node.create_subscription(&t, Some(qos)).map_err(dds(full))
     }
 
     pub fn retrieve_client(&mut self, mapping: ServiceMapping) -> Result<Client<RetrieveRequest, RetrieveResponse>, NodeError> {
@@ -119,6 +131,11 @@ impl Peer {
             std::thread::sleep(SERVICE_SETTLE);
         }
         matched
+    }
+
+    /// Waits (up to `timeout`) until `sub` has a matched writer.
+    pub fn wait_for_writer<M: DeserializeOwned + 'static>(&self, sub: &Subscription<M>, timeout: Duration) -> bool {
+        with_timeout(sub.wait_for_publisher(&self.node), timeout).is_some()
     }
 
     /// Waits (up to `timeout`) until `publisher` has a matched reader.
