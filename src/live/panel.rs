@@ -104,14 +104,17 @@ fn thumbnail(img: &mut RgbImage, x: u32, y: u32, f: &RgbImage) {
     imageops::overlay(img, &t, i64::from(x + (TILE - tw) / 2), i64::from(y + (TILE - th) / 2));
 }
 
-/// The min..max envelope of `samples` in TILE columns, full scale +-1.
+/// The min..max envelope of `samples` in TILE columns, scaled to the clip's
+/// peak (a quiet tap is as readable as a loud one).
 fn waveform(img: &mut RgbImage, x: u32, y: u32, samples: &[f32]) {
     fill(img, x, y, TILE, AUDIO_H, EMPTY_TILE);
     if samples.is_empty() {
         return;
     }
+    let peak = samples.iter().filter(|v| v.is_finite()).fold(0.0f32, |p, v| p.max(v.abs()));
+    let gain = if peak > 0.0 { 1.0 / peak } else { 1.0 };
     let per = samples.len().div_ceil(TILE as usize);
-    let row = |v: f32| y + ((1.0 - v.clamp(-1.0, 1.0)) * 0.5 * (AUDIO_H - 1) as f32).round() as u32;
+    let row = |v: f32| y + ((1.0 - (v * gain).clamp(-1.0, 1.0)) * 0.5 * (AUDIO_H - 1) as f32).round() as u32;
     for (i, chunk) in samples.chunks(per).enumerate() {
         let (lo, hi) = chunk.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
         if !(lo.is_finite() && hi.is_finite()) {

@@ -496,6 +496,8 @@ mod tests {
         // Relative names land under the namespace; private names under the node.
         assert_eq!(a.resolve("audio"), "/robot/audio");
         assert_eq!(a.resolve("~/retrieval"), "/robot/vat_cmr/retrieval");
+        assert_eq!(a.resolve(super::super::topics::RETRIEVAL_IMAGE), "/robot/vat_cmr/retrieval/image");
+        assert_eq!(a.resolve(super::super::topics::DIAGNOSTICS), "/diagnostics", "absolute: not under the namespace");
         let p = NodeParams::resolve(&a).unwrap();
         assert_eq!(p.top_k, 3);
         assert!(p.use_cyclone_mapping(None));

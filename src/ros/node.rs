@@ -359,7 +359,9 @@ async fn report(node: &Node, args: &RosArgs, shared: &Shared, diag: &Publisher<D
         shared.image_subscribed.store(images.get_subscription_count(node) > 0, Ordering::Relaxed);
         if Instant::now() >= next {
             next += Duration::from_secs(1);
-            let (fingerprints, gallery_len) = (shared.engine.fingerprints(), shared.engine.gallery_len());
+            // off the executor: an enrolment may hold the gallery for a while
+            let engine = shared.engine.clone();
+            let (fingerprints, gallery_len) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len())).await;
             let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
             let mut status = Vec::new();
             shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
