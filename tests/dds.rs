@@ -522,32 +522,46 @@ fn diagnostics_and_retrieval_image() {
     let tac = p.publisher::<Image>(topics::TACTILE, topics::image_type(), sensor_qos()).unwrap();
     let clip = p.publisher::<AudioClip>(topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos()).unwrap();
     assert!(p.wait_for_reader(&tac, Duration::from_secs(20)) && p.wait_for_reader(&clip, Duration::from_secs(20)));
-    tac.publish(Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 10], ..Default::default() }).unwrap();
-    let s = generator_sample(&catalogue()[3], 9, Split::Test, 0, &RenderOptions::default());
-    clip.publish(clip_of(&s)).unwrap();
-    let result = peer::next(&results, Duration::from_secs(20)).expect("a ~/retrieval result for the clip");
+    // Sensor topics are best effort: each sample is sent again until the node
+    // shows it got one (a first sample can beat the node's match of our writer).
+    let bad = Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 10], ..Default::default() };
     let dropped = "dropped tactile/image_raw (undecodable)";
-    let (warned, _) = diagnostics_until(&diag, |a| status(a, "sensors").level == DiagnosticStatus::WARN && status(a, "sensors").message.contains("expected step"));
-    assert!(warned, "no WARN naming the bad frame");
+    let a = resend_until(|| tac.publish(bad.clone()).unwrap(), || Some(next_diagnostics(&diag)).filter(|a| count(status(a, "sensors"), dropped) > 0))
+        .expect("the undecodable frame was never counted");
+    // The first report that counts it covers the second it came in.
+    let sn = status(&a, "sensors");
+    assert!(sn.level == DiagnosticStatus::WARN && sn.message.contains("expected step"), "no WARN naming the bad frame: {sn:?}");
+    assert!(sn.value("last_drop").is_some_and(|d| d.contains("tactile/image_raw (undecodable)")), "{:?}", sn.values);
+    assert_eq!(count(sn, "frames_dropped_total"), count(sn, dropped), "{:?}", sn.values);
+
+    let s = generator_sample(&catalogue()[3], 9, Split::Test, 0, &RenderOptions::default());
+    let result = resend_until(|| clip.publish(clip_of(&s)).unwrap(), || peer::next(&results, Duration::from_secs(3))).expect("a ~/retrieval result for the clip");
     let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "retrievals") >= 1);
     let (r, sn) = (status(&a, "retrieval"), status(&a, "sensors"));
     assert!(ok && r.value("encode_ms_p99").is_some_and(|v| v.parse::<f64>().is_ok_and(|ms| ms > 0.0)), "{:?}", r.values);
-    assert_eq!((count(sn, dropped), count(sn, "received audio_clip"), count(sn, "frames_dropped_total")), (1, 1, 1), "{:?}", sn.values);
-    assert!(sn.value("last_drop").is_some_and(|d| d.contains("tactile/image_raw (undecodable)")), "{:?}", sn.values);
+    let clips = count(sn, "received audio_clip");
+    assert!(clips >= 1 && count(sn, "frames_dropped_last_period") == 0, "{:?}", sn.values);
     assert_eq!(count(r, "panels_rendered"), 0, "no subscriber, no panel");
 
     // Subscribed: a panel per retrieval, of the size for top_k = 5 matches.
     let images = p.retrieval_images("/vat_cmr").unwrap();
     assert!(p.wait_for_writer(&images, Duration::from_secs(20)));
     std::thread::sleep(Duration::from_millis(600)); // the node polls its subscriber count every 250 ms
-    clip.publish(clip_of(&s)).unwrap();
-    let img = peer::next(&images, Duration::from_secs(20)).expect("a ~/retrieval/image panel");
+    let img = resend_until(|| clip.publish(clip_of(&s)).unwrap(), || peer::next(&images, Duration::from_secs(3))).expect("a ~/retrieval/image panel");
     let config: vat_cmr::live::Configuration = format!("{}->{}", result.query, result.retrieval).parse().unwrap();
     let (w, h) = vat_cmr::live::panel::panel_size(&config, 5);
     assert_eq!((img.width, img.height, img.encoding.as_str(), img.step, img.data.len()), (w, h, "rgb8", w * 3, (w * h * 3) as usize));
     let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "panels_rendered") >= 1);
     assert!(ok, "{:?}", status(&a, "retrieval").values);
-    assert_eq!(count(status(&a, "sensors"), "received audio_clip"), 2);
+    assert!(count(status(&a, "sensors"), "received audio_clip") > clips);
+}
+
+/// Calls `send` until `got` gives something (at most 10 times).
+fn resend_until<T>(send: impl Fn(), got: impl Fn() -> Option<T>) -> Option<T> {
+    (0..10).find_map(|_| {
+        send();
+        got()
+    })
 }
 
 /// `bag play` of a recording into a running node gives the answers `bag eval

@@ -349,27 +349,32 @@ fn render_panel(shared: &Shared, job: PanelJob, images: &Publisher<Image>) {
     }
 }
 
-/// Every second: /diagnostics from the statistics; every 250 ms: whether
-/// ~/retrieval/image has a subscriber. Runs on the executor (it needs `node`).
-async fn report(node: &Node, args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArray>, images: &Publisher<Image>) {
+/// Every second: /diagnostics from the statistics. Runs on the executor.
+async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArray>) {
     let node_name = args.node_name();
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").map(|h| h.trim().to_string()).unwrap_or_default();
-    let mut next = Instant::now();
+    loop {
+        // off the executor: an enrolment may hold the gallery for a while
+        let engine = shared.engine.clone();
+        let (fingerprints, gallery_len) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len())).await;
+        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
+        let mut status = Vec::new();
+        shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
+        let header = Header { stamp: services::now_stamp(), frame_id: String::new() };
+        if let Err(e) = diag.publish(DiagnosticArray { header, status }) {
+            log::warn!("publishing /diagnostics failed: {e:?}");
+        }
+        smol::Timer::after(Duration::from_secs(1)).await;
+    }
+}
+
+/// Keeps `shared.image_subscribed` up to date (every 250 ms) once
+/// ~/retrieval/image has had a subscriber: the node knows a publisher's
+/// readers only from its first match on. Runs on the executor (it needs `node`).
+async fn watch_image_subscribers(node: &Node, shared: &Shared, images: &Publisher<Image>) {
+    images.wait_for_subscription(node).await;
     loop {
         shared.image_subscribed.store(images.get_subscription_count(node) > 0, Ordering::Relaxed);
-        if Instant::now() >= next {
-            next += Duration::from_secs(1);
-            // off the executor: an enrolment may hold the gallery for a while
-            let engine = shared.engine.clone();
-            let (fingerprints, gallery_len) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len())).await;
-            let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
-            let mut status = Vec::new();
-            shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
-            let header = Header { stamp: services::now_stamp(), frame_id: String::new() };
-            if let Err(e) = diag.publish(DiagnosticArray { header, status }) {
-                log::warn!("publishing /diagnostics failed: {e:?}");
-            }
-        }
         smol::Timer::after(Duration::from_millis(250)).await;
     }
 }
@@ -489,7 +494,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let service = if cyclone { "Cyclone" } else { "Enhanced" };
     log::info!("node {} up: {} gallery entries, service mapping {service}", args.fully_qualified_node_name(), shared.engine.gallery_len());
     ready();
-    let report = report(&node, args, &shared, &diagnostics, &images);
+    let report = smol::future::or(report(args, &shared, &diagnostics), watch_image_subscribers(&node, &shared, &images));
     smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), smol::future::or(stopper, report))));
     drop(shared);
     let _ = worker.join();
