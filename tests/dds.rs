@@ -503,7 +503,8 @@ fn diagnostics_until(sub: &ros2_client::Subscription<DiagnosticArray>, f: impl F
 /// /diagnostics: the node's statuses with latency keys, the gallery's size
 /// and fingerprints; an undecodable tactile frame counted as dropped with
 /// its reason (and a WARN), a clip counted and timed. ~/retrieval/image: no
-/// panel without a subscriber, then one of the panel's size per retrieval.
+/// panel without a subscriber unless `retrieval_image` is set, and one of the
+/// panel's size per retrieval for a subscriber.
 fn diagnostics_and_retrieval_image() {
     let _node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap()), "-p", "vision_rate_hz:=0.0"]);
     let mut p = Peer::new("diag_peer", RosArgs::default()).unwrap();
@@ -543,6 +544,23 @@ fn diagnostics_and_retrieval_image() {
     assert!(clips >= 1 && count(sn, "frames_dropped_last_period") == 0, "{:?}", sn.values);
     assert_eq!(count(r, "panels_rendered"), 0, "no subscriber, no panel");
 
+    // retrieval_image: true renders with no subscriber.
+    use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+    let set = p
+        .client::<SetParametersRequest, SetParametersResponse>(peer::mapping(false), "/vat_cmr/set_parameters", &ros2_client::ServiceTypeName::new("rcl_interfaces", "SetParameters"))
+        .unwrap();
+    assert!(p.wait_for_service(&set, Duration::from_secs(20)));
+    let always = |on: bool| {
+        let param = ros2_client::parameters::raw::Parameter { name: "retrieval_image".into(), value: ros2_client::ParameterValue::Boolean(on).into() };
+        let r = peer::call(&set, SetParametersRequest { parameter: vec![param] }, Duration::from_secs(20)).unwrap();
+        assert!(r.results[0].successful, "{:?}", r.results);
+    };
+    always(true);
+    let rendered = |a: &DiagnosticArray| count(status(a, "retrieval"), "panels_rendered") >= 1;
+    let a = resend_until(|| clip.publish(clip_of(&s)).unwrap(), || Some(diagnostics_until(&diag, rendered)).filter(|(ok, _)| *ok).map(|(_, a)| a));
+    assert!(a.is_some(), "retrieval_image: true rendered no panel");
+    always(false);
+
     // Subscribed: a panel per retrieval, of the size for top_k = 5 matches.
     let images = p.retrieval_images("/vat_cmr").unwrap();
     assert!(p.wait_for_writer(&images, Duration::from_secs(20)));
@@ -551,7 +569,7 @@ fn diagnostics_and_retrieval_image() {
     let config: vat_cmr::live::Configuration = format!("{}->{}", result.query, result.retrieval).parse().unwrap();
     let (w, h) = vat_cmr::live::panel::panel_size(&config, 5);
     assert_eq!((img.width, img.height, img.encoding.as_str(), img.step, img.data.len()), (w, h, "rgb8", w * 3, (w * h * 3) as usize));
-    let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "panels_rendered") >= 1);
+    let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "retrieval"), "panels_rendered") >= 2);
     assert!(ok, "{:?}", status(&a, "retrieval").values);
     assert!(count(status(&a, "sensors"), "received audio_clip") > clips);
 }
