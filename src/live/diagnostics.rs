@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use super::engine::Fingerprints;
 use super::stats::{Counts, NodeStats, Percentiles, WINDOW};
-use crate::wire::{DiagnosticStatus, KeyValue};
+use crate::wire::{Byte, DiagnosticStatus, KeyValue};
 
 /// What a report needs besides the statistics.
 pub struct ReportContext<'a> {
@@ -27,7 +27,7 @@ fn kv(key: impl Into<String>, value: impl ToString) -> KeyValue {
     KeyValue { key: key.into(), value: value.to_string() }
 }
 
-fn status(ctx: &ReportContext, task: &str, level: u8, message: String, values: Vec<KeyValue>) -> DiagnosticStatus {
+fn status(ctx: &ReportContext, task: &str, level: Byte, message: String, values: Vec<KeyValue>) -> DiagnosticStatus {
     DiagnosticStatus { level, name: format!("{}: {task}", ctx.node), message, hardware_id: ctx.hardware_id.to_string(), values }
 }
 

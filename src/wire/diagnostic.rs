@@ -3,7 +3,7 @@
 //! hardware id and key/value strings.
 
 use super::ros_std::Header;
-use super::schema::wire_message;
+use super::schema::{wire_message, Byte};
 
 wire_message! {
     /// `diagnostic_msgs/msg/KeyValue`.
@@ -17,7 +17,7 @@ wire_message! {
     /// `diagnostic_msgs/msg/DiagnosticStatus`: `level` is one of the `OK`,
     /// `WARN`, `ERROR`, `STALE` bytes below.
     pub struct DiagnosticStatus = "diagnostic_msgs/msg/DiagnosticStatus" {
-        pub level: u8,
+        pub level: Byte,
         pub name: String,
         pub message: String,
         pub hardware_id: String,
@@ -26,10 +26,10 @@ wire_message! {
 }
 
 impl DiagnosticStatus {
-    pub const OK: u8 = 0;
-    pub const WARN: u8 = 1;
-    pub const ERROR: u8 = 2;
-    pub const STALE: u8 = 3;
+    pub const OK: Byte = Byte(0);
+    pub const WARN: Byte = Byte(1);
+    pub const ERROR: Byte = Byte(2);
+    pub const STALE: Byte = Byte(3);
 
     /// The value of `key`, if present.
     pub fn value(&self, key: &str) -> Option<&str> {
@@ -58,8 +58,7 @@ mod tests {
 
     fn upstream(type_name: &str) -> Vec<(String, String)> {
         let fields = parse_msg("diagnostic_msgs", msg_text(type_name).unwrap()).unwrap();
-        // `byte` is one octet in CDR, as the mirror's `u8`
-        fields.into_iter().map(|f| (f.name.to_string(), if f.ros_type == "byte" { "uint8".into() } else { f.ros_type })).collect()
+        fields.into_iter().map(|f| (f.name.to_string(), f.ros_type)).collect()
     }
 
     #[test]
@@ -78,7 +77,7 @@ mod tests {
         assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
         assert_eq!(&bytes[4 + 8..4 + 8 + 5], &[1, 0, 0, 0, 0]);
         assert_eq!(&bytes[4 + 16..4 + 20], &[1, 0, 0, 0]);
-        assert_eq!(bytes[4 + 20], DiagnosticStatus::WARN);
+        assert_eq!(bytes[4 + 20], DiagnosticStatus::WARN.0);
         let back: DiagnosticArray = crate::wire::cdr::decode(&bytes).unwrap();
         assert_eq!(back, a);
         assert_eq!(back.status[0].value("k"), Some("v"));

@@ -16,7 +16,7 @@ pub use audio_common::{AudioData, AudioDataStamped, AudioInfo};
 pub use cdr::CdrError;
 pub use diagnostic::{DiagnosticArray, DiagnosticStatus, KeyValue};
 pub use ros_std::{CompressedImage, Header, Image, Time};
-pub use schema::{Field, WireField, WireMessage};
+pub use schema::{Byte, Field, WireField, WireMessage};
 pub use sensor::SensorMessage;
 pub use vat_cmr_msgs::{
     AudioClip, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,

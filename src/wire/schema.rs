@@ -54,6 +54,18 @@ primitive_wire_field! {
     f32 => "float32", f64 => "float64", String => "string",
 }
 
+/// ROS `byte` (e.g. `DiagnosticStatus.level`): one octet on the wire like
+/// `uint8`, but its own type in interface text and type stores.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct Byte(pub u8);
+
+impl WireField for Byte {
+    fn ros_type() -> String {
+        "byte".to_string()
+    }
+}
+
 impl<T: WireField> WireField for Vec<T> {
     fn ros_type() -> String {
         format!("{}[]", T::ros_type())

@@ -33,6 +33,9 @@ fn all_types() -> Vec<(&'static str, Vec<Field>, Vec<String>)> {
         entry::<GalleryListResponse>(),
         entry::<GalleryRemoveRequest>(),
         entry::<GalleryRemoveResponse>(),
+        entry::<KeyValue>(),
+        entry::<DiagnosticStatus>(),
+        entry::<DiagnosticArray>(),
     ]
 }
 
@@ -175,5 +178,5 @@ fn cdr_matches_rosbags_byte_for_byte() {
         assert_eq!(sample.encode(), reference, "{name} ({}): encoding differs from rosbags", sample.type_name());
         checked += 1;
     });
-    assert_eq!(checked, 20);
+    assert_eq!(checked, 21);
 }

@@ -107,6 +107,20 @@ pub fn for_each_sample(mut check: impl FnMut(&str, &dyn Sample)) {
         "gallery_remove_response",
         &GalleryRemoveResponse { success: false, message: "no gallery entries 70000 (nothing removed)".into(), removed: 0 },
     );
+    check("diagnostic_array", &diagnostics());
+}
+
+pub fn diagnostics() -> DiagnosticArray {
+    let kv = |k: &str, v: &str| KeyValue { key: k.into(), value: v.into() };
+    let warn = DiagnosticStatus {
+        level: DiagnosticStatus::WARN,
+        name: "vat_cmr: sensors".into(),
+        message: "1 messages dropped in the last period".into(),
+        hardware_id: "robot".into(),
+        values: vec![kv("dropped tactile/image_raw (undecodable)", "1"), kv("touch_contacts", "0")],
+    };
+    let ok = DiagnosticStatus { level: DiagnosticStatus::OK, name: "vat_cmr: gallery".into(), ..Default::default() };
+    DiagnosticArray { header: header(), status: vec![warn, ok] }
 }
 
 /// Object-safe view of a sample: encode it, and decode bytes as its type and compare.
