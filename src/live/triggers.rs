@@ -186,7 +186,7 @@ impl Triggers {
         }
         .map_err(drop_as("camera frame"))?;
         if !due && self.configs.iter().any(|(m, _)| *m == Modality::Vision) {
-            self.events.rate_capped += 1;
+            self.events.rate_capped = self.events.rate_capped.saturating_add(1);
         }
         let header = msg.header().clone();
         slots.vision = Some(Stamped { at: now, value: msg });
@@ -207,7 +207,7 @@ impl Triggers {
         let onset = self.touch.update(&frame, now.as_nanos() as f64 / 1e9);
         if onset {
             log::debug!("contact onset");
-            self.events.touch_contacts += 1;
+            self.events.touch_contacts = self.events.touch_contacts.saturating_add(1);
         }
         if !(onset || self.mode == TriggerMode::Every) {
             return Ok(Vec::new());
@@ -229,7 +229,7 @@ impl Triggers {
         self.audio.refractory_s = p.onset_refractory_s;
         let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
         let onsets = self.audio.update(&a.samples);
-        self.events.audio_impacts += onsets.len() as u32;
+        self.events.audio_impacts = self.events.audio_impacts.saturating_add(onsets.len() as u32);
         if slots.audio.sample_rate_hz != a.sample_rate_hz {
             // The onset detector's positions restart with the ring.
             self.pending_audio_onset = None;
