@@ -43,6 +43,8 @@ vat_cmr:
     unknown_threshold_scale: 1.0
     # Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.
     unknown_threshold: 0.0
+    # Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.
+    retrieval_image: false
     # Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.
     touch_onset_threshold: 0.012
     # Adaptation rate of the tactile resting background while not in contact.

@@ -224,6 +224,7 @@ node_params! {
     reject_unknown: bool = true, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
     unknown_threshold_scale: f64 = 1.0, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
     unknown_threshold: f64 = 0.0, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
+    retrieval_image: bool = false, "Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.";
     touch_onset_threshold: f64 = 0.012, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
     touch_background_alpha: f64 = 0.05, "Adaptation rate of the tactile resting background while not in contact.";
     audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";
@@ -498,6 +499,8 @@ mod tests {
         // Relative names land under the namespace; private names under the node.
         assert_eq!(a.resolve("audio"), "/robot/audio");
         assert_eq!(a.resolve("~/retrieval"), "/robot/vat_cmr/retrieval");
+        assert_eq!(a.resolve(super::super::topics::RETRIEVAL_IMAGE), "/robot/vat_cmr/retrieval/image");
+        assert_eq!(a.resolve(super::super::topics::DIAGNOSTICS), "/diagnostics", "absolute: not under the namespace");
         let p = NodeParams::resolve(&a).unwrap();
         assert_eq!(p.top_k, 3);
         assert!(p.use_cyclone_mapping(None));
