@@ -56,6 +56,7 @@ fn retrieval(stats: &mut NodeStats, period: &Counts, ctx: &ReportContext, now: D
     let mut values = latency_values(stats, now);
     values.extend([
         kv("retrievals", stats.retrievals),
+        kv("unknown_results", stats.unknown_results),
         kv("retrieval_errors", stats.total.retrieval_errors),
         kv("last_error", stats.last_error.as_deref().unwrap_or("")),
         kv("panels_rendered", stats.panels_rendered),
@@ -119,7 +120,7 @@ mod tests {
         assert_eq!(names, ["vat_cmr: retrieval", "vat_cmr: sensors", "vat_cmr: gallery"]);
         assert_eq!(s[0].value("encode_ms_p99"), Some(NO_SAMPLES));
         assert_eq!(s[2].value("bundle tiny files_sha256"), Some("def"));
-        st.retrieved(Duration::from_secs(1), &StageMs { encode: 12.5, ..Default::default() });
+        st.retrieved(Duration::from_secs(1), &StageMs { encode: 12.5, ..Default::default() }, true);
         let s = statuses(&mut st, &ctx(&f, 3), Duration::from_secs(1));
         for stage in ["decode", "preprocess", "encode", "fuse", "search"] {
             for q in ["p50", "p90", "p99", "max"] {

@@ -165,6 +165,8 @@ pub struct NodeStats {
     pub touch_contacts: u64,
     pub audio_impacts: u64,
     pub retrievals: u64,
+    /// Retrievals answered `known: false`.
+    pub unknown_results: u64,
     pub panels_rendered: u64,
 }
 
@@ -180,6 +182,7 @@ impl Default for NodeStats {
             touch_contacts: 0,
             audio_impacts: 0,
             retrievals: 0,
+            unknown_results: 0,
             panels_rendered: 0,
         }
     }
@@ -211,9 +214,10 @@ impl NodeStats {
         self.last_drop = Some(format!("{topic} ({}): {detail}", reason.name()));
     }
 
-    /// A retrieval answered, with its stage times.
-    pub fn retrieved(&mut self, at: Duration, ms: &StageMs) {
+    /// A retrieval answered, with its stage times and its verdict.
+    pub fn retrieved(&mut self, at: Duration, ms: &StageMs, known: bool) {
         self.retrievals += 1;
+        self.unknown_results += u64::from(!known);
         for (stage, v) in [(Stage::Preprocess, ms.preprocess), (Stage::Encode, ms.encode), (Stage::Fuse, ms.fuse), (Stage::Search, ms.search)] {
             self.record(stage, at, v);
         }
@@ -331,13 +335,13 @@ mod tests {
         let at = Duration::from_secs(1);
         st.received("tactile/image_raw", &TriggerEvents { decode_ms: Some(2.0), touch_contacts: 1, ..Default::default() }, at);
         st.received("audio", &TriggerEvents { audio_impacts: 2, ..Default::default() }, at);
-        st.retrieved(at, &StageMs { preprocess: 1.0, encode: 10.0, fuse: 0.5, search: 0.25 });
-        st.retrieved(at, &StageMs { preprocess: 3.0, encode: 30.0, fuse: 1.5, search: 0.75 });
+        st.retrieved(at, &StageMs { preprocess: 1.0, encode: 10.0, fuse: 0.5, search: 0.25 }, true);
+        st.retrieved(at, &StageMs { preprocess: 3.0, encode: 30.0, fuse: 1.5, search: 0.75 }, false);
         let l: BTreeMap<Stage, Option<Percentiles>> = st.latencies(at).into_iter().collect();
         assert_eq!(l[&Stage::Decode].unwrap().max, 2.0);
         assert_eq!((l[&Stage::Encode].unwrap().p50, l[&Stage::Encode].unwrap().max), (10.0, 30.0));
         assert_eq!(l[&Stage::Search].unwrap().count, 2);
-        assert_eq!((st.touch_contacts, st.audio_impacts, st.retrievals), (1, 2, 2));
+        assert_eq!((st.touch_contacts, st.audio_impacts, st.retrievals, st.unknown_results), (1, 2, 2, 1));
         assert_eq!(st.received["audio"], 1);
     }
 }

@@ -315,7 +315,7 @@ fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panel
             return shared.stats(|st| st.retrieval_failed(&format!("{}: {e}", job.config.name())));
         }
     };
-    shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms));
+    shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms, out.known));
     let msg = services::result_msg(&out, job.header.clone());
     if let Some(m) = msg.matches.first() {
         let verdict = if msg.known { "" } else { ", unknown object" };
