@@ -168,6 +168,17 @@ impl Engine {
         self.bundles.configurations()
     }
 
+    /// The input size (width, height) of every vision encoder of the served
+    /// configurations, when they all agree (None otherwise, or with no vision).
+    pub fn vision_input(&self) -> Option<(u32, u32)> {
+        let mut sizes = self.bundles.bundles.iter().filter_map(|b| match b.input_spec(Modality::Vision) {
+            Some(crate::preprocess::InputSpec::Image(s)) => Some((s.width as u32, s.height as u32)),
+            _ => None,
+        });
+        let first = sizes.next()?;
+        sizes.all(|s| s == first).then_some(first)
+    }
+
     /// Ranks the gallery for `config` from the query modalities of `inputs`.
     pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool) -> Result<RetrievalOutput, EngineError> {
         let t0 = Instant::now();

@@ -6,6 +6,8 @@
 
 use image::RgbImage;
 
+use crate::preprocess::resize::{resize_view, PixelView};
+
 pub use crate::preprocess::audio::AudioSamples;
 use crate::wire::{AudioClip, CompressedImage, Header, Image};
 
@@ -75,6 +77,21 @@ pub fn image_from_msg(img: &Image) -> Result<RgbImage, SampleError> {
         }
     }
     Ok(RgbImage::from_raw(w, h, rgb).expect("w x h x 3 bytes by construction"))
+}
+
+/// Decodes a raw image message straight to `w x h` RGB8, what the encoders'
+/// preprocessing resizes to: the same pixels as `image_from_msg` then that
+/// resize (bit for bit), from the message's buffer, with no full-size copy.
+pub fn image_from_msg_at(img: &Image, w: u32, h: u32) -> Result<RgbImage, SampleError> {
+    let (channels, order, _, step) = layout(img)?;
+    let v = PixelView { data: &img.data, width: img.width, height: img.height, step, channels, order };
+    resize_view(&v, w, h).ok_or(SampleError::ZeroSize { width: w, height: h })
+}
+
+/// Decodes a JPEG or PNG `CompressedImage` straight to `w x h` RGB8
+/// (`preprocess::image::decode_compressed_at`: a JPEG at a DCT scale).
+pub fn image_from_compressed_at(img: &CompressedImage, w: u32, h: u32) -> Result<RgbImage, SampleError> {
+    crate::preprocess::image::decode_compressed_at(&img.data, w, h).map_err(|source| SampleError::Compressed { format: img.format.clone(), source })
 }
 
 /// Decodes a JPEG or PNG `CompressedImage` to RGB8 (with the one JPEG/PNG
@@ -254,6 +271,28 @@ mod tests {
         }
         let mono = Image { width: 3, height: 2, encoding: "mono8".into(), step: 4, data: vec![1, 2, 3, 0, 4, 5, 6, 0], ..Default::default() };
         assert_eq!(image_from_msg(&mono).unwrap().get_pixel(2, 1).0, [6, 6, 6]);
+    }
+
+    #[test]
+    fn decoding_at_the_input_size_is_the_full_decode_then_the_resize() {
+        let (w, h) = (97u32, 61u32);
+        let rgb: Vec<u8> = (0..w * h * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+        let want = resize(&RgbImage::from_raw(w, h, rgb.clone()).unwrap(), 16, 12);
+        // bgr8 with padded rows, and rgb8.
+        let step = w as usize * 3 + 4;
+        let mut bgr = vec![0u8; step * h as usize];
+        for (i, px) in rgb.chunks_exact(3).enumerate() {
+            let o = (i / w as usize) * step + (i % w as usize) * 3;
+            bgr[o..o + 3].copy_from_slice(&[px[2], px[1], px[0]]);
+        }
+        let msg = Image { width: w, height: h, encoding: "bgr8".into(), step: step as u32, data: bgr, ..Default::default() };
+        assert_eq!(image_from_msg_at(&msg, 16, 12).unwrap(), want);
+        let msg = Image { width: w, height: h, encoding: "rgb8".into(), step: w * 3, data: rgb, ..Default::default() };
+        assert_eq!(image_from_msg_at(&msg, 16, 12).unwrap(), want);
+        // A frame whose data is not width x height x 3: the typed error, no panic.
+        let mut short = msg.clone();
+        short.data.truncate(100);
+        assert!(matches!(image_from_msg_at(&short, 16, 12), Err(SampleError::Length { got: 100, .. })));
     }
 
     #[test]

@@ -32,6 +32,18 @@ impl VisionMsg {
             VisionMsg::Compressed(c) => sample::image_from_compressed(c),
         }
     }
+
+    /// Decodes straight to `size` (the vision encoders' input) when given:
+    /// the pixels the full decode and the encoders' resize would give (a raw
+    /// frame bit for bit, a JPEG within `decode_compressed_at`'s tolerance),
+    /// at a fraction of the cost for a large frame.
+    pub fn decode_at(&self, size: Option<(u32, u32)>) -> Result<RgbImage, SampleError> {
+        match (self, size) {
+            (VisionMsg::Raw(i), Some((w, h))) => sample::image_from_msg_at(i, w, h),
+            (VisionMsg::Compressed(c), Some((w, h))) => sample::image_from_compressed_at(c, w, h),
+            (_, None) => self.decode(),
+        }
+    }
 }
 
 /// A sample and when it arrived (time since the stream started, see `triggers`).
@@ -105,6 +117,9 @@ impl AudioRing {
 /// The node's latest samples.
 pub struct Slots {
     pub vision: Option<Stamped<VisionMsg>>,
+    /// The vision encoders' input size (`Engine::vision_input`): camera
+    /// frames are decoded straight to it. None: decoded at full size.
+    pub vision_input: Option<(u32, u32)>,
     pub touch: Option<Stamped<Image>>,
     /// The newest complete clip from /audio_clip.
     pub clip: Option<Stamped<AudioSamples>>,
@@ -115,17 +130,22 @@ pub struct Slots {
 
 impl Slots {
     pub fn new(sample_rate_hz: u32, buffer_s: f64) -> Self {
-        Slots { vision: None, touch: None, clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
+        Slots { vision: None, vision_input: None, touch: None, clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
     }
 
     fn fresh(at: Duration, now: Duration, max_age: Duration) -> bool {
         now.saturating_sub(at) <= max_age
     }
 
-    /// The latest vision frame, decoded, if not older than `max_age`.
+    /// The latest vision frame, decoded at full size, if not older than `max_age`.
     pub fn latest_vision(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
+        self.latest_vision_at(now, max_age, None)
+    }
+
+    /// The same decoded at `size` (None: full size).
+    fn latest_vision_at(&self, now: Duration, max_age: Duration, size: Option<(u32, u32)>) -> Result<RgbImage, EngineError> {
         let s = self.vision.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Vision.name()))?;
-        s.value.decode().map_err(|source| EngineError::Sample { what: "latest vision frame", source })
+        s.value.decode_at(size).map_err(|source| EngineError::Sample { what: "latest vision frame", source })
     }
 
     pub fn latest_touch(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
@@ -134,14 +154,15 @@ impl Slots {
     }
 
     /// Fills the modalities of `query` that `inputs` lacks with the latest
-    /// samples (a pair query's other modality), or says which one is missing.
+    /// samples (a pair query's other modality; vision at `vision_input`), or
+    /// says which one is missing.
     pub fn complete(&self, query: Side, mut inputs: SensorData, now: Duration, max_age: Duration, audio_window_s: f64) -> Result<SensorData, EngineError> {
         for m in query.modalities() {
             if inputs.has(m) {
                 continue;
             }
             match m {
-                Modality::Vision => inputs.vision = Some(self.latest_vision(now, max_age)?),
+                Modality::Vision => inputs.vision = Some(self.latest_vision_at(now, max_age, self.vision_input)?),
                 Modality::Touch => inputs.touch = Some(self.latest_touch(now, max_age)?),
                 Modality::Audio => inputs.audio = Some(self.latest_audio(now, max_age, audio_window_s)?),
             }

@@ -77,6 +77,70 @@ pub struct Incomplete {
 /// What one sensor message triggered, per configuration in order.
 pub type Due = Vec<Result<Job, Incomplete>>;
 
+/// A rate cap that schedules against the nominal period (the generic cell
+/// rate algorithm, a token bucket of capacity 1 with a slack): a frame is
+/// admitted unless it comes more than `slack` before the theoretical time of
+/// the next one, which then moves one period on from the later of itself and
+/// the frame. `slack` is half a period, at most `MAX_SLACK`. So a camera at
+/// the cap's rate is fully admitted while the spread of its arrival jitter
+/// stays under the slack (16.7 ms at 30 Hz), and the admitted count over any
+/// span `s` never exceeds `s x rate + 1` (an idle spell earns no burst). At
+/// the default 1 Hz it admits what the old `elapsed >= period` rule did, up to
+/// frames 25 ms early.
+#[derive(Clone, Debug, Default)]
+pub struct RateCap {
+    /// The theoretical arrival time of the next frame.
+    next: Option<Duration>,
+}
+
+/// The most a frame may come before its nominal time and still be admitted.
+pub const MAX_SLACK: Duration = Duration::from_millis(25);
+
+impl RateCap {
+    /// Whether a frame at `now` is admitted under `rate_hz` (0: none is).
+    pub fn admit(&mut self, now: Duration, rate_hz: f64) -> bool {
+        if !(rate_hz > 0.0) {
+            return false;
+        }
+        let period = Duration::from_secs_f64(1.0 / rate_hz);
+        let slack = (period / 2).min(MAX_SLACK);
+        if let Some(next) = self.next {
+            if now + slack <= next {
+                return false;
+            }
+        }
+        self.next = Some(self.next.map_or(now, |n| n.max(now)) + period);
+        true
+    }
+}
+
+/// Due jobs dropped because the worker was still busy, counted so the node
+/// can warn about them at a bounded rate: at the first drop, then at most
+/// once every `every`, with the count since the last warning.
+#[derive(Clone, Debug)]
+pub struct DropReport {
+    every: Duration,
+    count: u64,
+    last: Option<Duration>,
+}
+
+impl DropReport {
+    pub fn new(every: Duration) -> Self {
+        DropReport { every, count: 0, last: None }
+    }
+
+    /// One more drop at `now`: the number to report (this one included)
+    /// when a report is due, else None.
+    pub fn dropped(&mut self, now: Duration) -> Option<u64> {
+        self.count += 1;
+        if self.last.is_some_and(|l| now.saturating_sub(l) < self.every) {
+            return None;
+        }
+        self.last = Some(now);
+        Some(std::mem::take(&mut self.count))
+    }
+}
+
 /// An impact onset waiting for `audio_window_s` of sound after it.
 struct PendingOnset {
     position: u64,
@@ -91,7 +155,7 @@ pub struct Triggers {
     touch: TouchOnset,
     audio: AudioOnset,
     pending_audio_onset: Option<PendingOnset>,
-    last_vision_job: Option<Duration>,
+    vision_cap: RateCap,
     /// Format of /audio and /audio_stamped; /audio_info replaces it.
     audio_format: AudioFormat,
 }
@@ -108,7 +172,7 @@ impl Triggers {
             touch: TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s),
             audio: AudioOnset::new(p.audio_sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s),
             pending_audio_onset: None,
-            last_vision_job: None,
+            vision_cap: RateCap::default(),
             audio_format: AudioFormat { channels: p.audio_channels, sample_rate_hz: p.audio_sample_rate_hz, encoding: p.audio_encoding.clone() },
         }
     }
@@ -131,15 +195,7 @@ impl Triggers {
     }
 
     fn vision_due(&mut self, now: Duration, p: &NodeParams) -> bool {
-        if self.mode == TriggerMode::Every {
-            return true;
-        }
-        let rate = p.vision_rate_hz;
-        let due = rate > 0.0 && self.last_vision_job.is_none_or(|l| now.saturating_sub(l).as_nanos() as f64 / 1e9 >= 1.0 / rate);
-        if due {
-            self.last_vision_job = Some(now);
-        }
-        due
+        self.mode == TriggerMode::Every || self.vision_cap.admit(now, p.vision_rate_hz)
     }
 
     /// A camera frame (raw or compressed). A raw frame is decoded only when
@@ -149,7 +205,7 @@ impl Triggers {
         let due = self.vision_due(now, p);
         let frame = match (&msg, due) {
             (VisionMsg::Raw(i), false) => sample::check_image(i).map(|()| None),
-            _ => msg.decode().map(Some),
+            _ => msg.decode_at(slots.vision_input).map(Some),
         }
         .map_err(drop_as("camera frame"))?;
         let header = msg.header().clone();
@@ -255,6 +311,83 @@ mod tests {
             let jobs: usize = [0.0, 0.5, 1.0, 1.5].iter().map(|&at| t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap().len()).sum();
             assert_eq!(jobs, want, "{mode:?}");
         }
+    }
+
+    /// Arrival times of a camera at `hz` for `secs`, each off its nominal
+    /// time by up to `jitter_s` either way (a fixed pseudo-random sequence).
+    fn jittered(hz: f64, span_s: f64, jitter_s: f64) -> Vec<Duration> {
+        let mut x = 12345u64;
+        (0..(hz * span_s) as u64)
+            .map(|k| {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+                secs(1.0 + k as f64 / hz + (2.0 * u - 1.0) * jitter_s)
+            })
+            .collect()
+    }
+
+    fn admitted(times: &[Duration], rate_hz: f64) -> Vec<Duration> {
+        let mut cap = RateCap::default();
+        times.iter().copied().filter(|&t| cap.admit(t, rate_hz)).collect()
+    }
+
+    #[test]
+    fn a_jittery_camera_at_the_cap_rate_is_fully_admitted() {
+        // 30 Hz with +-8 ms of arrival jitter under a 30 Hz cap: every frame.
+        let frames = jittered(30.0, 20.0, 0.008);
+        assert_eq!(admitted(&frames, 30.0).len(), frames.len());
+        // Frames exactly on the period, and a camera a little slower than the cap.
+        let exact: Vec<Duration> = (0..300).map(|k| secs(k as f64 / 30.0)).collect();
+        assert_eq!(admitted(&exact, 30.0).len(), 300);
+        assert_eq!(admitted(&jittered(29.5, 10.0, 0.008), 30.0).len(), 295);
+    }
+
+    #[test]
+    fn the_cap_never_admits_more_than_its_rate() {
+        // 60 Hz (jittered) under 30 Hz: half the frames (a frame that comes
+        // after its slot restarts the schedule, so a few percent less).
+        let n = admitted(&jittered(60.0, 20.0, 0.004), 30.0).len();
+        assert!((570..=601).contains(&n), "{n}");
+        // A camera a little faster than the cap is held to the cap.
+        let n = admitted(&jittered(31.0, 20.0, 0.004), 30.0).len();
+        assert!((570..=601).contains(&n), "{n}");
+        // Over any window of the admitted stream: at most window x rate + 1.
+        let got = admitted(&jittered(90.0, 10.0, 0.005), 30.0);
+        for (i, t) in got.iter().enumerate() {
+            let within = got[i..].iter().take_while(|u| u.saturating_sub(*t) < secs(1.0)).count();
+            assert!(within <= 31, "{within} in 1 s from {t:?}");
+        }
+        // An idle spell earns no burst: after 5 s of nothing, 60 Hz again gives 30 Hz.
+        let mut cap = RateCap::default();
+        assert!(cap.admit(secs(0.0), 30.0));
+        let after: usize = (0..60).filter(|k| cap.admit(secs(5.0 + *k as f64 / 60.0), 30.0)).count();
+        assert_eq!(after, 30);
+        // 0 Hz: nothing.
+        assert!(!RateCap::default().admit(secs(1.0), 0.0));
+    }
+
+    #[test]
+    fn the_default_1_hz_cap_is_unchanged() {
+        // 1 Hz cap on a 30 Hz camera: one frame a second, the first at once.
+        let frames: Vec<Duration> = (0..300).map(|k| secs(k as f64 / 30.0)).collect();
+        let got = admitted(&frames, 1.0);
+        assert_eq!(got.len(), 10);
+        assert_eq!(got[..3], [secs(0.0), secs(1.0), secs(2.0)]);
+        // A frame 30 ms early is not admitted at 1 Hz (25 ms slack); 20 ms early is.
+        let mut cap = RateCap::default();
+        assert!(cap.admit(secs(0.0), 1.0) && !cap.admit(secs(0.97), 1.0) && cap.admit(secs(0.98), 1.0));
+    }
+
+    #[test]
+    fn drops_are_reported_at_once_then_at_most_every_10_s_with_their_count() {
+        let mut r = DropReport::new(secs(10.0));
+        assert_eq!(r.dropped(secs(1.0)), Some(1));
+        // 30 more drops over the next 9 s: silent.
+        assert!((0..30).all(|k| r.dropped(secs(1.5 + k as f64 * 0.3)).is_none()));
+        // The next after 10 s reports all 31.
+        assert_eq!(r.dropped(secs(11.0)), Some(31));
+        assert_eq!(r.dropped(secs(11.1)), None);
+        assert_eq!(r.dropped(secs(30.0)), Some(2));
     }
 
     #[test]

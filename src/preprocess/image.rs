@@ -4,6 +4,7 @@
 
 use image::{imageops::FilterType, RgbImage};
 
+use super::resize::{resize_view, PixelView};
 use super::PreprocessError;
 use super::ImageSpec;
 
@@ -18,11 +19,71 @@ pub fn decode_compressed(data: &[u8]) -> Result<RgbImage, PreprocessError> {
     if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
         return Err(PreprocessError::Decode(format!("{format:?} is not JPEG or PNG")));
     }
+    if format == image::ImageFormat::Jpeg {
+        check_jpeg_end(data)?;
+    }
     let img = image::load_from_memory_with_format(data, format).map_err(|e| PreprocessError::Decode(e.to_string()))?;
     if img.width() == 0 || img.height() == 0 {
         return Err(PreprocessError::ZeroSize { width: img.width(), height: img.height() });
     }
     Ok(img.to_rgb8())
+}
+
+/// A JPEG cut short (a lost fragment, a truncated file) lacks its end-of-image
+/// marker; the decoders would fill the missing part with grey instead of failing.
+fn check_jpeg_end(data: &[u8]) -> Result<(), PreprocessError> {
+    let end = data.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+    if data[..end].ends_with(&[0xFF, 0xD9]) {
+        Ok(())
+    } else {
+        Err(PreprocessError::Decode(format!("truncated JPEG: {} bytes with no end-of-image marker (FF D9)", data.len())))
+    }
+}
+
+/// Decodes JPEG or PNG bytes straight to `w x h` RGB8, what `to_tensor`
+/// resizes to (the same as `decode_compressed` then that resize, up to the
+/// tolerance below). A JPEG is decoded in the DCT domain at the smallest scale
+/// of 1/8, 1/4, 1/2 and 1 that keeps both sides at least `w x h` (jpeg-decoder's
+/// scaled IDCT: an 8x8 block becomes its 1x1, 2x2 or 4x4 average), then
+/// resized; a 1920x1080 frame to 64x64 is decoded at 240x135, most of the
+/// cost of a full decode (the IDCT, upsampling and colour conversion of 2 M
+/// pixels) skipped. The block average is what the triangle resize over a
+/// support of 17-30 pixels does anyway: against the full decode and resize it
+/// differs by 1-2 levels in the mean and a few in the worst pixel
+/// (`scaled_jpeg_decoding_matches_the_full_decode_and_resize`). A JPEG the
+/// scaled decoder refuses is decoded in full instead; PNG is decoded in full.
+pub fn decode_compressed_at(data: &[u8], w: u32, h: u32) -> Result<RgbImage, PreprocessError> {
+    if data.starts_with(&[0xFF, 0xD8]) {
+        check_jpeg_end(data)?;
+        if let Some(img) = decode_jpeg_scaled(data, w, h) {
+            return Ok(img);
+        }
+    }
+    let full = decode_compressed(data)?;
+    Ok(resize_view(&PixelView::rgb(&full), w, h).unwrap_or(full))
+}
+
+/// The scaled JPEG decode, or None where jpeg-decoder fails (or panics) on it.
+fn decode_jpeg_scaled(data: &[u8], w: u32, h: u32) -> Option<RgbImage> {
+    let decode = || -> Option<RgbImage> {
+        let mut d = jpeg_decoder::Decoder::new(data);
+        d.read_info().ok()?;
+        let info = d.info()?;
+        let (fw, fh) = (info.width as u32, info.height as u32);
+        let scaled = |len: u32, s: u32| (len * s).div_ceil(8);
+        let s = [1, 2, 4].into_iter().find(|&s| scaled(fw, s) >= w && scaled(fh, s) >= h).unwrap_or(8);
+        let (sw, sh) = d.scale(scaled(fw, s).min(u16::MAX as u32) as u16, scaled(fh, s).min(u16::MAX as u32) as u16).ok()?;
+        let px = d.decode().ok()?;
+        let info = d.info()?;
+        let (channels, order) = match info.pixel_format {
+            jpeg_decoder::PixelFormat::RGB24 => (3, [0, 1, 2]),
+            jpeg_decoder::PixelFormat::L8 => (1, [0, 0, 0]),
+            _ => return None,
+        };
+        let v = PixelView { data: &px, width: sw as u32, height: sh as u32, step: sw as usize * channels, channels, order };
+        resize_view(&v, w, h)
+    };
+    std::panic::catch_unwind(decode).ok().flatten()
 }
 
 /// Resizes (bilinear over the whole image, no crop) and normalises to a
@@ -33,7 +94,8 @@ pub fn to_tensor(img: &RgbImage, spec: &ImageSpec) -> Vec<f32> {
     let img = if img.dimensions() == (w, h) {
         img
     } else {
-        resized = image::imageops::resize(img, w, h, FilterType::Triangle);
+        // The image crate's triangle resize, bit for bit, faster (`resize`).
+        resized = resize_view(&PixelView::rgb(img), w, h).unwrap_or_else(|| image::imageops::resize(img, w, h, FilterType::Triangle));
         &resized
     };
     let plane = spec.width * spec.height;
@@ -76,6 +138,57 @@ mod tests {
             let tol = if fmt == image::ImageFormat::Png { 0 } else { 40 };
             assert!(max_err <= tol, "{fmt:?}: {max_err}");
         }
+    }
+
+    fn jpeg(img: &RgbImage, quality: u8) -> Vec<u8> {
+        let mut out = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality).encode_image(img).unwrap();
+        out
+    }
+
+    /// A camera-like frame: smooth shading, a few hard edges, fine noise.
+    fn scene(w: u32, h: u32) -> RgbImage {
+        let mut x = 99u32;
+        RgbImage::from_fn(w, h, |i, j| {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let n = (x >> 28) as i32 - 8;
+            let (u, v) = (i as f32 / w as f32, j as f32 / h as f32);
+            let disc = ((u - 0.5).powi(2) + (v - 0.5).powi(2)) < 0.06;
+            let base = if disc { [200.0, 60.0 + 100.0 * v, 40.0] } else { [40.0 + 150.0 * u, 90.0, 160.0 - 100.0 * v] };
+            image::Rgb(base.map(|c| (c as i32 + n).clamp(0, 255) as u8))
+        })
+    }
+
+    #[test]
+    fn scaled_jpeg_decoding_matches_the_full_decode_and_resize() {
+        for (w, h) in [(1920, 1080), (640, 480), (3840, 2160), (100, 30)] {
+            let data = jpeg(&scene(w, h), 90);
+            let full = decode_compressed(&data).unwrap();
+            let want = image::imageops::resize(&full, 64, 64, FilterType::Triangle);
+            let got = decode_compressed_at(&data, 64, 64).unwrap();
+            let d: Vec<i32> = got.as_raw().iter().zip(want.as_raw()).map(|(a, b)| (*a as i32 - *b as i32).abs()).collect();
+            let mean = d.iter().sum::<i32>() as f64 / d.len() as f64;
+            let max = *d.iter().max().unwrap();
+            assert!(mean <= 1.5 && max <= 12, "{w}x{h}: mean {mean:.2} max {max}");
+        }
+        // PNG goes through the full decode: exactly the resize.
+        let img = scene(300, 200);
+        let mut png = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+        assert_eq!(decode_compressed_at(png.get_ref(), 64, 64).unwrap(), image::imageops::resize(&img, 64, 64, FilterType::Triangle));
+    }
+
+    #[test]
+    fn a_truncated_or_corrupt_jpeg_is_an_error_or_an_image_never_a_panic() {
+        let data = jpeg(&scene(640, 480), 90);
+        for cut in [2, 20, 200, data.len() / 2, data.len() - 2] {
+            let e = decode_compressed_at(&data[..cut], 64, 64).unwrap_err();
+            assert!(e.to_string().contains("truncated JPEG"), "{e}");
+            assert!(decode_compressed(&data[..cut]).is_err());
+        }
+        let mut junk = data.clone();
+        junk[300..400].iter_mut().for_each(|b| *b = 0xFF);
+        let _ = decode_compressed_at(&junk, 64, 64);
     }
 
     #[test]

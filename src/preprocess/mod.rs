@@ -8,6 +8,7 @@ pub mod audio;
 pub mod image;
 pub mod onset;
 pub mod resample;
+pub mod resize;
 pub mod wav;
 
 /// How an image encoder wants its input: NCHW of this size, normalised.

@@ -272,12 +272,14 @@ pub fn run(bag: &Bag, engine: &Engine, opts: &ReplayOptions, truth: Option<Truth
     let p = &opts.params;
     let from_file = truth.is_some();
     let configs = opts.configs.iter().map(|c| (trigger_modality(c), c.clone())).collect();
+    let mut slots = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+    slots.vision_input = engine.vision_input(); // as the node decodes camera frames
     let mut st = State {
         engine,
         opts,
         k,
         counts: engine.object_counts(),
-        slots: Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s),
+        slots,
         triggers: Triggers::new(opts.trigger, configs, p),
         first_log_ns: None,
         truth: truth.unwrap_or_default(),

@@ -20,7 +20,7 @@ use crate::live::engine::{parse_config_name, Engine};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::services;
 use crate::live::slots::{Slots, VisionMsg};
-use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
+use crate::live::triggers::{DropReport, Dropped, Due, Job, TriggerMode, Triggers};
 use crate::modality::{Configuration, Modality};
 use crate::wire::{
     AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
@@ -70,6 +70,8 @@ struct Shared {
     triggers: Mutex<Triggers>,
     engine: Arc<Engine>,
     jobs: smol::channel::Sender<Job>,
+    /// Due retrievals dropped while the worker was busy (warned about every 10 s).
+    busy: Mutex<DropReport>,
     /// The live layer's clock starts here.
     started: Instant,
 }
@@ -80,7 +82,8 @@ impl Shared {
     }
 
     /// Feeds one message to the triggers and queues what is due (the worker
-    /// takes one job at a time: one due while it is busy is dropped).
+    /// takes one job at a time: one due while it is busy is dropped, and
+    /// such drops are warned about, at most once every 10 s with their count).
     fn feed(&self, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
         let p = self.params();
         let due = {
@@ -95,11 +98,22 @@ impl Shared {
             match job {
                 Ok(job) => {
                     if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
-                        log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
+                        self.report_busy(&j);
                     }
                 }
                 Err(e) => log::debug!("{e}"),
             }
+        }
+    }
+
+    fn report_busy(&self, j: &Job) {
+        log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
+        let n = self.busy.lock().ok().and_then(|mut b| b.dropped(self.started.elapsed()));
+        if let Some(n) = n {
+            log::warn!(
+                "retrieval worker busy: dropped {n} due retrieval(s) since the last warning (latest {}); the worker answers one at a time, so lower vision_rate_hz or the frame size",
+                j.config.name()
+            );
         }
     }
 
@@ -324,12 +338,15 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
     let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
+    let mut slots = Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s);
+    slots.vision_input = engine.vision_input();
     let shared = Arc::new(Shared {
-        slots: Mutex::new(Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s)),
+        slots: Mutex::new(slots),
         triggers: Mutex::new(Triggers::new(TriggerMode::Onset, configs, &params)),
         params: RwLock::new(params.clone()),
         engine,
         jobs: jobs_tx,
+        busy: Mutex::new(DropReport::new(Duration::from_secs(10))),
         started: Instant::now(),
     });
     let context = Context::new().map_err(dds("context"))?;
