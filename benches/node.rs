@@ -12,6 +12,16 @@
 //! 2. Sustained input: 30 Hz camera + 30 Hz tactile + 16 kHz audio for SECONDS
 //!    (default 60) while results flow, with the resident memory of the node
 //!    process (and of this one) sampled every second and printed per minute.
+//!
+//!   cargo bench --bench node -- frames [SECONDS] [FILTER]
+//!
+//! 3. Frame sizes from a real ROS 2 publisher: rclpy on Fast DDS
+//!    (`benches/rclpy_camera.py`, the ROS 2 Jazzy environment of
+//!    `scripts/setup_ros2.sh`, in this namespace) publishes 640x480, 1280x720,
+//!    1920x1080 and 3840x2160 rgb8 and 1920x1080 JPEG frames for SECONDS
+//!    (default 10) each to a fresh node (`vision_rate_hz:=30.0`); per size:
+//!    frames sent, results, p50 / p99 / max of result received - frame stamp,
+//!    and the node's warnings. FILTER keeps the cases whose name contains it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -19,6 +29,9 @@ use std::time::{Duration, Instant};
 
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, peer, simulate};
+
+#[path = "node/frames.rs"]
+mod frames;
 
 fn rss_mib() -> f64 {
     rss_of("self")
@@ -41,6 +54,9 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 fn main() {
     netns::enter_private_netns().expect("private network namespace");
     let argv: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    if argv.first().map(String::as_str) == Some("frames") {
+        return frames::run(&argv[1..]);
+    }
     let seconds: f64 = argv.first().and_then(|s| s.parse().ok()).unwrap_or(60.0);
     let args = RosArgs::default();
     // The node is its own process (`vat-cmr node`: shipped models, default
