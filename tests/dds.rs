@@ -17,7 +17,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use vat_cmr::dataset::{catalogue, RenderOptions, Split};
 use vat_cmr::gallery::build::{synthetic, SyntheticSpec};
@@ -27,9 +27,16 @@ use vat_cmr::live::sample::{image_to_msg, pcm_s16le};
 use vat_cmr::live::sim::generator_sample;
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, simulate, topics};
-use vat_cmr::wire::{AudioClip, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
+use vat_cmr::wire::{AudioClip, CompressedImage, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
 
-struct NodeProc(Child);
+/// A node child process and the lines it logged (stderr).
+struct NodeProc(Child, Arc<Mutex<Vec<String>>>);
+
+impl NodeProc {
+    fn logged(&self, needle: &str) -> Vec<String> {
+        self.1.lock().unwrap().iter().filter(|l| l.contains(needle)).cloned().collect()
+    }
+}
 
 impl Drop for NodeProc {
     fn drop(&mut self) {
@@ -72,11 +79,14 @@ fn start_node(extra: &[&str]) -> NodeProc {
     c.env("VAT_CMR_READY_FILE", &ready);
     let mut child = c.spawn().expect("start vat-cmr node");
     let stderr = child.stderr.take().unwrap();
+    let log = Arc::new(Mutex::new(Vec::new()));
+    let lines = log.clone();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
             if std::env::var_os("VAT_CMR_TEST_VERBOSE").is_some() || line.contains("WARN") || line.contains("error") {
                 eprintln!("    node| {line}");
             }
+            lines.lock().unwrap().push(line);
         }
     });
     let t0 = Instant::now();
@@ -87,7 +97,7 @@ fn start_node(extra: &[&str]) -> NodeProc {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    NodeProc(child)
+    NodeProc(child, log)
 }
 
 thread_local! {
@@ -330,6 +340,62 @@ fn bad_input_keeps_serving() {
     assert!(r.success && r.result.matches.len() == 2, "{}", r.message);
     assert_eq!(r.result.matches[0].object_id, cat[3].id);
     drop(node);
+}
+
+/// A 3840x2160 rgb8 frame (24.9 MB, about 2 x net.core.rmem_max here) gets a
+/// result, or, where its UDP fragments cannot all be received, the node says
+/// so, naming the limit and the compressed topic: never silence. The same
+/// frame as a JPEG on the compressed topic is answered, and a truncated JPEG
+/// is refused with a warning.
+fn four_k_frame_is_answered_or_warned() {
+    let node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap()), "-p", "vision_rate_hz:=10.0"]);
+    let mut p = Peer::new("four_k_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let cam = p.publisher::<Image>(topics::CAMERA, topics::image_type(), sensor_qos()).unwrap();
+    let jpeg_cam = p.publisher::<CompressedImage>(topics::CAMERA_COMPRESSED, topics::compressed_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&cam, Duration::from_secs(20)) && p.wait_for_reader(&jpeg_cam, Duration::from_secs(20)));
+    let s = generator_sample(&catalogue()[0], 2026, Split::Test, 0, &RenderOptions::default());
+    let big = vat_cmr::live::sample::resize(s.vision.as_ref().unwrap(), 3840, 2160);
+    let stamp = |k: i64| vat_cmr::wire::Header { stamp: vat_cmr::wire::Time::from_nanos(1_000_000_000 * (1000 + k)), frame_id: "four_k".into() };
+    let answered = |want: &[i64], secs: u64| {
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(secs) {
+            if let Some(r) = peer::next(&results, Duration::from_millis(100)) {
+                if r.query == "vision" && want.contains(&r.header.stamp.as_nanos()) {
+                    return true;
+                }
+            }
+        }
+        false
+    };
+    // Raw 4K: five frames, 0.5 s apart.
+    let raw: Vec<i64> = (0..5).map(|k| stamp(k).stamp.as_nanos()).collect();
+    for k in 0..5 {
+        cam.publish(image_to_msg(&big, stamp(k))).unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let got_raw = answered(&raw, 5);
+    // Loss is reported within a second of being seen.
+    std::thread::sleep(Duration::from_millis(1500));
+    let warned = node.logged("lost before reassembly");
+    eprintln!("    3840x2160 rgb8: answered {got_raw}, loss warnings {}", warned.len());
+    assert!(got_raw || warned.iter().any(|w| w.contains("rmem_max") && w.contains("CompressedImage on /camera/image_raw/compressed")), "a 4K frame was neither answered nor warned about");
+    // The same frame as a JPEG: answered.
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90).encode_image(&big).unwrap();
+    let compressed = |k: i64, data: Vec<u8>| CompressedImage { header: stamp(k), format: "rgb8; jpeg compressed bgr8".into(), data };
+    let jpegs: Vec<i64> = (10..13).map(|k| stamp(k).stamp.as_nanos()).collect();
+    for k in 10..13 {
+        jpeg_cam.publish(compressed(k, jpeg.clone())).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    assert!(answered(&jpegs, 10), "no result for a 3840x2160 JPEG");
+    // A truncated JPEG: a warning, no result, and the node still answers.
+    jpeg_cam.publish(compressed(20, jpeg[..jpeg.len() / 2].to_vec())).unwrap();
+    assert!(!answered(&[stamp(20).stamp.as_nanos()], 2));
+    assert!(!node.logged("truncated JPEG").is_empty(), "no warning for a truncated JPEG");
+    jpeg_cam.publish(compressed(21, jpeg)).unwrap();
+    assert!(answered(&[stamp(21).stamp.as_nanos()], 10), "no result after a truncated JPEG");
 }
 
 /// A copy of the shared gallery padded to `total` entries with one-entry
@@ -809,12 +875,13 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 10] = [
+    let tests: [(&str, fn()); 11] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
+        ("four_k_frame_is_answered_or_warned", four_k_frame_is_answered_or_warned),
         ("gallery_services_and_bad_input", gallery_services_and_bad_input),
         ("namespace_and_remap", namespace_and_remap),
         ("cyclone_dds_peer", cyclone_dds_peer),

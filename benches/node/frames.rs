@@ -101,6 +101,14 @@ fn publisher(env: &Path, path: &Path, c: &Case, seconds: f64) -> std::process::C
         .expect("run the rclpy publisher")
 }
 
+/// `RcvbufErrors` of /proc/net/snmp (datagrams dropped for a full socket buffer).
+fn udp_errors() -> u64 {
+    let s = std::fs::read_to_string("/proc/net/snmp").unwrap_or_default();
+    let udp: Vec<&str> = s.lines().filter(|l| l.starts_with("Udp:")).collect();
+    let (Some(names), Some(values)) = (udp.first(), udp.get(1)) else { return 0 };
+    names.split_whitespace().zip(values.split_whitespace()).find(|(n, _)| *n == "RcvbufErrors").and_then(|(_, v)| v.parse().ok()).unwrap_or(0)
+}
+
 fn pct(v: &[f64], p: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -112,6 +120,7 @@ fn pct(v: &[f64], p: f64) -> f64 {
 fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::wire::RetrievalResult>, c: &Case, seconds: f64) -> (usize, Vec<f64>, Vec<String>) {
     let (path, _) = write_frame(dir, c);
     let log = dir.join("node.log");
+    let udp_before = udp_errors();
     let mut node = start_node(&log);
     let mut publ = publisher(env, &path, c, seconds);
     let mut got = Vec::new();
@@ -137,10 +146,15 @@ fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::
         .unwrap_or_default();
     let _ = node.kill();
     let _ = node.wait();
+    let (before, after) = (udp_before, udp_errors());
+    eprintln!("    {}: UDP receive-buffer errors in this namespace during the case: {}", c.name, after.saturating_sub(before));
     let stamps: HashSet<i64> = sent.iter().copied().collect();
     let mut lat: Vec<f64> = got.iter().filter(|(s, _)| stamps.contains(s)).map(|(s, r)| (r - s) as f64 / 1e6).collect();
     lat.sort_by(|a, b| a.total_cmp(b));
-    let warnings = std::fs::read_to_string(&log).unwrap_or_default().lines().filter(|l| l.contains("WARN")).map(str::to_string).collect();
+    let warnings: Vec<String> = std::fs::read_to_string(&log).unwrap_or_default().lines().filter(|l| l.contains("WARN")).map(str::to_string).collect();
+    if std::env::var_os("VAT_CMR_BENCH_VERBOSE").is_some() {
+        warnings.iter().for_each(|w| eprintln!("    node| {w}"));
+    }
     (sent.len(), lat, warnings)
 }
 

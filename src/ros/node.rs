@@ -331,6 +331,50 @@ impl Endpoints {
     }
 }
 
+/// The UDP receive buffer the node asks for (RustDDS's default is 8 MiB). The
+/// kernel caps it at `net.core.rmem_max` (and doubles that for bookkeeping):
+/// a fragmented sample whose burst of datagrams overflows it loses fragments.
+/// 64 MiB holds two 3840x2160 rgb8 frames, once rmem_max allows it.
+const SOCKET_RECEIVE_BUFFER_BYTES: usize = 64 << 20;
+
+/// How often at most the node says that samples were lost in reassembly.
+const LOSS_REPORT_INTERVAL: Duration = Duration::from_secs(10);
+
+/// Samples RustDDS gave up incomplete (a best-effort sample with one lost
+/// fragment is lost whole, and silently, otherwise): warned about at once,
+/// then at most every `LOSS_REPORT_INTERVAL`, naming the limit and the ways
+/// around it.
+#[derive(Default)]
+struct LossReport {
+    lost: u64,
+    largest_bytes: u64,
+    last_warning: Option<Instant>,
+}
+
+impl LossReport {
+    fn poll(&mut self, compressed_topic: &str) {
+        let (lost, largest) = ros2_client::dds::rustdds::take_incomplete_samples();
+        self.lost += lost;
+        self.largest_bytes = self.largest_bytes.max(largest);
+        if self.lost == 0 || self.last_warning.is_some_and(|t| t.elapsed() < LOSS_REPORT_INTERVAL) {
+            return;
+        }
+        self.last_warning = Some(Instant::now());
+        let rmem_max = std::fs::read_to_string("/proc/sys/net/core/rmem_max").ok().and_then(|s| s.trim().parse::<usize>().ok());
+        let effective = rmem_max.map_or(SOCKET_RECEIVE_BUFFER_BYTES, |m| m.min(SOCKET_RECEIVE_BUFFER_BYTES) * 2);
+        log::warn!(
+            "DDS: {} fragmented sample(s) of up to {:.1} MB lost before reassembly: their UDP fragments overflowed the socket receive buffer \
+             ({:.1} MB; the kernel caps it at 2 x net.core.rmem_max = {}). Raw camera frames this large cannot be delivered here: publish \
+             sensor_msgs/CompressedImage on {compressed_topic} instead, or raise net.core.rmem_max (sysctl -w net.core.rmem_max={}) and restart the node",
+            std::mem::take(&mut self.lost),
+            std::mem::take(&mut self.largest_bytes) as f64 / 1e6,
+            effective as f64 / 1e6,
+            rmem_max.map_or("unknown".to_string(), |m| m.to_string()),
+            SOCKET_RECEIVE_BUFFER_BYTES
+        );
+    }
+}
+
 /// Runs the node until `stop` is set; calls `ready` once it subscribes and
 /// serves. Blocks.
 pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
@@ -349,7 +393,8 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         busy: Mutex::new(DropReport::new(Duration::from_secs(10))),
         started: Instant::now(),
     });
-    let context = Context::new().map_err(dds("context"))?;
+    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(0).socket_receive_buffer_size(SOCKET_RECEIVE_BUFFER_BYTES).build().map_err(dds("participant"))?;
+    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     let sensors = Sensors::new(&mut node, args)?;
@@ -374,8 +419,11 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         ),
     );
     let stopper = async {
+        let compressed = resolved(args, topics::CAMERA_COMPRESSED).map(|n| n.to_string()).unwrap_or_default();
+        let mut losses = LossReport::default();
         while !stop.load(Ordering::Relaxed) {
             smol::Timer::after(Duration::from_millis(100)).await;
+            losses.poll(&compressed);
         }
     };
     let service = if cyclone { "Cyclone" } else { "Enhanced" };
