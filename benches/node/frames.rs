@@ -116,8 +116,16 @@ fn pct(v: &[f64], p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-/// One case: (frames sent, latencies of the results for them, ms, the node's warnings).
-fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::wire::RetrievalResult>, c: &Case, seconds: f64) -> (usize, Vec<f64>, Vec<String>) {
+/// What one case measured.
+struct Measured {
+    sent: usize,
+    /// Result received - frame stamp of the results for the frames sent, ms, sorted.
+    latency_ms: Vec<f64>,
+    warnings: Vec<String>,
+    node_max_rss_mib: f64,
+}
+
+fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::wire::RetrievalResult>, c: &Case, seconds: f64) -> Measured {
     let (path, _) = write_frame(dir, c);
     let log = dir.join("node.log");
     let udp_before = udp_errors();
@@ -125,7 +133,9 @@ fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::
     let mut publ = publisher(env, &path, c, seconds);
     let mut got = Vec::new();
     let mut done_at = None;
+    let (pid, mut rss) = (node.id().to_string(), 0f64);
     loop {
+        rss = rss.max(super::rss_of(&pid));
         if let Some(r) = peer::next(results, Duration::from_millis(50)) {
             got.push((r.header.stamp.as_nanos(), vat_cmr::live::services::now_stamp().as_nanos()));
         }
@@ -155,7 +165,7 @@ fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::
     if std::env::var_os("VAT_CMR_BENCH_VERBOSE").is_some() {
         warnings.iter().for_each(|w| eprintln!("    node| {w}"));
     }
-    (sent.len(), lat, warnings)
+    Measured { sent: sent.len(), latency_ms: lat, warnings, node_max_rss_mib: rss }
 }
 
 pub fn run(argv: &[String]) {
@@ -170,22 +180,25 @@ pub fn run(argv: &[String]) {
     let mut p = peer::Peer::new("bench_frames", RosArgs::default()).unwrap();
     let results = p.results("/vat_cmr").unwrap();
     println!("vat-cmr node, frames from rclpy / Fast DDS (Jazzy), {seconds:.0} s per case, vision_rate_hz 30, shipped models, default gallery");
-    println!("| frames | payload | rate | sent | results | p50 ms | p99 ms | max ms | node warnings |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---|");
+    println!("| frames | payload | rate | sent | results | p50 ms | p99 ms | max ms | node max RSS | node warnings |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|");
     for c in CASES.iter().filter(|c| c.name.contains(filter.as_str())) {
         let (_, bytes) = write_frame(dir.path(), c);
-        let (sent, lat, warnings) = measure(&env, dir.path(), &results, c, seconds);
-        let first = warnings.first().map(|w| w.chars().take(160).collect::<String>()).unwrap_or_default();
+        let m = measure(&env, dir.path(), &results, c, seconds);
+        let (lat, w) = (&m.latency_ms, &m.warnings);
+        let first = w.first().map(|w| w.chars().take(160).collect::<String>()).unwrap_or_default();
         println!(
-            "| {} | {:.1} MB | {:.0} Hz | {sent} | {} | {:.1} | {:.1} | {:.1} | {} {first} |",
+            "| {} | {:.1} MB | {:.0} Hz | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} MiB | {} {first} |",
             c.name,
             bytes as f64 / 1e6,
             c.rate_hz,
+            m.sent,
             lat.len(),
-            pct(&lat, 0.5),
-            pct(&lat, 0.99),
-            pct(&lat, 1.0),
-            warnings.len()
+            pct(lat, 0.5),
+            pct(lat, 0.99),
+            pct(lat, 1.0),
+            m.node_max_rss_mib,
+            w.len()
         );
     }
 }
