@@ -159,6 +159,13 @@ fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::
     let (before, after) = (udp_before, udp_errors());
     eprintln!("    {}: UDP receive-buffer errors in this namespace during the case: {}", c.name, after.saturating_sub(before));
     let stamps: HashSet<i64> = sent.iter().copied().collect();
+    if std::env::var_os("VAT_CMR_BENCH_VERBOSE").is_some() {
+        let answered: std::collections::HashMap<i64, i64> = got.iter().copied().collect();
+        let missing: Vec<usize> = sent.iter().enumerate().filter(|(_, s)| !answered.contains_key(s)).map(|(i, _)| i).collect();
+        let slow: Vec<(usize, f64)> = sent.iter().enumerate().filter_map(|(i, s)| answered.get(s).map(|r| (i, (r - s) as f64 / 1e6))).filter(|(_, l)| *l > 25.0).collect();
+        let gaps: Vec<(usize, f64)> = sent.windows(2).enumerate().map(|(i, w)| (i + 1, (w[1] - w[0]) as f64 / 1e6)).filter(|(_, g)| (*g - 1e3 / c.rate_hz).abs() > 8.0).collect();
+        eprintln!("    {}: frames not answered {missing:?}; answered over 25 ms {slow:?}; publish gaps off by > 8 ms {gaps:?}", c.name);
+    }
     let mut lat: Vec<f64> = got.iter().filter(|(s, _)| stamps.contains(s)).map(|(s, r)| (r - s) as f64 / 1e6).collect();
     lat.sort_by(|a, b| a.total_cmp(b));
     let warnings: Vec<String> = std::fs::read_to_string(&log).unwrap_or_default().lines().filter(|l| l.contains("WARN")).map(str::to_string).collect();
