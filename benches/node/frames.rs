@@ -67,8 +67,10 @@ fn write_frame(dir: &Path, c: &Case) -> (PathBuf, usize) {
 fn start_node(log: &Path) -> std::process::Child {
     let ready = std::env::temp_dir().join(format!("vat-cmr-bench-frames-ready-{}", std::process::id()));
     let _ = std::fs::remove_file(&ready);
+    // VAT_CMR_BENCH_VISION_RATE_HZ overrides the cap (e.g. 1000: to tell cap drops from transport losses).
+    let rate = std::env::var("VAT_CMR_BENCH_VISION_RATE_HZ").unwrap_or_else(|_| "30.0".into());
     let child = Command::new(env!("CARGO_BIN_EXE_vat-cmr"))
-        .args(["node", "--ros-args", "-p", "vision_rate_hz:=30.0"])
+        .args(["node", "--ros-args", "-p", &format!("vision_rate_hz:={rate}")])
         .env("RUST_LOG", "warn")
         .env("VAT_CMR_READY_FILE", &ready)
         .stderr(std::fs::File::create(log).unwrap())

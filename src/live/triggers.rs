@@ -79,12 +79,15 @@ pub type Due = Vec<Result<Job, Incomplete>>;
 
 /// A rate cap that schedules against the nominal period (the generic cell
 /// rate algorithm, a token bucket of capacity 1 with a slack): a frame is
-/// admitted unless it comes more than `slack` before the theoretical time of
-/// the next one, which then moves one period on from the later of itself and
-/// the frame. `slack` is half a period, at most `MAX_SLACK`. So a camera at
-/// the cap's rate is fully admitted while the spread of its arrival jitter
-/// stays under the slack (16.7 ms at 30 Hz), and the admitted count over any
-/// span `s` never exceeds `s x rate + 1` (an idle spell earns no burst). At
+/// admitted unless it comes more than `slack` before its slot, the
+/// theoretical time of the next frame; the slot then moves one period on
+/// from the later of itself and the frame's time less the slack, so a frame
+/// up to `slack` late keeps the schedule too. `slack` is a period, at most
+/// `MAX_SLACK`. So a camera at the cap's rate is fully admitted while its
+/// arrival jitter stays within the slack either side of its schedule (25 ms
+/// at 30 Hz: DDS delivery of a 6 MB frame varies by 10-20 ms), and the
+/// admitted count over any span `s` never exceeds `s x rate + 1 + 2 x slack
+/// x rate` (32 a second at 30 Hz; an idle spell earns no burst past that). At
 /// the default 1 Hz it admits what the old `elapsed >= period` rule did, up to
 /// frames 25 ms early.
 #[derive(Clone, Debug, Default)]
@@ -103,13 +106,13 @@ impl RateCap {
             return false;
         }
         let period = Duration::from_secs_f64(1.0 / rate_hz);
-        let slack = (period / 2).min(MAX_SLACK);
+        let slack = period.min(MAX_SLACK);
         if let Some(next) = self.next {
             if now + slack <= next {
                 return false;
             }
         }
-        self.next = Some(self.next.map_or(now, |n| n.max(now)) + period);
+        self.next = Some(self.next.map_or(now, |n| n.max(now.saturating_sub(slack))) + period);
         true
     }
 }
@@ -340,28 +343,32 @@ mod tests {
         let exact: Vec<Duration> = (0..300).map(|k| secs(k as f64 / 30.0)).collect();
         assert_eq!(admitted(&exact, 30.0).len(), 300);
         assert_eq!(admitted(&jittered(29.5, 10.0, 0.008), 30.0).len(), 295);
+        // A frame 12 ms late, then one 12 ms early: both within the slack of their slots.
+        let mut late_early: Vec<Duration> = (0..30).map(|k| secs(k as f64 / 30.0)).collect();
+        late_early[10] += Duration::from_millis(12);
+        late_early[11] -= Duration::from_millis(12);
+        assert_eq!(admitted(&late_early, 30.0).len(), 30);
     }
 
     #[test]
     fn the_cap_never_admits_more_than_its_rate() {
-        // 60 Hz (jittered) under 30 Hz: half the frames (a frame that comes
-        // after its slot restarts the schedule, so a few percent less).
+        // 60 Hz (jittered) under 30 Hz: half the frames.
         let n = admitted(&jittered(60.0, 20.0, 0.004), 30.0).len();
-        assert!((570..=601).contains(&n), "{n}");
+        assert!((590..=602).contains(&n), "{n}");
         // A camera a little faster than the cap is held to the cap.
         let n = admitted(&jittered(31.0, 20.0, 0.004), 30.0).len();
-        assert!((570..=601).contains(&n), "{n}");
-        // Over any window of the admitted stream: at most window x rate + 1.
+        assert!((590..=602).contains(&n), "{n}");
+        // Over any window of the admitted stream: at most window x rate + 1 + 2 x slack x rate.
         let got = admitted(&jittered(90.0, 10.0, 0.005), 30.0);
         for (i, t) in got.iter().enumerate() {
             let within = got[i..].iter().take_while(|u| u.saturating_sub(*t) < secs(1.0)).count();
-            assert!(within <= 31, "{within} in 1 s from {t:?}");
+            assert!(within <= 32, "{within} in 1 s from {t:?}");
         }
-        // An idle spell earns no burst: after 5 s of nothing, 60 Hz again gives 30 Hz.
+        // An idle spell earns no burst: after 5 s of nothing, 60 Hz again gives 30 Hz (+2 of slack).
         let mut cap = RateCap::default();
         assert!(cap.admit(secs(0.0), 30.0));
         let after: usize = (0..60).filter(|k| cap.admit(secs(5.0 + *k as f64 / 60.0), 30.0)).count();
-        assert_eq!(after, 30);
+        assert!((30..=32).contains(&after), "{after}");
         // 0 Hz: nothing.
         assert!(!RateCap::default().admit(secs(1.0), 0.0));
     }
