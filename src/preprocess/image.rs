@@ -49,7 +49,8 @@ fn check_jpeg_end(data: &[u8]) -> Result<(), PreprocessError> {
 /// cost of a full decode (the IDCT, upsampling and colour conversion of 2 M
 /// pixels) skipped. The block average is what the triangle resize over a
 /// support of 17-30 pixels does anyway: against the full decode and resize it
-/// differs by 1-2 levels in the mean and a few in the worst pixel
+/// differs by under 1 level on average and at most a few (4 of 255 at quality
+/// 90, 640x480 to 3840x2160) in the worst pixel; the test allows mean 1, max 6
 /// (`scaled_jpeg_decoding_matches_the_full_decode_and_resize`). A JPEG the
 /// scaled decoder refuses is decoded in full instead; PNG is decoded in full.
 pub fn decode_compressed_at(data: &[u8], w: u32, h: u32) -> Result<RgbImage, PreprocessError> {
@@ -169,7 +170,8 @@ mod tests {
             let d: Vec<i32> = got.as_raw().iter().zip(want.as_raw()).map(|(a, b)| (*a as i32 - *b as i32).abs()).collect();
             let mean = d.iter().sum::<i32>() as f64 / d.len() as f64;
             let max = *d.iter().max().unwrap();
-            assert!(mean <= 1.5 && max <= 12, "{w}x{h}: mean {mean:.2} max {max}");
+            eprintln!("{w}x{h} JPEG q90 scaled vs full decode + resize to 64x64: mean |diff| {mean:.2}, max {max}");
+            assert!(mean <= 1.0 && max <= 6, "{w}x{h}: mean {mean:.2} max {max}");
         }
         // PNG goes through the full decode: exactly the resize.
         let img = scene(300, 200);
