@@ -249,6 +249,17 @@ impl Engine {
         self.bundles.configurations()
     }
 
+    /// The input size (width, height) of every vision encoder of the served
+    /// configurations, when they all agree (None otherwise, or with no vision).
+    pub fn vision_input(&self) -> Option<(u32, u32)> {
+        let mut sizes = self.bundles.bundles.iter().filter_map(|b| match b.input_spec(Modality::Vision) {
+            Some(crate::preprocess::InputSpec::Image(s)) => Some((s.width as u32, s.height as u32)),
+            _ => None,
+        });
+        let first = sizes.next()?;
+        sizes.all(|s| s == first).then_some(first)
+    }
+
     /// The rejection distance `rule` gives `config` (None: rejection off, or
     /// no calibrated threshold and no override).
     pub fn threshold(&self, config: Configuration, rule: &UnknownRule) -> Option<f32> {

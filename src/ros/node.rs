@@ -25,7 +25,7 @@ use crate::live::sample::image_to_msg;
 use crate::live::services;
 use crate::live::stats::{DropReason, NodeStats};
 use crate::live::slots::{Slots, VisionMsg};
-use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
+use crate::live::triggers::{DropReport, Dropped, Due, Job, TriggerMode, Triggers};
 use crate::modality::{Configuration, Modality};
 use crate::wire::{
     AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
@@ -78,6 +78,8 @@ struct Shared {
     stats: Mutex<NodeStats>,
     /// Whether ~/retrieval/image has a subscriber (polled on the executor).
     image_subscribed: AtomicBool,
+    /// Due retrievals dropped while the worker was busy (warned about every 10 s).
+    busy: Mutex<DropReport>,
     /// The live layer's clock starts here.
     started: Instant,
 }
@@ -95,7 +97,8 @@ impl Shared {
 
     /// Feeds one message of `topic` to the triggers and queues what is due
     /// (the worker takes one job at a time: one due while it is busy is
-    /// dropped); every drop is counted with its reason.
+    /// dropped, counted and warned about at most once every 10 s); every
+    /// drop is counted with its reason.
     fn feed(&self, topic: &'static str, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
         let p = self.params();
         let now = self.started.elapsed();
@@ -116,7 +119,7 @@ impl Shared {
             match job {
                 Ok(job) => {
                     if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
-                        log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
+                        self.report_busy(&j);
                         self.stats(|st| st.dropped(topic, DropReason::WorkerBusy, &format!("a {} trigger", j.config.name())));
                     }
                 }
@@ -125,6 +128,17 @@ impl Shared {
                     self.stats(|st| st.dropped(topic, DropReason::Incomplete, &e.to_string()));
                 }
             }
+        }
+    }
+
+    fn report_busy(&self, j: &Job) {
+        log::debug!("retrieval worker busy: dropped a {} trigger", j.config.name());
+        let n = self.busy.lock().ok().and_then(|mut b| b.dropped(self.started.elapsed()));
+        if let Some(n) = n {
+            log::warn!(
+                "retrieval worker busy: dropped {n} due retrieval(s) since the last warning (latest {}); the worker answers one at a time, so lower vision_rate_hz or the frame size",
+                j.config.name()
+            );
         }
     }
 
@@ -461,6 +475,50 @@ impl Endpoints {
     }
 }
 
+/// The UDP receive buffer the node asks for (RustDDS's default is 8 MiB). The
+/// kernel caps it at `net.core.rmem_max` (and doubles that for bookkeeping):
+/// a fragmented sample whose burst of datagrams overflows it loses fragments.
+/// 64 MiB holds two 3840x2160 rgb8 frames, once rmem_max allows it.
+const SOCKET_RECEIVE_BUFFER_BYTES: usize = 64 << 20;
+
+/// How often at most the node says that samples were lost in reassembly.
+const LOSS_REPORT_INTERVAL: Duration = Duration::from_secs(10);
+
+/// Samples RustDDS gave up incomplete (a best-effort sample with one lost
+/// fragment is lost whole, and silently, otherwise): warned about at once,
+/// then at most every `LOSS_REPORT_INTERVAL`, naming the limit and the ways
+/// around it.
+#[derive(Default)]
+struct LossReport {
+    lost: u64,
+    largest_bytes: u64,
+    last_warning: Option<Instant>,
+}
+
+impl LossReport {
+    fn poll(&mut self, compressed_topic: &str) {
+        let (lost, largest) = ros2_client::dds::rustdds::take_incomplete_samples();
+        self.lost += lost;
+        self.largest_bytes = self.largest_bytes.max(largest);
+        if self.lost == 0 || self.last_warning.is_some_and(|t| t.elapsed() < LOSS_REPORT_INTERVAL) {
+            return;
+        }
+        self.last_warning = Some(Instant::now());
+        let rmem_max = std::fs::read_to_string("/proc/sys/net/core/rmem_max").ok().and_then(|s| s.trim().parse::<usize>().ok());
+        let effective = rmem_max.map_or(SOCKET_RECEIVE_BUFFER_BYTES, |m| m.min(SOCKET_RECEIVE_BUFFER_BYTES) * 2);
+        log::warn!(
+            "DDS: {} fragmented sample(s) of up to {:.1} MB lost before reassembly: their UDP fragments overflowed the socket receive buffer \
+             ({:.1} MB; the kernel caps it at 2 x net.core.rmem_max = {}). Raw camera frames this large cannot be delivered here: publish \
+             sensor_msgs/CompressedImage on {compressed_topic} instead, or raise net.core.rmem_max (sysctl -w net.core.rmem_max={}) and restart the node",
+            std::mem::take(&mut self.lost),
+            std::mem::take(&mut self.largest_bytes) as f64 / 1e6,
+            effective as f64 / 1e6,
+            rmem_max.map_or("unknown".to_string(), |m| m.to_string()),
+            SOCKET_RECEIVE_BUFFER_BYTES
+        );
+    }
+}
+
 /// Runs the node until `stop` is set; calls `ready` once it subscribes and
 /// serves. Blocks.
 pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
@@ -469,17 +527,21 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
     let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
+    let mut slots = Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s);
+    slots.vision_input = engine.vision_input();
     let shared = Arc::new(Shared {
-        slots: Mutex::new(Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s)),
+        slots: Mutex::new(slots),
         triggers: Mutex::new(Triggers::new(TriggerMode::Onset, configs, &params)),
         params: RwLock::new(params.clone()),
         engine,
         jobs: jobs_tx,
         stats: Mutex::new(NodeStats::default()),
         image_subscribed: AtomicBool::new(false),
+        busy: Mutex::new(DropReport::new(Duration::from_secs(10))),
         started: Instant::now(),
     });
-    let context = Context::new().map_err(dds("context"))?;
+    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(0).socket_receive_buffer_size(SOCKET_RECEIVE_BUFFER_BYTES).build().map_err(dds("participant"))?;
+    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     let sensors = Sensors::new(&mut node, args)?;
@@ -507,8 +569,11 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         ),
     );
     let stopper = async {
+        let compressed = resolved(args, topics::CAMERA_COMPRESSED).map(|n| n.to_string()).unwrap_or_default();
+        let mut losses = LossReport::default();
         while !stop.load(Ordering::Relaxed) {
             smol::Timer::after(Duration::from_millis(100)).await;
+            losses.poll(&compressed);
         }
     };
     let service = if cyclone { "Cyclone" } else { "Enhanced" };
