@@ -55,7 +55,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
         let (truth, stop) = (truth.clone(), stop.clone());
         std::thread::spawn(move || simulate::run(&pubs, &o, &stop, Some(&truth)))
     };
-    println!("{:>7}  {:<22} {:<18} {:<18} {:>5}  {:>8}", "t (s)", "configuration", "true", "retrieved", "ok", "rolling");
+    println!("{:>7}  {:<22} {:<18} {:<18} {:>5}  {:>8}  {:>7}", "t (s)", "configuration", "true", "retrieved", "ok", "rolling", "verdict");
     let start = Instant::now();
     let mut window: VecDeque<bool> = VecDeque::new();
     let (mut total, mut right) = (0usize, 0usize);
@@ -72,13 +72,14 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
         right += ok as usize;
         let rolling = window.iter().filter(|x| **x).count() as f64 / window.len() as f64;
         println!(
-            "{:>7.1}  {:<22} {:<18} {:<18} {:>5}  {:>7.0}%",
+            "{:>7.1}  {:<22} {:<18} {:<18} {:>5}  {:>7.0}%  {:>7}",
             start.elapsed().as_secs_f64(),
             format!("{}->{}", r.query, r.retrieval),
             truth_id,
             top.object_id,
             if ok { "yes" } else { "no" },
-            100.0 * rolling
+            100.0 * rolling,
+            if r.known { "known" } else { "unknown" }
         );
     }
     stop.store(true, Ordering::Relaxed);
