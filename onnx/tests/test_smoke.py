@@ -142,3 +142,22 @@ def test_heads_cover_the_training_catalogue(tmp_path):
                 "--workers", "1", "--only", "pre_vision"])
     head = torch.load(run / "pre_vision.pt", weights_only=False)["modules"]["head"]
     assert head["weight"].shape == (27, 200)
+
+
+def test_ce_epochs_are_selected_on_validation_objects(tmp_path):
+    """--select-on: every CE epoch is scored by kNN MAP@5 of its features on a
+    novel catalogue (which has no val split), and the kept epoch is the best one there."""
+    os.environ["VAT_CMR_TENSOR_CACHE"] = str(tmp_path / "cache")
+    from vatcmr_train import tensors as T
+    T.CACHE_ROOT = tmp_path / "cache"
+    data = make_fake_dataset(tmp_path / "train", n=(3, 1, 1), size=64, sr=44100, duration=1.0, n_objects=8)
+    novel = make_fake_dataset(tmp_path / "novel", n=(5, 0, 3), size=64, sr=44100, duration=1.0, n_objects=6, seed=1)
+    from vatcmr_train import train
+    import torch
+    run = tmp_path / "run"
+    train.main(["--data", str(data), "--run", str(run), "--preset", "robot", "--pre-epochs", "3", "--batch", "8",
+                "--workers", "1", "--only", "pre_vision", "--select-on", str(novel)])
+    st = torch.load(run / "pre_vision.pt", weights_only=False)
+    scores = [h["val_objects_map5"] for h in st["history"]]
+    assert len(scores) == 3 and all(0.0 <= x <= 1.0 for x in scores) and all("val_acc" in h for h in st["history"])
+    assert st["best"]["epoch"] == int(np.argmax(scores))

@@ -42,8 +42,9 @@ def _snapshot(module):
 
 
 def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr, log, seed=0,
-             train_idx=None, val_fn=None, ckpt_s=180.0):
-    """Generic resumable cross-entropy loop. loss_fn(modules, inputs, labels) -> loss."""
+             train_idx=None, val_fn=None, ckpt_s=180.0, select_key="val_acc"):
+    """Generic resumable cross-entropy loop. loss_fn(modules, inputs, labels) -> loss.
+    The epoch kept is the one with the highest val_fn()[select_key]."""
     params = [p for m in modules.values() for p in m.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
     state = _load(ckpt_path)
@@ -99,12 +100,12 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
             rec.update(val_fn(modules))
         history.append(rec)
         log(f"{ckpt_path.stem} epoch {epoch}: {rec}")
-        if "val_acc" in rec and (best is None or rec["val_acc"] > best["val_acc"]):
-            best = {"epoch": epoch, "val_acc": rec["val_acc"], "modules": current()}
+        if select_key in rec and (best is None or rec[select_key] > best[select_key]):
+            best = {"epoch": epoch, select_key: rec[select_key], "modules": current()}
         epoch, step = epoch + 1, 0
         save(done=epoch >= epochs)
     if best is not None and best["epoch"] != epoch - 1:
-        log(f"{ckpt_path.stem}: keeping epoch {best['epoch']} (val_acc {best['val_acc']}) of {epoch}")
+        log(f"{ckpt_path.stem}: keeping epoch {best['epoch']} ({select_key} {best[select_key]}) of {epoch}")
         for k, m in modules.items():
             m.load_state_dict(best["modules"][k])
     return history

@@ -106,8 +106,8 @@ def build_cache(data_dir, image_size, sample_rate_hz, window_samples, workers=2,
             "window_samples": window_samples, "splits": {}, "objects": {}}
     for split in SPLITS:
         ss = sorted([s for s in samples if s.split == split], key=lambda s: (s.label, s.obj, s.index))
-        if not ss:
-            raise DatasetError(f"split {split} is empty")
+        if not ss and split == "train":
+            raise DatasetError(f"split {split} is empty")   # a novel catalogue may have no val split
         n = len(ss)
         V = np.lib.format.open_memmap(tmp / f"{split}_vision.npy", "w+", np.uint8, (n, image_size, image_size, 3))
         T = np.lib.format.open_memmap(tmp / f"{split}_touch.npy", "w+", np.uint8, (n, image_size, image_size, 3))

@@ -68,16 +68,41 @@ def make_val_fn(tensors, heads_for, mods, n=1000):
     return val_fn
 
 
-def train_single(tensors, rd, tag, m, encoder, head, epochs, batch, lr, log, seed, train_idx):
+def make_novel_val_fn(tensors, novel, m):
+    """Epoch selection on validation objects (the open-world protocol): kNN MAP@5
+    of modality m's encoder features on a novel catalogue, its test samples
+    querying its train samples (K = 5 per object in the protocol), inputs
+    normalised with the training data's statistics."""
+    from vatcmr.metrics import per_query_ap
+
+    @torch.no_grad()
+    def feats(encoder, split):
+        return np.concatenate([encoder(tensors.batch(split, np.arange(s, min(s + 250, split.n)), (m,))[m]).numpy()
+                               for s in range(0, split.n, 250)])
+
+    def val_fn(modules):
+        enc = modules["encoder"]
+        ap5, _ = per_query_ap(feats(enc, novel["test"]), novel["test"].labels, feats(enc, novel["train"]),
+                              novel["train"].labels, full=False)
+        return {"val_objects_map5": float(ap5.mean())}
+    return val_fn
+
+
+def train_single(tensors, rd, tag, m, encoder, head, epochs, batch, lr, log, seed, train_idx, novel=None):
     mods = (m,)
     modules = {"encoder": encoder, "head": head}
 
     def loss_fn(mo, inp, y):
         return F.cross_entropy(mo["head"](mo["encoder"](inp[m])), y)
 
-    val_fn = make_val_fn(tensors, lambda mo, inp: mo["head"](mo["encoder"](inp[m])), mods)
+    closed = make_val_fn(tensors, lambda mo, inp: mo["head"](mo["encoder"](inp[m])), mods)
+    if novel is None:
+        val_fn, key = closed, "val_acc"
+    else:
+        novel_fn = make_novel_val_fn(tensors, novel, m)
+        val_fn, key = (lambda mo: {**closed(mo), **novel_fn(mo)}), "val_objects_map5"
     return train_ce(tensors, rd / f"{tag}.pt", modules, mods, loss_fn, epochs, batch, lr, log, seed,
-                    train_idx, val_fn)
+                    train_idx, val_fn, select_key=key)
 
 
 def train_joint(tensors, rd, q, encoders, fusion, joint, epochs, batch, lr, log, seed, train_idx):
@@ -156,6 +181,9 @@ def parse_args(argv):
     p.add_argument("--init-from", default=None, help="run whose pre_vision/pre_touch checkpoints to reuse")
     p.add_argument("--only", default=None, help="comma list of CE stages to run (pre_vision, pre_touch, ce_audio, ...) then exit; for running stages as parallel processes")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--select-on", default=None,
+                   help="a novel (validation-object) dataset: CE stages keep the epoch with the best kNN MAP@5 of "
+                        "their features there (test queries, train gallery) instead of closed-set val accuracy")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--workers", type=int, default=2, help="decode processes for the tensor cache")
     return p.parse_args(argv)
@@ -172,6 +200,7 @@ def main(argv=None):
     write_json(rd / "args.json", vars(a))
     t_start = time.time()
     tensors = load_tensors(a.data, preset, a.workers, log)
+    novel = load_tensors(a.select_on, preset, a.workers, log) if a.select_on else None
     log(f"tensors ready: {tensors.dir} ({time.time() - t_start:.0f}s)")
     n_classes = object_count(a.data)   # the training catalogue's objects (20 for the paper's)
     train_idx = stratified_subset(tensors["train"].labels, a.max_train, a.seed)
@@ -195,7 +224,7 @@ def main(argv=None):
             head = Classifier(n_classes).heads[m]
             t0 = time.time()
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
-                                a.seed, train_idx)
+                                a.seed, train_idx, novel)
             timings[f"pre_{m}"] = sum(h["seconds"] for h in hist)
             if a.only is not None and f"pre_{m}" in a.only.split(",") and a.dominant != m:
                 modality_features(tensors, enc, m, rd.parent, log)   # this process's encoder is final
@@ -215,7 +244,7 @@ def main(argv=None):
                 st = torch.load(src / f"pre_{d}.pt", weights_only=False)["modules"]
                 head.load_state_dict(st["head"])
             hist = train_single(tensors, rd, f"ce_{d}", d, encs[d], head, a.ce_epochs, batch, a.lr_ce, log,
-                                a.seed, train_idx)
+                                a.seed, train_idx, novel)
             timings[f"ce_{d}"] = sum(h["seconds"] for h in hist)
             if a.only is not None:
                 modality_features(tensors, encs[d], d, rd.parent, log)
