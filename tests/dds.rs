@@ -23,8 +23,8 @@ use vat_cmr::dataset::{catalogue, RenderOptions, Split};
 use vat_cmr::gallery::build::{synthetic, SyntheticSpec};
 use vat_cmr::ros::peer::{self, Peer};
 use vat_cmr::ros::qos::sensor_qos;
-use vat_cmr::live::sample::{image_to_msg, pcm_s16le};
-use vat_cmr::live::sim::generator_sample;
+use vat_cmr::live::sample::{audio_to_clip, image_to_msg, pcm_s16le};
+use vat_cmr::live::sim::{enroll_request, generator_sample};
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, simulate, topics};
 use vat_cmr::wire::{AudioClip, CompressedImage, DiagnosticArray, DiagnosticStatus, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
@@ -131,8 +131,7 @@ fn gallery_arg(path: &str) -> String {
 }
 
 fn clip_of(q: &vat_cmr::live::SensorData) -> AudioClip {
-    let a = q.audio.as_ref().unwrap();
-    AudioClip { sample_rate: a.sample_rate_hz, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&a.samples), ..Default::default() }
+    audio_to_clip(q.audio.as_ref().unwrap(), Default::default())
 }
 
 /// Simulated 640x480 camera, tactile sensor and PCM microphone of steel_pan
@@ -513,13 +512,7 @@ fn gallery_services_and_bad_input() {
     let r = peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap();
     assert!(r.results[0].successful, "{:?}", r.results);
     let s = generator_sample(&cat[4], 9, Split::Train, 0, &RenderOptions::default());
-    let full = EnrollRequest {
-        object_id: "my_mug".into(),
-        vision: image_to_msg(s.vision.as_ref().unwrap(), Default::default()),
-        touch: image_to_msg(s.touch.as_ref().unwrap(), Default::default()),
-        audio: clip_of(&s),
-        ..Default::default()
-    };
+    let full = enroll_request("my_mug", std::slice::from_ref(&s));
     let e = peer::call(&enroll, full.clone(), t).unwrap();
     assert!(!e.success && e.message.contains("read-only (parameter gallery_read_only): /enroll refused"), "{}", e.message);
     let r = rm("glass_bottle", &[]);
@@ -529,13 +522,8 @@ fn gallery_services_and_bad_input() {
     // and back: enrolment of three samples at once
     let param = raw::Parameter { name: "gallery_read_only".into(), value: ros2_client::ParameterValue::Boolean(false).into() };
     assert!(peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap().results[0].successful);
-    let more: Vec<_> = (1..3).map(|i| generator_sample(&cat[4], 9, Split::Train, i, &RenderOptions::default())).collect();
-    let many = EnrollRequest {
-        more_vision: more.iter().map(|m| image_to_msg(m.vision.as_ref().unwrap(), Default::default())).collect(),
-        more_touch: more.iter().map(|m| image_to_msg(m.touch.as_ref().unwrap(), Default::default())).collect(),
-        more_audio: more.iter().map(clip_of).collect(),
-        ..full
-    };
+    let three: Vec<_> = (0..3).map(|i| generator_sample(&cat[4], 9, Split::Train, i, &RenderOptions::default())).collect();
+    let many = enroll_request("my_mug", &three);
     let e = peer::call(&enroll, many, t).unwrap();
     assert!(e.success && e.gallery_ids.len() == 3, "{}", e.message);
     assert_eq!(ls("my_mug").entry_counts, [3]);
@@ -1021,17 +1009,7 @@ fn unknown_rejection_through_the_node() {
     assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
     for o in &objects[..ENROLLED] {
         let s: Vec<_> = (0..5).map(|i| generator_sample(o, 0, Split::Train, i, &opts)).collect();
-        let img = |f: &Option<image::RgbImage>| image_to_msg(f.as_ref().unwrap(), Default::default());
-        let r = EnrollRequest {
-            object_id: o.id.clone(),
-            vision: img(&s[0].vision),
-            touch: img(&s[0].touch),
-            audio: clip_of(&s[0]),
-            more_vision: s[1..].iter().map(|d| img(&d.vision)).collect(),
-            more_touch: s[1..].iter().map(|d| img(&d.touch)).collect(),
-            more_audio: s[1..].iter().map(clip_of).collect(),
-        };
-        let e = peer::call(&enroll, r, Duration::from_secs(60)).unwrap();
+        let e = peer::call(&enroll, enroll_request(&o.id, &s), Duration::from_secs(60)).unwrap();
         assert!(e.success && e.gallery_ids.len() == 5, "{}", e.message);
     }
     let bundles = vat_cmr::bundle::BundleSet::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models")).unwrap();

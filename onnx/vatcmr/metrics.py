@@ -47,12 +47,8 @@ def ap_at_k(query, query_labels, gallery, gallery_labels, k: int = 5):
     return per_query_ap(query, query_labels, gallery, gallery_labels, k, full=False)[0]
 
 
-@torch.no_grad()
-def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
-                 dtype=np.float32):
-    """(AP@k per query, full-ranking AP per query or None), float64 arrays [Nq]."""
-    # distances in `dtype` (float32: ranking only; near-ties may order differently
-    # from float64), precision sums in float64
+def _checked(query, query_labels, gallery, gallery_labels, dtype):
+    """Embeddings (in `dtype`) and labels as tensors, their shapes checked."""
     q = torch.as_tensor(np.asarray(query, dtype=dtype))
     g = torch.as_tensor(np.asarray(gallery, dtype=dtype))
     ql = torch.as_tensor(np.asarray(query_labels))
@@ -61,6 +57,16 @@ def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full:
         raise ValueError(f"bad shapes {tuple(q.shape)} / {tuple(g.shape)}")
     if len(ql) != len(q) or len(gl) != len(g):
         raise ValueError("labels do not match embeddings")
+    return q, ql, g, gl
+
+
+@torch.no_grad()
+def per_query_ap(query, query_labels, gallery, gallery_labels, k: int = 5, full: bool = True, chunk: int = 512,
+                 dtype=np.float32):
+    """(AP@k per query, full-ranking AP per query or None), float64 arrays [Nq]."""
+    # distances in `dtype` (float32: ranking only; near-ties may order differently
+    # from float64), precision sums in float64
+    q, ql, g, gl = _checked(query, query_labels, gallery, gallery_labels, dtype)
     k = min(k, len(g))
     g2 = (g * g).sum(1)
     counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1)
@@ -93,14 +99,7 @@ def per_query_results(query, query_labels, gallery, gallery_labels, k: int = 5, 
     the nearest Euclidean distance, and the margin from it to the nearest item
     of another object (inf when the gallery holds one object). Ranked in
     float32 chunks with `stable_order`, as `per_query_ap` ranks."""
-    q = torch.as_tensor(np.asarray(query, dtype=np.float32))
-    g = torch.as_tensor(np.asarray(gallery, dtype=np.float32))
-    ql = torch.as_tensor(np.asarray(query_labels))
-    gl = torch.as_tensor(np.asarray(gallery_labels))
-    if q.ndim != 2 or g.ndim != 2 or q.shape[1] != g.shape[1]:
-        raise ValueError(f"bad shapes {tuple(q.shape)} / {tuple(g.shape)}")
-    if len(ql) != len(q) or len(gl) != len(g):
-        raise ValueError("labels do not match embeddings")
+    q, ql, g, gl = _checked(query, query_labels, gallery, gallery_labels, np.float32)
     g2 = (g * g).sum(1)
     counts = torch.bincount(gl, minlength=int(max(gl.max(), ql.max())) + 1)
     ranks = torch.arange(1, len(g) + 1, dtype=torch.float64)

@@ -264,20 +264,7 @@ mod tests {
     }
 
     fn enroll_req(id: &str, samples: &[SensorData]) -> EnrollRequest {
-        let clip = |d: &SensorData| {
-            let a = d.audio.as_ref().unwrap();
-            AudioClip { sample_rate: a.sample_rate_hz, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&a.samples), ..Default::default() }
-        };
-        let img = |f: &Option<image::RgbImage>| image_to_msg(f.as_ref().unwrap(), Header::default());
-        EnrollRequest {
-            object_id: id.into(),
-            vision: img(&samples[0].vision),
-            touch: img(&samples[0].touch),
-            audio: clip(&samples[0]),
-            more_vision: samples[1..].iter().map(|d| img(&d.vision)).collect(),
-            more_touch: samples[1..].iter().map(|d| img(&d.touch)).collect(),
-            more_audio: samples[1..].iter().map(clip).collect(),
-        }
+        crate::live::sim::enroll_request(id, samples)
     }
 
     fn train_samples(object: usize, n: u64) -> Vec<SensorData> {

@@ -64,6 +64,23 @@ struct Cycle {
     audio: Vec<f32>,
 }
 
+/// An /enroll request carrying `samples` (each with all three modalities; the
+/// first in the single fields, the rest in `more_*`), as a client sends them.
+pub fn enroll_request(object_id: &str, samples: &[SensorData]) -> crate::wire::EnrollRequest {
+    let img = |f: &Option<RgbImage>| f.as_ref().map(|f| super::sample::image_to_msg(f, Header::default())).unwrap_or_default();
+    let clip = |d: &SensorData| d.audio.as_ref().map(|a| super::sample::audio_to_clip(a, Header::default())).unwrap_or_default();
+    let (first, rest) = samples.split_first().map_or((None, &[][..]), |(f, r)| (Some(f), r));
+    crate::wire::EnrollRequest {
+        object_id: object_id.into(),
+        vision: first.map(|d| img(&d.vision)).unwrap_or_default(),
+        touch: first.map(|d| img(&d.touch)).unwrap_or_default(),
+        audio: first.map(clip).unwrap_or_default(),
+        more_vision: rest.iter().map(|d| img(&d.vision)).collect(),
+        more_touch: rest.iter().map(|d| img(&d.touch)).collect(),
+        more_audio: rest.iter().map(clip).collect(),
+    }
+}
+
 /// One generator sample as query inputs (what the sim publishes, before resizing).
 pub fn generator_sample(object: &dataset::Object, seed: u64, split: Split, index: u64, options: &RenderOptions) -> SensorData {
     let s = dataset::render_sample(object, seed, split, index, options);

@@ -185,11 +185,15 @@ fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     if !rule.enabled {
         return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
     }
-    let (with, without): (Vec<Configuration>, Vec<Configuration>) = engine.configurations().into_iter().partition(|c| engine.threshold(*c, &rule).is_some());
-    let listed: Vec<String> = with.iter().map(|c| format!("{} {:.3}", c.name(), engine.threshold(*c, &rule).unwrap_or_default())).collect();
+    let (mut listed, mut names) = (Vec::new(), Vec::new());
+    for c in engine.configurations() {
+        match engine.threshold(c, &rule) {
+            Some(t) => listed.push(format!("{} {t:.3}", c.name())),
+            None => names.push(c.name()),
+        }
+    }
     log::info!("unknown objects: best match farther than {}", listed.join(", "));
-    if !without.is_empty() {
-        let names: Vec<String> = without.iter().map(|c| c.name()).collect();
+    if !names.is_empty() {
         log::warn!(
             "no calibrated unknown-object threshold for {} (bundle.json unknown_rejection): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate`",
             names.join(", ")
