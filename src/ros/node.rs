@@ -230,6 +230,12 @@ fn subscribe<M: Message + 'static>(node: &mut Node, args: &RosArgs, rel: &str, t
     node.create_subscription(&topic, Some(qos)).map_err(dds(rel))
 }
 
+/// A publisher on a relative endpoint name (after namespace and remaps).
+fn advertise<M: Message>(node: &mut Node, args: &RosArgs, rel: &str, ty: MessageTypeName, qos: QosProfile) -> Result<Publisher<M>, NodeError> {
+    let topic = node.create_topic(&resolved(args, rel)?, ty, &qos).map_err(dds(rel))?;
+    node.create_publisher(&topic, Some(qos)).map_err(dds(rel))
+}
+
 /// Calls `f` on each message received on `sub`; one that cannot be
 /// deserialised is logged and counted as dropped.
 fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, topic: &'static str, s: &'a Shared, f: impl Fn(M) + 'a) -> impl Future<Output = ()> + 'a {
@@ -457,12 +463,9 @@ struct Endpoints {
 
 impl Endpoints {
     fn new(node: &mut Node, args: &RosArgs, mapping: ServiceMapping) -> Result<Endpoints, NodeError> {
-        let t = node.create_topic(&resolved(args, topics::RETRIEVAL)?, topics::result_type(), &reliable_qos()).map_err(dds(topics::RETRIEVAL))?;
-        let results = node.create_publisher(&t, Some(reliable_qos())).map_err(dds("retrieval publisher"))?;
-        let t = node.create_topic(&resolved(args, topics::RETRIEVAL_IMAGE)?, topics::image_type(), &image_qos()).map_err(dds(topics::RETRIEVAL_IMAGE))?;
-        let images = node.create_publisher(&t, Some(image_qos())).map_err(dds("retrieval image publisher"))?;
-        let t = node.create_topic(&resolved(args, topics::DIAGNOSTICS)?, topics::diagnostics_type(), &diagnostics_qos()).map_err(dds(topics::DIAGNOSTICS))?;
-        let diagnostics = node.create_publisher(&t, Some(diagnostics_qos())).map_err(dds("diagnostics publisher"))?;
+        let results = advertise(node, args, topics::RETRIEVAL, topics::result_type(), reliable_qos())?;
+        let images = advertise(node, args, topics::RETRIEVAL_IMAGE, topics::image_type(), image_qos())?;
+        let diagnostics = advertise(node, args, topics::DIAGNOSTICS, topics::diagnostics_type(), diagnostics_qos())?;
         let retrieve = node
             .create_server(mapping, &resolved(args, topics::RETRIEVE)?, &topics::retrieve_type(), reliable_qos(), reliable_qos())
             .map_err(dds("/retrieve server"))?;
