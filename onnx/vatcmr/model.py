@@ -169,9 +169,47 @@ class ConcatFusion(nn.Module):
         return self.fc(torch.cat([a, b], dim=1))
 
 
+class TokenAttentionFusion(nn.Module):
+    """The paper's fusion over token sequences: a [B, Ta, D] and b [B, Tb, D]
+    (encoder_tokens), F = 1/2 (mean_t MHA(a, b, b) + mean_t MHA(b, a, a)).
+    With Tb > 1 the softmax weights are not all 1, so unlike AttentionFusion
+    (one token each: weight exactly 1, F a function of a + b) the Q/K weights
+    take part."""
+
+    def __init__(self, dim: int = FEATURE_DIM, heads: int = ATTENTION_HEADS):
+        super().__init__()
+        self.attention = nn.MultiheadAttention(embed_dim=dim, num_heads=heads, batch_first=True)
+
+    def forward(self, a, b):
+        f1, _ = self.attention(a, b, b, need_weights=False)
+        f2, _ = self.attention(b, a, a, need_weights=False)
+        return (f1.mean(1) + f2.mean(1)) / 2
+
+
+def encoder_tokens(encoder: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """[B, T, 200] tokens of an encoder whose mean over T is exactly encoder(x):
+    an image encoder's tokens are its last feature map's spatial positions, an
+    audio encoder's its time segments, each through the encoder's final linear
+    layer (for audio, that layer's slice for the segment, scaled by the segment
+    count, so that the bias is counted once)."""
+    if isinstance(encoder, ResNetEncoder):
+        h = encoder.layers(encoder.stem(x))                     # [B, C, H, W]
+        return encoder.fc(h.flatten(2).transpose(1, 2))         # [B, HW, 200]
+    if isinstance(encoder, AudioEncoder) and encoder.bins > 1:
+        h = encoder.convs(x)
+        n, c, length = h.shape
+        seg = length // encoder.bins
+        h = h[:, :, :seg * encoder.bins].reshape(n, c, encoder.bins, seg).mean(dim=3)   # [B, C, bins]
+        w = encoder.fc.weight.view(encoder.fc.out_features, c, encoder.bins)
+        return encoder.bins * torch.einsum("ncb,ocb->nbo", h, w) + encoder.fc.bias
+    raise ValueError(f"no token sequence for {type(encoder).__name__}")
+
+
 def make_fusion(kind: str = "attention") -> nn.Module:
     if kind == "attention":
         return AttentionFusion()
+    if kind == "tokens":
+        return TokenAttentionFusion()
     if kind == "concat":
         return ConcatFusion()
     raise ValueError(f"unknown fusion {kind!r}")

@@ -122,9 +122,12 @@ class BundleHead(torch.nn.Module):
         self.projector = Projector()
 
     def embed(self, side, feats):
-        """side: tuple of modalities; feats: {modality: tensor [B, 200]}."""
+        """side: tuple of modalities; feats: {modality: tensor [B, 200]}, or for
+        token fusion [B, T, 200] token sequences (a single modality is then the
+        mean of its tokens, which is exactly its pooled feature)."""
         if len(side) == 1:
-            return self.projector(feats[side[0]])
+            x = feats[side[0]]
+            return self.projector(x.mean(1) if x.dim() == 3 else x)
         a, b = side
         return self.projector(self.fusion(feats[a], feats[b]))
 
@@ -141,7 +144,7 @@ def embed_split(head, feats_split, side, batch=4096):
     n = len(next(iter(feats_split.values())))
     out = []
     for s in range(0, n, batch):
-        f = {m: torch.from_numpy(feats_split[m][s:s + batch]) for m in side}
+        f = {m: torch.from_numpy(np.asarray(feats_split[m][s:s + batch], np.float32)) for m in side}
         out.append(head.embed(side, f).numpy())
     return np.concatenate(out)
 
@@ -192,7 +195,7 @@ def _train_mode(encoder):
 
 def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1e-4, seed=0,
                   fusion_kind="attention", ckpt_s=180.0, val_configs=None, anchors_per_epoch=None,
-                  mining="random", encoders=None, tensors=None, init_head=None, encoder_lr=None):
+                  mining="random", encoders=None, tensors=None, init_head=None, encoder_lr=None, val_fn=None):
     """Train fusion + projector of the bundle `pair` on frozen features.
 
     feats: {split: {modality: float32 [N, 200]}}; labels: {split: int [N]}.
@@ -210,6 +213,9 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     epoch. init_head: a head state dict to start from; the starting point is
     then validated too and stays the output if no epoch beats it. The best
     epoch's encoder weights are loaded into the modules on return.
+    val_fn(head) -> ({config: MAP@5}, score) replaces the closed-set validation
+    (the open-world protocol scores validation objects, vatcmr_train.ow_bench).
+    Token-fusion features ([N, T, 200], possibly float16) are cast per batch.
     """
     from vatcmr.constants import bundle_configurations
     torch.manual_seed(seed)
@@ -244,6 +250,8 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
     need = sorted(set(q) | {m for r in rsides for m in r}, key=MODALITIES.index)
 
     def validate():
+        if val_fn is not None:
+            return val_fn(head)
         vfeats = _refresh_features(feats, enc, tensors) if enc else feats
         val = evaluate_head(head, vfeats, labels, val_configs, query_split="val", full=False,
                             max_queries=1500)
@@ -271,7 +279,7 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             b = len(ai)
             # one projector pass over all sides of anchors, positives and negatives
             rows = np.concatenate([ai, pi, ni])
-            f = {m: tr[m][rows] for m in need if m not in enc}
+            f = {m: tr[m][rows].float() for m in need if m not in enc}
             if enc:
                 imgs = tensors.batch(tensors["train"], rows, tuple(enc))
                 f.update({m: e(imgs[m]) for m, e in enc.items()})
@@ -293,7 +301,8 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             tot += loss.item(); cnt += 1
         val, score = validate()
         rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
-               "val_map_at_5": {k: v["map_at_5"] for k, v in val.items()}, "val_mean": score}
+               "val_map_at_5": {k: (v["map_at_5"] if isinstance(v, dict) else v) for k, v in val.items()},
+               "val_mean": score}
         history.append(rec)
         log(f"{ckpt_path.stem} epoch {epoch}: loss {rec['loss']:.4f} val {score:.4f} ({rec['seconds']:.0f}s)")
         if score > best["score"]:

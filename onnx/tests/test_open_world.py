@@ -1,0 +1,135 @@
+"""The open-world benchmark's views, token fusion, InfoNCE loss and the report's
+resampled AUROC, against direct re-computations."""
+import numpy as np
+import pytest
+import torch
+
+from vatcmr.constants import PRESETS
+from vatcmr.metrics import auroc
+from vatcmr.model import AttentionFusion, TokenAttentionFusion, encoder_tokens, make_encoder
+from vatcmr_train import open_world as W
+
+
+class FakeSplit:
+    def __init__(self, labels):
+        self.labels = np.asarray(labels)
+        self.n = len(self.labels)
+
+
+class FakeTensors:
+    """Rows sorted by label, `per` rows per object per split, object ids s1_0000..."""
+
+    def __init__(self, n_objects, train, test):
+        self.splits = {"train": FakeSplit(np.repeat(np.arange(n_objects), train)),
+                       "test": FakeSplit(np.repeat(np.arange(n_objects), test))}
+        # ids sorted differently from labels, as a catalogue may list them
+        self.meta = {"objects": {f"s1_{(7 * o) % n_objects:04d}": o for o in range(n_objects)}}
+
+    def __getitem__(self, s):
+        return self.splits[s]
+
+
+def test_rank_in_label_counts_within_each_label_and_refuses_unsorted_rows():
+    assert W.rank_in_label([0, 0, 0, 1, 1, 3]).tolist() == [0, 1, 2, 0, 1, 0]
+    with pytest.raises(ValueError, match="not sorted"):
+        W.rank_in_label([1, 0])
+
+
+def test_novel_view_enrols_the_first_k_and_holds_out_the_last_ids():
+    t = FakeTensors(10, 5, 4)
+    v = W.NovelView(t, 3, unknown_objects=2)
+    ids = sorted(t.meta["objects"])
+    assert v.held_out == {t.meta["objects"][i] for i in ids[-2:]}
+    assert len(v.gallery_rows) == 8 * 3
+    assert set(v.gallery_labels) == set(range(10)) - v.held_out
+    assert all(r % 5 < 3 for r in v.gallery_rows)          # index within the object < k
+    assert v.unknown.sum() == 2 * 4 and len(v.query_rows) == 40
+    with pytest.raises(ValueError, match="fewer than 6"):
+        W.NovelView(t, 6, unknown_objects=2)
+
+
+def test_reference_view_splits_each_objects_test_samples_at_k():
+    t = FakeTensors(4, 5, 30)
+    v = W.ReferenceView(t, 5)
+    assert len(v.gallery_rows) == 4 * 5 and len(v.query_rows) == 4 * 25
+    assert not set(v.gallery_rows) & set(v.query_rows)
+
+
+class Identity:
+    @staticmethod
+    def embed(feats, side, config=None):
+        return np.mean([feats[m] for m in side], axis=0)
+
+
+def test_mixed_gallery_adds_distractors_that_can_only_lower_the_scores():
+    rng = np.random.default_rng(0)
+    t = FakeTensors(6, 5, 4)
+    centres = rng.normal(size=(6, 8))
+    feats = {s: {m: (centres[t[s].labels] + 0.1 * rng.normal(size=(t[s].n, 8))).astype(np.float32)
+                 for m in ("vision", "touch", "audio")} for s in ("train", "test")}
+    v = W.NovelView(t, 5, unknown_objects=1)
+    plain = W.novel_results(Identity, feats, v, configs=["vision->touch"])
+    ref = FakeTensors(3, 5, 8)
+    dfeats = {m: rng.normal(size=(ref["test"].n, 8)).astype(np.float32) for m in ("vision", "touch", "audio")}
+    mixed = W.novel_results(Identity, feats, v, configs=["vision->touch"],
+                            distractors=(dfeats, W.ReferenceView(ref, 5)))
+    known = ~v.unknown
+    assert plain["vision->touch"]["ap_k"][known].mean() > 0.9
+    assert np.all(mixed["vision->touch"]["ap_k"] <= plain["vision->touch"]["ap_k"] + 1e-12)
+    per, mean = W.mean_map5(Identity, feats, v, configs=["vision->touch"])
+    assert mean == pytest.approx(plain["vision->touch"]["ap_k"][known].mean())
+
+
+@pytest.mark.parametrize("modality", ["vision", "audio"])
+def test_token_means_are_the_pooled_features(modality):
+    torch.manual_seed(0)
+    enc = make_encoder(modality, PRESETS["robot"]).eval()
+    x = torch.randn(2, 1, 44100) if modality == "audio" else torch.randn(2, 3, 64, 64)
+    with torch.no_grad():
+        tok = encoder_tokens(enc, x)
+        assert tok.shape[1] == (8 if modality == "audio" else 16)
+        assert torch.allclose(tok.mean(1), enc(x), atol=1e-5)
+
+
+def test_token_fusion_attends_where_single_token_fusion_cannot():
+    """Single-token attention is a function of a + b alone (softmax weight 1);
+    over token sequences, moving mass between the two inputs changes the output."""
+    torch.manual_seed(0)
+    single, tokens = AttentionFusion().eval(), TokenAttentionFusion().eval()
+    tokens.attention.load_state_dict(single.attention.state_dict())
+    a, b, d = torch.randn(3, 200), torch.randn(3, 200), torch.randn(3, 200)
+    with torch.no_grad():
+        assert torch.allclose(single(a, b), single(a + d, b - d), atol=1e-5)
+        ta, tb = torch.randn(3, 16, 200), torch.randn(3, 8, 200)
+        assert not torch.allclose(tokens(ta, tb), tokens(ta + d[:, None], tb - d[:, None]), atol=1e-3)
+        # with one token each it is the single-token fusion
+        assert torch.allclose(tokens(a[:, None], b[:, None]), single(a, b), atol=1e-5)
+
+
+def test_infonce_loss_is_lower_for_aligned_pairs():
+    from vatcmr_train.infonce import InfoNCEModel
+    torch.manual_seed(0)
+    model = InfoNCEModel(PRESETS["robot"], 0)
+    z = torch.nn.functional.normalize(torch.randn(8, 200), dim=1)
+    for m in model.enc:
+        model.enc[m] = torch.nn.Identity()
+        model.proj[m] = torch.nn.Identity()
+    aligned = model.loss({"vision": z, "touch": z, "audio": z})
+    shuffled = model.loss({"vision": z, "touch": z[torch.randperm(8)], "audio": z.flip(0)})
+    assert aligned < shuffled
+    assert aligned < np.log(8)
+
+
+def test_resampled_auroc_point_is_auroc_and_resamples_match_a_direct_computation():
+    from vatcmr_train.ow_report import _auroc_resampled
+    rng = np.random.default_rng(1)
+    kobj, uobj = np.repeat(np.arange(5), 4), np.repeat(np.arange(3), 3)
+    known = np.round(rng.normal(1, 1, kobj.size), 1)
+    unknown = np.round(rng.normal(0, 1, uobj.size), 1)      # rounded: ties occur
+    dk, du = rng.integers(0, 5, (4, 5)), rng.integers(0, 3, (4, 3))
+    got = _auroc_resampled(known, unknown, kobj, uobj, dk, du)
+    assert got[0] == pytest.approx(auroc(known, unknown))
+    for i in range(4):
+        k = np.concatenate([known[kobj == j] for j in dk[i]])
+        u = np.concatenate([unknown[uobj == j] for j in du[i]])
+        assert got[i + 1] == pytest.approx(auroc(k, u))

@@ -1,0 +1,130 @@
+"""The label-free baseline of the open-world protocol (amendment 2): CLIP /
+ImageBind-style InfoNCE over the paired samples, all three modalities in one
+space.
+
+Fresh vision, touch and audio encoders (the robot preset's, as every method
+uses), each followed by a linear map to 200-d and L2 normalisation; the loss is
+the symmetric InfoNCE over the three modality pairs of each batch (the other
+samples of the batch are the negatives; no object labels are used), with a
+learned temperature starting at 0.07. A fused side is the normalised mean of
+its two embeddings. Epochs are kept by the protocol's validation score: mean
+MAP@5 over the twelve configurations on the validation objects (K = 5).
+
+    python -m vatcmr_train.infonce --data TRAIN --select-on VAL --run ow_infonce_seed0 --seed 0
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from vatcmr.constants import FEATURE_DIM, MODALITIES, PRESETS
+
+from .common import Logger, run_dir, set_threads, write_json
+from .open_world import NovelView, mean_map5
+from .stages import train_ce
+from .tensors import load_tensors
+from .train import seeded_encoder
+
+PAIRS = [(a, b) for i, a in enumerate(MODALITIES) for b in MODALITIES[i + 1:]]
+
+
+class InfoNCEModel(nn.Module):
+    def __init__(self, preset, seed: int, temperature: float = 0.07):
+        super().__init__()
+        self.enc = nn.ModuleDict({m: seeded_encoder(m, preset, seed) for m in MODALITIES})
+        torch.manual_seed(seed)
+        self.proj = nn.ModuleDict({m: nn.Linear(FEATURE_DIM, FEATURE_DIM) for m in MODALITIES})
+        self.logit_scale = nn.Parameter(torch.tensor(math.log(1.0 / temperature)))
+
+    def embed(self, m, x):
+        return F.normalize(self.proj[m](self.enc[m](x)), dim=1)
+
+    def loss(self, inp):
+        z = {m: self.embed(m, inp[m]) for m in MODALITIES}
+        scale = self.logit_scale.exp().clamp(max=100.0)
+        target = torch.arange(len(z[MODALITIES[0]]))
+        total = 0.0
+        for a, b in PAIRS:
+            logits = scale * z[a] @ z[b].T
+            total = total + (F.cross_entropy(logits, target) + F.cross_entropy(logits.T, target)) / 2
+        return total / len(PAIRS)
+
+
+class JointSpace:
+    """A method whose per-modality inputs already live in one space: a fused side
+    is the normalised mean of its two embeddings."""
+
+    @staticmethod
+    def embed(feats, side, config=None):
+        if len(side) == 1:
+            return feats[side[0]]
+        x = (feats[side[0]] + feats[side[1]]) / 2
+        return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+
+
+@torch.no_grad()
+def embeddings(model, norm_tensors, split_t, batch=250):
+    """{modality: [N, 200]} of one split (inputs normalised with the training data's statistics)."""
+    model.eval()
+    out = {m: [] for m in MODALITIES}
+    for s in range(0, split_t.n, batch):
+        inp = norm_tensors.batch(split_t, np.arange(s, min(s + batch, split_t.n)))
+        for m in MODALITIES:
+            out[m].append(model.embed(m, inp[m]).numpy())
+    return {m: np.concatenate(v).astype(np.float32) for m, v in out.items()}
+
+
+def make_val_fn(tensors, novel):
+    view = NovelView(novel, 5)
+
+    def val_fn(modules):
+        model = modules["model"]
+        feats = {s: embeddings(model, tensors, novel[s]) for s in ("train", "test")}
+        per, mean = mean_map5(JointSpace, feats, view)
+        return {"val_objects_map5": mean, "val_objects_per_config": per}
+    return val_fn
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True)
+    p.add_argument("--select-on", required=True, help="validation-object catalogue (epoch selection)")
+    p.add_argument("--run", required=True)
+    p.add_argument("--preset", default="robot", choices=sorted(PRESETS))
+    p.add_argument("--epochs", type=int, default=5)
+    p.add_argument("--batch", type=int, default=128)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-steps", type=int, default=None, help="steps per epoch cap (smoke tests)")
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--workers", type=int, default=2)
+    a = p.parse_args(argv)
+    set_threads(a.threads)
+    preset = PRESETS[a.preset]
+    rd = run_dir(a.run)
+    log = Logger(rd / "train.log")
+    log("args", vars(a))
+    write_json(rd / "args.json", vars(a))
+    t0 = time.time()
+    tensors = load_tensors(a.data, preset, a.workers, log)
+    novel = load_tensors(a.select_on, preset, a.workers, log)
+    model = InfoNCEModel(preset, a.seed)
+    idx = None
+    if a.max_steps:
+        idx = np.random.default_rng(a.seed).permutation(tensors["train"].n)[:a.max_steps * a.batch]
+    hist = train_ce(tensors, rd / "infonce.pt", {"model": model}, MODALITIES, lambda mo, inp, y: mo["model"].loss(inp),
+                    a.epochs, a.batch, a.lr, log, a.seed, idx, make_val_fn(tensors, novel),
+                    select_key="val_objects_map5")
+    write_json(rd / "result.json", {"args": vars(a), "history": hist, "seconds": time.time() - t0,
+                                    "temperature": float(1.0 / model.logit_scale.detach().exp())})
+    log("done")
+
+
+if __name__ == "__main__":
+    main()

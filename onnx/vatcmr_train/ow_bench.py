@@ -1,0 +1,493 @@
+"""The open-world benchmark runner (onnx/README.md: the open-world protocol,
+amendments 1 and 2). Stages, each resumable and cached under the runs root
+(`ow/`):
+
+  features  encoder features of every catalogue the protocol names, per
+            encoder set and seed: pooled 200-d features, token sequences
+            (model.encoder_tokens) and class posteriors (kNN baseline)
+  heads     the methods trained on frozen features (triplet fusion heads,
+            ObjectFolder-style DSCMR), every setting of the tuning budget on
+            seed 0 and the selected setting on the other seeds
+  select    every method's settings scored on validation objects; the
+            selection and the shipped method are written to selection.json
+  evaluate  the selected methods on validation objects, then on test objects
+            (refused before `select`); per-query results per method, seed,
+            catalogue, K and gallery
+  report    onnx/results/open_world.{json,md} and the PNGs from those results
+
+    python -m vatcmr_train.ow_bench all       # every stage in order (onnx/open_world.sh)
+
+The encoders are trained before this runs (`train.py --only ...` for the
+`sep` set, `infonce.py`); see onnx/open_world.sh.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config
+from vatcmr.model import encoder_tokens
+from vatcmr.paths import cache_path
+
+from .common import Logger, run_dir, set_threads, write_json
+from .open_world import KS, NovelView, ReferenceView, mean_map5, novel_results, reference_results, save_results
+from .stages import BundleHead, embed_split, train_triplet
+from .tensors import load_tensors
+
+DATA_ROOT = cache_path("VAT_CMR_DATA", "data") / "protocol"
+CATALOGUES = {"train": "train_seed0", "val": "val_seed1", "test": "test_seed2",
+              "test_robot": "test_seed2_robot", "test_harsh": "test_seed2_harsh"}
+SEEDS = (0, 1, 2)
+PRESET = PRESETS["robot"]
+HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
+TRIPLET_BATCH, TRIPLET_LR = 64, 1e-4
+DSCMR_BATCH, DSCMR_LR = 256, 1e-3
+
+# method -> its settings (the tuning budget, at most 3), each a dict of arguments
+METHODS = {
+    "vatcmr_single": [{"fusion": "attention", "dominant": "audio"}, {"fusion": "attention", "dominant": "image"}],
+    "vatcmr_tokens": [{"fusion": "tokens"}],      # dominant: VAT-CMR single-token's choice (amendment 3)
+    "concat": [{"fusion": "concat"}],
+    "objectfolder_own": [{"lam": 0.01}, {"lam": 0.1}, {"lam": 1.0}],
+    "objectfolder_shared": [{"lam": 0.01}, {"lam": 0.1}, {"lam": 1.0}],
+    "knn_ce": [{}],
+    "cca": [{"components": 10}, {"components": 20}, {"components": 40}],
+    "infonce": [{}],
+}
+LABELS = {
+    "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
+    "vatcmr_tokens": "VAT-CMR, attention over token sequences",
+    "concat": "VAT-CMR with concatenation fusion",
+    "objectfolder_own": "ObjectFolder-style (DSCMR), own encoders",
+    "objectfolder_shared": "ObjectFolder-style (DSCMR), VAT-CMR's encoders",
+    "knn_ce": "kNN on cross-entropy features (class posteriors)",
+    "cca": "CCA (raw features)",
+    "infonce": "InfoNCE, label-free, one space",
+}
+SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
+
+
+def root() -> Path:
+    return run_dir("ow")
+
+
+def tensors_of(cat: str):
+    return load_tensors(DATA_ROOT / CATALOGUES[cat], PRESET, 2, print)
+
+
+def needed_splits(cat: str):
+    return ("train", "test")
+
+
+# ----------------------------------------------------------------- encoder features
+def _ce_module(rd: Path, stage: str):
+    st = torch.load(rd / f"{stage}.pt", map_location="cpu", weights_only=False)
+    if not st.get("done"):
+        raise SystemExit(f"{rd / stage}.pt: stage not finished")
+    return st["modules"]
+
+
+def sep_encoders(seed: int):
+    """The `sep` set: each modality's own cross-entropy encoder and head (kept epoch)."""
+    from vatcmr.model import make_encoder
+    rd = run_dir(f"ow_sep_seed{seed}")
+    encs, heads = {}, {}
+    n_classes = None
+    for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
+        mods = _ce_module(rd, stage)
+        e = make_encoder(m, PRESET)
+        e.load_state_dict(mods["encoder"])
+        n_classes = mods["head"]["weight"].shape[0]
+        h = torch.nn.Linear(mods["head"]["weight"].shape[1], n_classes)
+        h.load_state_dict(mods["head"])
+        encs[m], heads[m] = e.eval(), h.eval()
+    return encs, heads
+
+
+@torch.no_grad()
+def encode_split(encs, heads, norm, split_t, mods=MODALITIES, batch=250):
+    """{m: pooled [N,200] f32, m:tok: tokens [N,T,200] f16, m:post: softmax [N,C] f32}."""
+    out = {}
+    for m in mods:
+        pooled, toks, post = [], [], []
+        for s in range(0, split_t.n, batch):
+            x = norm.batch(split_t, np.arange(s, min(s + batch, split_t.n)), (m,))[m]
+            t = encoder_tokens(encs[m], x)
+            p = t.mean(1)
+            pooled.append(p.numpy()); toks.append(t.numpy().astype(np.float16))
+            if heads.get(m) is not None:
+                post.append(F.softmax(heads[m](p), dim=1).numpy())
+        out[m] = np.concatenate(pooled).astype(np.float32)
+        out[f"{m}:tok"] = np.concatenate(toks)
+        if post:
+            out[f"{m}:post"] = np.concatenate(post).astype(np.float32)
+    return out
+
+
+def _cached(path: Path, make):
+    if path.is_file():
+        z = np.load(path)
+        return {k: z[k] for k in z.files}
+    t0 = time.time()
+    out = make()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **out)
+    tmp.replace(path)
+    print(f"features {path.parent.name}/{path.name}: {time.time() - t0:.0f}s", flush=True)
+    return out
+
+
+class Features:
+    """Per (encoder set, seed, catalogue, split) inputs of the methods, cached as .npz."""
+
+    def __init__(self):
+        self._tensors = {}
+        self._sep = {}
+
+    def tensors(self, cat):
+        if cat not in self._tensors:
+            self._tensors[cat] = tensors_of(cat)
+        return self._tensors[cat]
+
+    def norm(self):
+        return self.tensors("train")   # every catalogue is normalised with the training data's statistics
+
+    def sep(self, seed, cat, split):
+        def make():
+            if seed not in self._sep:
+                self._sep[seed] = sep_encoders(seed)
+            encs, heads = self._sep[seed]
+            return encode_split(encs, heads, self.norm(), self.tensors(cat)[split])
+        return _cached(root() / "feats" / f"sep_s{seed}" / f"{cat}_{split}.npz", make)
+
+    def random_audio(self, seed, cat, split):
+        """The audio encoder left at its initialisation (VAT-CMR with an image modality dominant)."""
+        from .train import seeded_encoder
+
+        def make():
+            enc = seeded_encoder("audio", PRESET, seed).eval()
+            return encode_split({"audio": enc}, {}, self.norm(), self.tensors(cat)[split], ("audio",))
+        return _cached(root() / "feats" / f"randaudio_s{seed}" / f"{cat}_{split}.npz", make)
+
+    def encoder_set(self, name, seed, cat, split):
+        f = dict(self.sep(seed, cat, split))
+        if name == "image":
+            f.update(self.random_audio(seed, cat, split))
+        elif name != "audio":
+            raise ValueError(name)
+        return f
+
+    def infonce(self, seed, cat, split):
+        from .infonce import InfoNCEModel, embeddings
+
+        def make():
+            st = torch.load(run_dir(f"ow_infonce_seed{seed}") / "infonce.pt", map_location="cpu", weights_only=False)
+            if not st.get("done"):
+                raise SystemExit(f"ow_infonce_seed{seed}: not finished")
+            model = InfoNCEModel(PRESET, seed)
+            model.load_state_dict(st["modules"]["model"])
+            return embeddings(model, self.norm(), self.tensors(cat)[split])
+        return _cached(root() / "feats" / f"infonce_s{seed}" / f"{cat}_{split}.npz", make)
+
+    def cca_raw(self, cat, split):
+        from .baselines import raw_features
+        return _cached(root() / "feats" / "raw" / f"{cat}_{split}.npz",
+                       lambda: raw_features(self.tensors(cat), split))
+
+
+# ----------------------------------------------------------------- methods
+class TripletMethod:
+    """VAT-CMR heads, one per bundle; a configuration is embedded by the bundle that serves it."""
+
+    def __init__(self, heads: dict):
+        self.by_config = {c: heads[b] for b in heads for c in bundle_configurations(BUNDLE_PAIRS[b])}
+
+    def embed(self, feats, side, config):
+        head = self.by_config[config]
+        tokens = head.fusion.__class__.__name__ == "TokenAttentionFusion"
+        f = {m: feats[f"{m}:tok" if tokens else m] for m in side}
+        return embed_split(head, f, side)
+
+
+class DSCMRMethod:
+    def __init__(self, net):
+        self.net = net.eval()
+
+    @torch.no_grad()
+    def embed(self, feats, side, config=None):
+        return self.net.side(side, {m: torch.from_numpy(np.asarray(feats[m], np.float32)) for m in side}).numpy()
+
+
+class PosteriorKNN:
+    """kNN on cross-entropy features: each modality's class posterior over the training objects."""
+
+    @staticmethod
+    def embed(feats, side, config=None):
+        return np.mean([feats[f"{m}:post"] for m in side], axis=0)
+
+
+class CCAMethod:
+    """One closed-form CCA per pair of sides of a configuration, fit on the training objects."""
+
+    def __init__(self, fits: dict):
+        self.fits = fits
+
+    def embed(self, feats, side, config):
+        q, r = parse_config(config)
+        key = tuple(sorted([q, r]))
+        cca = self.fits[key]
+        x = np.concatenate([feats[m] for m in side], axis=1)
+        return ((x - cca.mx) @ cca.a if side == key[0] else (x - cca.my) @ cca.b).astype(np.float32)
+
+
+def _val_view(fe):
+    return NovelView(fe.tensors("val"), 5)
+
+
+def train_triplet_method(fe, setting, seed, log):
+    """{bundle: BundleHead} for one VAT-CMR setting (fusion, dominant) and seed."""
+    d = root() / "heads" / f"triplet_{setting['fusion']}_{setting['dominant']}_s{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    tok = setting["fusion"] == "tokens"
+    key = (lambda m: f"{m}:tok") if tok else (lambda m: m)
+    tr = fe.encoder_set(setting["dominant"], seed, "train", "train")
+    val = {s: fe.encoder_set(setting["dominant"], seed, "val", s) for s in ("train", "test")}
+    feats = {"train": {m: tr[key(m)] for m in MODALITIES}}
+    labels = {"train": fe.tensors("train")["train"].labels}
+    view = _val_view(fe)
+    heads = {}
+    for b, pair in BUNDLE_PAIRS.items():
+        hp = d / f"head_{b}.pt"
+        head = BundleHead(pair, setting["fusion"])
+        if hp.is_file():
+            head.load_state_dict(torch.load(hp, weights_only=False)); heads[b] = head.eval(); continue
+        t0 = time.time()
+        configs = bundle_configurations(pair)
+        head, hist, best = train_triplet(
+            feats, labels, pair, d / f"triplet_{b}.pt", log, HEAD_EPOCHS, TRIPLET_BATCH, TRIPLET_LR, seed,
+            setting["fusion"], anchors_per_epoch=HEAD_ANCHORS,
+            val_fn=lambda h: mean_map5(TripletMethod({b: h}), val, view, configs))
+        torch.save(head.state_dict(), hp)
+        write_json(d / f"head_{b}.json", {"best_epoch": best, "history": hist, "seconds": time.time() - t0})
+        log(f"{d.name} {b}: best epoch {best}, {time.time() - t0:.0f}s")
+        heads[b] = head
+    return TripletMethod(heads)
+
+
+def train_dscmr_method(fe, setting, seed, encoder_set, log):
+    """DSCMR on frozen features, the heads' budget, the best validation-object epoch kept."""
+    from .baselines import DSCMR
+    d = root() / "heads" / f"dscmr_{encoder_set}_lam{setting['lam']}_s{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    tr = fe.encoder_set(encoder_set, seed, "train", "train")
+    y = torch.from_numpy(fe.tensors("train")["train"].labels)
+    net = DSCMR(classes=int(y.max()) + 1)
+    hp = d / "net.pt"
+    if hp.is_file():
+        net.load_state_dict(torch.load(hp, weights_only=False))
+        return DSCMRMethod(net)
+    val = {s: fe.encoder_set(encoder_set, seed, "val", s) for s in ("train", "test")}
+    view = _val_view(fe)
+    torch.manual_seed(seed)
+    opt = torch.optim.Adam(net.parameters(), lr=DSCMR_LR)
+    x = {m: torch.from_numpy(tr[m]) for m in MODALITIES}
+    rng = np.random.default_rng(seed)
+    best, hist, t0 = (-1.0, -1, None), [], time.time()
+    for ep in range(HEAD_EPOCHS):
+        net.train()
+        for _ in range(HEAD_ANCHORS // DSCMR_BATCH):
+            idx = torch.from_numpy(rng.integers(0, len(y), DSCMR_BATCH))
+            u = {m: net.maps[m](x[m][idx]) for m in MODALITIES}
+            loss = sum(F.cross_entropy(net.cls(u[m]), y[idx]) for m in MODALITIES)
+            for i, a in enumerate(MODALITIES):
+                for b in MODALITIES[i + 1:]:
+                    loss = loss + setting["lam"] * (u[a] - u[b]).pow(2).sum(1).mean()
+            opt.zero_grad(); loss.backward(); opt.step()
+        net.eval()
+        per, score = mean_map5(DSCMRMethod(net), val, view)
+        hist.append({"epoch": ep, "val_mean": score})
+        if score > best[0]:
+            best = (score, ep, {k: v.clone() for k, v in net.state_dict().items()})
+    net.load_state_dict(best[2])
+    torch.save(net.state_dict(), hp)
+    write_json(d / "net.json", {"best_epoch": best[1], "history": hist, "seconds": time.time() - t0})
+    log(f"{d.name}: best epoch {best[1]} val {best[0]:.4f}, {time.time() - t0:.0f}s")
+    return DSCMRMethod(net.eval())
+
+
+def cca_method(fe, setting):
+    from .baselines import ClosedFormCCA
+    from sklearn.decomposition import PCA
+    raw = fe.cca_raw("train", "train")
+    pcas = {}
+    for m in MODALITIES:
+        p = PCA(64, random_state=0).fit(raw[m])
+        t = p.transform(raw[m])
+        pcas[m] = (p, t.mean(0), t.std(0) + 1e-6)
+    fits = {}
+    tr = {m: ((pcas[m][0].transform(raw[m]) - pcas[m][1]) / pcas[m][2]).astype(np.float32) for m in MODALITIES}
+    for c in CONFIGURATIONS:
+        q, r = parse_config(c)
+        key = tuple(sorted([q, r]))
+        if key not in fits:
+            cca = ClosedFormCCA(n_components=setting["components"])
+            cca.fit(np.concatenate([tr[m] for m in key[0]], 1), np.concatenate([tr[m] for m in key[1]], 1))
+            fits[key] = cca
+    method = CCAMethod(fits)
+    method.pcas = pcas
+    return method
+
+
+def cca_inputs(fe, method, cat, split):
+    raw = fe.cca_raw(cat, split)
+    return {m: ((p.transform(raw[m]) - mu) / sd).astype(np.float32) for m, (p, mu, sd) in method.pcas.items()}
+
+
+def build(fe, name, setting, seed, log):
+    """(method, inputs(cat, split) -> feats) for one method, setting and seed."""
+    if name in ("vatcmr_tokens", "concat"):
+        setting = {**setting, "dominant": shared_encoder_set()}
+    if name in ("vatcmr_single", "vatcmr_tokens", "concat"):
+        return train_triplet_method(fe, setting, seed, log), \
+            (lambda cat, split: fe.encoder_set(setting["dominant"], seed, cat, split))
+    if name.startswith("objectfolder"):
+        es = "audio" if name == "objectfolder_own" else shared_encoder_set()
+        return train_dscmr_method(fe, setting, seed, es, log), (lambda cat, split: fe.encoder_set(es, seed, cat, split))
+    if name == "knn_ce":
+        return PosteriorKNN(), (lambda cat, split: fe.sep(seed, cat, split))
+    if name == "cca":
+        m = cca_method(fe, setting)
+        return m, (lambda cat, split: cca_inputs(fe, m, cat, split))
+    if name == "infonce":
+        return __import__("vatcmr_train.infonce", fromlist=["JointSpace"]).JointSpace, \
+            (lambda cat, split: fe.infonce(seed, cat, split))
+    raise ValueError(name)
+
+
+def selection_path() -> Path:
+    return root() / "selection.json"
+
+
+def shared_encoder_set() -> str:
+    """The encoder set VAT-CMR (paper-literal) selected: "audio" (the sep set) or "image"."""
+    sel = json.loads(selection_path().read_text()) if selection_path().is_file() else {}
+    if "vatcmr_single" not in sel.get("chosen", {}):
+        raise SystemExit("the VAT-CMR variants and objectfolder_shared need VAT-CMR's dominant modality first "
+                         "(heads --seeds 0 --methods vatcmr_single, then select --methods vatcmr_single)")
+    return METHODS["vatcmr_single"][sel["chosen"]["vatcmr_single"]]["dominant"]
+
+
+def val_score(fe, method, inputs):
+    feats = {s: inputs("val", s) for s in ("train", "test")}
+    return mean_map5(method, feats, _val_view(fe))
+
+
+# ----------------------------------------------------------------- stages
+def stage_select(fe, methods, log):
+    """Seed 0: every setting on validation objects; the best is kept per method."""
+    sel = json.loads(selection_path().read_text()) if selection_path().is_file() else {"scores": {}, "chosen": {}}
+    for name in methods:
+        if name in sel["chosen"]:
+            continue
+        scores = []
+        for i, setting in enumerate(METHODS[name]):
+            method, inputs = build(fe, name, setting, 0, log)
+            per, mean = val_score(fe, method, inputs)
+            scores.append({"setting": setting, "val_map_at_5_mean": mean, "val_map_at_5": per})
+            log(f"select {name} {setting}: val MAP@5 {mean:.4f}")
+        sel["scores"][name] = scores
+        sel["chosen"][name] = int(np.argmax([s["val_map_at_5_mean"] for s in scores]))
+        write_json(selection_path(), sel)
+    return sel
+
+
+def stage_evaluate(fe, methods, split_group, log):
+    """Per-query results of the chosen setting, every seed. split_group "val": the
+    validation objects (K = 5); "test": test objects (nominal K 1/3/5, novel and
+    mixed, robot and harsh at K = 5) and new samples of the training objects."""
+    sel = json.loads(selection_path().read_text())
+    missing = [m for m in methods if m not in sel["chosen"]]
+    if missing:
+        raise SystemExit(f"not selected on validation objects yet: {missing} (run select first)")
+    out = root() / "results"
+    for name in methods:
+        setting = METHODS[name][sel["chosen"][name]]
+        for seed in ((0,) if name in SEED_FREE else SEEDS):
+            method, inputs = None, None
+            jobs = []
+            if split_group == "val":
+                jobs.append(("val", 5, "novel"))
+            else:
+                jobs += [("test", k, g) for k in KS for g in ("novel", "mixed")]
+                jobs += [("test_robot", 5, "novel"), ("test_harsh", 5, "novel")]
+                jobs += [("train", k, "reference") for k in KS]
+            for cat, k, gallery in jobs:
+                p = out / name / f"s{seed}" / f"{cat}_k{k}_{gallery}.npz"
+                if p.is_file():
+                    continue
+                if method is None:
+                    method, inputs = build(fe, name, setting, seed, log)
+                t0 = time.time()
+                if gallery == "reference":
+                    view = ReferenceView(fe.tensors("train"), k)
+                    res = reference_results(method, inputs("train", "test"), view, k=5)
+                else:
+                    view = NovelView(fe.tensors(cat), k)
+                    feats = {s: inputs(cat, s) for s in ("train", "test")}
+                    dist = None
+                    if gallery == "mixed":
+                        dist = (inputs("train", "test"), ReferenceView(fe.tensors("train"), k))
+                    res = novel_results(method, feats, view, k=5, distractors=dist)
+                save_results(p, res, view)
+                log(f"evaluate {name} s{seed} {cat} K={k} {gallery}: {time.time() - t0:.0f}s")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report", "all"])
+    p.add_argument("--methods", default=",".join(METHODS))
+    p.add_argument("--seeds", default=",".join(map(str, SEEDS)))
+    p.add_argument("--split", default="val", choices=["val", "test"])
+    p.add_argument("--threads", type=int, default=None)
+    a = p.parse_args(argv)
+    set_threads(a.threads)
+    methods = [m for m in a.methods.split(",") if m]
+    for m in methods:
+        if m not in METHODS:
+            raise SystemExit(f"unknown method {m!r}; known: {', '.join(METHODS)}")
+    log = Logger(root() / "bench.log")
+    fe = Features()
+    if a.stage == "heads":
+        sel = json.loads(selection_path().read_text()) if selection_path().is_file() else {"chosen": {}}
+        for seed in map(int, a.seeds.split(",")):
+            for name in methods:
+                if name in SEED_FREE and seed != 0:
+                    continue
+                settings = range(len(METHODS[name])) if seed == 0 else [sel["chosen"].get(name)]
+                if None in settings:
+                    raise SystemExit(f"{name}: seed {seed} needs the seed-0 selection first")
+                for i in settings:
+                    build(fe, name, METHODS[name][i], seed, log)
+    elif a.stage == "select":
+        stage_select(fe, methods, log)
+    elif a.stage == "evaluate":
+        stage_evaluate(fe, methods, a.split, log)
+    elif a.stage == "report":
+        from .ow_report import main as report
+        report()
+    elif a.stage == "features":
+        for seed in map(int, a.seeds.split(",")):
+            for cat in CATALOGUES:
+                for split in needed_splits(cat):
+                    fe.sep(seed, cat, split)
+
+
+if __name__ == "__main__":
+    main()

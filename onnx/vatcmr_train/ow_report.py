@@ -1,0 +1,263 @@
+"""onnx/results/open_world.{json,md} and its figures, from the per-query results
+that `ow_bench evaluate` saved (nothing is trained or embedded here, so the
+same results give the same files byte for byte).
+
+Headline numbers are seed-means of per-query values; intervals are the
+protocol's bootstrap clustered by object (2,000 resamples of the test objects,
+the same draws for every method, configuration and seed, so that differences
+are paired); AUROC intervals use the same object draws, known and unknown
+objects resampled separately.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from vatcmr.constants import CONFIGURATIONS
+
+from .open_world import KS, load_results
+from .protocol import LEVEL, N_RESAMPLES, clustered_mean, paired_difference
+from .ow_bench import LABELS, METHODS, SEED_FREE, SEEDS, root, selection_path
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+SHORT = {"vision": "V", "touch": "T", "audio": "A"}
+
+
+def short(c):
+    q, r = c.split("->")
+    f = lambda s: "".join(SHORT[m] for m in s.split("+"))
+    return f"{f(q)}->{f(r)}"
+
+
+def _seeds(name):
+    return (0,) if name in SEED_FREE else SEEDS
+
+
+def load(name, job):
+    """[(per-config results, extra) per seed] of one evaluation job, or None if any seed is missing."""
+    out = []
+    for s in _seeds(name):
+        p = root() / "results" / name / f"s{s}" / f"{job}.npz"
+        if not p.is_file():
+            return None
+        out.append(load_results(p))
+    return out
+
+
+def _known(extra):
+    return ~extra["unknown"] if "unknown" in extra else np.ones(len(extra["query_labels"]), bool)
+
+
+def seed_mean_values(runs, field="ap_k", configs=CONFIGURATIONS):
+    """(per-query values [Nq] averaged over configs and seeds, query objects), known queries only."""
+    res0, extra0 = runs[0]
+    known = _known(extra0)
+    v = np.mean([[r[c][field][known] for c in configs] for r, _ in runs], axis=(0, 1))
+    return v, extra0["query_labels"][known]
+
+
+def per_config(runs, field="ap_k"):
+    out = {}
+    res0, extra0 = runs[0]
+    known = _known(extra0)
+    objs = extra0["query_labels"][known]
+    for c in CONFIGURATIONS:
+        v = np.mean([r[c][field][known] for r, _ in runs], axis=0)
+        out[c] = clustered_mean(v, objs)
+    return out
+
+
+def _auroc_resampled(known, unknown, kobj, uobj, draws_k, draws_u):
+    """AUROC of (known, unknown) scores (higher = known) under each object resample: [R+1], the point first."""
+    ku, kinv = np.unique(kobj, return_inverse=True)
+    uu, uinv = np.unique(uobj, return_inverse=True)
+    order = np.argsort(unknown, kind="stable")
+    us = unknown[order]
+    lo = np.searchsorted(us, known, side="left")
+    hi = np.searchsorted(us, known, side="right")
+    R = len(draws_k)
+    wk = np.zeros((R + 1, len(ku))); wu = np.zeros((R + 1, len(uu)))
+    wk[0] = 1; wu[0] = 1
+    np.add.at(wk, (np.repeat(np.arange(1, R + 1), draws_k.shape[1]), draws_k.ravel()), 1.0)
+    np.add.at(wu, (np.repeat(np.arange(1, R + 1), draws_u.shape[1]), draws_u.ravel()), 1.0)
+    W = wk[:, kinv]                              # [R+1, nk]
+    V = wu[:, uinv][:, order]                    # [R+1, nu] in sorted order
+    cum = np.concatenate([np.zeros((R + 1, 1)), np.cumsum(V, 1)], 1)
+    below = cum[:, lo]                           # weight of unknown scores strictly below each known
+    ties = cum[:, hi] - cum[:, lo]
+    num = (W * (below + 0.5 * ties)).sum(1)
+    return num / (W.sum(1) * V.sum(1))
+
+
+def open_set(runs, score="nearest"):
+    """Mean over configurations and seeds of AUROC and FPR at 95% TPR, with a clustered AUROC interval."""
+    from vatcmr.metrics import fpr_at_95_tpr
+    res0, extra0 = runs[0]
+    unk = extra0["unknown"]
+    kobj, uobj = extra0["query_labels"][~unk], extra0["query_labels"][unk]
+    rng = np.random.default_rng(0)
+    nk, nu = len(np.unique(kobj)), len(np.unique(uobj))
+    dk = rng.integers(0, nk, (N_RESAMPLES, nk)); du = rng.integers(0, nu, (N_RESAMPLES, nu))
+    sign = -1.0 if score == "nearest" else 1.0
+    aur, fpr, per = [], [], {}
+    for c in CONFIGURATIONS:
+        a_c, f_c = [], []
+        for r, _ in runs:
+            s = sign * r[c][score]
+            a = _auroc_resampled(s[~unk], s[unk], kobj, uobj, dk, du)
+            a_c.append(a); f_c.append(fpr_at_95_tpr(s[~unk], s[unk]))
+        per[c] = {"auroc": float(np.mean([a[0] for a in a_c])), "fpr_at_95_tpr": float(np.mean(f_c))}
+        aur.append(np.mean(a_c, 0)); fpr.append(np.mean(f_c))
+    m = np.mean(aur, 0)
+    lo, hi = np.quantile(m[1:], [(1 - LEVEL) / 2, (1 + LEVEL) / 2])
+    return {"auroc": {"value": float(m[0]), "lo": float(lo), "hi": float(hi)},
+            "fpr_at_95_tpr": float(np.mean(fpr)), "per_config": per}
+
+
+def fmt(iv, d=3):
+    return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
+
+
+def build_report():
+    sel = json.loads(selection_path().read_text())
+    methods = [m for m in METHODS if m in sel["chosen"]]
+    rep = {"protocol": "onnx/README.md, the open-world protocol with amendments 1 and 2",
+           "interval": f"{int(LEVEL * 100)}% percentile, bootstrap clustered by object, {N_RESAMPLES} resamples",
+           "selection": sel, "methods": {}}
+    val_mean = {}
+    for name in methods:
+        e = {"label": LABELS[name], "setting": METHODS[name][sel["chosen"][name]], "seeds": list(_seeds(name))}
+        v = load(name, "val_k5_novel")
+        if v is not None:
+            x, o = seed_mean_values(v)
+            e["val"] = {"map_at_5_mean": clustered_mean(x, o)}
+            val_mean[name] = e["val"]["map_at_5_mean"]["value"]
+        t = load(name, "test_k5_novel")
+        if t is not None:
+            e["test"] = {"k5": {"per_config": per_config(t)}}
+            for k in KS:
+                tk = load(name, f"test_k{k}_novel")
+                mk = load(name, f"test_k{k}_mixed")
+                rk = load(name, f"train_k{k}_reference")
+                row = {}
+                for field, key in (("ap_k", "map_at_5"), ("ap_k_ref", "map_at_5_ref"), ("hit_1", "recall_at_1"),
+                                   ("ap", "map")):
+                    if tk is not None:
+                        row[key] = clustered_mean(*seed_mean_values(tk, field))
+                if mk is not None:
+                    row["mixed_map_at_5"] = clustered_mean(*seed_mean_values(mk))
+                if rk is not None:
+                    row["reference_map_at_5"] = clustered_mean(*seed_mean_values(rk))
+                e["test"].setdefault(f"k{k}", {}).update(row)
+            e["test"]["open_set"] = {s: open_set(t, s) for s in ("nearest", "margin")}
+            r5 = load(name, "train_k5_reference")
+            if r5 is not None:
+                ref = per_config(r5)
+                e["test"]["novel_over_reference"] = {
+                    c: e["test"]["k5"]["per_config"][c]["value"] / max(ref[c]["value"], 1e-12) for c in CONFIGURATIONS}
+                e["test"]["reference_per_config"] = ref
+            e["test"]["conditions"] = {}
+            for cond, job in (("nominal", "test_k5_novel"), ("robot", "test_robot_k5_novel"),
+                              ("harsh", "test_harsh_k5_novel")):
+                cj = load(name, job)
+                if cj is not None:
+                    e["test"]["conditions"][cond] = clustered_mean(*seed_mean_values(cj))
+        rep["methods"][name] = e
+    shipped = max(val_mean, key=val_mean.get) if val_mean else None
+    rep["shipped"] = shipped
+    if shipped and "test" in rep["methods"][shipped]:
+        a, objs = seed_mean_values(load(shipped, "test_k5_novel"))
+        rep["shipped_vs"] = {}
+        for name in methods:
+            if name == shipped or "test" not in rep["methods"][name]:
+                continue
+            b, _ = seed_mean_values(load(name, "test_k5_novel"))
+            rep["shipped_vs"][name] = paired_difference(a, b, objs)
+    return rep
+
+
+def markdown(rep) -> str:
+    L = ["# Open world: novel objects, unknown objects, methods on equal budgets", "",
+         "Generated by `python -m vatcmr_train.ow_bench report` from the per-query results of",
+         "`onnx/open_world.sh` (protocol: onnx/README.md, the open-world protocol, amendments 1 and 2).",
+         f"Intervals: {rep['interval']}. Test objects: procedural object seed 2, 50 objects, the last 10 by",
+         "id never enrolled (unknowns); K = 5 nominal unless said; models trained on object seed 0 (150",
+         "objects), every choice made on validation objects (seed 1).", ""]
+    ms = rep["methods"]
+    L += ["## Selection on validation objects (K = 5, mean MAP@5 over the 12 configurations)", "",
+          "| method | settings tried (seed 0) | chosen | seeds | validation MAP@5, seed-mean |", "|---|---|---|---|---|"]
+    for name, e in ms.items():
+        tried = "; ".join(f"{json.dumps(s['setting'])}: {s['val_map_at_5_mean']:.3f}" for s in rep["selection"]["scores"][name])
+        val = fmt(e["val"]["map_at_5_mean"]) if "val" in e else "-"
+        L.append(f"| {e['label']} | {tried} | {json.dumps(e['setting'])} | {len(e['seeds'])} | {val} |")
+    L += ["", f"**Shipped (best on validation objects): {rep['shipped']}** ({ms[rep['shipped']]['label']})." if rep["shipped"] else "", ""]
+    tested = [n for n, e in ms.items() if "test" in e]
+    if not tested:
+        L.append("No method has been evaluated on test objects yet.")
+        return "\n".join(L) + "\n"
+    L += ["## Headline: test objects, K = 5, nominal, MAP@5 per configuration (seed-mean)", "",
+          "| method | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean [95% CI] |",
+          "|---|" + "---|" * (len(CONFIGURATIONS) + 1)]
+    for n in tested:
+        e = ms[n]["test"]
+        L.append(f"| {ms[n]['label']} | " + " | ".join(f"{e['k5']['per_config'][c]['value']:.3f}" for c in CONFIGURATIONS)
+                 + f" | {fmt(e['k5']['map_at_5'])} |")
+    L += ["", "## K and gallery (mean over configurations)", "",
+          "| method | K | MAP@5 (min(R,5)) | MAP@5 (min(|G|,5)) | Recall@1 | mAP | mixed gallery MAP@5 | training objects, new samples MAP@5 |",
+          "|---|---|---|---|---|---|---|---|"]
+    for n in tested:
+        for k in KS:
+            r = ms[n]["test"].get(f"k{k}", {})
+            g = lambda key: fmt(r[key]) if key in r else "-"
+            L.append(f"| {ms[n]['label']} | {k} | {g('map_at_5')} | {g('map_at_5_ref')} | {g('recall_at_1')} | {g('map')} | "
+                     f"{g('mixed_map_at_5')} | {g('reference_map_at_5')} |")
+    L += ["", "## Unknown objects (10 never-enrolled test objects; mean over configurations and seeds)", "",
+          "| method | AUROC, nearest distance | FPR@95%TPR, nearest | AUROC, margin | FPR@95%TPR, margin |", "|---|---|---|---|---|"]
+    for n in tested:
+        o = ms[n]["test"]["open_set"]
+        L.append(f"| {ms[n]['label']} | {fmt(o['nearest']['auroc'])} | {o['nearest']['fpr_at_95_tpr']:.3f} | "
+                 f"{fmt(o['margin']['auroc'])} | {o['margin']['fpr_at_95_tpr']:.3f} |")
+    L += ["", "## Conditions (test objects under the robot and harsh presets, K = 5, mean MAP@5)", "",
+          "| method | nominal | robot | harsh |", "|---|---|---|---|"]
+    for n in tested:
+        c = ms[n]["test"]["conditions"]
+        L.append(f"| {ms[n]['label']} | " + " | ".join(fmt(c[k]) if k in c else "-" for k in ("nominal", "robot", "harsh")) + " |")
+    L += ["", "![degradation](open_world_conditions.png)", ""]
+    if rep.get("shipped_vs"):
+        L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", "",
+              "| other method | difference [95% CI] | counts (CI excludes 0) |", "|---|---|---|"]
+        for n, d in rep["shipped_vs"].items():
+            L.append(f"| {ms[n]['label']} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | {'yes' if d['excludes_zero'] else 'no'} |")
+    return "\n".join(L) + "\n"
+
+
+def figures(rep):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=100)
+    conds = ["nominal", "robot", "harsh"]
+    for n, e in rep["methods"].items():
+        c = e.get("test", {}).get("conditions", {})
+        if len(c) < 3:
+            continue
+        y = [c[k]["value"] for k in conds]
+        err = [[c[k]["value"] - c[k]["lo"] for k in conds], [c[k]["hi"] - c[k]["value"] for k in conds]]
+        ax.errorbar(conds, y, yerr=err, marker="o", capsize=3, label=n)
+    ax.set_ylabel("test objects, K = 5: mean MAP@5")
+    ax.set_title("Degradation under robot-like sensing (test time only)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "open_world_conditions.png", metadata={"Software": None})
+    plt.close(fig)
+
+
+def main():
+    rep = build_report()
+    (RESULTS / "open_world.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
+    (RESULTS / "open_world.md").write_text(markdown(rep))
+    if any("test" in e for e in rep["methods"].values()):
+        figures(rep)
+    print(f"wrote {RESULTS / 'open_world.md'}")
