@@ -163,6 +163,99 @@ def export_bundle(run, bundle, out_dir, data_dir, n_parity=8, log=print):
     return bj
 
 
+class _JointEncoder(torch.nn.Module):
+    """A joint-space (InfoNCE) modality: encoder, linear map, L2 normalisation."""
+
+    def __init__(self, encoder, proj):
+        super().__init__()
+        self.encoder, self.proj = encoder, proj
+
+    def forward(self, x):
+        y = self.proj(self.encoder(x))
+        return y / torch.sqrt(torch.clamp((y * y).sum(dim=1, keepdim=True), min=1e-24))
+
+
+class _MeanFusion(torch.nn.Module):
+    def forward(self, a, b):
+        return (a + b) / 2
+
+
+class _Normalise(torch.nn.Module):
+    def forward(self, x):
+        return x / torch.sqrt(torch.clamp((x * x).sum(dim=1, keepdim=True), min=1e-24))
+
+
+def export_joint_space(run, out_root, data_dir, prefix="robot", n_parity=8, log=print):
+    """The InfoNCE model (vatcmr_train.infonce) in the bundle contract: each
+    modality's encoder outputs its normalised embedding, the fusion is the mean
+    of the two and the projector the L2 normalisation, so the three bundles share
+    one space (a fused side is the normalised mean, as evaluated)."""
+    from vatcmr.constants import BUNDLE_PAIRS
+    from vatcmr.data import manifest_sha256
+    from .infonce import InfoNCEModel
+    rd = run_dir(run)
+    args = json.loads((rd / "args.json").read_text())
+    preset = PRESETS[args["preset"]]
+    st = torch.load(rd / "infonce.pt", map_location="cpu", weights_only=False)
+    model = InfoNCEModel(preset, args["seed"])
+    model.load_state_dict(st["modules"]["model"])
+    model.eval()
+    tensors = load_tensors(data_dir, preset, log=log)
+    te = tensors["test"]
+    idx = np.linspace(0, te.n - 1, n_parity).astype(int)
+    batch = tensors.batch(te, idx)
+    H, N = preset.image_size, preset.window_samples
+    out = {}
+    for b, pair in BUNDLE_PAIRS.items():
+        d = Path(out_root) / f"{prefix}_{b}"
+        if d.exists():
+            shutil.rmtree(d)
+        d.mkdir(parents=True)
+        parity, feats = {}, {}
+        for m in MODALITIES:
+            enc = _JointEncoder(model.enc[m], model.proj[m]).eval()
+            shape = (1, 1, N) if m == "audio" else (1, 3, H, H)
+            _export(enc, (torch.zeros(shape),), d / f"{m}.onnx", ["input"], ["feature"])
+            samples = [[batch[m][i:i + 1].numpy()] for i in range(len(idx))]
+            parity[m] = _parity(_ort(d / f"{m}.onnx"), enc, samples, ["input"])
+            with torch.no_grad():
+                feats[m] = [enc(torch.from_numpy(x[0])).numpy() for x in samples]
+        z = torch.zeros(1, FEATURE_DIM)
+        _export(_MeanFusion(), (z, z), d / "fusion.onnx", ["a", "b"], ["fused"])
+        a_m, b_m = pair
+        parity["fusion"] = _parity(_ort(d / "fusion.onnx"), _MeanFusion(),
+                                   [[feats[a_m][i], feats[b_m][i]] for i in range(len(idx))], ["a", "b"])
+        _export(_Normalise(), (z,), d / "projector.onnx", ["feature"], ["embedding"])
+        parity["projector"] = _parity(_ort(d / "projector.onnx"), _Normalise(),
+                                      [[f] for m in MODALITIES for f in feats[m]], ["feature"])
+        files = ["vision.onnx", "touch.onnx", "audio.onnx", "fusion.onnx", "projector.onnx"]
+        mean, std = tensors.meta["mean"], tensors.meta["std"]
+        configs = bundle_configurations(pair)
+        bj = {
+            "format_version": 1, "name": d.name, "preset": preset.name,
+            "feature_dim": FEATURE_DIM, "embedding_dim": EMBEDDING_DIM,
+            "encoders": {
+                "vision": {"file": "vision.onnx", "input_shape": [1, 3, H, H], "mean": mean["vision"], "std": std["vision"]},
+                "touch": {"file": "touch.onnx", "input_shape": [1, 3, H, H], "mean": mean["touch"], "std": std["touch"]},
+                "audio": {"file": "audio.onnx", "input_shape": [1, 1, N], "sample_rate_hz": preset.sample_rate_hz,
+                          "window_samples": N},
+            },
+            "fusion": {"file": "fusion.onnx", "pair": list(pair)},
+            "projector": {"file": "projector.onnx"},
+            "method": "infonce",
+            "query_modality": third_modality(pair),
+            "configurations": configs,
+            "dataset_manifest_sha256": manifest_sha256(data_dir),
+            "parity_max_abs": parity,
+            "opset": OPSET,
+            "files_sha256": {f: sha256_file(d / f) for f in files},
+        }
+        write_json(d / "bundle.json", bj)
+        log(f"exported {d}: parity {parity}")
+        out[b] = bj
+    return out
+
+
 def bench_bundle(bundle_dir, repeats=200, threads=1):
     """Median ms for one query set: three encoders + fusion + projector (x2), onnxruntime."""
     import onnxruntime as ort
@@ -196,7 +289,16 @@ def main(argv=None):
     p.add_argument("--prefix", default=None, help="bundle name prefix (default: the preset name)")
     p.add_argument("--bundles", default=None)
     p.add_argument("--bench", action="store_true")
+    p.add_argument("--joint-space", action="store_true",
+                   help="the run is an InfoNCE run (vatcmr_train.infonce): export its one space as the three bundles")
     a = p.parse_args(argv)
+    if a.joint_space:
+        out = export_joint_space(a.run, a.out, a.data, a.prefix or "robot")
+        if a.bench:
+            for b in out:
+                med, p95 = bench_bundle(Path(a.out) / f"{a.prefix or 'robot'}_{b}")
+                print(f"{a.prefix or 'robot'}_{b}: onnxruntime 1 thread, query set median {med:.2f} ms, p95 {p95:.2f} ms")
+        return out
     rd = run_dir(a.run)
     result = json.loads((rd / "result.json").read_text())
     prefix = a.prefix or result["preset"]["name"]

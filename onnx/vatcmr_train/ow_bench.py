@@ -59,6 +59,7 @@ METHODS = {
     "knn_ce": [{}],
     "cca": [{"components": 10}, {"components": 20}, {"components": 40}],
     "infonce": [{}],
+    "attributes": [{}],
 }
 LABELS = {
     "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
@@ -69,6 +70,7 @@ LABELS = {
     "knn_ce": "kNN on cross-entropy features (class posteriors)",
     "cca": "CCA (raw features)",
     "infonce": "InfoNCE, label-free, one space",
+    "attributes": "kNN on attribute posteriors (shape kind, material, size, wall)",
 }
 SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
 
@@ -322,6 +324,81 @@ def train_dscmr_method(fe, setting, seed, encoder_set, log):
     return DSCMRMethod(net.eval())
 
 
+ATTRIBUTES = ("kind", "material", "size", "wall")
+
+
+def object_attributes(data_dir) -> np.ndarray:
+    """[objects, 4] class indices per attribute from a procedural manifest: shape kind,
+    material, and the quartile (over this catalogue's objects) of size and of wall thickness."""
+    objs = json.loads((Path(data_dir) / "manifest.json").read_text())["objects"]
+    kinds = sorted({o["procedural"]["kind"] for o in objs})
+    mats = sorted({o["procedural"]["material"] for o in objs})
+    size = np.array([o["size_m"] for o in objs]); wall = np.array([o["thickness_m"] for o in objs])
+    qs = lambda x: np.searchsorted(np.quantile(x, [0.25, 0.5, 0.75]), x, side="right")
+    return np.stack([[kinds.index(o["procedural"]["kind"]) for o in objs],
+                     [mats.index(o["procedural"]["material"]) for o in objs], qs(size), qs(wall)], 1)
+
+
+class AttributeMethod:
+    """Per modality, one head over the frozen `sep` feature predicting the training
+    objects' physical attributes; a side is the concatenation of the attribute
+    posteriors (a fused side: the mean of its two modalities'), compared by
+    Euclidean distance. Attributes, unlike object identities, recur in novel objects."""
+
+    def __init__(self, heads, sizes):
+        self.heads, self.sizes = heads, sizes
+
+    @torch.no_grad()
+    def posterior(self, m, x):
+        logits = self.heads[m](torch.from_numpy(np.asarray(x, np.float32)))
+        return torch.cat([F.softmax(z, 1) for z in torch.split(logits, self.sizes, 1)], 1).numpy()
+
+    def embed(self, feats, side, config=None):
+        return np.mean([self.posterior(m, feats[m]) for m in side], axis=0)
+
+
+def train_attribute_method(fe, seed, log):
+    d = root() / "heads" / f"attributes_s{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    attrs = object_attributes(DATA_ROOT / CATALOGUES["train"])
+    sizes = [int(attrs[:, j].max()) + 1 for j in range(attrs.shape[1])]
+    torch.manual_seed(seed)
+    heads = torch.nn.ModuleDict({m: torch.nn.Sequential(torch.nn.Linear(200, 256), torch.nn.ReLU(),
+                                                        torch.nn.Linear(256, sum(sizes))) for m in MODALITIES})
+    hp = d / "heads.pt"
+    if hp.is_file():
+        heads.load_state_dict(torch.load(hp, weights_only=False))
+        return AttributeMethod(heads.eval(), sizes)
+    tr = fe.sep(seed, "train", "train")
+    x = {m: torch.from_numpy(tr[m]) for m in MODALITIES}
+    y = torch.from_numpy(attrs[fe.tensors("train")["train"].labels])
+    val = {s: fe.sep(seed, "val", s) for s in ("train", "test")}
+    view = _val_view(fe)
+    opt = torch.optim.Adam(heads.parameters(), lr=DSCMR_LR)
+    rng = np.random.default_rng(seed)
+    best, hist, t0 = (-1.0, -1, None), [], time.time()
+    for ep in range(HEAD_EPOCHS):
+        heads.train()
+        for _ in range(HEAD_ANCHORS // DSCMR_BATCH):
+            idx = torch.from_numpy(rng.integers(0, len(y), DSCMR_BATCH))
+            loss = 0.0
+            for m in MODALITIES:
+                parts = torch.split(heads[m](x[m][idx]), sizes, 1)
+                loss = loss + sum(F.cross_entropy(z, y[idx, j]) for j, z in enumerate(parts))
+            opt.zero_grad(); loss.backward(); opt.step()
+        heads.eval()
+        per, score = mean_map5(AttributeMethod(heads, sizes), val, view)
+        hist.append({"epoch": ep, "val_mean": score})
+        if score > best[0]:
+            best = (score, ep, {k: v.clone() for k, v in heads.state_dict().items()})
+    heads.load_state_dict(best[2])
+    torch.save(heads.state_dict(), hp)
+    write_json(d / "heads.json", {"best_epoch": best[1], "history": hist, "seconds": time.time() - t0,
+                                  "attributes": list(ATTRIBUTES), "classes": sizes})
+    log(f"{d.name}: best epoch {best[1]} val {best[0]:.4f}, {time.time() - t0:.0f}s")
+    return AttributeMethod(heads.eval(), sizes)
+
+
 def cca_method(fe, setting):
     from .baselines import ClosedFormCCA
     from sklearn.decomposition import PCA
@@ -362,6 +439,8 @@ def build(fe, name, setting, seed, log):
         return train_dscmr_method(fe, setting, seed, es, log), (lambda cat, split: fe.encoder_set(es, seed, cat, split))
     if name == "knn_ce":
         return PosteriorKNN(), (lambda cat, split: fe.sep(seed, cat, split))
+    if name == "attributes":
+        return train_attribute_method(fe, seed, log), (lambda cat, split: fe.sep(seed, cat, split))
     if name == "cca":
         m = cca_method(fe, setting)
         return m, (lambda cat, split: cca_inputs(fe, m, cat, split))

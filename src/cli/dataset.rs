@@ -69,6 +69,11 @@ pub struct GenerateArgs {
     /// Use the first N objects of the catalogue.
     #[arg(long, default_value_t = 20)]
     objects: usize,
+    /// Procedural catalogue only: the share (0-1, steps of 0.01) of independently
+    /// drawn objects whose colour, finish and relief follow their material, so
+    /// that sight and touch carry what sound carries (0: catalogue 1.0.0).
+    #[arg(long, default_value_t = 0.0)]
+    coupling: f32,
     /// Sensing conditions: nominal (studio), robot or harsh.
     #[arg(long, default_value = "nominal")]
     conditions: String,
@@ -98,7 +103,7 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
             Ok(())
         }
         DatasetCommand::Probe { object_seed, objects, samples } => {
-            Catalogue::Procedural { object_seed }.check(objects)?;
+            Catalogue::Procedural { object_seed, coupling_pct: 0 }.check(objects)?;
             anyhow::ensure!(samples >= 2, "--samples must be at least 2");
             let options = RenderOptions { image_size: 64, sample_rate_hz: 22_050, duration_s: 0.5, ..Default::default() };
             let table = dataset::probe::probe(object_seed, objects, samples, &options);
@@ -118,7 +123,7 @@ fn generate(args: GenerateArgs) -> anyhow::Result<()> {
         train: args.train,
         val: args.val,
         test: args.test,
-        catalogue: Catalogue::parse(&args.catalogue, args.object_seed)?,
+        catalogue: Catalogue::parse_coupled(&args.catalogue, args.object_seed, args.coupling)?,
         objects: args.objects,
         render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, conditions, ..Default::default() },
         force: args.force,

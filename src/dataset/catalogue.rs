@@ -74,8 +74,10 @@ pub enum Catalogue {
     /// The twenty hand-written objects below.
     Paper,
     /// Objects drawn from physical parameters by `procedural`, one independent
-    /// catalogue per object seed.
-    Procedural { object_seed: u64 },
+    /// catalogue per object seed. `coupling_pct` (0-100) is the share of
+    /// independently drawn objects whose colour, finish and relief follow their
+    /// material (`procedural::material_look`); 0 is the 1.0.0 catalogue.
+    Procedural { object_seed: u64, coupling_pct: u8 },
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -86,15 +88,30 @@ pub enum CatalogueError {
     Objects { catalogue: &'static str, got: usize, max: usize },
     #[error("--object-seed only applies to --catalogue procedural")]
     SeedWithoutProcedural,
+    #[error("--coupling only applies to --catalogue procedural")]
+    CouplingWithoutProcedural,
+    #[error("--coupling must be between 0 and 1 (steps of 0.01), got {0}")]
+    Coupling(f32),
 }
 
 impl Catalogue {
     /// `paper` or `procedural` (with its object seed).
     pub fn parse(name: &str, object_seed: Option<u64>) -> Result<Catalogue, CatalogueError> {
+        Self::parse_coupled(name, object_seed, 0.0)
+    }
+
+    /// As `parse`, with the procedural catalogue's material coupling (0-1).
+    pub fn parse_coupled(name: &str, object_seed: Option<u64>, coupling: f32) -> Result<Catalogue, CatalogueError> {
+        if !(0.0..=1.0).contains(&coupling) || (coupling * 100.0 - (coupling * 100.0).round()).abs() > 1e-3 {
+            return Err(CatalogueError::Coupling(coupling));
+        }
         match (name, object_seed) {
-            ("paper", None) => Ok(Catalogue::Paper),
+            ("paper", None) if coupling == 0.0 => Ok(Catalogue::Paper),
+            ("paper", None) => Err(CatalogueError::CouplingWithoutProcedural),
             ("paper", Some(_)) => Err(CatalogueError::SeedWithoutProcedural),
-            ("procedural", seed) => Ok(Catalogue::Procedural { object_seed: seed.unwrap_or(0) }),
+            ("procedural", seed) => {
+                Ok(Catalogue::Procedural { object_seed: seed.unwrap_or(0), coupling_pct: (coupling * 100.0).round() as u8 })
+            }
             (other, _) => Err(CatalogueError::Unknown(other.to_string())),
         }
     }
@@ -127,7 +144,9 @@ impl Catalogue {
         self.check(n)?;
         Ok(match self {
             Catalogue::Paper => catalogue().into_iter().take(n).collect(),
-            Catalogue::Procedural { object_seed } => (0..n).map(|i| procedural::object(*object_seed, i)).collect(),
+            Catalogue::Procedural { object_seed, coupling_pct } => {
+                (0..n).map(|i| procedural::object_coupled(*object_seed, i, *coupling_pct)).collect()
+            }
         })
     }
 }
@@ -191,12 +210,12 @@ mod tests {
     #[test]
     fn catalogue_names_and_sizes_are_checked() {
         assert!(matches!(Catalogue::parse("paper", None), Ok(Catalogue::Paper)));
-        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3 })));
+        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3, coupling_pct: 0 })));
         assert!(matches!(Catalogue::parse("paper", Some(3)), Err(CatalogueError::SeedWithoutProcedural)));
         let err = Catalogue::parse("ycb", None).unwrap_err().to_string();
         assert!(err.contains("unknown catalogue `ycb`"), "{err}");
         assert!(Catalogue::Paper.objects(21).is_err());
-        let p = Catalogue::Procedural { object_seed: 0 };
+        let p = Catalogue::Procedural { object_seed: 0, coupling_pct: 0 };
         assert!(p.objects(0).unwrap_err().to_string().contains("between 1 and 10000"));
         assert!(p.check(MAX_PROCEDURAL_OBJECTS + 1).is_err());
         assert_eq!(p.objects(3).unwrap().len(), 3);

@@ -25,12 +25,15 @@ use serde::Serialize;
 
 /// Version of the procedural catalogue's drawing rules, recorded in manifests.
 pub const PROCEDURAL_VERSION: &str = "1.0.0";
+/// The same rules plus the material coupling (`material_look`), recorded when it is on.
+pub const COUPLED_VERSION: &str = "1.1.0";
 
 /// Probability that an object (other than the first) is a sibling of an earlier one.
 const SIBLING_SHARE: f32 = 0.5;
 const ROLE_STREAM: u64 = 0x401e;
 const BASE_STREAM: u64 = 0xba5e;
 const SIBLING_STREAM: u64 = 0x5151;
+const COUPLING_STREAM: u64 = 0xc0de;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -202,6 +205,12 @@ pub fn object(object_seed: u64, index: usize) -> Object {
     from_spec(spec(object_seed, index))
 }
 
+/// Object `index` of the catalogue of `object_seed` with `coupling_pct` percent
+/// of material coupling (0: `object`).
+pub fn object_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> Object {
+    from_spec(spec_coupled(object_seed, index, coupling_pct))
+}
+
 /// The object these parameters describe (its label is its index).
 pub fn from_spec(spec: ObjectSpec) -> Object {
     let index = spec.index;
@@ -234,13 +243,19 @@ fn is_sibling(object_seed: u64, index: usize) -> bool {
 
 /// The drawn parameters of object `index`.
 pub fn spec(object_seed: u64, index: usize) -> ObjectSpec {
+    spec_coupled(object_seed, index, 0)
+}
+
+/// The drawn parameters of object `index` under `coupling_pct` percent of
+/// material coupling. A sibling copies its (coupled) original, then varies.
+pub fn spec_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> ObjectSpec {
     if !is_sibling(object_seed, index) {
-        return independent(object_seed, index);
+        return coupled(independent(object_seed, index), coupling_pct);
     }
     // Object 0 is always independent, so the search ends.
     let of = (0..index).rev().find(|&j| !is_sibling(object_seed, j)).unwrap_or(0);
     let mut rng = Rng::keyed(&[object_seed, index as u64, SIBLING_STREAM]);
-    let mut s = independent(object_seed, of);
+    let mut s = coupled(independent(object_seed, of), coupling_pct);
     s.index = index;
     let varies = match rng.next_u64() % 4 {
         0 => Varies::Material,
@@ -313,6 +328,47 @@ fn independent(object_seed: u64, index: usize) -> ObjectSpec {
         angle_rad: rng.range(0.0, std::f32::consts::PI),
     };
     ObjectSpec { object_seed, index, kind, dimensions, material, physical, colour_linear_rgb, finish, relief, sibling: None }
+}
+
+/// With probability `coupling_pct` / 100 (its own stream, so every other draw
+/// stays as at 0), an independent object's colour, finish and relief are
+/// redrawn from its material's (`material_look`).
+fn coupled(mut s: ObjectSpec, coupling_pct: u8) -> ObjectSpec {
+    if coupling_pct == 0 {
+        return s;
+    }
+    let mut rng = Rng::keyed(&[s.object_seed, s.index as u64, COUPLING_STREAM]);
+    if rng.unit() < coupling_pct as f32 / 100.0 {
+        let (colour, finish, relief) = material_look(s.material, &mut rng);
+        s.colour_linear_rgb = colour;
+        s.finish = finish;
+        s.relief = relief;
+    }
+    s
+}
+
+/// What objects of a material usually look and feel like, so that sight and
+/// touch carry the material that sound carries: colour ranges (HSV), the
+/// finish, and the relief kind with its depth and pitch ranges.
+/// Ceramic: pale, glazed, smooth. Glass: pale, glazed, smooth. Wood: brown,
+/// matte, fine ribs (grain). Plastic: saturated, matte, dimples. Iron: dark
+/// grey, matte, coarse dimples (cast). Polycarbonate: bluish, glazed, ribs.
+/// Steel: light grey, brushed, knurling.
+pub fn material_look(material: Material, rng: &mut Rng) -> ([f32; 3], Finish, ReliefSpec) {
+    use Material::*;
+    // (hue range, saturation range, value range, finish, relief, amplitude range m, pitch range m)
+    let (h, s, v, finish, kind, amp, pitch) = match material {
+        Ceramic => ((0.0, 1.0), (0.03, 0.2), (0.72, 0.85), Finish::Glazed, ReliefKind::Smooth, (20e-6, 40e-6), (1.6e-3, 2.4e-3)),
+        Glass => ((0.0, 1.0), (0.05, 0.3), (0.6, 0.8), Finish::Glazed, ReliefKind::Smooth, (20e-6, 30e-6), (1.6e-3, 2.4e-3)),
+        Wood => ((0.05, 0.1), (0.45, 0.75), (0.25, 0.6), Finish::Matte, ReliefKind::Ribs, (30e-6, 55e-6), (0.6e-3, 1.0e-3)),
+        Plastic => ((0.0, 1.0), (0.6, 0.75), (0.5, 0.85), Finish::Matte, ReliefKind::Dimples, (20e-6, 40e-6), (0.6e-3, 1.2e-3)),
+        Iron => ((0.0, 1.0), (0.0, 0.08), (0.15, 0.35), Finish::Matte, ReliefKind::Dimples, (50e-6, 70e-6), (1.6e-3, 2.4e-3)),
+        Polycarbonate => ((0.5, 0.65), (0.1, 0.4), (0.6, 0.85), Finish::Glazed, ReliefKind::Ribs, (20e-6, 40e-6), (1.6e-3, 2.4e-3)),
+        Steel => ((0.0, 1.0), (0.0, 0.06), (0.55, 0.8), Finish::Brushed, ReliefKind::Knurl, (20e-6, 45e-6), (0.6e-3, 1.2e-3)),
+    };
+    let colour = hsv(rng.range(h.0, h.1), rng.range(s.0, s.1), rng.range(v.0, v.1));
+    let relief = ReliefSpec { kind, amplitude_m: rng.range(amp.0, amp.1), pitch_m: rng.range(pitch.0, pitch.1), angle_rad: rng.range(0.0, std::f32::consts::PI) };
+    (colour, finish, relief)
 }
 
 /// The material's constants varied inside physical ranges: density +-8%,
@@ -398,7 +454,46 @@ pub fn group_counts(siblings: impl IntoIterator<Item = Option<Sibling>>) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::Catalogue;
     use std::collections::HashSet;
+
+    #[test]
+    fn coupling_redraws_only_the_look_of_independent_objects_and_follows_the_material() {
+        let mut rng = Rng::keyed(&[0]);
+        let look = |m: Material, rng: &mut Rng| {
+            let (c, f, r) = material_look(m, rng);
+            (to_hsv(c), f, r.kind)
+        };
+        for i in 0..200 {
+            let (plain, full, half) = (spec(0, i), spec_coupled(0, i, 100), spec_coupled(0, i, 50));
+            assert_eq!(spec_coupled(0, i, 0).id(), plain.id(), "coupling 0 is catalogue 1.0.0");
+            for s in [&full, &half] {
+                // everything but the look is drawn as at 0 (a material sibling picks its
+                // material by the optical class of its original's coupled finish)
+                assert_eq!((s.kind, s.dimensions.radius_m), (plain.kind, plain.dimensions.radius_m));
+                assert_eq!(s.sibling.map(|x| x.of), plain.sibling.map(|x| x.of));
+                if s.sibling.is_none() {
+                    assert_eq!((s.material, s.physical.density_kg_m3), (plain.material, plain.physical.density_kg_m3));
+                }
+            }
+            if full.sibling.is_none() {
+                let (_, f, k) = look(full.material, &mut rng);
+                assert_eq!((full.finish, full.relief.kind), (f, k), "object {i}: the material's finish and relief");
+                let (_, sat, val) = to_hsv(full.colour_linear_rgb);
+                match full.material {
+                    Material::Iron | Material::Steel => assert!(sat <= 0.081, "object {i}: metals are grey"),
+                    Material::Ceramic => assert!(sat <= 0.201 && val >= 0.719, "object {i}: ceramic is pale"),
+                    _ => {}
+                }
+            }
+        }
+        let coupled = (0..400).filter(|&i| spec(0, i).sibling.is_none()).filter(|&i| spec_coupled(0, i, 50).id() != spec(0, i).id()).count();
+        let independent = (0..400).filter(|&i| spec(0, i).sibling.is_none()).count();
+        assert!((coupled as f32 / independent as f32 - 0.5).abs() < 0.1, "{coupled} of {independent} redrawn at 50%");
+        assert!(Catalogue::parse_coupled("procedural", Some(0), 1.5).is_err());
+        assert!(Catalogue::parse_coupled("paper", None, 0.5).is_err());
+        assert_eq!(Catalogue::parse_coupled("procedural", None, 0.8).unwrap(), Catalogue::Procedural { object_seed: 0, coupling_pct: 80 });
+    }
 
     #[test]
     fn object_i_does_not_depend_on_the_catalogue_size_and_seeds_are_independent() {

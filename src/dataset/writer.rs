@@ -8,7 +8,7 @@
 
 use super::catalogue::{Catalogue, CatalogueError};
 use super::conditions::{SampleConditions, CONDITIONS_VERSION};
-use super::procedural::{ObjectSpec, PROCEDURAL_VERSION};
+use super::procedural::{ObjectSpec, COUPLED_VERSION, PROCEDURAL_VERSION};
 use super::{render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -287,6 +287,9 @@ struct ManifestCatalogue {
     kind: &'static str,
     version: &'static str,
     object_seed: u64,
+    /// The material coupling (`procedural::material_look`); absent at 0 (catalogue 1.0.0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    coupling: Option<f32>,
     /// How many objects are drawn independently and how many copy an earlier one, by what they vary.
     groups: BTreeMap<&'static str, usize>,
 }
@@ -360,10 +363,11 @@ impl<'a> Manifest<'a> {
                 .collect(),
             catalogue: match opts.catalogue {
                 Catalogue::Paper => None,
-                Catalogue::Procedural { object_seed } => Some(ManifestCatalogue {
+                Catalogue::Procedural { object_seed, coupling_pct } => Some(ManifestCatalogue {
                     kind: "procedural",
-                    version: PROCEDURAL_VERSION,
+                    version: if coupling_pct == 0 { PROCEDURAL_VERSION } else { COUPLED_VERSION },
                     object_seed,
+                    coupling: (coupling_pct > 0).then(|| coupling_pct as f32 / 100.0),
                     groups: super::procedural::group_counts(objects.iter().map(|o| o.spec.as_ref().and_then(|s| s.sibling))).into_iter().collect(),
                 }),
             },
