@@ -2,7 +2,8 @@
 # The open-world benchmark end to end (onnx/README.md: the open-world protocol,
 # amendments 1 and 2), resumable: rerun after an interruption and finished
 # stages are skipped (every stage checkpoints under the runs root).
-#   onnx/open_world.sh            # everything: data, encoders, heads, selection, evaluation, report
+#   onnx/open_world.sh            # data, encoders, heads, selection, validation-object results, report
+#   onnx/open_world.sh test       # the same, then the test objects (once per method, at the end)
 #   onnx/open_world.sh report     # only the tables and figures, from the saved per-query results
 # Writes onnx/results/open_world.{md,json} and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
@@ -24,28 +25,30 @@ gen() {   # gen NAME ARGS...: render one catalogue unless it is there
   [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
 }
 stamp "start (nproc $(nproc))"
-gen train_seed0 --catalogue procedural --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
-gen val_seed1 --catalogue procedural --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
+# amendment 4: the coupled catalogues (ow_bench's VAT_CMR_OW_TAG, default c100)
+P=c100_; C="--catalogue procedural --coupling 1"
+gen ${P}train_seed0 $C --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
+gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 for c in nominal robot harsh; do
-  name=test_seed2; [ $c = nominal ] || name=test_seed2_$c
-  gen $name --catalogue procedural --object-seed 2 --objects 50 --train 250 --val 0 --test 2250 --conditions $c
+  name=${P}test_seed2; [ $c = nominal ] || name=${P}test_seed2_$c
+  gen $name $C --object-seed 2 --objects 50 --train 250 --val 0 --test 2250 --conditions $c
 done
 stamp "data done"
 for s in 0 1 2; do   # the sep encoder sets: three single-threaded processes
-  T="$PY -m vatcmr_train.train --data $D/train_seed0 --run ow_sep_seed$s --preset robot --dominant audio \
-     --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/val_seed1 --threads 1 --seed $s"
+  T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${P}ow_sep_seed$s --preset robot --dominant audio \
+     --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/${P}val_seed1 --threads 1 --seed $s"
   $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 done
 stamp "sep encoders done"
-I="$PY -m vatcmr_train.infonce --data $D/train_seed0 --select-on $D/val_seed1 --epochs 5 --batch 128 --threads 1"
-$I --run ow_infonce_seed0 --seed 0 & $I --run ow_infonce_seed1 --seed 1 & wait
-$I --run ow_infonce_seed2 --seed 2
+I="$PY -m vatcmr_train.infonce --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs 5 --batch 128 --threads 1"
+$I --run ${P}ow_infonce_seed0 --seed 0 & $I --run ${P}ow_infonce_seed1 --seed 1 & wait
+$I --run ${P}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
 $B features --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &
-$B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce --threads 1 & wait
-$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce
+$B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes --threads 1 & wait
+$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes
 # the dominant modality VAT-CMR chose is used by its variants and the shared-encoder baseline
 $B heads --seeds 0 --methods vatcmr_tokens --threads 1 &
 $B heads --seeds 0 --methods concat,objectfolder_shared --threads 1 & wait
@@ -53,7 +56,10 @@ $B select --methods vatcmr_tokens,concat,objectfolder_shared
 $B heads --seeds 1 --threads 1 & $B heads --seeds 2 --threads 1 & wait
 stamp "heads done"
 $B evaluate --split val --threads 2
-stamp "validation evaluated; test objects next (used once per method)"
-$B evaluate --split test --threads 2
+stamp "validation evaluated"
+if [ "${1:-}" = "test" ]; then
+  $B evaluate --split test --threads 2
+  stamp "test objects evaluated"
+fi
 $B report
 stamp "done"

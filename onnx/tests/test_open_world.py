@@ -133,3 +133,17 @@ def test_resampled_auroc_point_is_auroc_and_resamples_match_a_direct_computation
         k = np.concatenate([known[kobj == j] for j in dk[i]])
         u = np.concatenate([unknown[uobj == j] for j in du[i]])
         assert got[i + 1] == pytest.approx(auroc(k, u))
+
+
+def test_object_attributes_index_kinds_and_materials_and_take_quartiles(tmp_path):
+    import json
+    from vatcmr_train.ow_bench import object_attributes
+    objs = [{"procedural": {"kind": k, "material": m}, "size_m": s, "thickness_m": w}
+            for k, m, s, w in [("cup", "wood", 0.1, 0.004), ("box", "steel", 0.2, 0.002),
+                               ("cup", "glass", 0.3, 0.001), ("vase", "wood", 0.4, 0.003)]]
+    (tmp_path / "manifest.json").write_text(json.dumps({"objects": objs}))
+    a = object_attributes(tmp_path)
+    assert a[:, 0].tolist() == [1, 0, 1, 2]          # box, cup, vase sorted
+    assert a[:, 1].tolist() == [2, 1, 0, 2]          # glass, steel, wood sorted
+    assert a[:, 2].tolist() == [0, 1, 2, 3]          # size quartiles
+    assert a[:, 3].tolist() == [3, 1, 0, 2]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -41,8 +42,12 @@ from .stages import BundleHead, embed_split, train_triplet
 from .tensors import load_tensors
 
 DATA_ROOT = cache_path("VAT_CMR_DATA", "data") / "protocol"
-CATALOGUES = {"train": "train_seed0", "val": "val_seed1", "test": "test_seed2",
-              "test_robot": "test_seed2_robot", "test_harsh": "test_seed2_harsh"}
+# Which catalogues: amendment 4's coupled ones ("c100_": --coupling 1) by default;
+# VAT_CMR_OW_TAG= (empty) gives catalogue 1.0.0 of amendments 1-3.
+TAG = os.environ.get("VAT_CMR_OW_TAG", "c100")
+_P = f"{TAG}_" if TAG else ""
+CATALOGUES = {"train": f"{_P}train_seed0", "val": f"{_P}val_seed1", "test": f"{_P}test_seed2",
+              "test_robot": f"{_P}test_seed2_robot", "test_harsh": f"{_P}test_seed2_harsh"}
 SEEDS = (0, 1, 2)
 PRESET = PRESETS["robot"]
 HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
@@ -76,7 +81,12 @@ SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
 
 
 def root() -> Path:
-    return run_dir("ow")
+    return run_dir(f"ow_{TAG}" if TAG else "ow")
+
+
+def encoder_run(kind: str, seed: int) -> Path:
+    """The run directory of an encoder training (kind "sep" or "infonce")."""
+    return run_dir(f"{_P}ow_{kind}_seed{seed}")
 
 
 def tensors_of(cat: str):
@@ -98,7 +108,7 @@ def _ce_module(rd: Path, stage: str):
 def sep_encoders(seed: int):
     """The `sep` set: each modality's own cross-entropy encoder and head (kept epoch)."""
     from vatcmr.model import make_encoder
-    rd = run_dir(f"ow_sep_seed{seed}")
+    rd = encoder_run("sep", seed)
     encs, heads = {}, {}
     n_classes = None
     for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
@@ -190,9 +200,9 @@ class Features:
         from .infonce import InfoNCEModel, embeddings
 
         def make():
-            st = torch.load(run_dir(f"ow_infonce_seed{seed}") / "infonce.pt", map_location="cpu", weights_only=False)
+            st = torch.load(encoder_run("infonce", seed) / "infonce.pt", map_location="cpu", weights_only=False)
             if not st.get("done"):
-                raise SystemExit(f"ow_infonce_seed{seed}: not finished")
+                raise SystemExit(f"{encoder_run('infonce', seed)}: not finished")
             model = InfoNCEModel(PRESET, seed)
             model.load_state_dict(st["modules"]["model"])
             return embeddings(model, self.norm(), self.tensors(cat)[split])
@@ -487,7 +497,7 @@ def stage_select(fe, methods, log):
     return sel
 
 
-def stage_evaluate(fe, methods, split_group, log):
+def stage_evaluate(fe, methods, split_group, log, seeds=SEEDS):
     """Per-query results of the chosen setting, every seed. split_group "val": the
     validation objects (K = 5); "test": test objects (nominal K 1/3/5, novel and
     mixed, robot and harsh at K = 5) and new samples of the training objects."""
@@ -498,7 +508,9 @@ def stage_evaluate(fe, methods, split_group, log):
     out = root() / "results"
     for name in methods:
         setting = METHODS[name][sel["chosen"][name]]
-        for seed in ((0,) if name in SEED_FREE else SEEDS):
+        for seed in ((0,) if name in SEED_FREE else seeds):
+            if split_group == "test" and not (out / name / f"s{seed}" / "val_k5_novel.npz").is_file():
+                raise SystemExit(f"{name} seed {seed}: evaluate it on validation objects first")
             method, inputs = None, None
             jobs = []
             if split_group == "val":
@@ -557,7 +569,7 @@ def main(argv=None):
     elif a.stage == "select":
         stage_select(fe, methods, log)
     elif a.stage == "evaluate":
-        stage_evaluate(fe, methods, a.split, log)
+        stage_evaluate(fe, methods, a.split, log, tuple(map(int, a.seeds.split(","))))
     elif a.stage == "report":
         from .ow_report import main as report
         report()
