@@ -514,11 +514,12 @@ def stage_evaluate(fe, methods, split_group, log, seeds=SEEDS):
             method, inputs = None, None
             jobs = []
             if split_group == "val":
-                jobs.append(("val", 5, "novel"))
+                # new samples of the training objects (no test object): the novel/known ratio's denominator
+                jobs += [("val", 5, "novel"), ("train", 5, "reference")]
             else:
                 jobs += [("test", k, g) for k in KS for g in ("novel", "mixed")]
                 jobs += [("test_robot", 5, "novel"), ("test_harsh", 5, "novel")]
-                jobs += [("train", k, "reference") for k in KS]
+                jobs += [("train", k, "reference") for k in KS if k != 5]
             for cat, k, gallery in jobs:
                 p = out / name / f"s{seed}" / f"{cat}_k{k}_{gallery}.npz"
                 if p.is_file():

@@ -143,6 +143,13 @@ def build_report():
                         "map": clustered_mean(*seed_mean_values(v, "ap")),
                         "open_set": {sc: open_set(v, sc) for sc in ("nearest", "margin")}}
             val_mean[name] = e["val"]["map_at_5_mean"]["value"]
+            r5 = load(name, "train_k5_reference")
+            if r5 is not None:
+                e["val"]["reference_map_at_5"] = clustered_mean(*seed_mean_values(r5))
+                e["val"]["reference_per_config"] = per_config(r5)
+                e["val"]["novel_over_reference"] = {
+                    c: e["val"]["per_config"][c]["value"] / max(e["val"]["reference_per_config"][c]["value"], 1e-12)
+                    for c in CONFIGURATIONS}
         t = load(name, "test_k5_novel")
         if t is not None:
             e["test"] = {"k5": {"per_config": per_config(t)}}
@@ -227,12 +234,14 @@ def markdown(rep) -> str:
     vald = [n for n, e in ms.items() if "val" in e]
     if vald:
         L += ["## Validation objects, K = 5: MAP@5 per configuration (seed-mean)", "",
-              "| method | seeds | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean [95% CI] | Recall@1 | mAP |",
-              "|---|---|" + "---|" * (len(CONFIGURATIONS) + 3)]
+              "| method | seeds | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean [95% CI] | Recall@1 | mAP | training objects, new samples: MAP@5 | novel / training, worst configuration |",
+              "|---|---|" + "---|" * (len(CONFIGURATIONS) + 5)]
         for n in sorted(vald, key=lambda n: -ms[n]["val"]["map_at_5_mean"]["value"]):
             e = ms[n]["val"]
             L.append(f"| {ms[n]['label']} | {len(ms[n]['seeds'])} | " + " | ".join(f"{e['per_config'][c]['value']:.3f}" for c in CONFIGURATIONS)
-                     + f" | {fmt(e['map_at_5_mean'])} | {e['recall_at_1']['value']:.3f} | {e['map']['value']:.3f} |")
+                     + f" | {fmt(e['map_at_5_mean'])} | {e['recall_at_1']['value']:.3f} | {e['map']['value']:.3f} | "
+                     + (f"{fmt(e['reference_map_at_5'])} | {min(e['novel_over_reference'].values()):.2f} |"
+                        if "reference_map_at_5" in e else "- | - |"))
         L += ["", "Unknown objects on validation (the last 10 by id, never enrolled; mean over configurations and seeds):", "",
               "| method | AUROC, nearest distance | FPR@95%TPR, nearest | AUROC, margin | FPR@95%TPR, margin |", "|---|---|---|---|---|"]
         for n in vald:
