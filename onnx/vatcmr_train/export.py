@@ -86,6 +86,17 @@ def _parity(sess, module, inputs: list, names):
     return worst
 
 
+def encoder_entries(preset, mean, std):
+    """bundle.json's "encoders": files, input shapes and the image normalisation."""
+    H, N = preset.image_size, preset.window_samples
+    return {
+        "vision": {"file": "vision.onnx", "input_shape": [1, 3, H, H], "mean": mean["vision"], "std": std["vision"]},
+        "touch": {"file": "touch.onnx", "input_shape": [1, 3, H, H], "mean": mean["touch"], "std": std["touch"]},
+        "audio": {"file": "audio.onnx", "input_shape": [1, 1, N], "sample_rate_hz": preset.sample_rate_hz,
+                  "window_samples": N},
+    }
+
+
 def export_bundle(run, bundle, out_dir, data_dir, n_parity=8, log=print):
     rd = run_dir(run)
     result = json.loads((rd / "result.json").read_text())
@@ -141,12 +152,7 @@ def export_bundle(run, bundle, out_dir, data_dir, n_parity=8, log=print):
         "preset": preset.name,
         "feature_dim": FEATURE_DIM,
         "embedding_dim": EMBEDDING_DIM,
-        "encoders": {
-            "vision": {"file": "vision.onnx", "input_shape": [1, 3, H, H], "mean": mean["vision"], "std": std["vision"]},
-            "touch": {"file": "touch.onnx", "input_shape": [1, 3, H, H], "mean": mean["touch"], "std": std["touch"]},
-            "audio": {"file": "audio.onnx", "input_shape": [1, 1, N], "sample_rate_hz": preset.sample_rate_hz,
-                      "window_samples": N},
-        },
+        "encoders": encoder_entries(preset, mean, std),
         "fusion": {"file": "fusion.onnx", "pair": list(pair)},
         "projector": {"file": "projector.onnx"},
         "dominant_modality": dominant,
@@ -234,12 +240,7 @@ def export_joint_space(run, out_root, data_dir, prefix="robot", n_parity=8, log=
         bj = {
             "format_version": 1, "name": d.name, "preset": preset.name,
             "feature_dim": FEATURE_DIM, "embedding_dim": EMBEDDING_DIM,
-            "encoders": {
-                "vision": {"file": "vision.onnx", "input_shape": [1, 3, H, H], "mean": mean["vision"], "std": std["vision"]},
-                "touch": {"file": "touch.onnx", "input_shape": [1, 3, H, H], "mean": mean["touch"], "std": std["touch"]},
-                "audio": {"file": "audio.onnx", "input_shape": [1, 1, N], "sample_rate_hz": preset.sample_rate_hz,
-                          "window_samples": N},
-            },
+            "encoders": encoder_entries(preset, mean, std),
             "fusion": {"file": "fusion.onnx", "pair": list(pair)},
             "projector": {"file": "projector.onnx"},
             "method": "infonce",

@@ -293,6 +293,33 @@ def train_triplet_method(fe, setting, seed, log):
     return TripletMethod(heads)
 
 
+def fit_head(net, loss_of, n, method_of, val, view, seed, path, log, info=None):
+    """The heads' budget for a head trained by batches of frozen features (DSCMR, the
+    attribute heads): HEAD_EPOCHS epochs of HEAD_ANCHORS samples in random batches of
+    DSCMR_BATCH, Adam DSCMR_LR; each epoch scored on the validation objects
+    (mean_map5 of method_of(net)) and the best one kept, saved to `path` with a
+    .json of the history beside it."""
+    opt = torch.optim.Adam(net.parameters(), lr=DSCMR_LR)
+    rng = np.random.default_rng(seed)
+    best, hist, t0 = (-1.0, -1, None), [], time.time()
+    for ep in range(HEAD_EPOCHS):
+        net.train()
+        for _ in range(HEAD_ANCHORS // DSCMR_BATCH):
+            loss = loss_of(torch.from_numpy(rng.integers(0, n, DSCMR_BATCH)))
+            opt.zero_grad(); loss.backward(); opt.step()
+        net.eval()
+        _, score = mean_map5(method_of(net), val, view)
+        hist.append({"epoch": ep, "val_mean": score})
+        if score > best[0]:
+            best = (score, ep, {k: v.clone() for k, v in net.state_dict().items()})
+    net.load_state_dict(best[2])
+    net.eval()
+    torch.save(net.state_dict(), path)
+    write_json(path.with_suffix(".json"), {"best_epoch": best[1], "history": hist, "seconds": time.time() - t0,
+                                           **(info or {})})
+    log(f"{path.parent.name}: best epoch {best[1]} val {best[0]:.4f}, {time.time() - t0:.0f}s")
+
+
 def train_dscmr_method(fe, setting, seed, encoder_set, log):
     """DSCMR on frozen features, the heads' budget, the best validation-object epoch kept."""
     from .baselines import DSCMR
@@ -300,6 +327,7 @@ def train_dscmr_method(fe, setting, seed, encoder_set, log):
     d.mkdir(parents=True, exist_ok=True)
     tr = fe.encoder_set(encoder_set, seed, "train", "train")
     y = torch.from_numpy(fe.tensors("train")["train"].labels)
+    torch.manual_seed(seed)   # before the net: its initialisation is part of the seed
     net = DSCMR(classes=int(y.max()) + 1)
     hp = d / "net.pt"
     if hp.is_file():
@@ -307,30 +335,16 @@ def train_dscmr_method(fe, setting, seed, encoder_set, log):
         return DSCMRMethod(net)
     val = {s: fe.encoder_set(encoder_set, seed, "val", s) for s in ("train", "test")}
     view = _val_view(fe)
-    torch.manual_seed(seed)
-    opt = torch.optim.Adam(net.parameters(), lr=DSCMR_LR)
     x = {m: torch.from_numpy(tr[m]) for m in MODALITIES}
-    rng = np.random.default_rng(seed)
-    best, hist, t0 = (-1.0, -1, None), [], time.time()
-    for ep in range(HEAD_EPOCHS):
-        net.train()
-        for _ in range(HEAD_ANCHORS // DSCMR_BATCH):
-            idx = torch.from_numpy(rng.integers(0, len(y), DSCMR_BATCH))
-            u = {m: net.maps[m](x[m][idx]) for m in MODALITIES}
-            loss = sum(F.cross_entropy(net.cls(u[m]), y[idx]) for m in MODALITIES)
-            for i, a in enumerate(MODALITIES):
-                for b in MODALITIES[i + 1:]:
-                    loss = loss + setting["lam"] * (u[a] - u[b]).pow(2).sum(1).mean()
-            opt.zero_grad(); loss.backward(); opt.step()
-        net.eval()
-        per, score = mean_map5(DSCMRMethod(net), val, view)
-        hist.append({"epoch": ep, "val_mean": score})
-        if score > best[0]:
-            best = (score, ep, {k: v.clone() for k, v in net.state_dict().items()})
-    net.load_state_dict(best[2])
-    torch.save(net.state_dict(), hp)
-    write_json(d / "net.json", {"best_epoch": best[1], "history": hist, "seconds": time.time() - t0})
-    log(f"{d.name}: best epoch {best[1]} val {best[0]:.4f}, {time.time() - t0:.0f}s")
+
+    def loss_of(idx):
+        u = {m: net.maps[m](x[m][idx]) for m in MODALITIES}
+        loss = sum(F.cross_entropy(net.cls(u[m]), y[idx]) for m in MODALITIES)
+        for i, a in enumerate(MODALITIES):
+            for b in MODALITIES[i + 1:]:
+                loss = loss + setting["lam"] * (u[a] - u[b]).pow(2).sum(1).mean()
+        return loss
+    fit_head(net, loss_of, len(y), DSCMRMethod, val, view, seed, hp, log)
     return DSCMRMethod(net.eval())
 
 
@@ -384,28 +398,15 @@ def train_attribute_method(fe, seed, log):
     y = torch.from_numpy(attrs[fe.tensors("train")["train"].labels])
     val = {s: fe.sep(seed, "val", s) for s in ("train", "test")}
     view = _val_view(fe)
-    opt = torch.optim.Adam(heads.parameters(), lr=DSCMR_LR)
-    rng = np.random.default_rng(seed)
-    best, hist, t0 = (-1.0, -1, None), [], time.time()
-    for ep in range(HEAD_EPOCHS):
-        heads.train()
-        for _ in range(HEAD_ANCHORS // DSCMR_BATCH):
-            idx = torch.from_numpy(rng.integers(0, len(y), DSCMR_BATCH))
-            loss = 0.0
-            for m in MODALITIES:
-                parts = torch.split(heads[m](x[m][idx]), sizes, 1)
-                loss = loss + sum(F.cross_entropy(z, y[idx, j]) for j, z in enumerate(parts))
-            opt.zero_grad(); loss.backward(); opt.step()
-        heads.eval()
-        per, score = mean_map5(AttributeMethod(heads, sizes), val, view)
-        hist.append({"epoch": ep, "val_mean": score})
-        if score > best[0]:
-            best = (score, ep, {k: v.clone() for k, v in heads.state_dict().items()})
-    heads.load_state_dict(best[2])
-    torch.save(heads.state_dict(), hp)
-    write_json(d / "heads.json", {"best_epoch": best[1], "history": hist, "seconds": time.time() - t0,
-                                  "attributes": list(ATTRIBUTES), "classes": sizes})
-    log(f"{d.name}: best epoch {best[1]} val {best[0]:.4f}, {time.time() - t0:.0f}s")
+
+    def loss_of(idx):
+        loss = 0.0
+        for m in MODALITIES:
+            parts = torch.split(heads[m](x[m][idx]), sizes, 1)
+            loss = loss + sum(F.cross_entropy(z, y[idx, j]) for j, z in enumerate(parts))
+        return loss
+    fit_head(heads, loss_of, len(y), lambda h: AttributeMethod(h, sizes), val, view, seed, hp, log,
+             {"attributes": list(ATTRIBUTES), "classes": sizes})
     return AttributeMethod(heads.eval(), sizes)
 
 

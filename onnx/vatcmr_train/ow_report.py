@@ -122,6 +122,26 @@ def open_set(runs, score="nearest"):
             "fpr_at_95_tpr": float(np.mean(fpr)), "per_config": per}
 
 
+def open_set_table(ms, names, split):
+    """Markdown rows of the unknown-object table for `split` ("val" or "test")."""
+    rows = ["| method | AUROC, nearest distance | FPR@95%TPR, nearest | AUROC, margin | FPR@95%TPR, margin |",
+            "|---|---|---|---|---|"]
+    for n in names:
+        o = ms[n][split]["open_set"]
+        rows.append(f"| {ms[n]['label']} | {fmt(o['nearest']['auroc'])} | {o['nearest']['fpr_at_95_tpr']:.3f} | "
+                    f"{fmt(o['margin']['auroc'])} | {o['margin']['fpr_at_95_tpr']:.3f} |")
+    return rows
+
+
+def difference_table(diffs, label_of, head):
+    """Markdown rows of paired differences ({name: paired_difference})."""
+    rows = [f"| {head} | difference [95% CI] | counts (CI excludes 0) |", "|---|---|---|"]
+    for n, d in diffs.items():
+        rows.append(f"| {label_of(n)} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
+                    f"{'yes' if d['excludes_zero'] else 'no'} |")
+    return rows
+
+
 def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
 
@@ -242,22 +262,14 @@ def markdown(rep) -> str:
                      + f" | {fmt(e['map_at_5_mean'])} | {e['recall_at_1']['value']:.3f} | {e['map']['value']:.3f} | "
                      + (f"{fmt(e['reference_map_at_5'])} | {min(e['novel_over_reference'].values()):.2f} |"
                         if "reference_map_at_5" in e else "- | - |"))
-        L += ["", "Unknown objects on validation (the last 10 by id, never enrolled; mean over configurations and seeds):", "",
-              "| method | AUROC, nearest distance | FPR@95%TPR, nearest | AUROC, margin | FPR@95%TPR, margin |", "|---|---|---|---|---|"]
-        for n in vald:
-            o = ms[n]["val"]["open_set"]
-            L.append(f"| {ms[n]['label']} | {fmt(o['nearest']['auroc'])} | {o['nearest']['fpr_at_95_tpr']:.3f} | "
-                     f"{fmt(o['margin']['auroc'])} | {o['margin']['fpr_at_95_tpr']:.3f} |")
+        L += ["", "Unknown objects on validation (the last 10 by id, never enrolled; mean over configurations and seeds):", ""]
+        L += open_set_table(ms, vald, "val")
         if rep.get("best_on_validation_vs"):
-            L += ["", f"The best on validation ({rep['shipped']}) minus each other method, validation objects, mean over configurations:", "",
-                  "| other method | difference [95% CI] | counts (CI excludes 0) |", "|---|---|---|"]
-            for n, d in rep["best_on_validation_vs"].items():
-                L.append(f"| {ms[n]['label']} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | {'yes' if d['excludes_zero'] else 'no'} |")
+            L += ["", f"The best on validation ({rep['shipped']}) minus each other method, validation objects, mean over configurations:", ""]
+            L += difference_table(rep["best_on_validation_vs"], lambda n: ms[n]["label"], "other method")
         if rep.get("fusion_pairs"):
-            L += ["", "Fusion, validation objects, mean over configurations (paired, clustered by object):", "",
-                  "| difference | value [95% CI] | counts |", "|---|---|---|"]
-            for k, d in rep["fusion_pairs"].items():
-                L.append(f"| {k} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | {'yes' if d['excludes_zero'] else 'no'} |")
+            L += ["", "Fusion, validation objects, mean over configurations (paired, clustered by object):", ""]
+            L += difference_table(rep["fusion_pairs"], lambda k: k, "fusion pair")
         L.append("")
     tested = [n for n, e in ms.items() if "test" in e]
     if not tested:
@@ -279,12 +291,8 @@ def markdown(rep) -> str:
             g = lambda key: fmt(r[key]) if key in r else "-"
             L.append(f"| {ms[n]['label']} | {k} | {g('map_at_5')} | {g('map_at_5_ref')} | {g('recall_at_1')} | {g('map')} | "
                      f"{g('mixed_map_at_5')} | {g('reference_map_at_5')} |")
-    L += ["", "## Unknown objects (10 never-enrolled test objects; mean over configurations and seeds)", "",
-          "| method | AUROC, nearest distance | FPR@95%TPR, nearest | AUROC, margin | FPR@95%TPR, margin |", "|---|---|---|---|---|"]
-    for n in tested:
-        o = ms[n]["test"]["open_set"]
-        L.append(f"| {ms[n]['label']} | {fmt(o['nearest']['auroc'])} | {o['nearest']['fpr_at_95_tpr']:.3f} | "
-                 f"{fmt(o['margin']['auroc'])} | {o['margin']['fpr_at_95_tpr']:.3f} |")
+    L += ["", "## Unknown objects (10 never-enrolled test objects; mean over configurations and seeds)", ""]
+    L += open_set_table(ms, tested, "test")
     L += ["", "## Conditions (test objects under the robot and harsh presets, K = 5, mean MAP@5)", "",
           "| method | nominal | robot | harsh |", "|---|---|---|---|"]
     for n in tested:
@@ -292,10 +300,8 @@ def markdown(rep) -> str:
         L.append(f"| {ms[n]['label']} | " + " | ".join(fmt(c[k]) if k in c else "-" for k in ("nominal", "robot", "harsh")) + " |")
     L += ["", "![degradation](open_world_conditions.png)", ""]
     if rep.get("shipped_vs"):
-        L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", "",
-              "| other method | difference [95% CI] | counts (CI excludes 0) |", "|---|---|---|"]
-        for n, d in rep["shipped_vs"].items():
-            L.append(f"| {ms[n]['label']} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | {'yes' if d['excludes_zero'] else 'no'} |")
+        L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", ""]
+        L += difference_table(rep["shipped_vs"], lambda n: ms[n]["label"], "other method")
     return "\n".join(L) + "\n"
 
 
