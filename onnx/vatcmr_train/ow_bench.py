@@ -1,24 +1,25 @@
 """The open-world benchmark runner (onnx/README.md: the open-world protocol,
-amendments 1 and 2). Stages, each resumable and cached under the runs root
-(`ow/`):
+amendments 1-4). Stages, each resumable and cached under the runs root
+(`ow_c100/`; `ow/` for catalogue 1.0.0 with VAT_CMR_OW_TAG=):
 
   features  encoder features of every catalogue the protocol names, per
             encoder set and seed: pooled 200-d features, token sequences
             (model.encoder_tokens) and class posteriors (kNN baseline)
   heads     the methods trained on frozen features (triplet fusion heads,
-            ObjectFolder-style DSCMR), every setting of the tuning budget on
+            ObjectFolder-style DSCMR, attribute heads), every setting of the tuning budget on
             seed 0 and the selected setting on the other seeds
-  select    every method's settings scored on validation objects; the
-            selection and the shipped method are written to selection.json
-  evaluate  the selected methods on validation objects, then on test objects
-            (refused before `select`); per-query results per method, seed,
-            catalogue, K and gallery
+  select    every method's settings scored on validation objects (seed 0);
+            the chosen settings are written to selection.json
+  evaluate  the selected methods on validation objects (and new samples of
+            the training objects), then, when asked, on test objects (refused
+            for a seed without validation results); per-query results per
+            method, seed, catalogue, K and gallery
   report    onnx/results/open_world.{json,md} and the PNGs from those results
 
-    python -m vatcmr_train.ow_bench all       # every stage in order (onnx/open_world.sh)
+    python -m vatcmr_train.ow_bench STAGE [--methods M,...] [--seeds 0,1,2] [--split val|test]
 
-The encoders are trained before this runs (`train.py --only ...` for the
-`sep` set, `infonce.py`); see onnx/open_world.sh.
+onnx/open_world.sh runs every stage in order, after training the encoders
+(`train.py --only ...` for the `sep` set, `infonce.py`).
 """
 from __future__ import annotations
 
@@ -544,7 +545,7 @@ def stage_evaluate(fe, methods, split_group, log, seeds=SEEDS):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report", "all"])
+    p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report"])
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     p.add_argument("--split", default="val", choices=["val", "test"])
