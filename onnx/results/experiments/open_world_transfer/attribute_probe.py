@@ -7,7 +7,9 @@ material (7) and the quartile of size and of wall thickness (class boundaries
 from the training objects); accuracy on the validation objects' 2,250 test
 samples, beside the training accuracy and the validation majority class.
 
-    cd onnx && PYTHONPATH=. python results/experiments/open_world_transfer/attribute_probe.py
+    cd onnx && VAT_CMR_OW_TAG= PYTHONPATH=. python results/experiments/open_world_transfer/attribute_probe.py
+
+(VAT_CMR_OW_TAG= selects catalogue 1.0.0; the default is the coupled catalogue of amendment 4.)
 """
 import json, numpy as np, torch, torch.nn.functional as F
 from pathlib import Path
