@@ -73,16 +73,26 @@ def raw_features(tensors, split):
     return out
 
 
-def pca_features(raw, dims=64):
+def fit_pca(train_raw, dims=64):
+    """{modality: (PCA, mean, std)}: PCA fit on the training samples' raw features,
+    and the mean and std of their projections (for standardising)."""
     from sklearn.decomposition import PCA
-    out = {s: {} for s in raw}
+    fits = {}
     for m in MODALITIES:
-        p = PCA(dims, random_state=0).fit(raw["train"][m])
-        tr = p.transform(raw["train"][m])
-        mu, sd = tr.mean(0), tr.std(0) + 1e-6
-        for s in raw:
-            out[s][m] = ((p.transform(raw[s][m]) - mu) / sd).astype(np.float32)
-    return out
+        p = PCA(dims, random_state=0).fit(train_raw[m])
+        tr = p.transform(train_raw[m])
+        fits[m] = (p, tr.mean(0), tr.std(0) + 1e-6)
+    return fits
+
+
+def apply_pca(fits, raw_split):
+    """One split's raw features through fit_pca's projections, standardised, float32."""
+    return {m: ((p.transform(raw_split[m]) - mu) / sd).astype(np.float32) for m, (p, mu, sd) in fits.items()}
+
+
+def pca_features(raw, dims=64):
+    fits = fit_pca(raw["train"], dims)
+    return {s: apply_pca(fits, raw[s]) for s in raw}
 
 
 def map_at_k_hits(q, ql, g, gl, k=5):

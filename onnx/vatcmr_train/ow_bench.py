@@ -94,10 +94,6 @@ def tensors_of(cat: str):
     return load_tensors(DATA_ROOT / CATALOGUES[cat], PRESET, 2, print)
 
 
-def needed_splits(cat: str):
-    return ("train", "test")
-
-
 # ----------------------------------------------------------------- encoder features
 def _ce_module(rd: Path, stage: str):
     st = torch.load(rd / f"{stage}.pt", map_location="cpu", weights_only=False)
@@ -111,13 +107,12 @@ def sep_encoders(seed: int):
     from vatcmr.model import make_encoder
     rd = encoder_run("sep", seed)
     encs, heads = {}, {}
-    n_classes = None
     for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
         mods = _ce_module(rd, stage)
         e = make_encoder(m, PRESET)
         e.load_state_dict(mods["encoder"])
-        n_classes = mods["head"]["weight"].shape[0]
-        h = torch.nn.Linear(mods["head"]["weight"].shape[1], n_classes)
+        n_classes, dim = mods["head"]["weight"].shape
+        h = torch.nn.Linear(dim, n_classes)
         h.load_state_dict(mods["head"])
         encs[m], heads[m] = e.eval(), h.eval()
     return encs, heads
@@ -412,16 +407,11 @@ def train_attribute_method(fe, seed, log):
 
 
 def cca_method(fe, setting):
-    from .baselines import ClosedFormCCA
-    from sklearn.decomposition import PCA
+    from .baselines import ClosedFormCCA, apply_pca, fit_pca
     raw = fe.cca_raw("train", "train")
-    pcas = {}
-    for m in MODALITIES:
-        p = PCA(64, random_state=0).fit(raw[m])
-        t = p.transform(raw[m])
-        pcas[m] = (p, t.mean(0), t.std(0) + 1e-6)
+    pcas = fit_pca(raw)
     fits = {}
-    tr = {m: ((pcas[m][0].transform(raw[m]) - pcas[m][1]) / pcas[m][2]).astype(np.float32) for m in MODALITIES}
+    tr = apply_pca(pcas, raw)
     for c in CONFIGURATIONS:
         q, r = parse_config(c)
         key = tuple(sorted([q, r]))
@@ -435,8 +425,8 @@ def cca_method(fe, setting):
 
 
 def cca_inputs(fe, method, cat, split):
-    raw = fe.cca_raw(cat, split)
-    return {m: ((p.transform(raw[m]) - mu) / sd).astype(np.float32) for m, (p, mu, sd) in method.pcas.items()}
+    from .baselines import apply_pca
+    return apply_pca(method.pcas, fe.cca_raw(cat, split))
 
 
 def build(fe, name, setting, seed, log):
@@ -579,7 +569,7 @@ def main(argv=None):
     elif a.stage == "features":
         for seed in map(int, a.seeds.split(",")):
             for cat in CATALOGUES:
-                for split in needed_splits(cat):
+                for split in ("train", "test"):   # a novel catalogue has no val split
                     fe.sep(seed, cat, split)
 
 

@@ -255,7 +255,8 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
         vfeats = _refresh_features(feats, enc, tensors) if enc else feats
         val = evaluate_head(head, vfeats, labels, val_configs, query_split="val", full=False,
                             max_queries=1500)
-        return val, float(np.mean([v["map_at_5"] for v in val.values()]))
+        per = {k: v["map_at_5"] for k, v in val.items()}
+        return per, float(np.mean(list(per.values())))
 
     if best is None:
         best = {"score": -1.0, "epoch": -1, "head": None}
@@ -301,8 +302,7 @@ def train_triplet(feats, labels, pair, ckpt_path, log, epochs=20, batch=32, lr=1
             tot += loss.item(); cnt += 1
         val, score = validate()
         rec = {"epoch": epoch, "loss": tot / cnt, "seconds": time.time() - t0,
-               "val_map_at_5": {k: (v["map_at_5"] if isinstance(v, dict) else v) for k, v in val.items()},
-               "val_mean": score}
+               "val_map_at_5": val, "val_mean": score}
         history.append(rec)
         log(f"{ckpt_path.stem} epoch {epoch}: loss {rec['loss']:.4f} val {score:.4f} ({rec['seconds']:.0f}s)")
         if score > best["score"]:
