@@ -25,8 +25,16 @@ gen() {   # gen NAME ARGS...: render one catalogue unless it is there
   [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
 }
 stamp "start (nproc $(nproc))"
-# amendment 4: the coupled catalogues (ow_bench's VAT_CMR_OW_TAG, default c100)
-P=c100_; C="--catalogue procedural --coupling 1"
+# the catalogues of ow_bench's VAT_CMR_OW_TAG (default c100): amendment 4's coupled
+# ones (c100), amendment 5's graded ones without siblings (g100), or 1.0.0 (empty)
+TAG="${VAT_CMR_OW_TAG-c100}"
+case "$TAG" in
+  c100) C="--catalogue procedural --coupling 1" ;;
+  g100) C="--catalogue procedural --coupling 1 --siblings 0 --graded" ;;
+  "") C="--catalogue procedural" ;;
+  *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100 or empty)" >&2; exit 2 ;;
+esac
+P="${TAG:+${TAG}_}"
 gen ${P}train_seed0 $C --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 for c in nominal robot harsh; do

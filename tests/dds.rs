@@ -1001,7 +1001,7 @@ fn unknown_rejection_through_the_node() {
     const QUERIES: u64 = 4;
     let dir = tempfile::tempdir().unwrap();
     let g = dir.path().join("novel.db").to_str().unwrap().to_string();
-    let objects = vat_cmr::dataset::Catalogue::Procedural { object_seed: 3, coupling_pct: 0 }.objects(ENROLLED + UNKNOWN).unwrap();
+    let objects = vat_cmr::dataset::Catalogue::procedural(3).objects(ENROLLED + UNKNOWN).unwrap();
     let opts = RenderOptions::default();
     let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
     let mut p = Peer::new("unknown_peer", RosArgs::default()).unwrap();

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
-use vat_cmr::dataset::{self, preview::SheetOptions, Catalogue, Conditions, GenerateOptions, RenderOptions};
+use vat_cmr::dataset::{self, catalogue::RuleArgs, preview::SheetOptions, Catalogue, Conditions, GenerateOptions, RenderOptions};
 
 #[derive(Debug, Subcommand)]
 pub enum DatasetCommand {
@@ -74,6 +74,17 @@ pub struct GenerateArgs {
     /// that sight and touch carry what sound carries (0: catalogue 1.0.0).
     #[arg(long, default_value_t = 0.0)]
     coupling: f32,
+    /// Procedural catalogue only: the chance (0-1, steps of 0.01) that an object
+    /// is a copy of an earlier one varying one thing (material, colour, size or
+    /// wall), the designed confusable pairs (0.5: catalogue 1.0.0).
+    #[arg(long, default_value_t = 0.5)]
+    siblings: f32,
+    /// Procedural catalogue only, with --coupling: inside its material's ranges a
+    /// coupled object's colour, relief and elastic constants follow one grade and
+    /// its wall follows its size, so objects of one material differ in what is
+    /// seen, felt and heard alike (catalogue 1.2.0).
+    #[arg(long)]
+    graded: bool,
     /// Sensing conditions: nominal (studio), robot or harsh.
     #[arg(long, default_value = "nominal")]
     conditions: String,
@@ -103,7 +114,7 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
             Ok(())
         }
         DatasetCommand::Probe { object_seed, objects, samples } => {
-            Catalogue::Procedural { object_seed, coupling_pct: 0 }.check(objects)?;
+            Catalogue::procedural(object_seed).check(objects)?;
             anyhow::ensure!(samples >= 2, "--samples must be at least 2");
             let options = RenderOptions { image_size: 64, sample_rate_hz: 22_050, duration_s: 0.5, ..Default::default() };
             let table = dataset::probe::probe(object_seed, objects, samples, &options);
@@ -123,7 +134,11 @@ fn generate(args: GenerateArgs) -> anyhow::Result<()> {
         train: args.train,
         val: args.val,
         test: args.test,
-        catalogue: Catalogue::parse_coupled(&args.catalogue, args.object_seed, args.coupling)?,
+        catalogue: Catalogue::parse_with(
+            &args.catalogue,
+            args.object_seed,
+            &RuleArgs { coupling: args.coupling, siblings: args.siblings, graded: args.graded },
+        )?,
         objects: args.objects,
         render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, conditions, ..Default::default() },
         force: args.force,

@@ -74,10 +74,9 @@ pub enum Catalogue {
     /// The twenty hand-written objects below.
     Paper,
     /// Objects drawn from physical parameters by `procedural`, one independent
-    /// catalogue per object seed. `coupling_pct` (0-100) is the share of
-    /// independently drawn objects whose colour, finish and relief follow their
-    /// material (`procedural::material_look`); 0 is the 1.0.0 catalogue.
-    Procedural { object_seed: u64, coupling_pct: u8 },
+    /// catalogue per object seed, under drawing `rules` (material coupling,
+    /// sibling share, graded looks; `Rules::default()` is the 1.0.0 catalogue).
+    Procedural { object_seed: u64, rules: procedural::Rules },
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -88,32 +87,65 @@ pub enum CatalogueError {
     Objects { catalogue: &'static str, got: usize, max: usize },
     #[error("--object-seed only applies to --catalogue procedural")]
     SeedWithoutProcedural,
-    #[error("--coupling only applies to --catalogue procedural")]
-    CouplingWithoutProcedural,
-    #[error("--coupling must be between 0 and 1 (steps of 0.01), got {0}")]
-    Coupling(f32),
+    #[error("--coupling, --siblings and --graded only apply to --catalogue procedural")]
+    RulesWithoutProcedural,
+    #[error("--{0} must be between 0 and 1 (steps of 0.01), got {1}")]
+    Share(&'static str, f32),
+    #[error("--graded grades the coupled looks: it needs --coupling above 0")]
+    GradedWithoutCoupling,
+}
+
+/// The procedural drawing rules as the command line gives them (shares 0-1).
+#[derive(Clone, Copy, Debug)]
+pub struct RuleArgs {
+    pub coupling: f32,
+    pub siblings: f32,
+    pub graded: bool,
+}
+
+impl Default for RuleArgs {
+    fn default() -> Self {
+        RuleArgs { coupling: 0.0, siblings: 0.5, graded: false }
+    }
+}
+
+impl RuleArgs {
+    fn rules(&self) -> Result<procedural::Rules, CatalogueError> {
+        let pct = |name: &'static str, share: f32| {
+            if !(0.0..=1.0).contains(&share) || (share * 100.0 - (share * 100.0).round()).abs() > 1e-3 {
+                return Err(CatalogueError::Share(name, share));
+            }
+            Ok((share * 100.0).round() as u8)
+        };
+        let rules = procedural::Rules { coupling_pct: pct("coupling", self.coupling)?, sibling_pct: pct("siblings", self.siblings)?, graded: self.graded };
+        if rules.graded && rules.coupling_pct == 0 {
+            return Err(CatalogueError::GradedWithoutCoupling);
+        }
+        Ok(rules)
+    }
 }
 
 impl Catalogue {
     /// `paper` or `procedural` (with its object seed).
     pub fn parse(name: &str, object_seed: Option<u64>) -> Result<Catalogue, CatalogueError> {
-        Self::parse_coupled(name, object_seed, 0.0)
+        Self::parse_with(name, object_seed, &RuleArgs::default())
     }
 
-    /// As `parse`, with the procedural catalogue's material coupling (0-1).
-    pub fn parse_coupled(name: &str, object_seed: Option<u64>, coupling: f32) -> Result<Catalogue, CatalogueError> {
-        if !(0.0..=1.0).contains(&coupling) || (coupling * 100.0 - (coupling * 100.0).round()).abs() > 1e-3 {
-            return Err(CatalogueError::Coupling(coupling));
-        }
+    /// As `parse`, with the procedural catalogue's drawing rules.
+    pub fn parse_with(name: &str, object_seed: Option<u64>, args: &RuleArgs) -> Result<Catalogue, CatalogueError> {
+        let rules = args.rules()?;
         match (name, object_seed) {
-            ("paper", None) if coupling == 0.0 => Ok(Catalogue::Paper),
-            ("paper", None) => Err(CatalogueError::CouplingWithoutProcedural),
+            ("paper", None) if rules == procedural::Rules::default() => Ok(Catalogue::Paper),
+            ("paper", None) => Err(CatalogueError::RulesWithoutProcedural),
             ("paper", Some(_)) => Err(CatalogueError::SeedWithoutProcedural),
-            ("procedural", seed) => {
-                Ok(Catalogue::Procedural { object_seed: seed.unwrap_or(0), coupling_pct: (coupling * 100.0).round() as u8 })
-            }
+            ("procedural", seed) => Ok(Catalogue::Procedural { object_seed: seed.unwrap_or(0), rules }),
             (other, _) => Err(CatalogueError::Unknown(other.to_string())),
         }
+    }
+
+    /// The procedural catalogue 1.0.0 of `object_seed`.
+    pub fn procedural(object_seed: u64) -> Catalogue {
+        Catalogue::Procedural { object_seed, rules: procedural::Rules::default() }
     }
 
     pub fn name(&self) -> &'static str {
@@ -144,9 +176,7 @@ impl Catalogue {
         self.check(n)?;
         Ok(match self {
             Catalogue::Paper => catalogue().into_iter().take(n).collect(),
-            Catalogue::Procedural { object_seed, coupling_pct } => {
-                (0..n).map(|i| procedural::object_coupled(*object_seed, i, *coupling_pct)).collect()
-            }
+            Catalogue::Procedural { object_seed, rules } => (0..n).map(|i| procedural::object_with(*object_seed, i, rules)).collect(),
         })
     }
 }
@@ -210,12 +240,12 @@ mod tests {
     #[test]
     fn catalogue_names_and_sizes_are_checked() {
         assert!(matches!(Catalogue::parse("paper", None), Ok(Catalogue::Paper)));
-        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3, coupling_pct: 0 })));
+        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3, rules: procedural::Rules { coupling_pct: 0, sibling_pct: 50, graded: false } })));
         assert!(matches!(Catalogue::parse("paper", Some(3)), Err(CatalogueError::SeedWithoutProcedural)));
         let err = Catalogue::parse("ycb", None).unwrap_err().to_string();
         assert!(err.contains("unknown catalogue `ycb`"), "{err}");
         assert!(Catalogue::Paper.objects(21).is_err());
-        let p = Catalogue::Procedural { object_seed: 0, coupling_pct: 0 };
+        let p = Catalogue::procedural(0);
         assert!(p.objects(0).unwrap_err().to_string().contains("between 1 and 10000"));
         assert!(p.check(MAX_PROCEDURAL_OBJECTS + 1).is_err());
         assert_eq!(p.objects(3).unwrap().len(), 3);

@@ -27,9 +27,44 @@ use serde::Serialize;
 pub const PROCEDURAL_VERSION: &str = "1.0.0";
 /// The same rules plus the material coupling (`material_look`), recorded when it is on.
 pub const COUPLED_VERSION: &str = "1.1.0";
+/// The coupled rules plus a sibling share other than one half or graded looks
+/// (`Rules`), recorded when either is on.
+pub const GRADED_VERSION: &str = "1.2.0";
 
-/// Probability that an object (other than the first) is a sibling of an earlier one.
-const SIBLING_SHARE: f32 = 0.5;
+/// The catalogue's drawing rules beyond the object seed; `Rules::default()`
+/// is catalogue 1.0.0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Rules {
+    /// Percent of independently drawn objects whose colour, finish and relief
+    /// follow their material (`material_look`).
+    pub coupling_pct: u8,
+    /// Percent chance that an object (other than the first) is a sibling of an
+    /// earlier one.
+    pub sibling_pct: u8,
+    /// A coupled object's look, feel and sound inside its material's ranges all
+    /// follow one drawn grade, and its wall follows its size (`graded`), so that
+    /// what tells two objects of one material apart is seen, felt and heard.
+    pub graded: bool,
+}
+
+impl Default for Rules {
+    fn default() -> Self {
+        Rules { coupling_pct: 0, sibling_pct: 50, graded: false }
+    }
+}
+
+impl Rules {
+    /// The version of the drawing rules these select.
+    pub fn version(&self) -> &'static str {
+        if self.graded || self.sibling_pct != 50 {
+            GRADED_VERSION
+        } else if self.coupling_pct > 0 {
+            COUPLED_VERSION
+        } else {
+            PROCEDURAL_VERSION
+        }
+    }
+}
 const ROLE_STREAM: u64 = 0x401e;
 const BASE_STREAM: u64 = 0xba5e;
 const SIBLING_STREAM: u64 = 0x5151;
@@ -205,10 +240,9 @@ pub fn object(object_seed: u64, index: usize) -> Object {
     from_spec(spec(object_seed, index))
 }
 
-/// Object `index` of the catalogue of `object_seed` with `coupling_pct` percent
-/// of material coupling (0: `object`).
-pub fn object_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> Object {
-    from_spec(spec_coupled(object_seed, index, coupling_pct))
+/// Object `index` of the catalogue of `object_seed` under `rules`.
+pub fn object_with(object_seed: u64, index: usize, rules: &Rules) -> Object {
+    from_spec(spec_with(object_seed, index, rules))
 }
 
 /// The object these parameters describe (its label is its index).
@@ -237,25 +271,31 @@ pub fn from_spec(spec: ObjectSpec) -> Object {
     }
 }
 
-fn is_sibling(object_seed: u64, index: usize) -> bool {
-    index > 0 && Rng::keyed(&[object_seed, index as u64, ROLE_STREAM]).unit() < SIBLING_SHARE
+fn is_sibling(object_seed: u64, index: usize, sibling_pct: u8) -> bool {
+    index > 0 && Rng::keyed(&[object_seed, index as u64, ROLE_STREAM]).unit() < sibling_pct as f32 / 100.0
 }
 
 /// The drawn parameters of object `index`.
 pub fn spec(object_seed: u64, index: usize) -> ObjectSpec {
-    spec_coupled(object_seed, index, 0)
+    spec_with(object_seed, index, &Rules::default())
 }
 
 /// The drawn parameters of object `index` under `coupling_pct` percent of
-/// material coupling. A sibling copies its (coupled) original, then varies.
+/// material coupling (the other rules as in catalogue 1.0.0).
 pub fn spec_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> ObjectSpec {
-    if !is_sibling(object_seed, index) {
-        return coupled(independent(object_seed, index), coupling_pct);
+    spec_with(object_seed, index, &Rules { coupling_pct, ..Rules::default() })
+}
+
+/// The drawn parameters of object `index` under `rules`. A sibling copies its
+/// (coupled) original, then varies.
+pub fn spec_with(object_seed: u64, index: usize, rules: &Rules) -> ObjectSpec {
+    if !is_sibling(object_seed, index, rules.sibling_pct) {
+        return coupled(independent(object_seed, index), rules);
     }
     // Object 0 is always independent, so the search ends.
-    let of = (0..index).rev().find(|&j| !is_sibling(object_seed, j)).unwrap_or(0);
+    let of = (0..index).rev().find(|&j| !is_sibling(object_seed, j, rules.sibling_pct)).unwrap_or(0);
     let mut rng = Rng::keyed(&[object_seed, index as u64, SIBLING_STREAM]);
-    let mut s = coupled(independent(object_seed, of), coupling_pct);
+    let mut s = coupled(independent(object_seed, of), rules);
     s.index = index;
     let varies = match rng.next_u64() % 4 {
         0 => Varies::Material,
@@ -332,18 +372,51 @@ fn independent(object_seed: u64, index: usize) -> ObjectSpec {
 
 /// With probability `coupling_pct` / 100 (its own stream, so every other draw
 /// stays as at 0), an independent object's colour, finish and relief are
-/// redrawn from its material's (`material_look`).
-fn coupled(mut s: ObjectSpec, coupling_pct: u8) -> ObjectSpec {
-    if coupling_pct == 0 {
+/// redrawn from its material's (`material_look`), or, under graded rules,
+/// set by one grade together with its constants and wall (`graded`).
+fn coupled(mut s: ObjectSpec, rules: &Rules) -> ObjectSpec {
+    if rules.coupling_pct == 0 {
         return s;
     }
     let mut rng = Rng::keyed(&[s.object_seed, s.index as u64, COUPLING_STREAM]);
-    if rng.unit() < coupling_pct as f32 / 100.0 {
+    if rng.unit() < rules.coupling_pct as f32 / 100.0 {
+        if rules.graded {
+            return graded(s, rng.unit());
+        }
         let (colour, finish, relief) = material_look(s.material, &mut rng);
         s.colour_linear_rgb = colour;
         s.finish = finish;
         s.relief = relief;
     }
+    s
+}
+
+/// The graded object: inside its material's ranges (`material_look_ranges`,
+/// `draw_physical`), colour, relief and elastic and damping constants all
+/// follow the grade `g` in [0, 1] (as a wood species or an alloy sets how a
+/// thing looks, feels and rings together), and the wall follows the radius
+/// across its family's ranges, so thickness is not heard apart from size.
+fn graded(mut s: ObjectSpec, g: f32) -> ObjectSpec {
+    let lerp = |(lo, hi): (f32, f32), t: f32| lo + (hi - lo) * t;
+    let log_lerp = |lo: f32, hi: f32, t: f32| (lo.ln() + (hi.ln() - lo.ln()) * t).exp();
+    let look = material_look_ranges(s.material);
+    // hue and saturation rise with the grade and brightness falls, so every
+    // visible channel carries it (grey metals show it in brightness only)
+    s.colour_linear_rgb = hsv(lerp(look.hue, g).rem_euclid(1.0), lerp(look.saturation, g), lerp(look.value, 1.0 - g));
+    s.finish = look.finish;
+    s.relief = ReliefSpec { kind: look.relief, amplitude_m: lerp(look.amplitude_m, g), pitch_m: lerp(look.pitch_m, g), angle_rad: g * std::f32::consts::PI };
+    let table = s.material.physical();
+    s.physical = Physical {
+        density_kg_m3: table.density_kg_m3 * lerp((0.92, 1.08), g),
+        youngs_modulus_pa: table.youngs_modulus_pa * log_lerp(0.75, 1.33, g),
+        poisson_ratio: table.poisson_ratio,
+        rayleigh_alpha: table.rayleigh_alpha * log_lerp(0.7, 1.4, g),
+        rayleigh_beta: table.rayleigh_beta * log_lerp(0.7, 1.4, g),
+    };
+    let [r, _, w, _] = s.kind.ranges();
+    let d = &mut s.dimensions;
+    let size = ((d.radius_m - r.0) / (r.1 - r.0)).clamp(0.0, 1.0);
+    d.wall_m = lerp(w, size).min(0.2 * d.radius_m.min(d.height_m));
     s
 }
 
@@ -355,9 +428,33 @@ fn coupled(mut s: ObjectSpec, coupling_pct: u8) -> ObjectSpec {
 /// grey, matte, coarse dimples (cast). Polycarbonate: bluish, glazed, ribs.
 /// Steel: light grey, brushed, knurling.
 pub fn material_look(material: Material, rng: &mut Rng) -> ([f32; 3], Finish, ReliefSpec) {
+    let l = material_look_ranges(material);
+    let colour = hsv(rng.range(l.hue.0, l.hue.1), rng.range(l.saturation.0, l.saturation.1), rng.range(l.value.0, l.value.1));
+    let relief = ReliefSpec {
+        kind: l.relief,
+        amplitude_m: rng.range(l.amplitude_m.0, l.amplitude_m.1),
+        pitch_m: rng.range(l.pitch_m.0, l.pitch_m.1),
+        angle_rad: rng.range(0.0, std::f32::consts::PI),
+    };
+    (colour, l.finish, relief)
+}
+
+/// A material's look and feel ranges (HSV colour, finish, relief kind, depth
+/// and pitch), which `material_look` draws from and `graded` walks along.
+struct LookRanges {
+    hue: (f32, f32),
+    saturation: (f32, f32),
+    value: (f32, f32),
+    finish: Finish,
+    relief: ReliefKind,
+    amplitude_m: (f32, f32),
+    pitch_m: (f32, f32),
+}
+
+fn material_look_ranges(material: Material) -> LookRanges {
     use Material::*;
     // (hue range, saturation range, value range, finish, relief, amplitude range m, pitch range m)
-    let (h, s, v, finish, kind, amp, pitch) = match material {
+    let (hue, saturation, value, finish, relief, amplitude_m, pitch_m) = match material {
         Ceramic => ((0.0, 1.0), (0.03, 0.2), (0.72, 0.85), Finish::Glazed, ReliefKind::Smooth, (20e-6, 40e-6), (1.6e-3, 2.4e-3)),
         Glass => ((0.0, 1.0), (0.05, 0.3), (0.6, 0.8), Finish::Glazed, ReliefKind::Smooth, (20e-6, 30e-6), (1.6e-3, 2.4e-3)),
         Wood => ((0.05, 0.1), (0.45, 0.75), (0.25, 0.6), Finish::Matte, ReliefKind::Ribs, (30e-6, 55e-6), (0.6e-3, 1.0e-3)),
@@ -366,9 +463,7 @@ pub fn material_look(material: Material, rng: &mut Rng) -> ([f32; 3], Finish, Re
         Polycarbonate => ((0.5, 0.65), (0.1, 0.4), (0.6, 0.85), Finish::Glazed, ReliefKind::Ribs, (20e-6, 40e-6), (1.6e-3, 2.4e-3)),
         Steel => ((0.0, 1.0), (0.0, 0.06), (0.55, 0.8), Finish::Brushed, ReliefKind::Knurl, (20e-6, 45e-6), (0.6e-3, 1.2e-3)),
     };
-    let colour = hsv(rng.range(h.0, h.1), rng.range(s.0, s.1), rng.range(v.0, v.1));
-    let relief = ReliefSpec { kind, amplitude_m: rng.range(amp.0, amp.1), pitch_m: rng.range(pitch.0, pitch.1), angle_rad: rng.range(0.0, std::f32::consts::PI) };
-    (colour, finish, relief)
+    LookRanges { hue, saturation, value, finish, relief, amplitude_m, pitch_m }
 }
 
 /// The material's constants varied inside physical ranges: density +-8%,
@@ -454,6 +549,7 @@ pub fn group_counts(siblings: impl IntoIterator<Item = Option<Sibling>>) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::catalogue::RuleArgs;
     use crate::dataset::Catalogue;
     use std::collections::HashSet;
 
@@ -490,9 +586,53 @@ mod tests {
         let coupled = (0..400).filter(|&i| spec(0, i).sibling.is_none()).filter(|&i| spec_coupled(0, i, 50).id() != spec(0, i).id()).count();
         let independent = (0..400).filter(|&i| spec(0, i).sibling.is_none()).count();
         assert!((coupled as f32 / independent as f32 - 0.5).abs() < 0.1, "{coupled} of {independent} redrawn at 50%");
-        assert!(Catalogue::parse_coupled("procedural", Some(0), 1.5).is_err());
-        assert!(Catalogue::parse_coupled("paper", None, 0.5).is_err());
-        assert_eq!(Catalogue::parse_coupled("procedural", None, 0.8).unwrap(), Catalogue::Procedural { object_seed: 0, coupling_pct: 80 });
+        let args = |coupling, siblings, graded| RuleArgs { coupling, siblings, graded };
+        assert!(Catalogue::parse_with("procedural", Some(0), &args(1.5, 0.5, false)).is_err());
+        assert!(Catalogue::parse_with("paper", None, &args(0.5, 0.5, false)).is_err());
+        assert_eq!(
+            Catalogue::parse_with("procedural", None, &args(0.8, 0.5, false)).unwrap(),
+            Catalogue::Procedural { object_seed: 0, rules: Rules { coupling_pct: 80, ..Rules::default() } }
+        );
+    }
+
+    #[test]
+    fn graded_objects_follow_one_grade_in_every_sense_and_siblings_follow_their_share() {
+        let rules = Rules { coupling_pct: 100, sibling_pct: 0, graded: true };
+        assert_eq!(rules.version(), GRADED_VERSION);
+        assert_eq!(Rules { coupling_pct: 100, ..Rules::default() }.version(), COUPLED_VERSION);
+        // only the look, the constants and the wall change: kind, material and size are catalogue 1.0.0's
+        let mut by_material: std::collections::HashMap<Material, Vec<ObjectSpec>> = Default::default();
+        for i in 0..300 {
+            let (s, plain) = (spec_with(0, i, &rules), spec_with(0, i, &Rules { sibling_pct: 0, ..Rules::default() }));
+            assert!(s.sibling.is_none(), "no siblings at share 0");
+            assert_eq!((s.kind, s.material, s.dimensions.radius_m, s.dimensions.height_m), (plain.kind, plain.material, plain.dimensions.radius_m, plain.dimensions.height_m));
+            by_material.entry(s.material).or_default().push(s);
+        }
+        for (material, specs) in &by_material {
+            // inside a material, the relief depth orders the objects as the stiffness,
+            // the damping and the rib angle do: one grade drives what is felt and heard
+            let mut sorted = specs.clone();
+            sorted.sort_by(|a, b| a.relief.amplitude_m.total_cmp(&b.relief.amplitude_m));
+            for w in sorted.windows(2) {
+                assert!(w[0].physical.youngs_modulus_pa <= w[1].physical.youngs_modulus_pa, "{material:?}");
+                assert!(w[0].physical.rayleigh_alpha <= w[1].physical.rayleigh_alpha && w[0].relief.angle_rad <= w[1].relief.angle_rad);
+                // and what is seen: brightness falls with the grade
+                assert!(to_hsv(w[0].colour_linear_rgb).2 >= to_hsv(w[1].colour_linear_rgb).2 - 1e-5, "{material:?}");
+            }
+            for s in specs {
+                let [r, _, w, _] = s.kind.ranges();
+                let expected = w.0 + (w.1 - w.0) * ((s.dimensions.radius_m - r.0) / (r.1 - r.0));
+                assert!((s.dimensions.wall_m - expected.min(0.2 * s.dimensions.radius_m.min(s.dimensions.height_m))).abs() < 1e-7, "the wall follows the size");
+            }
+        }
+        let siblings = |pct| (0..400).filter(|&i| spec_with(0, i, &Rules { sibling_pct: pct, ..Rules::default() }).sibling.is_some()).count();
+        assert_eq!(siblings(50), (0..400).filter(|&i| spec(0, i).sibling.is_some()).count(), "one half is catalogue 1.0.0");
+        assert!((siblings(20) as f32 / 400.0 - 0.2).abs() < 0.05 && siblings(100) == 399);
+        assert!(matches!(
+            Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 0.0, siblings: 0.5, graded: true }),
+            Err(crate::dataset::catalogue::CatalogueError::GradedWithoutCoupling)
+        ));
+        assert!(Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 1.0, siblings: 1.2, graded: false }).is_err());
     }
 
     #[test]

@@ -8,7 +8,7 @@
 
 use super::catalogue::{Catalogue, CatalogueError};
 use super::conditions::{SampleConditions, CONDITIONS_VERSION};
-use super::procedural::{ObjectSpec, COUPLED_VERSION, PROCEDURAL_VERSION};
+use super::procedural::ObjectSpec;
 use super::{render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -290,6 +290,12 @@ struct ManifestCatalogue {
     /// The material coupling (`procedural::material_look`); absent at 0 (catalogue 1.0.0).
     #[serde(skip_serializing_if = "Option::is_none")]
     coupling: Option<f32>,
+    /// The sibling share; absent at catalogue 1.0.0's one half.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    siblings: Option<f32>,
+    /// Graded looks (`procedural::Rules::graded`); absent when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    graded: bool,
     /// How many objects are drawn independently and how many copy an earlier one, by what they vary.
     groups: BTreeMap<&'static str, usize>,
 }
@@ -363,11 +369,13 @@ impl<'a> Manifest<'a> {
                 .collect(),
             catalogue: match opts.catalogue {
                 Catalogue::Paper => None,
-                Catalogue::Procedural { object_seed, coupling_pct } => Some(ManifestCatalogue {
+                Catalogue::Procedural { object_seed, rules } => Some(ManifestCatalogue {
                     kind: "procedural",
-                    version: if coupling_pct == 0 { PROCEDURAL_VERSION } else { COUPLED_VERSION },
+                    version: rules.version(),
                     object_seed,
-                    coupling: (coupling_pct > 0).then(|| coupling_pct as f32 / 100.0),
+                    coupling: (rules.coupling_pct > 0).then(|| rules.coupling_pct as f32 / 100.0),
+                    siblings: (rules.sibling_pct != 50).then(|| rules.sibling_pct as f32 / 100.0),
+                    graded: rules.graded,
                     groups: super::procedural::group_counts(objects.iter().map(|o| o.spec.as_ref().and_then(|s| s.sibling))).into_iter().collect(),
                 }),
             },

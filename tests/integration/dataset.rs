@@ -312,7 +312,7 @@ fn procedural(object_seed: u64, objects: usize, per_object: (usize, usize, usize
         train: objects * per_object.0,
         val: objects * per_object.1,
         test: objects * per_object.2,
-        catalogue: Catalogue::Procedural { object_seed, coupling_pct: 0 },
+        catalogue: Catalogue::procedural(object_seed),
         objects,
         render: RenderOptions { image_size: 32, duration_s: 0.1, ..Default::default() },
         ..Default::default()
