@@ -196,7 +196,10 @@ class Features:
         from .infonce import InfoNCEModel, embeddings
 
         def make():
-            st = torch.load(encoder_run("infonce", seed) / "infonce.pt", map_location="cpu", weights_only=False)
+            ckpt = encoder_run("infonce", seed) / "infonce.pt"
+            if not ckpt.is_file():
+                raise SystemExit(f"{ckpt}: the InfoNCE encoders of seed {seed} are not trained (open_world.sh trains them)")
+            st = torch.load(ckpt, map_location="cpu", weights_only=False)
             if not st.get("done"):
                 raise SystemExit(f"{encoder_run('infonce', seed)}: not finished")
             model = InfoNCEModel(PRESET, seed)
