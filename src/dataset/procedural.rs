@@ -280,12 +280,6 @@ pub fn spec(object_seed: u64, index: usize) -> ObjectSpec {
     spec_with(object_seed, index, &Rules::default())
 }
 
-/// The drawn parameters of object `index` under `coupling_pct` percent of
-/// material coupling (the other rules as in catalogue 1.0.0).
-pub fn spec_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> ObjectSpec {
-    spec_with(object_seed, index, &Rules { coupling_pct, ..Rules::default() })
-}
-
 /// The drawn parameters of object `index` under `rules`. A sibling copies its
 /// (coupled) original, then varies.
 pub fn spec_with(object_seed: u64, index: usize, rules: &Rules) -> ObjectSpec {
@@ -398,20 +392,20 @@ fn coupled(mut s: ObjectSpec, rules: &Rules) -> ObjectSpec {
 /// across its family's ranges, so thickness is not heard apart from size.
 fn graded(mut s: ObjectSpec, g: f32) -> ObjectSpec {
     let lerp = |(lo, hi): (f32, f32), t: f32| lo + (hi - lo) * t;
-    let log_lerp = |lo: f32, hi: f32, t: f32| (lo.ln() + (hi.ln() - lo.ln()) * t).exp();
+    let log_lerp = |(lo, hi): (f32, f32), t: f32| (lo.ln() + (hi.ln() - lo.ln()) * t).exp();
     let look = material_look_ranges(s.material);
     // hue and saturation rise with the grade and brightness falls, so every
     // visible channel carries it (grey metals show it in brightness only)
-    s.colour_linear_rgb = hsv(lerp(look.hue, g).rem_euclid(1.0), lerp(look.saturation, g), lerp(look.value, 1.0 - g));
+    s.colour_linear_rgb = hsv(lerp(look.hue, g), lerp(look.saturation, g), lerp(look.value, 1.0 - g));
     s.finish = look.finish;
     s.relief = ReliefSpec { kind: look.relief, amplitude_m: lerp(look.amplitude_m, g), pitch_m: lerp(look.pitch_m, g), angle_rad: g * std::f32::consts::PI };
     let table = s.material.physical();
     s.physical = Physical {
-        density_kg_m3: table.density_kg_m3 * lerp((0.92, 1.08), g),
-        youngs_modulus_pa: table.youngs_modulus_pa * log_lerp(0.75, 1.33, g),
+        density_kg_m3: table.density_kg_m3 * lerp(DENSITY_SPREAD, g),
+        youngs_modulus_pa: table.youngs_modulus_pa * log_lerp(STIFFNESS_SPREAD, g),
         poisson_ratio: table.poisson_ratio,
-        rayleigh_alpha: table.rayleigh_alpha * log_lerp(0.7, 1.4, g),
-        rayleigh_beta: table.rayleigh_beta * log_lerp(0.7, 1.4, g),
+        rayleigh_alpha: table.rayleigh_alpha * log_lerp(DAMPING_SPREAD, g),
+        rayleigh_beta: table.rayleigh_beta * log_lerp(DAMPING_SPREAD, g),
     };
     let [r, _, w, _] = s.kind.ranges();
     let d = &mut s.dimensions;
@@ -466,17 +460,23 @@ fn material_look_ranges(material: Material) -> LookRanges {
     LookRanges { hue, saturation, value, finish, relief, amplitude_m, pitch_m }
 }
 
+/// How far an object's constants stray from its material's table (factors):
+/// density, Young's modulus, and both Rayleigh terms.
+const DENSITY_SPREAD: (f32, f32) = (0.92, 1.08);
+const STIFFNESS_SPREAD: (f32, f32) = (0.75, 1.33);
+const DAMPING_SPREAD: (f32, f32) = (0.7, 1.4);
+
 /// The material's constants varied inside physical ranges: density +-8%,
 /// Young's modulus and both Rayleigh terms log-uniform over about x0.75-1.33 and x0.7-1.4.
 fn draw_physical(material: Material, rng: &mut Rng) -> Physical {
     let table = material.physical();
-    let log_uniform = |rng: &mut Rng, lo: f32, hi: f32| rng.range(lo.ln(), hi.ln()).exp();
+    let log_uniform = |rng: &mut Rng, (lo, hi): (f32, f32)| rng.range(lo.ln(), hi.ln()).exp();
     Physical {
-        density_kg_m3: table.density_kg_m3 * rng.range(0.92, 1.08),
-        youngs_modulus_pa: table.youngs_modulus_pa * log_uniform(rng, 0.75, 1.33),
+        density_kg_m3: table.density_kg_m3 * rng.range(DENSITY_SPREAD.0, DENSITY_SPREAD.1),
+        youngs_modulus_pa: table.youngs_modulus_pa * log_uniform(rng, STIFFNESS_SPREAD),
         poisson_ratio: table.poisson_ratio,
-        rayleigh_alpha: table.rayleigh_alpha * log_uniform(rng, 0.7, 1.4),
-        rayleigh_beta: table.rayleigh_beta * log_uniform(rng, 0.7, 1.4),
+        rayleigh_alpha: table.rayleigh_alpha * log_uniform(rng, DAMPING_SPREAD),
+        rayleigh_beta: table.rayleigh_beta * log_uniform(rng, DAMPING_SPREAD),
     }
 }
 
@@ -552,6 +552,11 @@ mod tests {
     use crate::dataset::catalogue::RuleArgs;
     use crate::dataset::Catalogue;
     use std::collections::HashSet;
+
+    /// Object `index` under `coupling_pct` percent of material coupling, the other rules 1.0.0's.
+    fn spec_coupled(object_seed: u64, index: usize, coupling_pct: u8) -> ObjectSpec {
+        spec_with(object_seed, index, &Rules { coupling_pct, ..Rules::default() })
+    }
 
     #[test]
     fn coupling_redraws_only_the_look_of_independent_objects_and_follows_the_material() {
