@@ -26,16 +26,23 @@ gen() {   # gen NAME ARGS...: render one catalogue unless it is there
 }
 stamp "start (nproc $(nproc))"
 # the catalogues of ow_bench's VAT_CMR_OW_TAG (default c100): amendment 4's coupled
-# ones (c100), amendment 5's graded ones without siblings (g100), or 1.0.0 (empty)
+# ones (c100), amendment 5's graded ones without siblings (g100), amendment 6's
+# graded sizes (gs150, gs300: 150 or 300 training objects), amendment 7's
+# side contacts on top (gt150, gt300), or 1.0.0 (empty)
 TAG="${VAT_CMR_OW_TAG-c100}"
 case "$TAG" in
   c100) C="--catalogue procedural --coupling 1" ;;
   g100) C="--catalogue procedural --coupling 1 --siblings 0 --graded" ;;
+  # amendment 6's graded sizes, with 150 or 300 training objects (the same 25,500 samples)
+  gs150|gs300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size" ;;
+  # amendment 7: the same with every touch a grasp on the side (under every preset too)
+  gt150|gt300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20" ;;
   "") C="--catalogue procedural" ;;
-  *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100 or empty)" >&2; exit 2 ;;
+  *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100, gs150, gs300, gt150, gt300 or empty)" >&2; exit 2 ;;
 esac
+NTRAIN=150; case "$TAG" in *300) NTRAIN=300 ;; esac
 P="${TAG:+${TAG}_}"
-gen ${P}train_seed0 $C --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
+gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 for c in nominal robot harsh; do
   name=${P}test_seed2; [ $c = nominal ] || name=${P}test_seed2_$c

@@ -85,6 +85,11 @@ pub struct GenerateArgs {
     /// seen, felt and heard alike (catalogue 1.2.0).
     #[arg(long)]
     graded: bool,
+    /// Procedural catalogue only, with --graded: the radius, height and the
+    /// kind's proportion follow the grade too, so inside one material and kind
+    /// the grade is all that tells objects apart (catalogue 1.3.0).
+    #[arg(long)]
+    graded_size: bool,
     /// Sensing conditions: nominal (studio), robot or harsh.
     #[arg(long, default_value = "nominal")]
     conditions: String,
@@ -137,7 +142,7 @@ fn generate(args: GenerateArgs) -> anyhow::Result<()> {
         catalogue: Catalogue::parse_with(
             &args.catalogue,
             args.object_seed,
-            &RuleArgs { coupling: args.coupling, siblings: args.siblings, graded: args.graded },
+            &RuleArgs { coupling: args.coupling, siblings: args.siblings, graded: args.graded, graded_size: args.graded_size },
         )?,
         objects: args.objects,
         render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, conditions, ..Default::default() },

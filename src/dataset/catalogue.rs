@@ -87,12 +87,14 @@ pub enum CatalogueError {
     Objects { catalogue: &'static str, got: usize, max: usize },
     #[error("--object-seed only applies to --catalogue procedural")]
     SeedWithoutProcedural,
-    #[error("--coupling, --siblings and --graded only apply to --catalogue procedural")]
+    #[error("--coupling, --siblings, --graded and --graded-size only apply to --catalogue procedural")]
     RulesWithoutProcedural,
     #[error("--{0} must be between 0 and 1 (steps of 0.01), got {1}")]
     Share(&'static str, f32),
     #[error("--graded grades the coupled looks: it needs --coupling above 0")]
     GradedWithoutCoupling,
+    #[error("--graded-size grades the dimensions along the graded looks: it needs --graded")]
+    GradedSizeWithoutGraded,
 }
 
 /// The procedural drawing rules as the command line gives them (shares 0-1).
@@ -101,11 +103,12 @@ pub struct RuleArgs {
     pub coupling: f32,
     pub siblings: f32,
     pub graded: bool,
+    pub graded_size: bool,
 }
 
 impl Default for RuleArgs {
     fn default() -> Self {
-        RuleArgs { coupling: 0.0, siblings: 0.5, graded: false }
+        RuleArgs { coupling: 0.0, siblings: 0.5, graded: false, graded_size: false }
     }
 }
 
@@ -117,9 +120,12 @@ impl RuleArgs {
             }
             Ok((share * 100.0).round() as u8)
         };
-        let rules = procedural::Rules { coupling_pct: pct("coupling", self.coupling)?, sibling_pct: pct("siblings", self.siblings)?, graded: self.graded };
+        let rules = procedural::Rules { coupling_pct: pct("coupling", self.coupling)?, sibling_pct: pct("siblings", self.siblings)?, graded: self.graded, graded_size: self.graded_size };
         if rules.graded && rules.coupling_pct == 0 {
             return Err(CatalogueError::GradedWithoutCoupling);
+        }
+        if rules.graded_size && !rules.graded {
+            return Err(CatalogueError::GradedSizeWithoutGraded);
         }
         Ok(rules)
     }
@@ -240,7 +246,7 @@ mod tests {
     #[test]
     fn catalogue_names_and_sizes_are_checked() {
         assert!(matches!(Catalogue::parse("paper", None), Ok(Catalogue::Paper)));
-        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3, rules: procedural::Rules { coupling_pct: 0, sibling_pct: 50, graded: false } })));
+        assert!(matches!(Catalogue::parse("procedural", Some(3)), Ok(Catalogue::Procedural { object_seed: 3, rules: procedural::Rules { coupling_pct: 0, sibling_pct: 50, graded: false, graded_size: false } })));
         assert!(matches!(Catalogue::parse("paper", Some(3)), Err(CatalogueError::SeedWithoutProcedural)));
         let err = Catalogue::parse("ycb", None).unwrap_err().to_string();
         assert!(err.contains("unknown catalogue `ycb`"), "{err}");

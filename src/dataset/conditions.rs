@@ -56,6 +56,10 @@ pub struct TouchKnobs {
     pub gel_variation: f32,
     /// Sensor resolution as a share of the image size (1 = full).
     pub resolution: f32,
+    /// Where the pad lands: the contact normal within this many degrees of
+    /// horizontal, a grasp on the side of the object; `None`: anywhere on it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_elevation_deg: Option<f32>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -138,7 +142,7 @@ impl Conditions {
                     elevation_deg: None,
                     distance: None,
                 },
-                TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0 },
+                TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0, contact_elevation_deg: None },
                 AudioKnobs { snr_db: None, rt60_s: (0.0, 0.0), clip_prob: 0.0, clip_drive: (1.0, 1.0), onset_jitter_s: 0.0 },
             ),
             // The camera ranges of the generator-1.2.0 experiment
@@ -159,7 +163,7 @@ impl Conditions {
                     elevation_deg: None,
                     distance: None,
                 },
-                TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0 },
+                TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0, contact_elevation_deg: None },
                 AudioKnobs { snr_db: Some((20.0, 35.0)), rt60_s: (0.1, 0.4), clip_prob: 0.05, clip_drive: (1.5, 3.0), onset_jitter_s: 0.03 },
             ),
             "harsh" => (
@@ -178,7 +182,7 @@ impl Conditions {
                     elevation_deg: Some((-25.0, 85.0)),
                     distance: Some((2.0, 4.5)),
                 },
-                TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5 },
+                TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5, contact_elevation_deg: None },
                 AudioKnobs { snr_db: Some((5.0, 20.0)), rt60_s: (0.3, 0.9), clip_prob: 0.25, clip_drive: (2.0, 6.0), onset_jitter_s: 0.1 },
             ),
             other => return Err(ConditionsError::UnknownPreset(other.to_string())),
@@ -193,11 +197,11 @@ impl Conditions {
     }
 
     /// The knob names `set` accepts.
-    pub const KNOBS: [&'static str; 26] = [
+    pub const KNOBS: [&'static str; 27] = [
         "camera.exposure", "camera.white_balance", "camera.noise_sigma", "camera.roll_deg", "camera.aim_offset",
         "camera.backdrop_level", "camera.backdrop_tint", "camera.motion_blur_px", "camera.occlusion_prob",
         "camera.occlusion_max", "camera.clutter", "camera.elevation_deg", "camera.distance", "touch.edge_prob",
-        "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "audio.snr_db", "audio.rt60_s",
+        "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "touch.contact_elevation_deg", "audio.snr_db", "audio.rt60_s",
         "audio.clip_prob", "audio.clip_drive", "audio.onset_jitter_s", "missing.vision", "missing.touch",
         "missing.audio",
     ];
@@ -246,6 +250,7 @@ impl Conditions {
             "touch.shear_mm" => t.shear_mm = num(0.0, 5.0)?,
             "touch.gel_variation" => t.gel_variation = num(0.0, 0.5)?,
             "touch.resolution" => t.resolution = num(0.1, 1.0)?,
+            "touch.contact_elevation_deg" => t.contact_elevation_deg = Some(num(5.0, 90.0)?),
             "audio.snr_db" if value.trim() == "off" => a.snr_db = None,
             "audio.snr_db" => a.snr_db = Some(range(-20.0, 80.0)?),
             "audio.rt60_s" => a.rt60_s = range(0.0, 3.0)?,

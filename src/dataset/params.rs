@@ -27,6 +27,10 @@ pub struct Variation {
     pub force_cone_deg: f32,
     pub gel_theta_deg: (f32, f32),
     pub gel_depth_mm: (f32, f32),
+    /// The touch's contact normal within this many degrees of horizontal (a
+    /// grasp on the side); `None`: anywhere on the visible surface.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub touch_contact_elevation_deg: Option<f32>,
 }
 
 impl Default for Variation {
@@ -40,6 +44,7 @@ impl Default for Variation {
             force_cone_deg: 40.0,
             gel_theta_deg: (0.0, 15.0),
             gel_depth_mm: (0.5, 2.0),
+            touch_contact_elevation_deg: None,
         }
     }
 }
@@ -74,7 +79,10 @@ impl SampleParams {
         let inward = -normal;
         let force = tilt(&inward, rng.range(0.0, variation.force_cone_deg).to_radians(), rng.range(0.0, 360.0).to_radians())
             * rng.range(variation.force_n.0, variation.force_n.1);
-        let (touch_point, _) = surface_point(shape, rng);
+        let (touch_point, _) = match variation.touch_contact_elevation_deg {
+            None => surface_point(shape, rng),
+            Some(max_deg) => side_point(shape, max_deg, rng),
+        };
         Self {
             camera,
             light,
@@ -138,6 +146,32 @@ pub fn surface_point(shape: &Shape, rng: &mut Rng) -> (Vec3, Vec3) {
     (Vec3::new(0.0, shape.height / 2.0, 0.0), Vec3::y())
 }
 
+/// A surface point whose normal lies within `max_deg` of horizontal, as a
+/// gripper's pad meets the side of an object: horizontal rays at a random
+/// azimuth and height (inside the middle 90% of the object's height) marched
+/// to the first hit, the first of up to 256 whose normal qualifies, or else
+/// the one nearest to horizontal (a plate's sloped rim may have none).
+pub fn side_point(shape: &Shape, max_deg: f32, rng: &mut Rng) -> (Vec3, Vec3) {
+    let limit = max_deg.to_radians().sin();
+    let mut best: Option<(Vec3, Vec3)> = None;
+    for _ in 0..256 {
+        let az = rng.range(0.0, std::f32::consts::TAU);
+        let dir = Vec3::new(az.cos(), 0.0, az.sin());
+        let origin = dir * shape.bound_radius * 1.05 + Vec3::new(0.0, rng.range(-0.45, 0.45) * shape.height, 0.0);
+        if let Some(t) = shape.march(&origin, &-dir, 0.0, shape.bound_radius * 2.2, 1e-6, 256) {
+            let p = origin - dir * t;
+            let n = shape.normal(&p);
+            if n.y.abs() <= limit {
+                return (p, n);
+            }
+            if best.is_none_or(|(_, b)| n.y.abs() < b.y.abs()) {
+                best = Some((p, n));
+            }
+        }
+    }
+    best.unwrap_or_else(|| surface_point(shape, rng))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,6 +189,37 @@ mod tests {
                 assert!(object.shape.distance(&(p + n * 1e-3)) > 0.0, "{}", object.id);
             }
         }
+    }
+
+    #[test]
+    fn side_contacts_land_on_the_side_of_every_procedural_kind() {
+        use crate::dataset::procedural;
+        let mut v = Variation::default();
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..120 {
+            let object = procedural::object(0, i);
+            seen.insert(format!("{:?}", object.shape.family));
+            let mut rng = Rng::new(i as u64);
+            let anywhere = SampleParams::draw(&object, &v, &mut rng);
+            v.touch_contact_elevation_deg = Some(20.0);
+            let mut rng = Rng::new(i as u64);
+            let side = SampleParams::draw(&object, &v, &mut rng);
+            v.touch_contact_elevation_deg = None;
+            // the pose, light and strike are drawn first and stay; the contact lands on the side
+            assert_eq!((anywhere.camera, anywhere.light, anywhere.audio_point), (side.camera, side.light, side.audio_point));
+            let n = object.shape.normal(&side.touch_point);
+            assert!(object.shape.distance(&side.touch_point).abs() < 1e-4);
+            let limit_deg = match object.spec.as_ref().map(|s| s.kind) {
+                // a plate has no side (its rim slopes at 60 degrees here): it is only
+                // touched at its most horizontal hit, which any surface point passes
+                Some(procedural::Kind::Plate) => 90.0,
+                // a pan's wall slopes just past 20 degrees: the nearest hit
+                Some(procedural::Kind::Pan) => 25.0,
+                _ => 20.0,
+            };
+            assert!(n.y.abs() <= f32::to_radians(limit_deg).sin() + 1e-4, "{}: contact normal {n:?}", object.id);
+        }
+        assert!(seen.len() >= 5, "the objects cover the shape families: {seen:?}");
     }
 
     #[test]

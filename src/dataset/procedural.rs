@@ -30,6 +30,8 @@ pub const COUPLED_VERSION: &str = "1.1.0";
 /// The coupled rules plus a sibling share other than one half or graded looks
 /// (`Rules`), recorded when either is on.
 pub const GRADED_VERSION: &str = "1.2.0";
+/// The graded rules with the dimensions graded too (`Rules::graded_size`).
+pub const GRADED_SIZE_VERSION: &str = "1.3.0";
 
 /// The catalogue's drawing rules beyond the object seed; `Rules::default()`
 /// is catalogue 1.0.0.
@@ -45,18 +47,24 @@ pub struct Rules {
     /// follow one drawn grade, and its wall follows its size (`graded`), so that
     /// what tells two objects of one material apart is seen, felt and heard.
     pub graded: bool,
+    /// Under graded rules, the radius, height and the kind's proportion follow
+    /// the grade too (inside the kind's ranges), so inside one material and
+    /// kind the grade is all that tells objects apart.
+    pub graded_size: bool,
 }
 
 impl Default for Rules {
     fn default() -> Self {
-        Rules { coupling_pct: 0, sibling_pct: 50, graded: false }
+        Rules { coupling_pct: 0, sibling_pct: 50, graded: false, graded_size: false }
     }
 }
 
 impl Rules {
     /// The version of the drawing rules these select.
     pub fn version(&self) -> &'static str {
-        if self.graded || self.sibling_pct != 50 {
+        if self.graded_size {
+            GRADED_SIZE_VERSION
+        } else if self.graded || self.sibling_pct != 50 {
             GRADED_VERSION
         } else if self.coupling_pct > 0 {
             COUPLED_VERSION
@@ -375,7 +383,7 @@ fn coupled(mut s: ObjectSpec, rules: &Rules) -> ObjectSpec {
     let mut rng = Rng::keyed(&[s.object_seed, s.index as u64, COUPLING_STREAM]);
     if rng.unit() < rules.coupling_pct as f32 / 100.0 {
         if rules.graded {
-            return graded(s, rng.unit());
+            return graded(s, rng.unit(), rules.graded_size);
         }
         let (colour, finish, relief) = material_look(s.material, &mut rng);
         s.colour_linear_rgb = colour;
@@ -390,7 +398,9 @@ fn coupled(mut s: ObjectSpec, rules: &Rules) -> ObjectSpec {
 /// follow the grade `g` in [0, 1] (as a wood species or an alloy sets how a
 /// thing looks, feels and rings together), and the wall follows the radius
 /// across its family's ranges, so thickness is not heard apart from size.
-fn graded(mut s: ObjectSpec, g: f32) -> ObjectSpec {
+/// With `size`, the radius, height and the kind's proportion follow `g`
+/// across the kind's ranges first (catalogue 1.3.0).
+fn graded(mut s: ObjectSpec, g: f32, size: bool) -> ObjectSpec {
     let lerp = |(lo, hi): (f32, f32), t: f32| lo + (hi - lo) * t;
     let log_lerp = |(lo, hi): (f32, f32), t: f32| (lo.ln() + (hi.ln() - lo.ln()) * t).exp();
     let look = material_look_ranges(s.material);
@@ -407,8 +417,13 @@ fn graded(mut s: ObjectSpec, g: f32) -> ObjectSpec {
         rayleigh_alpha: table.rayleigh_alpha * log_lerp(DAMPING_SPREAD, g),
         rayleigh_beta: table.rayleigh_beta * log_lerp(DAMPING_SPREAD, g),
     };
-    let [r, _, w, _] = s.kind.ranges();
+    let [r, h, w, e] = s.kind.ranges();
     let d = &mut s.dimensions;
+    if size {
+        d.radius_m = lerp(r, g);
+        d.height_m = lerp(h, g);
+        d.extra = lerp(e, g);
+    }
     let size = ((d.radius_m - r.0) / (r.1 - r.0)).clamp(0.0, 1.0);
     d.wall_m = lerp(w, size).min(0.2 * d.radius_m.min(d.height_m));
     s
@@ -591,7 +606,7 @@ mod tests {
         let coupled = (0..400).filter(|&i| spec(0, i).sibling.is_none()).filter(|&i| spec_coupled(0, i, 50).id() != spec(0, i).id()).count();
         let independent = (0..400).filter(|&i| spec(0, i).sibling.is_none()).count();
         assert!((coupled as f32 / independent as f32 - 0.5).abs() < 0.1, "{coupled} of {independent} redrawn at 50%");
-        let args = |coupling, siblings, graded| RuleArgs { coupling, siblings, graded };
+        let args = |coupling, siblings, graded| RuleArgs { coupling, siblings, graded, ..RuleArgs::default() };
         assert!(Catalogue::parse_with("procedural", Some(0), &args(1.5, 0.5, false)).is_err());
         assert!(Catalogue::parse_with("paper", None, &args(0.5, 0.5, false)).is_err());
         assert_eq!(
@@ -602,7 +617,7 @@ mod tests {
 
     #[test]
     fn graded_objects_follow_one_grade_in_every_sense_and_siblings_follow_their_share() {
-        let rules = Rules { coupling_pct: 100, sibling_pct: 0, graded: true };
+        let rules = Rules { coupling_pct: 100, sibling_pct: 0, graded: true, graded_size: false };
         assert_eq!(rules.version(), GRADED_VERSION);
         assert_eq!(Rules { coupling_pct: 100, ..Rules::default() }.version(), COUPLED_VERSION);
         // only the look, the constants and the wall change: kind, material and size are catalogue 1.0.0's
@@ -634,10 +649,45 @@ mod tests {
         assert_eq!(siblings(50), (0..400).filter(|&i| spec(0, i).sibling.is_some()).count(), "one half is catalogue 1.0.0");
         assert!((siblings(20) as f32 / 400.0 - 0.2).abs() < 0.05 && siblings(100) == 399);
         assert!(matches!(
-            Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 0.0, siblings: 0.5, graded: true }),
+            Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 0.0, siblings: 0.5, graded: true, graded_size: false }),
             Err(crate::dataset::catalogue::CatalogueError::GradedWithoutCoupling)
         ));
-        assert!(Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 1.0, siblings: 1.2, graded: false }).is_err());
+        assert!(Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 1.0, siblings: 1.2, graded: false, graded_size: false }).is_err());
+    }
+
+    #[test]
+    fn graded_sizes_follow_the_grade_and_leave_every_other_draw_alone() {
+        let looks = Rules { coupling_pct: 100, sibling_pct: 0, graded: true, graded_size: false };
+        let rules = Rules { graded_size: true, ..looks };
+        assert_eq!((rules.version(), looks.version()), (GRADED_SIZE_VERSION, GRADED_VERSION));
+        let mut by_cell: std::collections::HashMap<(&str, Material), Vec<ObjectSpec>> = Default::default();
+        for i in 0..400 {
+            let (s, look) = (spec_with(0, i, &rules), spec_with(0, i, &looks));
+            // kind, material, colour, relief and constants are the graded catalogue's
+            assert_eq!((s.kind, s.material, s.colour_linear_rgb), (look.kind, look.material, look.colour_linear_rgb));
+            assert_eq!(format!("{:?}{:?}", s.relief, s.physical), format!("{:?}{:?}", look.relief, look.physical));
+            let [r, h, _, e] = s.kind.ranges();
+            let d = &s.dimensions;
+            for (v, (lo, hi)) in [(d.radius_m, r), (d.height_m, h), (d.extra, e)] {
+                assert!(v >= lo - 1e-6 && v <= hi + 1e-6, "object {i}: {v} outside {lo}-{hi}");
+            }
+            by_cell.entry((s.kind.name(), s.material)).or_default().push(s);
+        }
+        let mut ordered = 0;
+        for specs in by_cell.values_mut() {
+            // inside a material and kind, the size orders the objects as the stiffness and the colour do
+            specs.sort_by(|a, b| a.physical.youngs_modulus_pa.total_cmp(&b.physical.youngs_modulus_pa));
+            for w in specs.windows(2) {
+                let (a, b) = (&w[0].dimensions, &w[1].dimensions);
+                assert!(a.radius_m <= b.radius_m && a.height_m <= b.height_m && a.wall_m <= b.wall_m + 1e-7, "{:?}", w[0].kind);
+                ordered += 1;
+            }
+        }
+        assert!(ordered > 100, "{ordered} ordered pairs: the catalogue has cells with several objects");
+        assert!(matches!(
+            Catalogue::parse_with("procedural", None, &RuleArgs { coupling: 1.0, siblings: 0.0, graded: false, graded_size: true }),
+            Err(crate::dataset::catalogue::CatalogueError::GradedSizeWithoutGraded)
+        ));
     }
 
     #[test]

@@ -296,6 +296,9 @@ struct ManifestCatalogue {
     /// Graded looks (`procedural::Rules::graded`); absent when off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     graded: bool,
+    /// Graded dimensions (`procedural::Rules::graded_size`); absent when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    graded_size: bool,
     /// How many objects are drawn independently and how many copy an earlier one, by what they vary.
     groups: BTreeMap<&'static str, usize>,
 }
@@ -376,6 +379,7 @@ impl<'a> Manifest<'a> {
                     coupling: (rules.coupling_pct > 0).then(|| rules.coupling_pct as f32 / 100.0),
                     siblings: (rules.sibling_pct != 50).then(|| rules.sibling_pct as f32 / 100.0),
                     graded: rules.graded,
+                    graded_size: rules.graded_size,
                     groups: super::procedural::group_counts(objects.iter().map(|o| o.spec.as_ref().and_then(|s| s.sibling))).into_iter().collect(),
                 }),
             },

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# The difficulty pilot of amendment 6 (onnx/README.md): one candidate
+# catalogue's kNN on cross-entropy features (validation objects, K = 5) at a
+# small budget, so that candidate generator rules can be screened before one of
+# them is rendered and measured at the protocol's size. Resumable like
+# open_world.sh: finished renders and encoder stages are skipped.
+#   onnx/difficulty_pilot.sh NAME GENERATOR-ARGS...
+#   onnx/difficulty_pilot.sh pA --catalogue procedural --coupling 1 --siblings 0 --graded
+# Renders NAME_train_seed0 (150 objects, 60 / 10 / 10 samples each; PILOT_OBJECTS=300:
+# 300 objects, 30 / 5 / 5) and
+# NAME_val_seed1 (the protocol's 50 validation objects, 5 + 45 samples each),
+# trains the seed-0 `sep` encoders at amendment 2's budget (5 passes over the
+# smaller training split), and prints and writes the pilot's line to
+# $RUNS/difficulty_pilot.jsonl. The test objects are never rendered here.
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+[ $# -ge 2 ] || { sed -n 2,14p "$0" >&2; exit 2; }
+NAME="$1"; shift
+case "$NAME" in *[!A-Za-z0-9]*|"") echo "pilot name '$NAME': letters and digits only" >&2; exit 2 ;; esac
+CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
+PY="${VAT_CMR_VENV:-$CACHE/venv}/bin/python"
+D="${VAT_CMR_DATA:-$CACHE/data}/protocol"
+RUNS="${VAT_CMR_RUNS:-$CACHE/runs}"
+mkdir -p "$RUNS" "$D"
+gen() {   # gen DIR ARGS...: render one catalogue unless it is there
+  local out="$D/$1"; shift
+  [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
+}
+start=$(date +%s)
+gen "${NAME}_train_seed0" "$@" --object-seed 0 --objects "${PILOT_OBJECTS:-150}" --train 9000 --val 1500 --test 1500
+gen "${NAME}_val_seed1" "$@" --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
+cd "$here"
+T="$PY -m vatcmr_train.train --data $D/${NAME}_train_seed0 --run ${NAME}_ow_sep_seed0 --preset robot --dominant audio \
+   --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/${NAME}_val_seed1 --threads 1 --seed 0"
+$T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
+VAT_CMR_OW_TAG="$NAME" $PY -m vatcmr_train.ow_bench select --methods knn_ce --threads 2
+VAT_CMR_OW_TAG="$NAME" $PY - "$NAME" "$(( $(date +%s) - start ))" "$*" <<'PY' | tee -a "$RUNS/difficulty_pilot.jsonl"
+import ast, json, os, sys
+from vatcmr_train import ow_bench
+name, seconds, args = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+knn = json.loads(ow_bench.selection_path().read_text())["scores"]["knn_ce"][0]
+log = (ow_bench.encoder_run("sep", 0) / "train.log").read_text().splitlines()
+same = {}   # the kept epoch's same-modality kNN MAP@5 on the validation objects
+for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
+    epochs = [ast.literal_eval(l.split(": ", 1)[1]) for l in log if f" {stage} epoch " in l]
+    same[m] = round(max(e["val_objects_map5"] for e in epochs), 4)
+print(json.dumps({"pilot": name, "generator": args, "training_objects": int(os.environ.get("PILOT_OBJECTS", 150)), "knn_ce_val_map_at_5": round(knn["val_map_at_5_mean"], 4),
+                  "same_modality_val_map_at_5": same,
+                  "per_configuration": {k: round(v, 4) for k, v in knn["val_map_at_5"].items()},
+                  "seconds": seconds}))
+PY
