@@ -74,6 +74,10 @@ pub struct AudioKnobs {
     pub clip_drive: (f32, f32),
     /// The strike lands up to this much later than usual (s).
     pub onset_jitter_s: f32,
+    /// Where the strike lands: its surface normal within this many degrees of
+    /// horizontal, a tap on the side of the object; `None`: anywhere on it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strike_elevation_deg: Option<f32>,
 }
 
 /// Probability of each modality being left out of a sample (the file holds a
@@ -143,7 +147,7 @@ impl Conditions {
                     distance: None,
                 },
                 TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0, contact_elevation_deg: None },
-                AudioKnobs { snr_db: None, rt60_s: (0.0, 0.0), clip_prob: 0.0, clip_drive: (1.0, 1.0), onset_jitter_s: 0.0 },
+                AudioKnobs { snr_db: None, rt60_s: (0.0, 0.0), clip_prob: 0.0, clip_drive: (1.0, 1.0), onset_jitter_s: 0.0, strike_elevation_deg: None },
             ),
             // The camera ranges of the generator-1.2.0 experiment
             // (onnx/results/experiments/camera_conditions), plus blur, occlusion and clutter.
@@ -164,7 +168,7 @@ impl Conditions {
                     distance: None,
                 },
                 TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0, contact_elevation_deg: None },
-                AudioKnobs { snr_db: Some((20.0, 35.0)), rt60_s: (0.1, 0.4), clip_prob: 0.05, clip_drive: (1.5, 3.0), onset_jitter_s: 0.03 },
+                AudioKnobs { snr_db: Some((20.0, 35.0)), rt60_s: (0.1, 0.4), clip_prob: 0.05, clip_drive: (1.5, 3.0), onset_jitter_s: 0.03, strike_elevation_deg: None },
             ),
             "harsh" => (
                 CameraKnobs {
@@ -183,7 +187,7 @@ impl Conditions {
                     distance: Some((2.0, 4.5)),
                 },
                 TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5, contact_elevation_deg: None },
-                AudioKnobs { snr_db: Some((5.0, 20.0)), rt60_s: (0.3, 0.9), clip_prob: 0.25, clip_drive: (2.0, 6.0), onset_jitter_s: 0.1 },
+                AudioKnobs { snr_db: Some((5.0, 20.0)), rt60_s: (0.3, 0.9), clip_prob: 0.25, clip_drive: (2.0, 6.0), onset_jitter_s: 0.1, strike_elevation_deg: None },
             ),
             other => return Err(ConditionsError::UnknownPreset(other.to_string())),
         };
@@ -197,12 +201,12 @@ impl Conditions {
     }
 
     /// The knob names `set` accepts.
-    pub const KNOBS: [&'static str; 27] = [
+    pub const KNOBS: [&'static str; 28] = [
         "camera.exposure", "camera.white_balance", "camera.noise_sigma", "camera.roll_deg", "camera.aim_offset",
         "camera.backdrop_level", "camera.backdrop_tint", "camera.motion_blur_px", "camera.occlusion_prob",
         "camera.occlusion_max", "camera.clutter", "camera.elevation_deg", "camera.distance", "touch.edge_prob",
         "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "touch.contact_elevation_deg", "audio.snr_db", "audio.rt60_s",
-        "audio.clip_prob", "audio.clip_drive", "audio.onset_jitter_s", "missing.vision", "missing.touch",
+        "audio.clip_prob", "audio.clip_drive", "audio.onset_jitter_s", "audio.strike_elevation_deg", "missing.vision", "missing.touch",
         "missing.audio",
     ];
 
@@ -254,6 +258,7 @@ impl Conditions {
             "audio.snr_db" if value.trim() == "off" => a.snr_db = None,
             "audio.snr_db" => a.snr_db = Some(range(-20.0, 80.0)?),
             "audio.rt60_s" => a.rt60_s = range(0.0, 3.0)?,
+            "audio.strike_elevation_deg" => a.strike_elevation_deg = Some(num(5.0, 90.0)?),
             "audio.clip_prob" => a.clip_prob = num(0.0, 1.0)?,
             "audio.clip_drive" => a.clip_drive = range(1.0, 50.0)?,
             "audio.onset_jitter_s" => a.onset_jitter_s = num(0.0, 0.5)?,

@@ -31,6 +31,9 @@ pub struct Variation {
     /// grasp on the side); `None`: anywhere on the visible surface.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub touch_contact_elevation_deg: Option<f32>,
+    /// The same for the strike that makes the sound (a tap on the side).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub audio_strike_elevation_deg: Option<f32>,
 }
 
 impl Default for Variation {
@@ -45,6 +48,7 @@ impl Default for Variation {
             gel_theta_deg: (0.0, 15.0),
             gel_depth_mm: (0.5, 2.0),
             touch_contact_elevation_deg: None,
+            audio_strike_elevation_deg: None,
         }
     }
 }
@@ -75,7 +79,10 @@ impl SampleParams {
             rng.range(0.0, 360.0),
             rng.range(variation.light_elevation_deg.0, variation.light_elevation_deg.1),
         );
-        let (audio_point, normal) = surface_point(shape, rng);
+        let (audio_point, normal) = match variation.audio_strike_elevation_deg {
+            None => surface_point(shape, rng),
+            Some(max_deg) => side_point(shape, max_deg, rng),
+        };
         let inward = -normal;
         let force = tilt(&inward, rng.range(0.0, variation.force_cone_deg).to_radians(), rng.range(0.0, 360.0).to_radians())
             * rng.range(variation.force_n.0, variation.force_n.1);
@@ -192,32 +199,36 @@ mod tests {
     }
 
     #[test]
-    fn side_contacts_land_on_the_side_of_every_procedural_kind() {
+    fn side_contacts_and_strikes_land_on_the_side_of_every_procedural_kind() {
         use crate::dataset::procedural;
-        let mut v = Variation::default();
         let mut seen = std::collections::HashSet::new();
+        let side_deg = 20.0;
         for i in 0..120 {
             let object = procedural::object(0, i);
             seen.insert(format!("{:?}", object.shape.family));
-            let mut rng = Rng::new(i as u64);
-            let anywhere = SampleParams::draw(&object, &v, &mut rng);
-            v.touch_contact_elevation_deg = Some(20.0);
-            let mut rng = Rng::new(i as u64);
-            let side = SampleParams::draw(&object, &v, &mut rng);
-            v.touch_contact_elevation_deg = None;
-            // the pose, light and strike are drawn first and stay; the contact lands on the side
-            assert_eq!((anywhere.camera, anywhere.light, anywhere.audio_point), (side.camera, side.light, side.audio_point));
-            let n = object.shape.normal(&side.touch_point);
-            assert!(object.shape.distance(&side.touch_point).abs() < 1e-4);
+            let draw = |touch, strike| {
+                let v = Variation { touch_contact_elevation_deg: touch, audio_strike_elevation_deg: strike, ..Variation::default() };
+                SampleParams::draw(&object, &v, &mut Rng::new(i as u64))
+            };
+            let (anywhere, touch_side, strike_side) = (draw(None, None), draw(Some(side_deg), None), draw(None, Some(side_deg)));
+            // the pose, light and strike are drawn before the contact and stay; so are the pose and light before the strike
+            assert_eq!((anywhere.camera, anywhere.light, anywhere.audio_point), (touch_side.camera, touch_side.light, touch_side.audio_point));
+            assert_eq!((anywhere.camera, anywhere.light), (strike_side.camera, strike_side.light));
             let limit_deg = match object.spec.as_ref().map(|s| s.kind) {
                 // a plate has no side (its rim slopes at 60 degrees here): it is only
                 // touched at its most horizontal hit, which any surface point passes
                 Some(procedural::Kind::Plate) => 90.0,
                 // a pan's wall slopes just past 20 degrees: the nearest hit
                 Some(procedural::Kind::Pan) => 25.0,
-                _ => 20.0,
+                _ => side_deg,
             };
-            assert!(n.y.abs() <= f32::to_radians(limit_deg).sin() + 1e-4, "{}: contact normal {n:?}", object.id);
+            for p in [touch_side.touch_point, strike_side.audio_point] {
+                let n = object.shape.normal(&p);
+                assert!(object.shape.distance(&p).abs() < 1e-4);
+                assert!(n.y.abs() <= f32::to_radians(limit_deg).sin() + 1e-4, "{}: normal {n:?}", object.id);
+            }
+            // the force still pushes into the struck surface
+            assert!(strike_side.force.dot(&object.shape.normal(&strike_side.audio_point)) < 0.0, "{}", object.id);
         }
         assert!(seen.len() >= 5, "the objects cover the shape families: {seen:?}");
     }
