@@ -398,9 +398,9 @@ fn coupled(mut s: ObjectSpec, rules: &Rules) -> ObjectSpec {
 /// follow the grade `g` in [0, 1] (as a wood species or an alloy sets how a
 /// thing looks, feels and rings together), and the wall follows the radius
 /// across its family's ranges, so thickness is not heard apart from size.
-/// With `size`, the radius, height and the kind's proportion follow `g`
-/// across the kind's ranges first (catalogue 1.3.0).
-fn graded(mut s: ObjectSpec, g: f32, size: bool) -> ObjectSpec {
+/// With `graded_size`, the radius, height and the kind's proportion follow
+/// `g` across the kind's ranges first (catalogue 1.3.0).
+fn graded(mut s: ObjectSpec, g: f32, graded_size: bool) -> ObjectSpec {
     let lerp = |(lo, hi): (f32, f32), t: f32| lo + (hi - lo) * t;
     let log_lerp = |(lo, hi): (f32, f32), t: f32| (lo.ln() + (hi.ln() - lo.ln()) * t).exp();
     let look = material_look_ranges(s.material);
@@ -419,7 +419,7 @@ fn graded(mut s: ObjectSpec, g: f32, size: bool) -> ObjectSpec {
     };
     let [r, h, w, e] = s.kind.ranges();
     let d = &mut s.dimensions;
-    if size {
+    if graded_size {
         d.radius_m = lerp(r, g);
         d.height_m = lerp(h, g);
         d.extra = lerp(e, g);
