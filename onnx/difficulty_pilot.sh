@@ -35,7 +35,7 @@ T="$PY -m vatcmr_train.train --data $D/${NAME}_train_seed0 --run ${NAME}_ow_sep_
 $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 VAT_CMR_OW_TAG="$NAME" $PY -m vatcmr_train.ow_bench select --methods knn_ce --threads 2
 VAT_CMR_OW_TAG="$NAME" $PY - "$NAME" "$(( $(date +%s) - start ))" "$*" <<'PY' | tee -a "$RUNS/difficulty_pilot.jsonl"
-import ast, json, os, sys
+import ast, json, sys
 from vatcmr_train import ow_bench
 name, seconds, args = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 knn = json.loads(ow_bench.selection_path().read_text())["scores"]["knn_ce"][0]
@@ -44,7 +44,7 @@ same = {}   # the kept epoch's same-modality kNN MAP@5 on the validation objects
 for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
     epochs = [ast.literal_eval(l.split(": ", 1)[1]) for l in log if f" {stage} epoch " in l]
     same[m] = round(max(e["val_objects_map5"] for e in epochs), 4)
-print(json.dumps({"pilot": name, "generator": args, "training_objects": int(os.environ.get("PILOT_OBJECTS", 150)), "knn_ce_val_map_at_5": round(knn["val_map_at_5_mean"], 4),
+print(json.dumps({"pilot": name, "generator": args, "training_objects": len(json.loads((ow_bench.DATA_ROOT / ow_bench.CATALOGUES["train"] / "manifest.json").read_text())["objects"]), "knn_ce_val_map_at_5": round(knn["val_map_at_5_mean"], 4),
                   "same_modality_val_map_at_5": same,
                   "per_configuration": {k: round(v, 4) for k, v in knn["val_map_at_5"].items()},
                   "seconds": seconds}))

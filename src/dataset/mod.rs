@@ -94,17 +94,14 @@ pub fn render_sample(object: &Object, seed: u64, split: Split, index: u64, optio
     let key = [seed, split as u64, object.label as u64, index];
     let mut rng = Rng::keyed(&key);
     let conditions = options.conditions.draw(&key);
+    // the knobs that are ranges of the pose (camera, contact, strike) override the render options'
     let (camera, touch, audio) = (&options.conditions.camera, &options.conditions.touch, &options.conditions.audio);
-    let params = if camera.elevation_deg.is_none() && camera.distance.is_none() && touch.contact_elevation_deg.is_none() && audio.strike_elevation_deg.is_none() {
-        SampleParams::draw(object, &options.variation, &mut rng)
-    } else {
-        let mut variation = options.variation.clone();
-        variation.camera_elevation_deg = camera.elevation_deg.unwrap_or(variation.camera_elevation_deg);
-        variation.camera_distance = camera.distance.unwrap_or(variation.camera_distance);
-        variation.touch_contact_elevation_deg = touch.contact_elevation_deg.or(variation.touch_contact_elevation_deg);
-        variation.audio_strike_elevation_deg = audio.strike_elevation_deg.or(variation.audio_strike_elevation_deg);
-        SampleParams::draw(object, &variation, &mut rng)
-    };
+    let mut variation = options.variation.clone();
+    variation.camera_elevation_deg = camera.elevation_deg.unwrap_or(variation.camera_elevation_deg);
+    variation.camera_distance = camera.distance.unwrap_or(variation.camera_distance);
+    variation.touch_contact_elevation_deg = touch.contact_elevation_deg.or(variation.touch_contact_elevation_deg);
+    variation.audio_strike_elevation_deg = audio.strike_elevation_deg.or(variation.audio_strike_elevation_deg);
+    let params = SampleParams::draw(object, &variation, &mut rng);
     render_under(object, &params, conditions, options, &mut rng)
 }
 

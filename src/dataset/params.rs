@@ -79,17 +79,11 @@ impl SampleParams {
             rng.range(0.0, 360.0),
             rng.range(variation.light_elevation_deg.0, variation.light_elevation_deg.1),
         );
-        let (audio_point, normal) = match variation.audio_strike_elevation_deg {
-            None => surface_point(shape, rng),
-            Some(max_deg) => side_point(shape, max_deg, rng),
-        };
+        let (audio_point, normal) = contact_point(shape, variation.audio_strike_elevation_deg, rng);
         let inward = -normal;
         let force = tilt(&inward, rng.range(0.0, variation.force_cone_deg).to_radians(), rng.range(0.0, 360.0).to_radians())
             * rng.range(variation.force_n.0, variation.force_n.1);
-        let (touch_point, _) = match variation.touch_contact_elevation_deg {
-            None => surface_point(shape, rng),
-            Some(max_deg) => side_point(shape, max_deg, rng),
-        };
+        let (touch_point, _) = contact_point(shape, variation.touch_contact_elevation_deg, rng);
         Self {
             camera,
             light,
@@ -151,6 +145,15 @@ pub fn surface_point(shape: &Shape, rng: &mut Rng) -> (Vec3, Vec3) {
     // Unreachable for the catalogue's shapes (the aim lies inside the body's
     // hull); fall back to the top of the bounding box rather than fail.
     (Vec3::new(0.0, shape.height / 2.0, 0.0), Vec3::y())
+}
+
+/// Where a strike or a pad lands: anywhere (`surface_point`), or on the side
+/// (`side_point`) when its largest elevation is given.
+fn contact_point(shape: &Shape, side_deg: Option<f32>, rng: &mut Rng) -> (Vec3, Vec3) {
+    match side_deg {
+        None => surface_point(shape, rng),
+        Some(max_deg) => side_point(shape, max_deg, rng),
+    }
 }
 
 /// A surface point whose normal lies within `max_deg` of horizontal, as a
