@@ -12,6 +12,8 @@
 # trains the seed-0 `sep` encoders at amendment 2's budget (5 passes over the
 # smaller training split), and prints and writes the pilot's line to
 # $RUNS/difficulty_pilot.jsonl. The test objects are never rendered here.
+# VAT_CMR_OW_PRESET names the encoders' preset (default robot; another one's runs
+# carry its name, NAME_spectral_ow_sep_seed0, so one pilot's catalogues serve both).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 [ $# -ge 2 ] || { sed -n 2,14p "$0" >&2; exit 2; }
@@ -26,11 +28,13 @@ gen() {   # gen DIR ARGS...: render one catalogue unless it is there
   local out="$D/$1"; shift
   [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
 }
+PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET"
+R="${NAME}_"; [ "$PRESET" = robot ] || R="${NAME}_${PRESET#robot-}_"   # run names, as ow_bench's
 start=$(date +%s)
 gen "${NAME}_train_seed0" "$@" --object-seed 0 --objects "${PILOT_OBJECTS:-150}" --train 9000 --val 1500 --test 1500
 gen "${NAME}_val_seed1" "$@" --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 cd "$here"
-T="$PY -m vatcmr_train.train --data $D/${NAME}_train_seed0 --run ${NAME}_ow_sep_seed0 --preset robot --dominant audio \
+T="$PY -m vatcmr_train.train --data $D/${NAME}_train_seed0 --run ${R}ow_sep_seed0 --preset $PRESET --dominant audio \
    --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/${NAME}_val_seed1 --threads 1 --seed 0"
 $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 VAT_CMR_OW_TAG="$NAME" $PY -m vatcmr_train.ow_bench select --methods knn_ce --threads 2
@@ -44,7 +48,7 @@ same = {}   # the kept epoch's same-modality kNN MAP@5 on the validation objects
 for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
     epochs = [ast.literal_eval(l.split(": ", 1)[1]) for l in log if f" {stage} epoch " in l]
     same[m] = round(max(e["val_objects_map5"] for e in epochs), 4)
-print(json.dumps({"pilot": name, "generator": args, "training_objects": len(json.loads((ow_bench.DATA_ROOT / ow_bench.CATALOGUES["train"] / "manifest.json").read_text())["objects"]), "knn_ce_val_map_at_5": round(knn["val_map_at_5_mean"], 4),
+print(json.dumps({"pilot": name, "generator": args, "preset": ow_bench.PRESET.name, "training_objects": len(json.loads((ow_bench.DATA_ROOT / ow_bench.CATALOGUES["train"] / "manifest.json").read_text())["objects"]), "knn_ce_val_map_at_5": round(knn["val_map_at_5_mean"], 4),
                   "same_modality_val_map_at_5": same,
                   "per_configuration": {k: round(v, 4) for k, v in knn["val_map_at_5"].items()},
                   "seconds": seconds}))

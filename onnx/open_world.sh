@@ -42,6 +42,9 @@ case "$TAG" in
 esac
 NTRAIN=150; case "$TAG" in *300) NTRAIN=300 ;; esac
 P="${TAG:+${TAG}_}"
+# the encoders' preset (amendment 9: robot-spectral); its runs carry its name, as in ow_bench
+PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET"
+R="$P"; [ "$PRESET" = robot ] || R="${P}${PRESET#robot-}_"
 gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 for c in nominal robot harsh; do
@@ -50,14 +53,14 @@ for c in nominal robot harsh; do
 done
 stamp "data done"
 for s in 0 1 2; do   # the sep encoder sets: three single-threaded processes
-  T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${P}ow_sep_seed$s --preset robot --dominant audio \
+  T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_sep_seed$s --preset $PRESET --dominant audio \
      --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/${P}val_seed1 --threads 1 --seed $s"
   $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 done
 stamp "sep encoders done"
-I="$PY -m vatcmr_train.infonce --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs 5 --batch 128 --threads 1"
-$I --run ${P}ow_infonce_seed0 --seed 0 & $I --run ${P}ow_infonce_seed1 --seed 1 & wait
-$I --run ${P}ow_infonce_seed2 --seed 2
+I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs 5 --batch 128 --threads 1"
+$I --run ${R}ow_infonce_seed0 --seed 0 & $I --run ${R}ow_infonce_seed1 --seed 1 & wait
+$I --run ${R}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
 $B features --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects

@@ -78,3 +78,35 @@ def test_bundles_cover_twelve_configurations():
         parse_config("touch+vision->audio")
     with pytest.raises(ValueError):
         parse_config("smell->audio")
+
+
+def test_log_spectrum_puts_a_tone_in_its_band_whatever_its_loudness():
+    from vatcmr.model import LogSpectrum
+    front = LogSpectrum(44100).eval()
+    t = torch.arange(44100) / 44100
+    for f in (200.0, 1000.0, 5000.0):
+        tone = torch.sin(2 * torch.pi * f * t).view(1, 1, -1)
+        lp = front(tone)
+        assert lp.shape == (1, 96, (44100 - 1024) // 256 + 1)
+        band = int(lp.mean(2).argmax())
+        freqs = 60.0 * (16000.0 / 60.0) ** (torch.arange(96) / 95)
+        assert abs(float(freqs[band]) / f - 1) < 0.04          # the nearest band, ~6% apart
+        # the force and the microphone gain scale a clip; the layer does not see it
+        # (up to the frames where a band's power dips to the layer's floor: here,
+        # a tone under white noise 26 dB quieter, which unnormalised would shift by log 400 = 6)
+        noisy = tone + 0.1 * torch.randn(tone.shape, generator=torch.Generator().manual_seed(0))
+        assert float((front(0.05 * noisy) - front(noisy)).abs().mean()) < 0.05
+
+
+def test_spectral_audio_encoder_exports_to_onnx_with_parity(tmp_path):
+    import onnxruntime as ort
+    p = PRESETS["robot-spectral"]
+    torch.manual_seed(0)
+    enc = make_encoder("audio", p).eval()
+    x = torch.randn(2, 1, p.window_samples) * 0.1
+    path = tmp_path / "audio.onnx"
+    torch.onnx.export(enc, (x,), str(path), opset_version=17, dynamo=False, input_names=["audio"],
+                      output_names=["feature"], dynamic_axes={"audio": {0: "n"}, "feature": {0: "n"}})
+    got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"audio": x.numpy()})[0]
+    with torch.no_grad():
+        assert float((torch.from_numpy(got) - enc(x)).abs().max()) < 1e-4

@@ -80,10 +80,10 @@ def test_mixed_gallery_adds_distractors_that_can_only_lower_the_scores():
     assert mean == pytest.approx(plain["vision->touch"]["ap_k"][known].mean())
 
 
-@pytest.mark.parametrize("modality", ["vision", "audio"])
-def test_token_means_are_the_pooled_features(modality):
+@pytest.mark.parametrize("modality,preset", [("vision", "robot"), ("audio", "robot"), ("audio", "robot-spectral")])
+def test_token_means_are_the_pooled_features(modality, preset):
     torch.manual_seed(0)
-    enc = make_encoder(modality, PRESETS["robot"]).eval()
+    enc = make_encoder(modality, PRESETS[preset]).eval()
     x = torch.randn(2, 1, 44100) if modality == "audio" else torch.randn(2, 3, 64, 64)
     with torch.no_grad():
         tok = encoder_tokens(enc, x)

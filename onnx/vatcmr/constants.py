@@ -81,7 +81,7 @@ class Preset:
     sample_rate_hz: int
     window_samples: int
     backbone: str          # "resnet50" | "small"
-    audio_net: str         # "reference" | "small"
+    audio_net: str         # "reference" | "small" | "spectral"
     batch_size: int        # cross-entropy batch size
 
     def to_json(self):
@@ -93,4 +93,7 @@ PRESETS = {
     "paper": Preset("paper", 246, 44100, 44100, "resnet50", "reference", 5),
     # Robot CPU preset: small ResNet (4 stages of BasicBlocks, width 16-64) at 64 px.
     "robot": Preset("robot", 64, 44100, 44100, "small", "small", 32),
+    # The robot preset with the `spectral` audio encoder (a fixed log-spectrum
+    # layer under two learned conv layers): amendment 9's candidate, onnx/README.md.
+    "robot-spectral": Preset("robot-spectral", 64, 44100, 44100, "small", "spectral", 32),
 }

@@ -101,11 +101,48 @@ class ResNetEncoder(nn.Module):
 
 
 # ----------------------------------------------------------------- audio encoder
-class AudioEncoder(nn.Module):
-    """1D-CNN on the raw waveform: three conv layers, pooling, a fully connected layer."""
+class LogSpectrum(nn.Module):
+    """A fixed short-time spectrum as one strided convolution of the raw waveform:
+    Hann-windowed cosine and sine kernels at `bands` log-spaced frequencies
+    (`f_lo`..`f_hi`, about 6% apart), giving the log power per band and frame
+    minus its mean over the clip (the strike's force and the microphone's gain
+    scale a clip, the object does not). A kernel as long as `n_fft` resolves
+    partials some 43 Hz apart at 44.1 kHz, which the learned first layer of
+    `small` (64 taps) cannot. Exports to Conv, Slice, Mul, Add, Log, ReduceMean."""
 
-    def __init__(self, kind: str = "small", out_dim: int = FEATURE_DIM):
+    def __init__(self, sample_rate_hz: int, n_fft: int = 1024, hop: int = 256, bands: int = 96,
+                 f_lo: float = 60.0, f_hi: float = 16000.0):
         super().__init__()
+        t = torch.arange(n_fft, dtype=torch.float64)
+        window = 0.5 - 0.5 * torch.cos(2 * torch.pi * t / n_fft)
+        freqs = f_lo * (f_hi / f_lo) ** (torch.arange(bands, dtype=torch.float64) / (bands - 1))
+        phase = 2 * torch.pi * freqs[:, None] * t[None, :] / sample_rate_hz
+        kernel = torch.cat([window * torch.cos(phase), window * torch.sin(phase)]) / window.sum()
+        self.register_buffer("kernel", kernel.float().unsqueeze(1))     # [2 bands, 1, n_fft]
+        self.hop, self.bands = hop, bands
+
+    def forward(self, x):
+        y = F.conv1d(x, self.kernel, stride=self.hop)                   # [B, 2 bands, frames]
+        re, im = y[:, :self.bands], y[:, self.bands:]
+        lp = torch.log(re * re + im * im + 1e-10)
+        return lp - lp.mean(dim=(1, 2), keepdim=True)
+
+
+class AudioEncoder(nn.Module):
+    """1D-CNN on the raw waveform: three conv layers, pooling, a fully connected layer
+    (`spectral`: a fixed log-spectrum layer, then two learned conv layers)."""
+
+    def __init__(self, kind: str = "small", out_dim: int = FEATURE_DIM, sample_rate_hz: int = 44100):
+        super().__init__()
+        if kind == "spectral":
+            front = LogSpectrum(sample_rate_hz)
+            self.convs = nn.Sequential(
+                front, nn.BatchNorm1d(front.bands),
+                nn.Conv1d(front.bands, 128, 5, 2, bias=False), nn.BatchNorm1d(128), nn.ReLU(inplace=True),
+                nn.Conv1d(128, 128, 5, 2, bias=False), nn.BatchNorm1d(128), nn.ReLU(inplace=True))
+            self.bins = 8
+            self.fc = nn.Linear(128 * self.bins, out_dim)
+            return
         if kind == "reference":
             # the reference implementation's branch (64/128/256 channels, kernel 5, stride 2)
             spec, bn, pool = ((1, 64, 5, 2), (64, 128, 5, 2), (128, 256, 5, 2)), False, 1
@@ -139,7 +176,7 @@ class AudioEncoder(nn.Module):
 
 def make_encoder(modality: str, preset) -> nn.Module:
     if modality == "audio":
-        return AudioEncoder(preset.audio_net)
+        return AudioEncoder(preset.audio_net, sample_rate_hz=preset.sample_rate_hz)
     return ResNetEncoder(preset.backbone)
 
 

@@ -50,7 +50,10 @@ _P = f"{TAG}_" if TAG else ""
 CATALOGUES = {"train": f"{_P}train_seed0", "val": f"{_P}val_seed1", "test": f"{_P}test_seed2",
               "test_robot": f"{_P}test_seed2_robot", "test_harsh": f"{_P}test_seed2_harsh"}
 SEEDS = (0, 1, 2)
-PRESET = PRESETS["robot"]
+# The encoders' preset (amendment 9: `robot-spectral` for the spectral audio encoder).
+PRESET = PRESETS[os.environ.get("VAT_CMR_OW_PRESET", "robot")]
+# Runs of any other preset carry its name (`gt150_spectral_ow_sep_seed0`, `ow_gt150_spectral/`).
+PRESET_SUFFIX = "" if PRESET.name == "robot" else "_" + PRESET.name.removeprefix("robot-")
 HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
 TRIPLET_BATCH, TRIPLET_LR = 64, 1e-4
 DSCMR_BATCH, DSCMR_LR = 256, 1e-3
@@ -82,12 +85,12 @@ SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
 
 
 def root() -> Path:
-    return run_dir(f"ow_{TAG}" if TAG else "ow")
+    return run_dir((f"ow_{TAG}" if TAG else "ow") + PRESET_SUFFIX)
 
 
 def encoder_run(kind: str, seed: int) -> Path:
     """The run directory of an encoder training (kind "sep" or "infonce")."""
-    return run_dir(f"{_P}ow_{kind}_seed{seed}")
+    return run_dir(f"{_P}{PRESET_SUFFIX.lstrip('_')}{'_' if PRESET_SUFFIX else ''}ow_{kind}_seed{seed}")
 
 
 def tensors_of(cat: str):

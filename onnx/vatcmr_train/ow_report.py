@@ -19,11 +19,11 @@ from vatcmr.constants import CONFIGURATIONS
 
 from .open_world import KS, load_results
 from .protocol import LEVEL, N_RESAMPLES, clustered_mean, paired_difference
-from .ow_bench import LABELS, METHODS, SEED_FREE, SEEDS, TAG, root, selection_path
+from .ow_bench import LABELS, METHODS, PRESET_SUFFIX, SEED_FREE, SEEDS, TAG, root, selection_path
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 # amendment 4's catalogues report as open_world.*, any other catalogue (VAT_CMR_OW_TAG) beside them
-STEM = "open_world" if TAG == "c100" else f"open_world_{TAG or 'v100'}"
+STEM = ("open_world" if TAG == "c100" else f"open_world_{TAG or 'v100'}") + PRESET_SUFFIX
 SHORT = {"vision": "V", "touch": "T", "audio": "A"}
 
 
