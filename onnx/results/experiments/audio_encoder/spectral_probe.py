@@ -7,7 +7,7 @@ with the gallery's mean and standard deviation. Compare with the trained
 `small` encoder's same-modality MAP@5 on the same objects (train.log of the
 sep encoders, `val_objects_map5`). Written for amendment 9 (onnx/README.md).
 
-    cd onnx && python ../onnx/results/experiments/audio_encoder/spectral_probe.py DATA_DIR
+    cd onnx && PYTHONPATH=. python results/experiments/audio_encoder/spectral_probe.py DATA_DIR
 """
 import json
 import sys
@@ -25,7 +25,7 @@ def features(front, audio, bins):
     out = []
     with torch.no_grad():
         for s in range(0, len(audio), 256):
-            x = torch.from_numpy(np.ascontiguousarray(audio[s:s + 256], np.float32)).unsqueeze(1)
+            x = torch.from_numpy(np.array(audio[s:s + 256], np.float32)).unsqueeze(1)
             lp = front(x)                                        # [B, bands, frames]
             n, c, t = lp.shape
             seg = t // bins
