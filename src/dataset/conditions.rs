@@ -60,6 +60,11 @@ pub struct TouchKnobs {
     /// horizontal, a grasp on the side of the object; `None`: anywhere on it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub contact_elevation_deg: Option<f32>,
+    /// How deep the gel is pressed into the object (mm), drawn between the
+    /// two (a gripper's force controller holding the press); `None`: the
+    /// render options' own range.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub depth_mm: Option<(f32, f32)>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -146,7 +151,7 @@ impl Conditions {
                     elevation_deg: None,
                     distance: None,
                 },
-                TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0, contact_elevation_deg: None },
+                TouchKnobs { edge_prob: 0.0, edge_max: 0.0, shear_mm: 0.0, gel_variation: 0.0, resolution: 1.0, contact_elevation_deg: None, depth_mm: None },
                 AudioKnobs { snr_db: None, rt60_s: (0.0, 0.0), clip_prob: 0.0, clip_drive: (1.0, 1.0), onset_jitter_s: 0.0, strike_elevation_deg: None },
             ),
             // The camera ranges of the generator-1.2.0 experiment
@@ -167,7 +172,7 @@ impl Conditions {
                     elevation_deg: None,
                     distance: None,
                 },
-                TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0, contact_elevation_deg: None },
+                TouchKnobs { edge_prob: 0.2, edge_max: 0.4, shear_mm: 0.4, gel_variation: 0.08, resolution: 1.0, contact_elevation_deg: None, depth_mm: None },
                 AudioKnobs { snr_db: Some((20.0, 35.0)), rt60_s: (0.1, 0.4), clip_prob: 0.05, clip_drive: (1.5, 3.0), onset_jitter_s: 0.03, strike_elevation_deg: None },
             ),
             "harsh" => (
@@ -186,7 +191,7 @@ impl Conditions {
                     elevation_deg: Some((-25.0, 85.0)),
                     distance: Some((2.0, 4.5)),
                 },
-                TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5, contact_elevation_deg: None },
+                TouchKnobs { edge_prob: 0.45, edge_max: 0.6, shear_mm: 1.0, gel_variation: 0.2, resolution: 0.5, contact_elevation_deg: None, depth_mm: None },
                 AudioKnobs { snr_db: Some((5.0, 20.0)), rt60_s: (0.3, 0.9), clip_prob: 0.25, clip_drive: (2.0, 6.0), onset_jitter_s: 0.1, strike_elevation_deg: None },
             ),
             other => return Err(ConditionsError::UnknownPreset(other.to_string())),
@@ -201,11 +206,11 @@ impl Conditions {
     }
 
     /// The knob names `set` accepts.
-    pub const KNOBS: [&'static str; 28] = [
+    pub const KNOBS: [&'static str; 29] = [
         "camera.exposure", "camera.white_balance", "camera.noise_sigma", "camera.roll_deg", "camera.aim_offset",
         "camera.backdrop_level", "camera.backdrop_tint", "camera.motion_blur_px", "camera.occlusion_prob",
         "camera.occlusion_max", "camera.clutter", "camera.elevation_deg", "camera.distance", "touch.edge_prob",
-        "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "touch.contact_elevation_deg", "audio.snr_db", "audio.rt60_s",
+        "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "touch.contact_elevation_deg", "touch.depth_mm", "audio.snr_db", "audio.rt60_s",
         "audio.clip_prob", "audio.clip_drive", "audio.onset_jitter_s", "audio.strike_elevation_deg", "missing.vision", "missing.touch",
         "missing.audio",
     ];
@@ -255,6 +260,8 @@ impl Conditions {
             "touch.gel_variation" => t.gel_variation = num(0.0, 0.5)?,
             "touch.resolution" => t.resolution = num(0.1, 1.0)?,
             "touch.contact_elevation_deg" => t.contact_elevation_deg = Some(num(5.0, 90.0)?),
+            // the gel is 3 mm thick: the imprint saturates there
+            "touch.depth_mm" => t.depth_mm = Some(range(0.1, 3.0)?),
             "audio.snr_db" if value.trim() == "off" => a.snr_db = None,
             "audio.snr_db" => a.snr_db = Some(range(-20.0, 80.0)?),
             "audio.rt60_s" => a.rt60_s = range(0.0, 3.0)?,

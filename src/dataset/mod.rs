@@ -94,15 +94,21 @@ pub fn render_sample(object: &Object, seed: u64, split: Split, index: u64, optio
     let key = [seed, split as u64, object.label as u64, index];
     let mut rng = Rng::keyed(&key);
     let conditions = options.conditions.draw(&key);
-    // the knobs that are ranges of the pose (camera, contact, strike) override the render options'
+    let params = SampleParams::draw(object, &variation_under(options), &mut rng);
+    render_under(object, &params, conditions, options, &mut rng)
+}
+
+/// The render options' pose ranges, with the condition knobs that are ranges
+/// of the pose (camera, contact and press, strike) in place of their own.
+fn variation_under(options: &RenderOptions) -> Variation {
     let (camera, touch, audio) = (&options.conditions.camera, &options.conditions.touch, &options.conditions.audio);
     let mut variation = options.variation.clone();
     variation.camera_elevation_deg = camera.elevation_deg.unwrap_or(variation.camera_elevation_deg);
     variation.camera_distance = camera.distance.unwrap_or(variation.camera_distance);
     variation.touch_contact_elevation_deg = touch.contact_elevation_deg.or(variation.touch_contact_elevation_deg);
+    variation.gel_depth_mm = touch.depth_mm.unwrap_or(variation.gel_depth_mm);
     variation.audio_strike_elevation_deg = audio.strike_elevation_deg.or(variation.audio_strike_elevation_deg);
-    let params = SampleParams::draw(object, &variation, &mut rng);
-    render_under(object, &params, conditions, options, &mut rng)
+    variation
 }
 
 /// Renders all three modalities from explicit parameters (nominal conditions).
@@ -125,4 +131,27 @@ pub fn render_under(object: &Object, params: &SampleParams, conditions: SampleCo
         None => {}
     }
     Sample { params: *params, conditions, vision, touch, audio }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_press_depth_knob_sets_the_depth_and_no_other_draw() {
+        let object = procedural::object(0, 3);
+        let mut options = RenderOptions::default();
+        options.conditions.set("touch.depth_mm=1.0:1.5").unwrap();
+        assert_eq!(options.conditions.touch.depth_mm, Some((1.0, 1.5)));
+        let pressed = variation_under(&options);
+        assert_eq!(pressed.gel_depth_mm, (1.0, 1.5));
+        assert_eq!(Variation { gel_depth_mm: options.variation.gel_depth_mm, ..pressed.clone() }, options.variation);
+        for i in 0..50 {
+            let (free, held) = (SampleParams::draw(&object, &options.variation, &mut Rng::new(i)), SampleParams::draw(&object, &pressed, &mut Rng::new(i)));
+            assert!((1.0..=1.5).contains(&held.gel_depth_mm), "{}", held.gel_depth_mm);
+            assert_eq!((free.camera, free.light, free.audio_point, free.touch_point, free.gel_theta_deg), (held.camera, held.light, held.audio_point, held.touch_point, held.gel_theta_deg));
+        }
+        let e = options.conditions.set("touch.depth_mm=0.5:4").unwrap_err().to_string();
+        assert!(e.contains("0.1 <= LO <= HI <= 3"), "{e}");
+    }
 }

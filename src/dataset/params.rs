@@ -13,7 +13,7 @@ use super::shape::{Shape, Vec3};
 use serde::Serialize;
 
 /// How widely parameters vary: the dataset's difficulty knobs, in one place.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Variation {
     /// Camera distance as a multiple of the object's bounding radius.
     pub camera_distance: (f32, f32),
