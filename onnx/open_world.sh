@@ -28,7 +28,8 @@ stamp "start (nproc $(nproc))"
 # the catalogues of ow_bench's VAT_CMR_OW_TAG (default c100): amendment 4's coupled
 # ones (c100), amendment 5's graded ones without siblings (g100), amendment 6's
 # graded sizes (gs150, gs300: 150 or 300 training objects), amendment 7's
-# side contacts on top (gt150, gt300), or 1.0.0 (empty)
+# side contacts on top (gt150, gt300), amendment 10's camera height band (gc150),
+# amendment 11's press depth (gd150), or 1.0.0 (empty)
 TAG="${VAT_CMR_OW_TAG-c100}"
 case "$TAG" in
   c100) C="--catalogue procedural --coupling 1" ;;
@@ -37,10 +38,16 @@ case "$TAG" in
   gs150|gs300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size" ;;
   # amendment 7: the same with every touch a grasp on the side (under every preset too)
   gt150|gt300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20" ;;
+  # amendment 10: the same with the camera in a height band (encoders at 10 passes)
+  gc150) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20 --condition camera.elevation_deg=20:40" ;;
+  # amendment 11: the same with the press depth held
+  gd150) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20 --condition camera.elevation_deg=20:40 --condition touch.depth_mm=1.0:1.5" ;;
   "") C="--catalogue procedural" ;;
-  *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100, gs150, gs300, gt150, gt300 or empty)" >&2; exit 2 ;;
+  *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100, gs150, gs300, gt150, gt300, gc150, gd150 or empty)" >&2; exit 2 ;;
 esac
 NTRAIN=150; case "$TAG" in *300) NTRAIN=300 ;; esac
+# the encoders' passes over the training objects: amendment 2's 5, doubled by amendment 10
+PASSES=5; case "$TAG" in gc*|gd*) PASSES=10 ;; esac
 P="${TAG:+${TAG}_}"
 # the encoders' preset (amendment 9: robot-spectral); its runs carry its name, as in ow_bench
 PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET"
@@ -54,11 +61,11 @@ done
 stamp "data done"
 for s in 0 1 2; do   # the sep encoder sets: three single-threaded processes
   T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_sep_seed$s --preset $PRESET --dominant audio \
-     --batch 32 --pre-epochs 5 --ce-epochs 5 --select-on $D/${P}val_seed1 --threads 1 --seed $s"
+     --batch 32 --pre-epochs $PASSES --ce-epochs $PASSES --select-on $D/${P}val_seed1 --threads 1 --seed $s"
   $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 done
 stamp "sep encoders done"
-I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs 5 --batch 128 --threads 1"
+I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs $PASSES --batch 128 --threads 1"
 $I --run ${R}ow_infonce_seed0 --seed 0 & $I --run ${R}ow_infonce_seed1 --seed 1 & wait
 $I --run ${R}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
