@@ -18,7 +18,7 @@
 # trains on pilot OTHER's catalogues (linked, not rendered again; same GENERATOR-ARGS).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-[ $# -ge 2 ] || { sed -n 2,14p "$0" >&2; exit 2; }
+[ $# -ge 2 ] || { sed -n 2,18p "$0" >&2; exit 2; }
 NAME="$1"; shift
 case "$NAME" in *[!A-Za-z0-9]*|"") echo "pilot name '$NAME': letters and digits only" >&2; exit 2 ;; esac
 CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"

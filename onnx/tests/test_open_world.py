@@ -147,3 +147,16 @@ def test_object_attributes_index_kinds_and_materials_and_take_quartiles(tmp_path
     assert a[:, 1].tolist() == [2, 1, 0, 2]          # glass, steel, wood sorted
     assert a[:, 2].tolist() == [0, 1, 2, 3]          # size quartiles
     assert a[:, 3].tolist() == [3, 1, 0, 2]
+
+
+def test_another_presets_runs_carry_its_name_and_an_unknown_one_is_refused():
+    import os
+    import subprocess
+    import sys
+    code = "from vatcmr_train import ow_bench as o; print(o.encoder_run('sep', 0).name, o.root().name, o.PRESET.audio_net)"
+    run = lambda preset: subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                        env={**os.environ, "VAT_CMR_OW_TAG": "gc150", "VAT_CMR_OW_PRESET": preset})
+    assert run("robot").stdout.split() == ["gc150_ow_sep_seed0", "ow_gc150", "small"]
+    assert run("robot-spectral").stdout.split() == ["gc150_spectral_ow_sep_seed0", "ow_gc150_spectral", "spectral"]
+    bad = run("robot-fast")
+    assert bad.returncode != 0 and "VAT_CMR_OW_PRESET=robot-fast: no such preset" in bad.stderr

@@ -51,9 +51,13 @@ CATALOGUES = {"train": f"{_P}train_seed0", "val": f"{_P}val_seed1", "test": f"{_
               "test_robot": f"{_P}test_seed2_robot", "test_harsh": f"{_P}test_seed2_harsh"}
 SEEDS = (0, 1, 2)
 # The encoders' preset (amendment 9: `robot-spectral` for the spectral audio encoder).
-PRESET = PRESETS[os.environ.get("VAT_CMR_OW_PRESET", "robot")]
+_PRESET_NAME = os.environ.get("VAT_CMR_OW_PRESET", "robot")
+if _PRESET_NAME not in PRESETS:
+    raise SystemExit(f"VAT_CMR_OW_PRESET={_PRESET_NAME}: no such preset (known: {', '.join(PRESETS)})")
+PRESET = PRESETS[_PRESET_NAME]
 # Runs of any other preset carry its name (`gt150_spectral_ow_sep_seed0`, `ow_gt150_spectral/`).
 PRESET_SUFFIX = "" if PRESET.name == "robot" else "_" + PRESET.name.removeprefix("robot-")
+_R = _P + (f"{PRESET_SUFFIX[1:]}_" if PRESET_SUFFIX else "")   # encoder runs' name prefix
 HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
 TRIPLET_BATCH, TRIPLET_LR = 64, 1e-4
 DSCMR_BATCH, DSCMR_LR = 256, 1e-3
@@ -90,7 +94,7 @@ def root() -> Path:
 
 def encoder_run(kind: str, seed: int) -> Path:
     """The run directory of an encoder training (kind "sep" or "infonce")."""
-    return run_dir(f"{_P}{PRESET_SUFFIX.lstrip('_')}{'_' if PRESET_SUFFIX else ''}ow_{kind}_seed{seed}")
+    return run_dir(f"{_R}ow_{kind}_seed{seed}")
 
 
 def tensors_of(cat: str):
