@@ -31,7 +31,7 @@ gen() {   # gen DIR ARGS...: render one catalogue unless it is there
   [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
 }
 PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET"
-R="${NAME}_"; [ "$PRESET" = robot ] || R="${NAME}_${PRESET#robot-}_"   # run names, as ow_bench's
+R="$(cd "$here" && VAT_CMR_OW_TAG="$NAME" $PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"   # run names
 start=$(date +%s)
 if [ -n "${PILOT_DATA_FROM:-}" ]; then   # pilot OTHER's catalogues (same generator arguments), linked
   for c in train_seed0 val_seed1; do

@@ -36,12 +36,11 @@ case "$TAG" in
   g100) C="--catalogue procedural --coupling 1 --siblings 0 --graded" ;;
   # amendment 6's graded sizes, with 150 or 300 training objects (the same 25,500 samples)
   gs150|gs300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size" ;;
-  # amendment 7: the same with every touch a grasp on the side (under every preset too)
-  gt150|gt300) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20" ;;
-  # amendment 10: the same with the camera in a height band (encoders at 10 passes)
-  gc150) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20 --condition camera.elevation_deg=20:40" ;;
-  # amendment 11: the same with the press depth held
-  gd150) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20 --condition camera.elevation_deg=20:40 --condition touch.depth_mm=1.0:1.5" ;;
+  # amendment 7: the same with every touch a grasp on the side (under every preset too);
+  # amendment 10: and the camera in a height band (encoders at 10 passes); amendment 11: and the press depth held
+  gt150|gt300|gc150|gd150) C="--catalogue procedural --coupling 1 --siblings 0 --graded --graded-size --condition touch.contact_elevation_deg=20"
+    case "$TAG" in gc*|gd*) C="$C --condition camera.elevation_deg=20:40" ;; esac
+    case "$TAG" in gd*) C="$C --condition touch.depth_mm=1.0:1.5" ;; esac ;;
   "") C="--catalogue procedural" ;;
   *) echo "VAT_CMR_OW_TAG=$TAG: no catalogue of that name (c100, g100, gs150, gs300, gt150, gt300, gc150, gd150 or empty)" >&2; exit 2 ;;
 esac
@@ -49,9 +48,9 @@ NTRAIN=150; case "$TAG" in *300) NTRAIN=300 ;; esac
 # the encoders' passes over the training objects: amendment 2's 5, doubled by amendment 10
 PASSES=5; case "$TAG" in gc*|gd*) PASSES=10 ;; esac
 P="${TAG:+${TAG}_}"
-# the encoders' preset (amendment 9: robot-spectral); its runs carry its name, as in ow_bench
-PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET"
-R="$P"; [ "$PRESET" = robot ] || R="${P}${PRESET#robot-}_"
+# the encoders' preset (amendment 9: robot-spectral); its runs carry its name (ow_bench.RUN_PREFIX)
+PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET" VAT_CMR_OW_TAG="$TAG"
+R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
 gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 for c in nominal robot harsh; do

@@ -57,7 +57,8 @@ if _PRESET_NAME not in PRESETS:
 PRESET = PRESETS[_PRESET_NAME]
 # Runs of any other preset carry its name (`gt150_spectral_ow_sep_seed0`, `ow_gt150_spectral/`).
 PRESET_SUFFIX = "" if PRESET.name == "robot" else "_" + PRESET.name.removeprefix("robot-")
-_R = _P + (f"{PRESET_SUFFIX[1:]}_" if PRESET_SUFFIX else "")   # encoder runs' name prefix
+# encoder runs' name prefix; the shell scripts read it from here
+RUN_PREFIX = _P + (f"{PRESET_SUFFIX[1:]}_" if PRESET_SUFFIX else "")
 HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
 TRIPLET_BATCH, TRIPLET_LR = 64, 1e-4
 DSCMR_BATCH, DSCMR_LR = 256, 1e-3
@@ -94,7 +95,7 @@ def root() -> Path:
 
 def encoder_run(kind: str, seed: int) -> Path:
     """The run directory of an encoder training (kind "sep" or "infonce")."""
-    return run_dir(f"{_R}ow_{kind}_seed{seed}")
+    return run_dir(f"{RUN_PREFIX}ow_{kind}_seed{seed}")
 
 
 def tensors_of(cat: str):
