@@ -2,8 +2,8 @@
 # The open-world benchmark end to end (onnx/README.md: the open-world protocol,
 # amendments 1 and 2), resumable: rerun after an interruption and finished
 # stages are skipped (every stage checkpoints under the runs root).
-#   onnx/open_world.sh            # data, encoders, heads, selection, validation-object results, report
-#   onnx/open_world.sh test       # the same, then the test objects (once per method, at the end)
+#   onnx/open_world.sh            # training and validation data, encoders, heads, selection, validation-object results, report
+#   onnx/open_world.sh test       # the same, then renders and scores the test objects (once per method, at the end)
 #   onnx/open_world.sh report     # only the tables and figures, from the saved per-query results
 # Writes onnx/results/open_world.{md,json} and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
@@ -53,10 +53,6 @@ PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET" VAT_CMR
 R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
 gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
-for c in nominal robot harsh; do
-  name=${P}test_seed2; [ $c = nominal ] || name=${P}test_seed2_$c
-  gen $name $C --object-seed 2 --objects 50 --train 250 --val 0 --test 2250 --conditions $c
-done
 stamp "data done"
 for s in 0 1 2; do   # the sep encoder sets: three single-threaded processes
   T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_sep_seed$s --preset $PRESET --dominant audio \
@@ -68,7 +64,7 @@ I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --sele
 $I --run ${R}ow_infonce_seed0 --seed 0 & $I --run ${R}ow_infonce_seed1 --seed 1 & wait
 $I --run ${R}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
-$B features --threads 2
+$B features --split val --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &
 $B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes --threads 1 & wait
@@ -82,6 +78,12 @@ stamp "heads done"
 $B evaluate --split val --threads 2
 stamp "validation evaluated"
 if [ "${1:-}" = "test" ]; then
+  # the test objects (amendment 12): rendered here and nowhere else, scored once per method
+  for c in nominal robot harsh; do
+    name=${P}test_seed2; [ $c = nominal ] || name=${P}test_seed2_$c
+    gen $name $C --object-seed 2 --objects 50 --train 250 --val 0 --test 2250 --conditions $c
+  done
+  stamp "test data done"
   $B evaluate --split test --threads 2
   stamp "test objects evaluated"
 fi

@@ -160,3 +160,20 @@ def test_another_presets_runs_carry_its_name_and_an_unknown_one_is_refused():
     assert run("robot-spectral").stdout.split() == ["gc150_spectral_ow_sep_seed0", "ow_gc150_spectral", "spectral"]
     bad = run("robot-fast")
     assert bad.returncode != 0 and "VAT_CMR_OW_PRESET=robot-fast: no such preset" in bad.stderr
+
+
+def test_the_features_stage_touches_test_catalogues_only_when_asked(monkeypatch, tmp_path):
+    from vatcmr_train import ow_bench
+    seen = []
+
+    class Recorder:
+        def sep(self, seed, cat, split):
+            seen.append((seed, cat, split))
+
+    monkeypatch.setattr(ow_bench, "Features", Recorder)
+    monkeypatch.setattr(ow_bench, "root", lambda: tmp_path)
+    ow_bench.main(["features", "--seeds", "0"])
+    assert sorted({c for _, c, _ in seen}) == ["train", "val"]
+    seen.clear()
+    ow_bench.main(["features", "--seeds", "0,2", "--split", "test"])
+    assert {c for _, c, _ in seen} == set(ow_bench.CATALOGUES) and {s for s, _, _ in seen} == {0, 2}

@@ -2,8 +2,8 @@
 amendments 1-4). Stages, each resumable and cached under the runs root
 (`ow_c100/`; `ow/` for catalogue 1.0.0 with VAT_CMR_OW_TAG=):
 
-  features  encoder features of every catalogue the protocol names, per
-            encoder set and seed: pooled 200-d features, token sequences
+  features  encoder features of the training and validation catalogues (and
+            with --split test the test catalogues), per encoder set and seed: pooled 200-d features, token sequences
             (model.encoder_tokens) and class posteriors (kNN baseline)
   heads     the methods trained on frozen features (triplet fusion heads,
             ObjectFolder-style DSCMR, attribute heads), every setting of the tuning budget on
@@ -578,8 +578,10 @@ def main(argv=None):
         from .ow_report import main as report
         report()
     elif a.stage == "features":
+        # the test catalogues only with --split test (amendment 12: they are rendered by `open_world.sh test`)
+        cats = [c for c in CATALOGUES if a.split == "test" or not c.startswith("test")]
         for seed in map(int, a.seeds.split(",")):
-            for cat in CATALOGUES:
+            for cat in cats:
                 for split in ("train", "test"):   # a novel catalogue has no val split
                     fe.sep(seed, cat, split)
 
