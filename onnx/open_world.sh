@@ -4,8 +4,8 @@
 # stages are skipped (every stage checkpoints under the runs root).
 #   onnx/open_world.sh            # training and validation data, encoders, heads, selection, validation-object results, report
 #   onnx/open_world.sh test       # the same, then renders and scores the test objects (once per method, at the end)
-#   onnx/open_world.sh report     # only the tables and figures, from the saved per-query results
-# Writes onnx/results/open_world.{md,json} and open_world_conditions.png.
+#   onnx/open_world.sh report     # only the figures and tables, from the saved results and cached features
+# Writes onnx/results/open_world.{md,json}, open_world_tsne_{val,test}.png and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -18,7 +18,14 @@ TIMES="$RUNS/open_world.times"
 stamp() { echo "$(date -u +%FT%TZ) $*" | tee -a "$TIMES"; }
 cd "$here"
 B="$PY -m vatcmr_train.ow_bench"
-if [ "${1:-}" = "report" ]; then exec $B report; fi
+figures_and_report() {   # the t-SNE figures (validation objects; test objects once scored), then the tables
+  $B tsne --split val --threads 2
+  if [ -n "$(ls "$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.root())')"/results/*/s*/test_k5_novel.npz 2>/dev/null)" ]; then
+    $B tsne --split test --threads 2
+  fi
+  $B report
+}
+if [ "${1:-}" = "report" ]; then figures_and_report; exit; fi
 
 gen() {   # gen NAME ARGS...: render one catalogue unless it is there
   local out="$D/$1"; shift
@@ -87,5 +94,5 @@ if [ "${1:-}" = "test" ]; then
   $B evaluate --split test --threads 2
   stamp "test objects evaluated"
 fi
-$B report
+figures_and_report
 stamp "done"

@@ -15,6 +15,8 @@ amendments 1-4). Stages, each resumable and cached under the runs root
             for a seed without validation results); per-query results per
             method, seed, catalogue, K and gallery
   report    onnx/results/open_world.{json,md} and the PNGs from those results
+  tsne      a t-SNE PNG of the validation (or --split test: test) objects in the
+            shipped models' space (the best method on validation, its best seed)
 
     python -m vatcmr_train.ow_bench STAGE [--methods M,...] [--seeds 0,1,2] [--split val|test]
 
@@ -544,9 +546,55 @@ def stage_evaluate(fe, methods, split_group, log, seeds=SEEDS):
                 log(f"evaluate {name} s{seed} {cat} K={k} {gallery}: {time.time() - t0:.0f}s")
 
 
+TSNE_OBJECTS, TSNE_SAMPLES = 12, 30
+
+
+def stage_tsne(fe, split_group, log):
+    """t-SNE of novel objects (the validation objects, or with "test" the test
+    objects) in the shipped models' space (ow_report.shipped_choice): the first
+    TSNE_SAMPLES queries of each of the first TSNE_OBJECTS objects, each modality
+    embedded as a query side; colour is the object, the marker the modality."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.manifold import TSNE
+    from .open_world import rank_in_label
+    from .ow_report import shipped_choice, tsne_path
+    choice = shipped_choice()
+    if choice is None:
+        raise SystemExit("no method evaluated on validation objects yet (evaluate first)")
+    name, seed, _ = choice
+    sel = json.loads(selection_path().read_text())
+    method, inputs = build(fe, name, METHODS[name][sel["chosen"][name]], seed, log)
+    cat = "val" if split_group == "val" else "test"
+    labels = fe.tensors(cat)["test"].labels
+    rows = np.flatnonzero((labels < TSNE_OBJECTS) & (rank_in_label(labels) < TSNE_SAMPLES))
+    feats = inputs(cat, "test")
+    pts, objs, mods = [], [], []
+    for m in MODALITIES:
+        other = next(o for o in MODALITIES if o != m)
+        e = method.embed({k: v[rows] for k, v in feats.items() if k.split(":")[0] == m}, (m,), f"{m}->{other}")
+        pts.append(e); objs.append(labels[rows]); mods += [m] * len(rows)
+    xy = TSNE(n_components=2, perplexity=30, init="pca", random_state=0).fit_transform(np.concatenate(pts))
+    objs, mods = np.concatenate(objs), np.array(mods)
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=100)
+    cmap = plt.get_cmap("tab20")
+    for m, marker in zip(MODALITIES, ("o", "s", "^")):
+        k = mods == m
+        ax.scatter(xy[k, 0], xy[k, 1], c=[cmap(o % 20) for o in objs[k]], marker=marker, s=12, label=m, alpha=0.8)
+    ax.legend(fontsize=8)
+    ax.set_xticks([]); ax.set_yticks([])
+    what = "validation" if cat == "val" else "test"
+    ax.set_title(f"{TSNE_OBJECTS} {what} objects (colour), {LABELS[name]}, seed {seed}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(tsne_path(cat), metadata={"Software": None})
+    plt.close(fig)
+    log(f"tsne {name} s{seed} {cat}: {tsne_path(cat)}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report"])
+    p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report", "tsne"])
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     p.add_argument("--split", default="val", choices=["val", "test"])
@@ -577,6 +625,8 @@ def main(argv=None):
     elif a.stage == "report":
         from .ow_report import main as report
         report()
+    elif a.stage == "tsne":
+        stage_tsne(fe, a.split, log)
     elif a.stage == "features":
         # the test catalogues only with --split test (amendment 12: they are rendered by `open_world.sh test`)
         cats = [c for c in CATALOGUES if a.split == "test" or not c.startswith("test")]
