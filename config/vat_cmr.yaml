@@ -3,7 +3,7 @@
 # Command-line -p name:=value overrides these.
 vat_cmr:
   ros__parameters:
-    # Directory of model bundles (onnx/models/<name>/bundle.json).
+    # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.
     models: "onnx/models"
     # Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
     gallery: ""

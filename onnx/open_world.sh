@@ -5,6 +5,7 @@
 #   onnx/open_world.sh            # training and validation data, encoders, heads, selection, validation-object results, report
 #   onnx/open_world.sh test       # the same, then renders and scores the test objects (once per method, at the end)
 #   onnx/open_world.sh report     # only the figures and tables, from the saved results and cached features
+#   onnx/open_world.sh ship       # the best method on validation objects, its best seed, to onnx/models (calibrated)
 # Writes onnx/results/open_world.{md,json}, open_world_tsne_{val,test}.png and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
 set -euo pipefail
@@ -58,6 +59,18 @@ P="${TAG:+${TAG}_}"
 # the encoders' preset (amendment 9: robot-spectral); its runs carry its name (ow_bench.RUN_PREFIX)
 PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET" VAT_CMR_OW_TAG="$TAG"
 R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
+if [ "${1:-}" = "ship" ]; then
+  # amendment 12: the best method on validation objects and its best seed become onnx/models,
+  # their unknown-object thresholds calibrated on the validation objects (the paper bundles stay in models/paper)
+  read -r M S <<<"$($PY -c 'from vatcmr_train.ow_report import shipped_choice; m, s, _ = shipped_choice(); print(m, s)')"
+  case "$M" in
+    infonce) $PY -m vatcmr_train.export --joint-space --run "${R}ow_infonce_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
+    *) echo "the best method on validation objects is $M; only InfoNCE's export is wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;
+  esac
+  (cd "$here/.." && cargo run --release -q -- eval --data "$D/${P}val_seed1" --models onnx/models --unknown-objects 10 --calibrate)
+  stamp "shipped $M seed $S to $here/models"
+  exit
+fi
 gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 4500 --test 4500
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 stamp "data done"

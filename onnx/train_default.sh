@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduce the shipped robot-preset bundles (onnx/models/robot_{vt,va,ta}) and results.
+# Reproduce the paper-catalogue robot-preset bundles (onnx/models/paper/robot_{vt,va,ta}) and results.
 #   onnx/train_default.sh [DATA_DIR] [VENV_DIR]
 # Resumable: rerun after an interruption and finished stages are skipped.
 # Part 1 (the shipped models): tensor cache, the three CE stages, features, the
@@ -17,7 +17,7 @@ PY="$VENV/bin/python"
 RUN="${VAT_CMR_RUN:-robot_default}"            # encoders + the paper's triplet schedule
 SHIP="${VAT_CMR_SHIP_RUN:-robot_hard30}"      # the shipped bundles: same encoders, batch-hard triplets
 RUNS="${VAT_CMR_RUNS:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/runs}"
-MODELS_OUT="${VAT_CMR_MODELS_OUT:-$here/models}"
+MODELS_OUT="${VAT_CMR_MODELS_OUT:-$here/models/paper}"   # the paper-catalogue bundles (the open-world default: open_world.sh ship)
 RESULTS_OUT="${VAT_CMR_RESULTS_OUT:-$here/results}"
 EPOCHS="${VAT_CMR_EPOCHS:-2}"
 TRIPLET_EPOCHS="${VAT_CMR_TRIPLET_EPOCHS:-5}"

@@ -48,15 +48,22 @@ impl Drop for NodeProc {
 /// Gallery samples per object of the shared synthetic gallery.
 const PER_OBJECT: u32 = 2;
 
+/// The paper-catalogue bundles (`onnx/models/paper`), trained on the 20
+/// catalogue objects these tests retrieve, so that a wrong answer is the
+/// node's fault and not the models'. Every node here runs them unless a test
+/// names its models (the open-world default is `onnx/models`).
+fn paper_models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models/paper")
+}
+
 /// The shared synthetic gallery (train samples of the 20 catalogue objects,
-/// seed 0, encoded with the shipped models), built once per test run.
+/// seed 0, encoded with the paper-catalogue models), built once per test run.
 fn shared_gallery() -> &'static Path {
     static G: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     &G.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("gallery.db");
-        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
-        let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+        let bundles = vat_cmr::bundle::BundleSet::load(&paper_models()).unwrap();
         synthetic(&SyntheticSpec { per_object: PER_OBJECT, ..Default::default() }, &bundles, &path, &|_, _| {}).unwrap();
         (dir, path)
     })
@@ -75,7 +82,11 @@ fn start_node(extra: &[&str]) -> NodeProc {
     std::fs::remove_file(&ready).unwrap();
     // util::vat_cmr: an empty cache, so a test never builds or touches the user's default gallery
     let mut c = util::vat_cmr();
-    c.arg("node").args(extra).stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
+    c.arg("node").args(extra);
+    if !extra.iter().any(|a| a.starts_with("models:=")) {
+        c.arg("-p").arg(format!("models:={}", paper_models().display()));
+    }
+    c.stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
     c.env("VAT_CMR_READY_FILE", &ready);
     let mut child = c.spawn().expect("start vat-cmr node");
     let stderr = child.stderr.take().unwrap();
@@ -404,8 +415,7 @@ fn big_gallery(dir: &Path, total: usize) -> String {
     let path = dir.join("big.db");
     std::fs::copy(shared_gallery(), &path).unwrap();
     let mut g = vat_cmr::gallery::Gallery::open(&path).unwrap();
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
-    let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+    let bundles = vat_cmr::bundle::BundleSet::load(&paper_models()).unwrap();
     let s = generator_sample(&catalogue()[0], 5, Split::Train, 0, &RenderOptions::default());
     let embs = vat_cmr::pipeline::embed_sides(&bundles, &g.side_keys(), &s, vat_cmr::preprocess::audio::WindowStart::Beginning).unwrap();
     let items: Vec<_> = (0..total - g.len())
@@ -646,7 +656,7 @@ fn bag_play_gives_the_bag_eval_answers() {
     let g = shared_gallery().to_str().unwrap().to_string();
     let jsonl = dir.path().join("eval.jsonl");
     let configs = ["--config", "touch->vision+audio", "--config", "audio->vision+touch"];
-    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
+    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(paper_models()).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
     let offline: Vec<(String, String)> = std::fs::read_to_string(&jsonl)
         .unwrap()
         .lines()
@@ -989,21 +999,31 @@ fn request_of(d: &vat_cmr::live::SensorData, config: &str) -> RetrieveRequest {
     }
 }
 
-/// Novel objects (procedural object seed 3: in no training, validation or
-/// test catalogue) enrolled through /enroll, 5 samples each; queries of
-/// them and of objects never enrolled through /retrieve, on every served
-/// configuration, at the default (calibrated) threshold. Checks the verdict
-/// is the rule (best distance <= the configuration's calibrated threshold)
-/// and prints the shares: the node-level report of docs/ros2.md.
+/// The open-world default models (`onnx/models`) on novel objects
+/// (procedural object seed 3: in no training, validation or test catalogue;
+/// drawn by the rules of the models' training world, `gc150`: looks, feel
+/// and sound follow the material and one grade), sensed as the models were
+/// trained (a grasp on the side, the camera in a height band), enrolled through /enroll, 5 samples
+/// each; queries of them and of objects never enrolled through /retrieve, on
+/// every served configuration, at the default (calibrated) threshold. Checks
+/// the verdict is the rule (best distance <= the configuration's calibrated
+/// threshold), that enrolled objects are found far above chance, and prints
+/// the shares: the node-level report of docs/ros2.md.
 fn unknown_rejection_through_the_node() {
     const ENROLLED: usize = 20;
     const UNKNOWN: usize = 10;
     const QUERIES: u64 = 4;
     let dir = tempfile::tempdir().unwrap();
     let g = dir.path().join("novel.db").to_str().unwrap().to_string();
-    let objects = vat_cmr::dataset::Catalogue::procedural(3).objects(ENROLLED + UNKNOWN).unwrap();
-    let opts = RenderOptions::default();
-    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g)]);
+    let rules = vat_cmr::dataset::procedural::Rules { coupling_pct: 100, sibling_pct: 0, graded: true, graded_size: true };
+    let objects = vat_cmr::dataset::Catalogue::Procedural { object_seed: 3, rules }.objects(ENROLLED + UNKNOWN).unwrap();
+    let mut opts = RenderOptions::default();
+    for knob in ["touch.contact_elevation_deg=20", "camera.elevation_deg=20:40"] {
+        opts.conditions.set(knob).unwrap();
+    }
+    let default_models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+    let models_arg = format!("models:={}", default_models.display());
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", &models_arg]);
     let mut p = Peer::new("unknown_peer", RosArgs::default()).unwrap();
     let enroll = p.enroll_client(peer::mapping(false)).unwrap();
     assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
@@ -1012,20 +1032,20 @@ fn unknown_rejection_through_the_node() {
         let e = peer::call(&enroll, enroll_request(&o.id, &s), Duration::from_secs(60)).unwrap();
         assert!(e.success && e.gallery_ids.len() == 5, "{}", e.message);
     }
-    let bundles = vat_cmr::bundle::BundleSet::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models")).unwrap();
-    let queries: Vec<(bool, vat_cmr::live::SensorData)> = objects
+    let bundles = vat_cmr::bundle::BundleSet::load(&default_models).unwrap();
+    let queries: Vec<(bool, &str, vat_cmr::live::SensorData)> = objects
         .iter()
         .enumerate()
         .flat_map(|(i, o)| (0..QUERIES).map(move |q| (i < ENROLLED, o, q)))
-        .map(|(enrolled, o, q)| (enrolled, generator_sample(o, 0, Split::Test, q, &opts)))
+        .map(|(enrolled, o, q)| (enrolled, o.id.as_str(), generator_sample(o, 0, Split::Test, q, &opts)))
         .collect();
-    let (mut tpr_sum, mut tnr_sum) = (0.0, 0.0);
+    let (mut tpr_sum, mut tnr_sum, mut found_sum) = (0.0, 0.0, 0.0);
     println!("unknown rejection through the node: {ENROLLED} novel objects enrolled (5 samples each), {UNKNOWN} never enrolled, {QUERIES} queries per object");
-    println!("{:<24} {:>9} {:>22} {:>24}", "configuration", "threshold", "enrolled: known=true", "not enrolled: known=false");
+    println!("{:<24} {:>9} {:>22} {:>24} {:>10}", "configuration", "threshold", "enrolled: known=true", "not enrolled: known=false", "Recall@1");
     for c in bundles.configurations() {
         let t = bundles.unknown_rejection(c).expect("calibrated").threshold;
-        let (mut kk, mut uu) = (0usize, 0usize);
-        for (enrolled, q) in &queries {
+        let (mut kk, mut uu, mut found) = (0usize, 0usize, 0usize);
+        for (enrolled, id, q) in &queries {
             let r = retrieve(&mut p, request_of(q, &c.name()));
             assert!(r.success, "{}", r.message);
             let best = r.result.matches[0].distance;
@@ -1036,14 +1056,20 @@ fn unknown_rejection_through_the_node() {
                 (false, false) => uu += 1,
                 _ => {}
             }
+            found += usize::from(*enrolled && r.result.matches[0].object_id == *id);
         }
-        let (tpr, tnr) = (kk as f64 / (ENROLLED as f64 * QUERIES as f64), uu as f64 / (UNKNOWN as f64 * QUERIES as f64));
-        println!("{:<24} {t:>9.4} {tpr:>22.3} {tnr:>24.3}", c.name());
+        let known_queries = ENROLLED as f64 * QUERIES as f64;
+        let (tpr, tnr) = (kk as f64 / known_queries, uu as f64 / (UNKNOWN as f64 * QUERIES as f64));
+        let r1 = found as f64 / known_queries;
+        println!("{:<24} {t:>9.4} {tpr:>22.3} {tnr:>24.3} {r1:>10.3}", c.name());
         tpr_sum += tpr;
         tnr_sum += tnr;
+        found_sum += r1;
     }
     let n = bundles.configurations().len() as f64;
-    println!("{:<24} {:>9} {:>22.3} {:>24.3}", "mean", "", tpr_sum / n, tnr_sum / n);
+    println!("{:<24} {:>9} {:>22.3} {:>24.3} {:>10.3}", "mean", "", tpr_sum / n, tnr_sum / n, found_sum / n);
+    // chance is 1 / ENROLLED = 0.05: the default models find objects they never saw
+    assert!(found_sum / n >= 0.25, "Recall@1 of enrolled novel objects {:.3}, chance {:.3}", found_sum / n, 1.0 / ENROLLED as f64);
 }
 
 fn main() {

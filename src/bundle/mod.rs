@@ -39,7 +39,7 @@ pub enum BundleError {
     OutputShape { file: PathBuf, expected: Vec<usize>, got: String },
     #[error("{}: inference failed: {reason}", file.display())]
     Run { file: PathBuf, reason: String },
-    #[error("{}: no bundle.json here or in any subdirectory", dir.display())]
+    #[error("{}: no bundle.json here or in a directory directly below", dir.display())]
     NoBundles { dir: PathBuf },
     #[error("bundle {bundle} cannot embed {side}")]
     CannotEmbed { bundle: String, side: Side },

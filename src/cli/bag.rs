@@ -111,6 +111,8 @@ pub struct RecordSimArgs {
     /// Generator split of the samples.
     #[arg(long, default_value = "test")]
     pub split: String,
+    #[command(flatten)]
+    pub sensing: super::SensingArgs,
 }
 
 pub fn run(cmd: BagCommand) -> anyhow::Result<()> {
@@ -304,6 +306,7 @@ fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
         camera_size: (w, h),
         sample_rate_hz: a.sample_rate_hz,
         duration_s: Some(a.duration_s),
+        conditions: a.sensing.conditions()?,
         ..Default::default()
     };
     // Log times start at a fixed epoch (2026-01-01), so the same arguments give the same bag.

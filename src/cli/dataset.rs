@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
-use vat_cmr::dataset::{self, catalogue::RuleArgs, preview::SheetOptions, Catalogue, Conditions, GenerateOptions, RenderOptions};
+use vat_cmr::dataset::{self, catalogue::RuleArgs, preview::SheetOptions, Catalogue, GenerateOptions, RenderOptions};
 
 #[derive(Debug, Subcommand)]
 pub enum DatasetCommand {
@@ -90,13 +90,8 @@ pub struct GenerateArgs {
     /// the grade is all that tells objects apart (catalogue 1.3.0).
     #[arg(long)]
     graded_size: bool,
-    /// Sensing conditions: nominal (studio), robot or harsh.
-    #[arg(long, default_value = "nominal")]
-    conditions: String,
-    /// Override one condition knob, KEY=VALUE or KEY=LO:HI (repeatable), e.g.
-    /// `--condition audio.snr_db=10:20 --condition missing.touch=0.2`.
-    #[arg(long = "condition", value_name = "KEY=VALUE")]
-    condition: Vec<String>,
+    #[command(flatten)]
+    sensing: super::SensingArgs,
     /// Overwrite the dataset files in a non-empty output directory.
     #[arg(long)]
     force: bool,
@@ -130,10 +125,7 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
 }
 
 fn generate(args: GenerateArgs) -> anyhow::Result<()> {
-    let mut conditions = Conditions::preset(&args.conditions)?;
-    for assignment in &args.condition {
-        conditions.set(assignment)?;
-    }
+    let conditions = args.sensing.conditions()?;
     let opts = GenerateOptions {
         seed: args.seed,
         train: args.train,

@@ -23,9 +23,16 @@ pub struct DemoArgs {
     pub camera_hz: f64,
     #[arg(long, default_value_t = 3.0)]
     pub period_s: f64,
+    /// Model bundles (default: the node's `models` parameter, the open-world
+    /// `onnx/models`; `onnx/models/paper` holds those trained on the 20 catalogue objects).
+    #[arg(long)]
+    pub models: Option<String>,
+    #[command(flatten)]
+    pub sensing: super::SensingArgs,
 }
 
 pub fn run(a: DemoArgs) -> anyhow::Result<()> {
+    let conditions = a.sensing.conditions()?;
     netns::enter_private_netns()?;
     if std::env::var_os("RUST_LOG").is_none() {
         std::env::set_var("RUST_LOG", "warn");
@@ -38,6 +45,9 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     let args = RosArgs::default();
     let mut params = NodeParams::resolve(&args)?;
     params.vision_rate_hz = 0.5;
+    if let Some(m) = &a.models {
+        params.models = m.clone();
+    }
     let engine = super::node::engine(&params)?;
     let stop = Arc::new(AtomicBool::new(false));
     let node = {
@@ -45,7 +55,14 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
         std::thread::spawn(move || ros::run(&args, params, engine, stop, || {}))
     };
     let objects = if a.objects.is_empty() { vat_cmr::dataset::catalogue().iter().map(|o| o.id.to_string()).collect() } else { a.objects.clone() };
-    let o = vat_cmr::live::sim::SimOptions { objects, camera_hz: a.camera_hz, period_s: a.period_s, duration_s: Some(a.duration_s), ..Default::default() };
+    let o = vat_cmr::live::sim::SimOptions {
+        objects,
+        camera_hz: a.camera_hz,
+        period_s: a.period_s,
+        duration_s: Some(a.duration_s),
+        conditions,
+        ..Default::default()
+    };
     let truth: Arc<Mutex<Truth>> = Default::default();
     let mut p = peer::Peer::new("vat_cmr_demo", args.clone())?;
     let results = p.results(&args.fully_qualified_node_name())?;

@@ -12,6 +12,31 @@ mod sim;
 
 use clap::{Parser, Subcommand};
 
+/// How the simulated sensors sense: a conditions preset and knob overrides
+/// (`docs/dataset.md`), shared by `dataset generate`, `sim`, `demo` and `bag record-sim`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SensingArgs {
+    /// Sensing conditions: nominal (studio), robot or harsh.
+    #[arg(long, default_value = "nominal")]
+    pub conditions: String,
+    /// Override one condition knob, KEY=VALUE or KEY=LO:HI (repeatable), e.g.
+    /// `--condition audio.snr_db=10:20 --condition missing.touch=0.2`; the
+    /// default models were trained on `--condition touch.contact_elevation_deg=20
+    /// --condition camera.elevation_deg=20:40` (a grasp on the side, the camera in a height band).
+    #[arg(long = "condition", value_name = "KEY=VALUE")]
+    pub condition: Vec<String>,
+}
+
+impl SensingArgs {
+    pub fn conditions(&self) -> anyhow::Result<vat_cmr::dataset::Conditions> {
+        let mut c = vat_cmr::dataset::Conditions::preset(&self.conditions)?;
+        for assignment in &self.condition {
+            c.set(assignment)?;
+        }
+        Ok(c)
+    }
+}
+
 #[derive(Debug, Parser)]
 #[command(name = "vat-cmr", version, about = "Visual-audio-tactile cross-modal retrieval for robots")]
 pub struct Cli {

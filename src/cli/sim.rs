@@ -34,6 +34,8 @@ pub struct SimArgs {
     /// Namespace to publish in.
     #[arg(long, default_value = "/")]
     pub namespace: String,
+    #[command(flatten)]
+    pub sensing: super::SensingArgs,
 }
 
 pub fn options(a: &SimArgs) -> anyhow::Result<vat_cmr::live::sim::SimOptions> {
@@ -47,6 +49,7 @@ pub fn options(a: &SimArgs) -> anyhow::Result<vat_cmr::live::sim::SimOptions> {
         tactile_hz: a.tactile_hz,
         period_s: a.period_s,
         duration_s: a.duration_s,
+        conditions: a.sensing.conditions()?,
         ..Default::default()
     })
 }

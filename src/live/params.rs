@@ -204,7 +204,7 @@ macro_rules! node_params {
 }
 
 node_params! {
-    models: String = "onnx/models", "Directory of model bundles (onnx/models/<name>/bundle.json).";
+    models: String = "onnx/models", "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.";
     gallery: String = "", "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
     gallery_read_only: bool = false, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
     max_entries_per_object: u32 [max 1_000_000] = 100u32, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";

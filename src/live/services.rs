@@ -194,12 +194,17 @@ mod tests {
     use crate::live::sample::pcm_s16le;
     use crate::live::sim::generator_sample;
 
-    /// The shipped models over a one-sample-per-object synthetic gallery (built once).
+    /// The paper-catalogue bundles, trained on the catalogue objects these tests retrieve.
+    fn paper_models() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models/paper")
+    }
+
+    /// The paper-catalogue models over a one-sample-per-object synthetic gallery (built once).
     fn engine() -> &'static Engine {
         static ENGINE: std::sync::OnceLock<(tempfile::TempDir, Engine)> = std::sync::OnceLock::new();
         &ENGINE
             .get_or_init(|| {
-                let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+                let models = paper_models();
                 let bundles = crate::bundle::BundleSet::load(&models).unwrap();
                 let dir = tempfile::tempdir().unwrap();
                 let path = dir.path().join("g.db");
@@ -250,7 +255,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("own.db");
         std::fs::copy(engine().gallery_path(), &path).unwrap();
-        let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+        let models = paper_models();
         let e = Engine::open(&models, path.to_str().unwrap()).unwrap();
         (dir, e)
     }
@@ -341,7 +346,7 @@ mod tests {
         std::fs::copy(engine().gallery_path(), &path).unwrap();
         {
             let mut g = crate::gallery::Gallery::open(&path).unwrap();
-            let bundles = crate::bundle::BundleSet::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models")).unwrap();
+            let bundles = crate::bundle::BundleSet::load(&paper_models()).unwrap();
             let embs = crate::pipeline::embed_sides(&bundles, &g.side_keys(), &train_samples(0, 1)[0], crate::preprocess::audio::WindowStart::Beginning).unwrap();
             // stored samples are not read unless asked for: empty bytes keep the file small
             let items: Vec<_> = (0..9_980)
@@ -352,7 +357,7 @@ mod tests {
                 .collect();
             g.insert(&items).unwrap();
         }
-        let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+        let models = paper_models();
         let e = Engine::open(&models, path.to_str().unwrap()).unwrap();
         let all = list(&e, "");
         assert!(all.success && all.message == "10000 objects, 10000 entries", "{}", all.message);
@@ -478,10 +483,10 @@ mod tests {
     fn the_unknown_rule_follows_the_calibrated_threshold_and_the_parameters() {
         let (e, s, p) = setup();
         let c = crate::live::engine::parse_config("touch+audio", "vision").unwrap();
-        let calibrated = crate::bundle::BundleSet::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models"))
+        let calibrated = crate::bundle::BundleSet::load(&paper_models())
             .unwrap()
             .unknown_rejection(c)
-            .expect("the shipped bundles are calibrated")
+            .expect("the paper-catalogue bundles are calibrated")
             .threshold;
         let q = generator_sample(&catalogue()[4], 3, Split::Test, 5, &RenderOptions::default());
         let mut r = req("touch+audio", "vision", 2);

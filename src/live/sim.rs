@@ -36,6 +36,8 @@ pub struct SimOptions {
     pub chunk_s: f64,
     /// Stop after this long (None: until stopped).
     pub duration_s: Option<f64>,
+    /// How the sensors sense (default: nominal).
+    pub conditions: dataset::Conditions,
 }
 
 impl Default for SimOptions {
@@ -52,6 +54,7 @@ impl Default for SimOptions {
             sample_rate_hz: 44_100,
             chunk_s: 0.05,
             duration_s: None,
+            conditions: dataset::Conditions::default(),
         }
     }
 }
@@ -96,7 +99,7 @@ fn image(f: &RgbImage, header: Header) -> Image {
 }
 
 fn render(object: &dataset::Object, o: &SimOptions, index: u64) -> Cycle {
-    let opts = RenderOptions { image_size: 128, sample_rate_hz: o.sample_rate_hz, ..Default::default() };
+    let opts = RenderOptions { image_size: 128, sample_rate_hz: o.sample_rate_hz, conditions: o.conditions.clone(), ..Default::default() };
     let s = dataset::render_sample(object, o.seed, o.split, index, &opts);
     let (v, t) = (s.vision, s.touch);
     // The resting gel: the tactile image's border colour everywhere.

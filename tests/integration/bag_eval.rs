@@ -6,10 +6,13 @@ use std::path::{Path, PathBuf};
 
 use crate::util::{run_ok, vat_cmr};
 
-/// A synthetic gallery (2 train samples of each catalogue object) with the shipped models.
+/// The paper-catalogue bundles, trained on the objects these bags record.
+const PAPER_MODELS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models/paper");
+
+/// A synthetic gallery (2 train samples of each catalogue object) with the paper-catalogue models.
 fn gallery(dir: &Path) -> PathBuf {
     let g = dir.join("gallery.db");
-    run_ok(vat_cmr().args(["gallery", "build", "--per-object", "2", "--out"]).arg(&g));
+    run_ok(vat_cmr().args(["gallery", "build", "--per-object", "2", "--models", PAPER_MODELS, "--out"]).arg(&g));
     g
 }
 
@@ -22,7 +25,7 @@ fn record(dir: &Path) -> PathBuf {
 }
 
 fn eval(bag: &Path, g: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
-    let stdout = run_ok(vat_cmr().args(["bag", "eval"]).arg(bag).arg("--gallery").arg(g).arg("--out").arg(out).arg("--json").args(extra));
+    let stdout = run_ok(vat_cmr().args(["bag", "eval"]).arg(bag).args(["--models", PAPER_MODELS, "--gallery"]).arg(g).arg("--out").arg(out).arg("--json").args(extra));
     serde_json::from_str(&stdout).expect("--json summary")
 }
 
@@ -142,4 +145,33 @@ fn bad_arguments_and_bags_are_clear_errors() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("expected every or onset"));
     let out = vat_cmr().args(["bag", "record-sim"]).arg(dir.path().join("r")).args(["--objects", "unicorn"]).output().unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("unknown object `unicorn`"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+/// Every file of a bag directory, by name, with its bytes.
+fn bag_files(bag: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(bag).unwrap().flatten().map(|e| (e.file_name().to_string_lossy().into_owned(), std::fs::read(e.path()).unwrap())).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn simulated_sensors_sense_under_condition_knobs_and_refuse_a_bad_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let record = |name: &str, extra: &[&str]| {
+        std::fs::create_dir(dir.path().join(name)).unwrap();
+        let bag = dir.path().join(name).join("bag");
+        run_ok(vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "--duration-s", "3", "--camera-hz", "2", "--tactile-hz", "2", "--camera-size", "64x48"]).args(extra));
+        bag_files(&bag)
+    };
+    let (a, again) = (record("a", &[]), record("b", &[]));
+    let side = record("c", &["--condition", "touch.contact_elevation_deg=20"]);
+    assert_eq!(a, again, "the same arguments give the same bag");
+    assert_ne!(a, side, "a grasp on the side is another recording");
+    let out = dir.path().join("bad").to_str().unwrap().to_string();
+    for cmd in [vec!["bag", "record-sim", out.as_str()], vec!["sim"], vec!["demo"]] {
+        let o = vat_cmr().args(&cmd).args(["--condition", "camera.zoom=2"]).output().unwrap();
+        assert!(!o.status.success(), "{cmd:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("unknown condition knob `camera.zoom`"), "{cmd:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert!(!Path::new(&out).exists(), "nothing is recorded for a bad knob");
 }

@@ -18,7 +18,7 @@ fn rust_eval_matches_the_python_evaluation_within_0_005() {
     let run = |c: &mut Command| drop(crate::util::run_ok(c));
     // 10 train and 5 test samples of each of the 20 objects.
     run(crate::util::vat_cmr().args(["dataset", "generate", "--out"]).arg(&data).args(["--train", "200", "--val", "0", "--test", "100", "--seed", "7"]));
-    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models");
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models/paper");   // trained on these 20 objects
     let read = |p: &std::path::Path| -> serde_json::Map<String, serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let evaluate = |unknown: &str| {
         let (rs, py) = (dir.path().join(format!("rs{unknown}.json")), dir.path().join(format!("py{unknown}.json")));

@@ -2,7 +2,7 @@
 //! inputs (max abs difference 1e-4), for every encoder, the fusion and the
 //! projector of every bundle. Inputs are Rust-preprocessed samples rendered
 //! by the dataset generator. Bundles are the committed tiny test ones, the
-//! shipped models in onnx/models, and those in $VAT_CMR_MODELS when set. Needs the
+//! shipped models in onnx/models and onnx/models/paper, and those in $VAT_CMR_MODELS when set. Needs the
 //! project venv with onnxruntime ($VAT_CMR_VENV); skips, saying so, without it
 //! (fails instead under scripts/test.sh).
 
@@ -52,10 +52,12 @@ fn tract_matches_onnxruntime_on_every_model() {
         return;
     };
     let mut sets = vec![BundleSet::load(&crate::util::bundles_dir()).unwrap()];
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
-    let has_bundles = std::fs::read_dir(&shipped).map(|d| d.flatten().any(|e| e.path().join("bundle.json").exists())).unwrap_or(false);
-    if has_bundles {
-        sets.push(BundleSet::load(&shipped).expect("the shipped models load"));
+    // the open-world default and the paper-catalogue bundles
+    for shipped in ["onnx/models", "onnx/models/paper"].map(|d| Path::new(env!("CARGO_MANIFEST_DIR")).join(d)) {
+        let has_bundles = std::fs::read_dir(&shipped).map(|d| d.flatten().any(|e| e.path().join("bundle.json").exists())).unwrap_or(false);
+        if has_bundles {
+            sets.push(BundleSet::load(&shipped).expect("the shipped models load"));
+        }
     }
     if let Some(m) = std::env::var_os("VAT_CMR_MODELS") {
         sets.push(BundleSet::load(Path::new(&m)).unwrap());
