@@ -177,3 +177,27 @@ def test_the_features_stage_touches_test_catalogues_only_when_asked(monkeypatch,
     seen.clear()
     ow_bench.main(["features", "--seeds", "0,2", "--split", "test"])
     assert {c for _, c, _ in seen} == set(ow_bench.CATALOGUES) and {s for s, _, _ in seen} == {0, 2}
+
+
+def test_the_shipped_models_are_the_best_methods_best_validation_seed(monkeypatch, tmp_path):
+    """Amendment 12: the method with the best seed-mean validation score ships,
+    as its seed with the best validation score."""
+    import json
+    from vatcmr.constants import CONFIGURATIONS
+    from vatcmr_train import ow_report as R
+    objs = np.repeat(np.arange(4), 3)
+
+    def run(v):   # one seed's per-query results: every configuration scores v
+        return ({c: {"ap_k": np.full(len(objs), v)} for c in CONFIGURATIONS}, {"query_labels": objs})
+    # seed-means: a 0.50, b 0.55; b's best seed is 2 even though its seed 0 is the best single run of a
+    scores = {"a": {0: 0.70, 1: 0.40, 2: 0.40}, "b": {0: 0.50, 1: 0.50, 2: 0.65}}
+    sel = tmp_path / "selection.json"
+    sel.write_text(json.dumps({"chosen": {"a": 0, "b": 0}}))
+    monkeypatch.setattr(R, "METHODS", {"a": [{}], "b": [{}], "c": [{}]})   # c: not selected
+    monkeypatch.setattr(R, "selection_path", lambda: sel)
+    monkeypatch.setattr(R, "evaluated_seeds", lambda n: sorted(scores[n]))
+    monkeypatch.setattr(R, "load", lambda n, job: [run(v) for v in scores[n].values()])
+    monkeypatch.setattr(R, "load_seed", lambda n, job, s: [run(scores[n][s])])
+    name, seed, by_seed = R.shipped_choice()
+    assert (name, seed) == ("b", 2)
+    assert by_seed == pytest.approx({0: 0.50, 1: 0.50, 2: 0.65})
