@@ -38,3 +38,9 @@ for d in audio vision touch; do
 done
 printf '%s\n' "t3c_joint joint concat" "t3c_audio audio concat" "t3c_vision vision concat" \
   "t3c_touch touch concat" | xargs -P "$JOBS" -L 1 bash -c 'cell "$0" "$1" "$2"'
+# Tables I-III with their notes (train_default.sh's part 2 writes Table I alone and leaves II/III as they are)
+RESULTS_OUT="${VAT_CMR_RESULTS_OUT:-$here/results}"
+SHIP="${VAT_CMR_SHIP_RUN:-robot_hard30}"
+"$PY" -m vatcmr_train.results --head "$SHIP" --faithful "$HEAD" --baselines "$RESULTS_OUT/baselines.json" \
+  --paired "$RESULTS_OUT/paired.json" --t2 audio=t2_audio,vision=t2_vision,touch=t2_touch,joint=t2_joint \
+  --t3-concat audio=t3c_audio,vision=t3c_vision,touch=t3c_touch,joint=t3c_joint --out "$RESULTS_OUT"

@@ -15,6 +15,36 @@ from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS
 
 from .common import run_dir, write_json
 
+# The notes under the tables (the schedules and data that produced them), so that the
+# committed commands (train_default.sh, run_ablation.sh) regenerate the files whole.
+T1_NOTE = (
+    'VAT-CMR (ours): the paper-catalogue robot-preset bundles (`onnx/models/paper`, dominant modality'
+    ' audio), 4,500 test queries vs the 25,500-sample train gallery. Encoders: pre_vision, pre_touch '
+    'and ce_audio 2 epochs each at batch 32 (Adam 1e-3). Triplet stage: negatives mined in the batch '
+    '(batch-hard), 30 epochs over all train anchors, batch 64, Adam 1e-4, best validation epoch. '
+    '"Paper\'s triplet schedule": the same encoders, the paper\'s random negatives, 5 epochs x 4,096 '
+    'anchors. CCA (ours): closed-form CCA, 20 components, on 64-d PCA features (vision: 16x16x3 '
+    'pooled pixels; touch: per-channel log magnitude spectrum, lowest 16x16 frequencies; audio: '
+    '256-band log spectrum); MAP@5 normalised by hits in the top 5 is in baselines.json. ObjectFolder'
+    ' (ours): DSCMR-style heads on the same frozen encoder features, fused side = mean of the two '
+    'common representations, 30 epochs at Adam 1e-3. Paper values for the three pair->single rows '
+    "come from the paper's Table II (best dominant modality); its Table I has no such rows. Dataset: "
+    'generator 1.1.0 (the default). Last column: VAT-CMR minus ObjectFolder, the mean of the '
+    'per-query AP@5 differences with its 95% paired bootstrap interval (10,000 resamples of the 4,500'
+    ' test queries, `python -m vatcmr_train.paired`, results/paired.json); tie = the interval '
+    'contains 0.'
+)
+T23_NOTE = (
+    'Short schedule common to every cell (onnx/run_ablation.sh, 2026-12-14): image encoders start '
+    "from the headline run's pre_vision/pre_touch, the audio encoder from random initialisation (as "
+    'in the reference code) and it is trained only when audio is dominant (or in the joint cells); '
+    'stage-1 CE 1 epoch at batch 32 on a stratified 6,000-sample subset of train; triplet stage with '
+    "the paper's random negatives, 5 epochs x 2,048 anchors, batch 64, Adam 1e-4; 4,500 test queries "
+    'vs the full 25,500-sample train gallery. Joint = one CE on a head over [query feature, fused '
+    'feature], one model per query modality, all branches and the fusion trained. No attention = '
+    'concatenation [a, b] + linear 400->200 in place of the multi-head attention.'
+)
+
 # Paper Table I: (ours, CCA, ObjectFolder); None = not reported.
 PAPER_T1 = {
     "vision->touch": (0.93, 0.44, 0.51), "vision->audio": (0.90, 0.54, 0.51), "vision->touch+audio": (0.96, None, 0.67),
@@ -200,8 +230,8 @@ def main(argv=None):
     p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
     p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--t1-note", default="", help="text under Table I (schedule, dataset)")
-    p.add_argument("--t23-note", default="", help="text under Tables II and III (schedule, dataset)")
+    p.add_argument("--t1-note", default=T1_NOTE, help="text under Table I (default: the shipped schedule and dataset)")
+    p.add_argument("--t23-note", default=T23_NOTE, help="text under Tables II and III (default: run_ablation.sh's schedule)")
     a = p.parse_args(argv)
     out = Path(a.out); out.mkdir(parents=True, exist_ok=True)
     head = load_result(a.head)
@@ -210,23 +240,27 @@ def main(argv=None):
     t2, t3c = parse(a.t2), parse(a.t3_concat)
     paired = json.loads(Path(a.paired).read_text()) if a.paired and Path(a.paired).is_file() else None
     r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None, paired)
-    r2, md2 = table2(t2)
-    r3, md3, best = table3(t2, t3c)
     write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
                                      "headline_args": head["args"],
                                      "faithful_args": load_result(a.faithful)["args"] if a.faithful else None, "timings_s": head.get("timings_s")})
-    write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
-    write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
-                                     "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
     (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n\n" + a.t1_note + "\n")
-    (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
-    (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
-                                   + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n\n"
-                                   + a.t23_note + "\n")
+    print("\n".join(md1))
+    if t2:   # Tables II and III need run_ablation.sh's cells; without them the committed files stay
+        r2, md2 = table2(t2)
+        r3, md3, best = table3(t2, t3c)
+        write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
+        write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
+                                         "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
+        (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
+        (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
+                                       + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n\n"
+                                       + a.t23_note + "\n")
+        print(); print("\n".join(md2)); print(); print("\n".join(md3))
+    else:
+        print(f"Tables II and III: no --t2 runs given, {out}/table2.* and table3.* left as they are (onnx/run_ablation.sh writes them)")
     if not a.no_plots:
         plot_curve(head, out / "val_map_curve.png")
         plot_tsne(a.head, out / "tsne.png")
-    print("\n".join(md1)); print(); print("\n".join(md2)); print(); print("\n".join(md3))
 
 
 if __name__ == "__main__":

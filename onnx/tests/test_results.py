@@ -1,0 +1,31 @@
+"""onnx/results/ regeneration: the table notes live in the code, and a run
+without the ablation cells leaves Tables II and III as they are."""
+from pathlib import Path
+
+from vatcmr_train import results
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def _note(name):
+    return (RESULTS / name).read_text().rstrip("\n").split("\n\n")[-1]
+
+
+def test_the_committed_notes_are_the_ones_the_commands_write():
+    assert _note("table1.md") == results.T1_NOTE
+    assert _note("table2.md") == _note("table3.md") == results.T23_NOTE
+
+
+def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, tmp_path):
+    monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
+    monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
+    monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
+    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}))
+    (tmp_path / "table2.md").write_text("committed\n")
+    base = ["--head", "h", "--baselines", str(tmp_path / "none.json"), "--out", str(tmp_path), "--no-plots"]
+    results.main(base)
+    assert (tmp_path / "table1.md").read_text() == "# Table I: cross-modal retrieval, MAP@5\n\n| table one |\n\n" + results.T1_NOTE + "\n"
+    assert (tmp_path / "table2.md").read_text() == "committed\n" and not (tmp_path / "table3.md").exists()
+    results.main(base + ["--t2", "audio=t2_audio"])
+    assert (tmp_path / "table2.md").read_text().endswith("| table two |\n\n" + results.T23_NOTE + "\n")
+    assert (tmp_path / "table3.md").read_text().endswith(results.T23_NOTE + "\n")
