@@ -1003,12 +1003,13 @@ fn request_of(d: &vat_cmr::live::SensorData, config: &str) -> RetrieveRequest {
 /// (procedural object seed 3: in no training, validation or test catalogue;
 /// drawn by the rules of the models' training world, `gc150`: looks, feel
 /// and sound follow the material and one grade), sensed as the models were
-/// trained (a grasp on the side, the camera in a height band), enrolled through /enroll, 5 samples
-/// each; queries of them and of objects never enrolled through /retrieve, on
-/// every served configuration, at the default (calibrated) threshold. Checks
-/// the verdict is the rule (best distance <= the configuration's calibrated
-/// threshold), that enrolled objects are found far above chance, and prints
-/// the shares: the node-level report of docs/ros2.md.
+/// trained (a grasp on the side, the camera in a height band), enrolled
+/// through /enroll, 5 samples each; queries of them and of objects never
+/// enrolled through /retrieve, on every served configuration, at the default
+/// (calibrated) threshold. Checks the verdict is the rule (best distance <=
+/// the configuration's calibrated threshold), that enrolled objects are found
+/// far above chance, and prints the shares: the node-level report of
+/// docs/ros2.md.
 fn unknown_rejection_through_the_node() {
     const ENROLLED: usize = 20;
     const UNKNOWN: usize = 10;
