@@ -20,7 +20,7 @@ def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, 
     monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
     monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
     monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
-    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}))
+    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val"))
     (tmp_path / "table2.md").write_text("committed\n")
     base = ["--head", "h", "--baselines", str(tmp_path / "none.json"), "--out", str(tmp_path), "--no-plots"]
     results.main(base)
@@ -29,3 +29,19 @@ def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, 
     results.main(base + ["--t2", "audio=t2_audio"])
     assert (tmp_path / "table2.md").read_text().endswith("| table two |\n\n" + results.T23_NOTE + "\n")
     assert (tmp_path / "table3.md").read_text().endswith(results.T23_NOTE + "\n")
+
+
+def test_table_three_takes_the_dominant_modality_from_validation_scores():
+    """Vision wins the touch query on test, audio on validation: the ✓ rows use audio."""
+    def run(test, val=None):
+        b = {"test": {"touch->vision+audio": {"map_at_5": test}}}
+        if val is not None:
+            b["val"] = {"touch->vision+audio": {"map_at_5": val}}
+        return {"bundles": {"va": b}}
+    t2 = {"audio": run(0.70, 0.90), "vision": run(0.80, 0.60), "touch": run(0.60, 0.50), "joint": run(0.40, 0.40)}
+    rows, md, best, chosen_on = results.table3(t2, {})
+    assert (best["touch"], chosen_on) == ("audio", "val")
+    dominant_attention = next(r for r in rows if r["attention"] and r["dominant"])
+    assert dominant_attention["values"]["touch"] == 0.70       # the test score of the run chosen on validation
+    old = {d: {"bundles": {"va": {"test": r["bundles"]["va"]["test"]}}} for d, r in t2.items()}
+    assert results.table3(old, {})[2]["touch"] == "vision" and results.table3(old, {})[3] == "test"

@@ -69,10 +69,11 @@ def load_result(run):
     return json.loads(p.read_text()) if p.is_file() else None
 
 
-def config_table(result):
+def config_table(result, split="test"):
+    """{config: {"map_at_5", "map"}} of a run on its `split` queries ("val" only for runs that recorded it)."""
     out = {}
     for b in result["bundles"].values():
-        out.update(b["test"])
+        out.update(b.get(split, {}))
     return out
 
 
@@ -141,9 +142,14 @@ def table3(t2, t3c):
     tabs3 = {d: (config_table(t3c[d]) if t3c.get(d) else {}) for d in DOMS}
     rows, md = [], ["| Attention | Dominant modality | Audio query | Vision query | Touch query | paper: Audio | Vision | Touch |",
                     "|---|---|---|---|---|---|---|---|"]
+    # The dominant modality of the ✓ rows: the best of Table II per query on the validation
+    # split; runs trained before train.py recorded validation scores fall back to test, and say so.
+    doms = [d for d in ("audio", "vision", "touch") if t2.get(d)]
+    choose_on = "val" if doms and all(b.get("val") for d in doms for b in t2[d]["bundles"].values()) else "test"
+    tabs_choice = {d: config_table(t2[d], choose_on) for d in doms}
     best_dom = {}
     for q, c in cols:
-        cand = {d: tabs2[d].get(c, {}).get("map_at_5") for d in ("audio", "vision", "touch")}
+        cand = {d: tabs_choice[d].get(c, {}).get("map_at_5") for d in doms}
         cand = {d: v for d, v in cand.items() if v is not None}
         best_dom[q] = max(cand, key=cand.get) if cand else None
     for att in (False, True):
@@ -157,7 +163,7 @@ def table3(t2, t3c):
                          "paper": dict(zip([q for q, _ in cols], PAPER_T3[(att, dom)]))})
             md.append(f"| {'✓' if att else ''} | {'✓' if dom else ''} | " + " | ".join(f2(v) for v in vals) + " | "
                       + " | ".join(f2(v) for v in PAPER_T3[(att, dom)]) + " |")
-    return rows, md, best_dom
+    return rows, md, best_dom, choose_on
 
 
 def plot_curve(head, out):
@@ -247,13 +253,15 @@ def main(argv=None):
     print("\n".join(md1))
     if t2:   # Tables II and III need run_ablation.sh's cells; without them the committed files stay
         r2, md2 = table2(t2)
-        r3, md3, best = table3(t2, t3c)
+        r3, md3, best, chosen_on = table3(t2, t3c)
         write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
-        write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best,
+        write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best, "dominant_chosen_on": chosen_on,
                                          "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
         (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
         (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
-                                       + f"\n\nDominant modality used in the ✓ rows (best of Table II per query): {best}\n\n"
+                                       + f"\n\nDominant modality used in the ✓ rows (best of Table II per query, on the "
+                                       + ("validation" if chosen_on == "val" else "test (these runs predate validation scores)")
+                                       + f" split): {best}\n\n"
                                        + a.t23_note + "\n")
         print(); print("\n".join(md2)); print(); print("\n".join(md3))
     else:

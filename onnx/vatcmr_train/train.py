@@ -294,9 +294,11 @@ def main(argv=None):
                                                mining=a.triplet_mining)
         timings[f"triplet_{b}"] = sum(h["seconds"] for h in hist)
         test = evaluate_head(head, feats, labels, bundle_configurations(pair))
+        # the validation split's scores too: choices between runs (Table III's dominant modality) are made on them
+        val = evaluate_head(head, feats, labels, bundle_configurations(pair), query_split="val")
         torch.save(head.state_dict(), rd / f"head_{b}.pt")
         binfo = {"pair": list(pair), "encoder_set": set_name, "best_epoch": best_epoch,
-                 "test": test, "val_history": hist, "triplet_seconds": timings[f"triplet_{b}"]}
+                 "test": test, "val": val, "val_history": hist, "triplet_seconds": timings[f"triplet_{b}"]}
         write_json(rd / f"bundle_{b}.json", binfo)
         log(f"bundle {b} test: " + json.dumps({k: round(v['map_at_5'], 4) for k, v in test.items()}))
     if a.only == "features":
