@@ -33,12 +33,12 @@ gen() {   # gen NAME ARGS...: render one catalogue unless it is there
   [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
 }
 stamp "start (nproc $(nproc))"
-# the catalogues of ow_bench's VAT_CMR_OW_TAG (default c100): amendment 4's coupled
+# the catalogues of ow_bench's VAT_CMR_OW_TAG (default gc150, amendment 12's frozen one): amendment 4's coupled
 # ones (c100), amendment 5's graded ones without siblings (g100), amendment 6's
 # graded sizes (gs150, gs300: 150 or 300 training objects), amendment 7's
 # side contacts on top (gt150, gt300), amendment 10's camera height band (gc150),
 # amendment 11's press depth (gd150), or 1.0.0 (empty)
-TAG="${VAT_CMR_OW_TAG-c100}"
+TAG="${VAT_CMR_OW_TAG-gc150}"
 case "$TAG" in
   c100) C="--catalogue procedural --coupling 1" ;;
   g100) C="--catalogue procedural --coupling 1 --siblings 0 --graded" ;;

@@ -1,6 +1,6 @@
 """The open-world benchmark runner (onnx/README.md: the open-world protocol,
 amendments 1-4). Stages, each resumable and cached under the runs root
-(`ow_c100/`; `ow/` for catalogue 1.0.0 with VAT_CMR_OW_TAG=):
+(`ow_gc150/` by default; `ow_<tag>/` for VAT_CMR_OW_TAG=<tag>, `ow/` for catalogue 1.0.0 with VAT_CMR_OW_TAG=):
 
   features  encoder features of the training and validation catalogues (and
             with --split test the test catalogues), per encoder set and seed: pooled 200-d features, token sequences
@@ -45,9 +45,9 @@ from .stages import BundleHead, embed_split, train_triplet
 from .tensors import load_tensors
 
 DATA_ROOT = cache_path("VAT_CMR_DATA", "data") / "protocol"
-# Which catalogues: amendment 4's coupled ones ("c100_": --coupling 1) by default;
-# VAT_CMR_OW_TAG= (empty) gives catalogue 1.0.0 of amendments 1-3.
-TAG = os.environ.get("VAT_CMR_OW_TAG", "c100")
+# Which catalogues: by default amendment 12's frozen protocol catalogue ("gc150_");
+# VAT_CMR_OW_TAG=c100 gives amendment 4's, VAT_CMR_OW_TAG= (empty) catalogue 1.0.0 of amendments 1-3.
+TAG = os.environ.get("VAT_CMR_OW_TAG", "gc150")
 _P = f"{TAG}_" if TAG else ""
 CATALOGUES = {"train": f"{_P}train_seed0", "val": f"{_P}val_seed1", "test": f"{_P}test_seed2",
               "test_robot": f"{_P}test_seed2_robot", "test_harsh": f"{_P}test_seed2_harsh"}
