@@ -62,7 +62,9 @@ R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
 if [ "${1:-}" = "ship" ]; then
   # amendment 12: the best method on validation objects and its best seed become onnx/models,
   # their unknown-object thresholds calibrated on the validation objects (the paper bundles stay in models/paper)
-  read -r M S <<<"$($PY -c 'from vatcmr_train.ow_report import shipped_choice; m, s, _ = shipped_choice(); print(m, s)')"
+  read -r M S SCORE <<<"$($PY -c 'from vatcmr_train import ow_report as r; m, s, _ = r.shipped_choice(); print(m, s, r.rejection_choice(m, s)[0])')"
+  # the node rejects by the nearest distance (bundle.json unknown_rejection): a margin chosen on validation is not wired
+  [ "$SCORE" = nearest ] || { echo "the rejection score chosen on validation objects is $SCORE; the node's rule is the nearest distance" >&2; exit 2; }
   case "$M" in
     infonce) $PY -m vatcmr_train.export --joint-space --run "${R}ow_infonce_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
     *) echo "the best method on validation objects is $M; only InfoNCE's export is wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;

@@ -77,13 +77,19 @@ def shipped_choice():
     return shipped, max(by_seed, key=by_seed.get), by_seed
 
 
+def rejection_choice(name, seed):
+    """(score, {score: validation AUROC}): the unknown-object score with the higher
+    validation AUROC for one method and seed, "nearest" (distance) or "margin"."""
+    val_open = {sc: open_set(load_seed(name, "val_k5_novel", seed), sc)["auroc"]["value"] for sc in ("nearest", "margin")}
+    return max(val_open, key=val_open.get), val_open
+
+
 def shipped_models(rep, shipped):
     """Amendment 12: the shipped models are the shipped method's seed with the best
     validation score, and its rejection score (nearest distance or margin) is the
     one with the higher validation AUROC; the test targets are measured on them."""
     _, seed, val_seed = shipped_choice()
-    val_open = {sc: open_set(load_seed(shipped, "val_k5_novel", seed), sc)["auroc"]["value"] for sc in ("nearest", "margin")}
-    score = max(val_open, key=val_open.get)
+    score, val_open = rejection_choice(shipped, seed)
     out = {"method": shipped, "seed": seed, "val_map_at_5_by_seed": val_seed,
            "rejection_score": score, "val_auroc_by_score": val_open}
     t, r = load_seed(shipped, "test_k5_novel", seed), load_seed(shipped, "train_k5_reference", seed)
