@@ -48,14 +48,6 @@ impl Drop for NodeProc {
 /// Gallery samples per object of the shared synthetic gallery.
 const PER_OBJECT: u32 = 2;
 
-/// The paper-catalogue bundles (`onnx/models/paper`), trained on the 20
-/// catalogue objects these tests retrieve, so that a wrong answer is the
-/// node's fault and not the models'. Every node here runs them unless a test
-/// names its models (the open-world default is `onnx/models`).
-fn paper_models() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models/paper")
-}
-
 /// The shared synthetic gallery (train samples of the 20 catalogue objects,
 /// seed 0, encoded with the paper-catalogue models), built once per test run.
 fn shared_gallery() -> &'static Path {
@@ -63,7 +55,7 @@ fn shared_gallery() -> &'static Path {
     &G.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("gallery.db");
-        let bundles = vat_cmr::bundle::BundleSet::load(&paper_models()).unwrap();
+        let bundles = vat_cmr::bundle::BundleSet::load(&util::paper_models()).unwrap();
         synthetic(&SyntheticSpec { per_object: PER_OBJECT, ..Default::default() }, &bundles, &path, &|_, _| {}).unwrap();
         (dir, path)
     })
@@ -83,8 +75,9 @@ fn start_node(extra: &[&str]) -> NodeProc {
     // util::vat_cmr: an empty cache, so a test never builds or touches the user's default gallery
     let mut c = util::vat_cmr();
     c.arg("node").args(extra);
+    // every node runs the paper-catalogue bundles unless its test names other models
     if !extra.iter().any(|a| a.starts_with("models:=")) {
-        c.arg("-p").arg(format!("models:={}", paper_models().display()));
+        c.arg("-p").arg(format!("models:={}", util::paper_models().display()));
     }
     c.stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
     c.env("VAT_CMR_READY_FILE", &ready);
@@ -415,7 +408,7 @@ fn big_gallery(dir: &Path, total: usize) -> String {
     let path = dir.join("big.db");
     std::fs::copy(shared_gallery(), &path).unwrap();
     let mut g = vat_cmr::gallery::Gallery::open(&path).unwrap();
-    let bundles = vat_cmr::bundle::BundleSet::load(&paper_models()).unwrap();
+    let bundles = vat_cmr::bundle::BundleSet::load(&util::paper_models()).unwrap();
     let s = generator_sample(&catalogue()[0], 5, Split::Train, 0, &RenderOptions::default());
     let embs = vat_cmr::pipeline::embed_sides(&bundles, &g.side_keys(), &s, vat_cmr::preprocess::audio::WindowStart::Beginning).unwrap();
     let items: Vec<_> = (0..total - g.len())
@@ -656,7 +649,7 @@ fn bag_play_gives_the_bag_eval_answers() {
     let g = shared_gallery().to_str().unwrap().to_string();
     let jsonl = dir.path().join("eval.jsonl");
     let configs = ["--config", "touch->vision+audio", "--config", "audio->vision+touch"];
-    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(paper_models()).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
+    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(util::paper_models()).args(["--gallery", &g, "--trigger", "onset", "--out"]).arg(&jsonl).args(configs).env("VAT_CMR_CACHE", dir.path()));
     let offline: Vec<(String, String)> = std::fs::read_to_string(&jsonl)
         .unwrap()
         .lines()

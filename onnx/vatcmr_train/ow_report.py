@@ -72,9 +72,13 @@ def shipped_choice():
     if not val:
         return None
     shipped = max(val, key=val.get)
-    by_seed = {s: float(seed_mean_values(load_seed(shipped, "val_k5_novel", s))[0].mean())
-               for s in evaluated_seeds(shipped)}
-    return shipped, max(by_seed, key=by_seed.get), by_seed
+    return (shipped, *best_seed(shipped))
+
+
+def best_seed(name):
+    """(seed, {seed: validation score}): a method's seed with the best validation score."""
+    by_seed = {s: float(seed_mean_values(load_seed(name, "val_k5_novel", s))[0].mean()) for s in evaluated_seeds(name)}
+    return max(by_seed, key=by_seed.get), by_seed
 
 
 def rejection_choice(name, seed):
@@ -88,7 +92,7 @@ def shipped_models(rep, shipped):
     """Amendment 12: the shipped models are the shipped method's seed with the best
     validation score, and its rejection score (nearest distance or margin) is the
     one with the higher validation AUROC; the test targets are measured on them."""
-    _, seed, val_seed = shipped_choice()
+    seed, val_seed = best_seed(shipped)
     score, val_open = rejection_choice(shipped, seed)
     out = {"method": shipped, "seed": seed, "val_map_at_5_by_seed": val_seed,
            "rejection_score": score, "val_auroc_by_score": val_open}

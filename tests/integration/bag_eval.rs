@@ -4,15 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{run_ok, vat_cmr};
-
-/// The paper-catalogue bundles, trained on the objects these bags record.
-const PAPER_MODELS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models/paper");
+use crate::util::{paper_models, run_ok, vat_cmr};
 
 /// A synthetic gallery (2 train samples of each catalogue object) with the paper-catalogue models.
 fn gallery(dir: &Path) -> PathBuf {
     let g = dir.join("gallery.db");
-    run_ok(vat_cmr().args(["gallery", "build", "--per-object", "2", "--models", PAPER_MODELS, "--out"]).arg(&g));
+    run_ok(vat_cmr().args(["gallery", "build", "--per-object", "2", "--models"]).arg(paper_models()).arg("--out").arg(&g));
     g
 }
 
@@ -25,7 +22,7 @@ fn record(dir: &Path) -> PathBuf {
 }
 
 fn eval(bag: &Path, g: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
-    let stdout = run_ok(vat_cmr().args(["bag", "eval"]).arg(bag).args(["--models", PAPER_MODELS, "--gallery"]).arg(g).arg("--out").arg(out).arg("--json").args(extra));
+    let stdout = run_ok(vat_cmr().args(["bag", "eval"]).arg(bag).arg("--models").arg(paper_models()).arg("--gallery").arg(g).arg("--out").arg(out).arg("--json").args(extra));
     serde_json::from_str(&stdout).expect("--json summary")
 }
 

@@ -18,15 +18,15 @@ fn rust_eval_matches_the_python_evaluation_within_0_005() {
     let run = |c: &mut Command| drop(crate::util::run_ok(c));
     // 10 train and 5 test samples of each of the 20 objects.
     run(crate::util::vat_cmr().args(["dataset", "generate", "--out"]).arg(&data).args(["--train", "200", "--val", "0", "--test", "100", "--seed", "7"]));
-    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/onnx/models/paper");   // trained on these 20 objects
+    let models = crate::util::paper_models();   // trained on these 20 objects
     let read = |p: &std::path::Path| -> serde_json::Map<String, serde_json::Value> { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let evaluate = |unknown: &str| {
         let (rs, py) = (dir.path().join(format!("rs{unknown}.json")), dir.path().join(format!("py{unknown}.json")));
-        run(crate::util::vat_cmr().args(["eval", "--data"]).arg(&data).args(["--models", models, "--unknown-objects", unknown, "--out"]).arg(&rs));
+        run(crate::util::vat_cmr().args(["eval", "--data"]).arg(&data).arg("--models").arg(&models).args(["--unknown-objects", unknown, "--out"]).arg(&rs));
         run(Command::new(&python)
             .args(["-m", "vatcmr_train.eval_bundles", "--data"])
             .arg(&data)
-            .args(["--models", models, "--unknown-objects", unknown, "--out"])
+            .arg("--models").arg(&models).args(["--unknown-objects", unknown, "--out"])
             .arg(&py)
             .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/onnx")));
         (read(&rs), read(&py))
@@ -39,7 +39,7 @@ fn rust_eval_matches_the_python_evaluation_within_0_005() {
         for key in ["map_at_5", "map_at_5_ref", "recall_at_1", "map"] {
             let (a, b) = (r[key].as_f64().unwrap(), py[c][key].as_f64().unwrap());
             assert!((a - b).abs() <= 0.005, "{c} {key}: Rust {a:.4}, Python {b:.4}");
-            assert!(a > 0.5, "{c} {key} = {a}: the shipped models should retrieve");
+            assert!(a > 0.5, "{c} {key} = {a}: the paper-catalogue models should retrieve");
             worst = worst.max((a - b).abs());
         }
         assert!(r.get("open_set").is_none(), "no unknowns asked for");

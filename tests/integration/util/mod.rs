@@ -97,6 +97,14 @@ pub fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
 }
 
+/// The paper-catalogue bundles (`onnx/models/paper`), trained on the 20
+/// catalogue objects: the tests that retrieve those objects and check the
+/// answer run them, so that a wrong answer is the code's fault and not the
+/// models'. The open-world default is `onnx/models`.
+pub fn paper_models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models/paper")
+}
+
 /// The committed bundles: tiny_ta, tiny_va, tiny_vt.
 pub fn bundles_dir() -> PathBuf {
     fixtures().join("bundles")
