@@ -80,7 +80,7 @@ class Preset:
     image_size: int
     sample_rate_hz: int
     window_samples: int
-    backbone: str          # "resnet50" | "small"
+    backbone: str          # "resnet50" | "small" | "patch" | "patch3"
     audio_net: str         # "reference" | "small" | "spectral"
     batch_size: int        # cross-entropy batch size
 
@@ -96,4 +96,7 @@ PRESETS = {
     # The robot preset with the `spectral` audio encoder (a fixed log-spectrum
     # layer under two learned conv layers): amendment 9's candidate, onnx/README.md.
     "robot-spectral": Preset("robot-spectral", 64, 44100, 44100, "small", "spectral", 32),
+    # The robot preset with amendment 13's runtime candidate for vision and touch: a 4x4/4 patch stem
+    # and three wider stages (vatcmr.model.IMAGE_BACKBONES), half of `small`'s time in tract.
+    "robot-patch3": Preset("robot-patch3", 64, 44100, 44100, "patch3", "small", 32),
 }

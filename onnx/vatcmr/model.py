@@ -19,6 +19,16 @@ from .constants import ATTENTION_HEADS, EMBEDDING_DIM, FEATURE_DIM, NUM_CLASSES
 
 
 # ----------------------------------------------------------------- image encoders
+# kind -> ((stem kernel, stem stride, stem channels), ((block width, block stride), ...))
+IMAGE_BACKBONES = {
+    "small": ((3, 2, 16), ((16, 1), (32, 2), (48, 2), (64, 2))),
+    # amendment 13's candidates for tract (benches/README.md): a 4x4/4 patch stem and wider blocks,
+    # the same 12 M multiply-adds as `small` in `patch`, three stages in `patch3`
+    "patch": ((4, 4, 32), ((32, 1), (64, 2), (96, 2), (128, 2))),
+    "patch3": ((4, 4, 48), ((64, 2), (96, 2), (128, 2))),
+}
+
+
 class BasicBlock(nn.Module):
     expansion = 1
 
@@ -80,15 +90,18 @@ class ResNetEncoder(nn.Module):
                     cin = width * 4
                 layers.append(nn.Sequential(*blocks))
             feat = 2048
-        elif kind == "small":
-            # 4 stages of one BasicBlock each, widths 16-32-48-64, stem stride 2 (64 px -> 4x4)
-            self.stem = nn.Sequential(nn.Conv2d(3, 16, 3, 2, 1, bias=False), nn.BatchNorm2d(16),
+        elif kind in IMAGE_BACKBONES:
+            # one BasicBlock per stage after a stem: `small` is the robot preset's (3x3/2 stem, 64 px -> 4x4);
+            # the `patch` kinds are the runtime candidates of amendment 13 (a k x k / k patch stem, wider blocks)
+            (k, stride0, c0), stages = IMAGE_BACKBONES[kind]
+            pad = 1 if k == 3 else 0
+            self.stem = nn.Sequential(nn.Conv2d(3, c0, k, stride0, pad, bias=False), nn.BatchNorm2d(c0),
                                       nn.ReLU(inplace=True))
-            layers, cin = [], 16
-            for width, stride in ((16, 1), (32, 2), (48, 2), (64, 2)):
+            layers, cin = [], c0
+            for width, stride in stages:
                 layers.append(BasicBlock(cin, width, stride))
                 cin = width
-            feat = 64
+            feat = cin
         else:
             raise ValueError(f"unknown backbone {kind!r}")
         self.layers = nn.Sequential(*layers)

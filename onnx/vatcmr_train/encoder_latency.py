@@ -1,0 +1,121 @@
+"""tract against onnxruntime on the image-encoder candidates (amendment 13), same run.
+
+Each backbone of `vatcmr.model.IMAGE_BACKBONES` is exported with seeded random
+weights (latency does not depend on them) as the bundles export it (opset,
+constant folding, BatchNorm folded), then timed at batch 1 on one thread:
+tract through `examples/tract_profile` (a reused state, the node's path) and
+onnxruntime through one `InferenceSession`. The two alternate, kind by kind,
+for `--rounds` rounds, so both see the same load; each cell is the median over
+rounds of the per-round medians of `--iters` runs.
+
+    python -m vatcmr_train.encoder_latency --out results/encoder_latency.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vatcmr.model import IMAGE_BACKBONES, ResNetEncoder
+
+from .export import _export
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def macs(kind: str, size: int = 64) -> int:
+    """Multiply-adds of one image through the backbone (convolutions and the fc)."""
+    enc, total = ResNetEncoder(kind).eval(), [0]
+
+    def hook(m, _i, o):
+        if isinstance(m, torch.nn.Conv2d):
+            total[0] += o.numel() * m.in_channels * m.kernel_size[0] * m.kernel_size[1] // m.groups
+        elif isinstance(m, torch.nn.Linear):
+            total[0] += m.in_features * m.out_features
+    hs = [m.register_forward_hook(hook) for m in enc.modules()]
+    with torch.no_grad():
+        enc(torch.zeros(1, 3, size, size))
+    for h in hs:
+        h.remove()
+    return total[0]
+
+
+def tract_profile_binary() -> Path:
+    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    subprocess.run(["cargo", "build", "--release", "-q", "--example", "tract_profile"], cwd=REPO, check=True)
+    return target / "release" / "examples" / "tract_profile"
+
+
+def tract_ms(binary: Path, onnx: Path, iters: int) -> float:
+    out = subprocess.run([str(binary), str(onnx), "1,3,64,64", str(iters)], capture_output=True, text=True,
+                         check=True, env={**os.environ, "RAYON_NUM_THREADS": "1"}).stdout
+    m = re.search(r"state reused ([0-9.]+) ms", out)
+    if not m:
+        raise SystemExit(f"tract_profile printed no timing for {onnx}:\n{out[-500:]}")
+    return float(m.group(1))
+
+
+def ort_ms(onnx: Path, iters: int) -> float:
+    import onnxruntime as ort
+    so = ort.SessionOptions()
+    so.intra_op_num_threads, so.inter_op_num_threads = 1, 1
+    s = ort.InferenceSession(str(onnx), so, providers=["CPUExecutionProvider"])
+    x = {"input": np.random.default_rng(0).standard_normal((1, 3, 64, 64)).astype(np.float32)}
+    for _ in range(10):
+        s.run(None, x)
+    times = []
+    for _ in range(iters):
+        t = time.perf_counter()
+        s.run(None, x)
+        times.append(time.perf_counter() - t)
+    return float(np.median(times)) * 1e3
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--kinds", default=",".join(IMAGE_BACKBONES))
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--iters", type=int, default=300)
+    p.add_argument("--out", default=None)
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    kinds = a.kinds.split(",")
+    binary = tract_profile_binary()
+    cells = {k: {"tract": [], "ort": []} for k in kinds}
+    with tempfile.TemporaryDirectory() as tmp:
+        files = {}
+        for k in kinds:
+            torch.manual_seed(0)
+            enc = ResNetEncoder(k).eval()
+            files[k] = Path(tmp) / f"{k}.onnx"
+            _export(enc, (torch.zeros(1, 3, 64, 64),), files[k], ["input"], ["feature"])
+        for _ in range(a.rounds):
+            for k in kinds:
+                cells[k]["tract"].append(tract_ms(binary, files[k], a.iters))
+                cells[k]["ort"].append(ort_ms(files[k], a.iters))
+    rows = {}
+    for k in kinds:
+        t, o = float(np.median(cells[k]["tract"])), float(np.median(cells[k]["ort"]))
+        rows[k] = {"macs": macs(k), "tract_ms": t, "ort_ms": o, "tract_over_ort": t / o,
+                   "rounds": cells[k]}
+    base = rows.get("small")
+    print(f"{'kind':<8} {'M MACs':>7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9} {'tract/small':>11}")
+    for k, r in rows.items():
+        rel = f"{r['tract_ms'] / base['tract_ms']:.2f}" if base else "-"
+        print(f"{k:<8} {r['macs'] / 1e6:7.1f} {r['tract_ms']:9.3f} {r['ort_ms']:7.3f} {r['tract_over_ort']:9.2f} {rel:>11}")
+    if a.out:
+        Path(a.out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                           "load_average": os.getloadavg()[0], "iters": a.iters,
+                                           "rounds": a.rounds, "kinds": rows}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
