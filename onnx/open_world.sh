@@ -86,6 +86,11 @@ I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --sele
 $I --run ${R}ow_infonce_seed0 --seed 0 & $I --run ${R}ow_infonce_seed1 --seed 1 & wait
 $I --run ${R}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
+# amendment 13: the runtime candidate, InfoNCE with the patch3 image backbone (same schedule), three seeds side by side
+I3="${I/--preset $PRESET/--preset robot-patch3}"
+$I3 --run ${R}ow_infonce_patch3_seed0 --seed 0 & $I3 --run ${R}ow_infonce_patch3_seed1 --seed 1 &
+$I3 --run ${R}ow_infonce_patch3_seed2 --seed 2 & wait
+stamp "infonce_patch3 encoders done"
 $B features --split val --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &

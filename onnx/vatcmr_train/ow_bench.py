@@ -76,6 +76,7 @@ METHODS = {
     "cca": [{"components": 10}, {"components": 20}, {"components": 40}],
     "infonce": [{}],
     "attributes": [{}],
+    "infonce_patch3": [{}],   # amendment 13: InfoNCE's schedule, the patch3 image backbone
 }
 LABELS = {
     "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
@@ -86,9 +87,12 @@ LABELS = {
     "knn_ce": "kNN on cross-entropy features (class posteriors)",
     "cca": "CCA (raw features)",
     "infonce": "InfoNCE, label-free, one space",
+    "infonce_patch3": "InfoNCE with the patch3 image encoders (runtime candidate)",
     "attributes": "kNN on attribute posteriors (shape kind, material, size, wall)",
 }
 SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
+# the joint-space (InfoNCE) methods and their encoders' preset (amendment 13: patch3 for vision and touch)
+JOINT_SPACE = {"infonce": _PRESET_NAME, "infonce_patch3": "robot-patch3"}
 
 
 def root() -> Path:
@@ -96,7 +100,7 @@ def root() -> Path:
 
 
 def encoder_run(kind: str, seed: int) -> Path:
-    """The run directory of an encoder training (kind "sep" or "infonce")."""
+    """The run directory of an encoder training (kind "sep", "infonce" or "infonce_patch3")."""
     return run_dir(f"{RUN_PREFIX}ow_{kind}_seed{seed}")
 
 
@@ -202,20 +206,22 @@ class Features:
             raise ValueError(name)
         return f
 
-    def infonce(self, seed, cat, split):
+    def infonce(self, seed, cat, split, name="infonce"):
+        """A joint-space method's embeddings (JOINT_SPACE: its encoders' preset; the inputs are the
+        same tensors, as every preset here shares the image size and audio window)."""
         from .infonce import InfoNCEModel, embeddings
 
         def make():
-            ckpt = encoder_run("infonce", seed) / "infonce.pt"
+            ckpt = encoder_run(name, seed) / "infonce.pt"
             if not ckpt.is_file():
-                raise SystemExit(f"{ckpt}: the InfoNCE encoders of seed {seed} are not trained (open_world.sh trains them)")
+                raise SystemExit(f"{ckpt}: the {name} encoders of seed {seed} are not trained (open_world.sh trains them)")
             st = torch.load(ckpt, map_location="cpu", weights_only=False)
             if not st.get("done"):
-                raise SystemExit(f"{encoder_run('infonce', seed)}: not finished")
-            model = InfoNCEModel(PRESET, seed)
+                raise SystemExit(f"{encoder_run(name, seed)}: not finished")
+            model = InfoNCEModel(PRESETS[JOINT_SPACE[name]], seed)
             model.load_state_dict(st["modules"]["model"])
             return embeddings(model, self.norm(), self.tensors(cat)[split])
-        return _cached(root() / "feats" / f"infonce_s{seed}" / f"{cat}_{split}.npz", make)
+        return _cached(root() / "feats" / f"{name}_s{seed}" / f"{cat}_{split}.npz", make)
 
     def cca_raw(self, cat, split):
         from .baselines import raw_features
@@ -459,9 +465,9 @@ def build(fe, name, setting, seed, log):
     if name == "cca":
         m = cca_method(fe, setting)
         return m, (lambda cat, split: cca_inputs(fe, m, cat, split))
-    if name == "infonce":
+    if name in JOINT_SPACE:
         return __import__("vatcmr_train.infonce", fromlist=["JointSpace"]).JointSpace, \
-            (lambda cat, split: fe.infonce(seed, cat, split))
+            (lambda cat, split: fe.infonce(seed, cat, split, name))
     raise ValueError(name)
 
 
