@@ -5,7 +5,7 @@
 #   onnx/open_world.sh            # training and validation data, encoders, heads, selection, validation-object results, report
 #   onnx/open_world.sh test       # the same, then renders and scores the test objects (once per method, at the end)
 #   onnx/open_world.sh report     # only the figures and tables, from the saved results and cached features
-#   onnx/open_world.sh ship       # the best method on validation objects, its best seed, to onnx/models (calibrated)
+#   onnx/open_world.sh ship       # the shipped method (amendments 12-13), its best seed, to onnx/models (calibrated)
 # Writes onnx/results/open_world.{md,json}, open_world_tsne_{val,test}.png and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
 set -euo pipefail
@@ -66,8 +66,8 @@ if [ "${1:-}" = "ship" ]; then
   # the node rejects by the nearest distance (bundle.json unknown_rejection): a margin chosen on validation is not wired
   [ "$SCORE" = nearest ] || { echo "the rejection score chosen on validation objects is $SCORE; the node's rule is the nearest distance" >&2; exit 2; }
   case "$M" in
-    infonce) $PY -m vatcmr_train.export --joint-space --run "${R}ow_infonce_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
-    *) echo "the best method on validation objects is $M; only InfoNCE's export is wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;
+    infonce|infonce_patch3) $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
+    *) echo "the shipped method is $M; only the InfoNCE exports are wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;
   esac
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/${P}val_seed1" --models onnx/models --unknown-objects 10 --calibrate)
   stamp "shipped $M seed $S to $here/models"
@@ -95,7 +95,7 @@ $B features --split val --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &
 $B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes --threads 1 & wait
-$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes
+$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes,infonce_patch3
 # the dominant modality VAT-CMR chose is used by its variants and the shared-encoder baseline
 $B heads --seeds 0 --methods vatcmr_tokens --threads 1 &
 $B heads --seeds 0 --methods concat,objectfolder_shared --threads 1 & wait

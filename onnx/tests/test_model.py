@@ -15,6 +15,26 @@ def test_robot_encoders_shapes():
     assert a(torch.randn(2, 1, p.window_samples)).shape == (2, 200)
 
 
+def test_the_image_backbones_keep_their_shapes():
+    """`small` is the architecture every committed robot checkpoint was trained with (its
+    parameters must load unchanged); amendment 13's `patch3` (robot-patch3) maps 64 px through
+    a 4x4/4 stem and three stride-2 stages to a 2x2 map before pooling."""
+    small = ResNetEncoder("small")
+    assert [tuple(v.shape) for k, v in small.state_dict().items() if k.endswith("weight")][:3] == \
+        [(16, 3, 3, 3), (16,), (16, 16, 3, 3)]
+    assert sum(x.numel() for x in small.parameters()) == 137_016
+    p = PRESETS["robot-patch3"]
+    enc = make_encoder("vision", p).eval()
+    assert p.backbone == "patch3" and p.audio_net == PRESETS["robot"].audio_net
+    maps = []
+    enc.layers.register_forward_hook(lambda m, i, o: maps.append(tuple(o.shape)))
+    assert enc(torch.randn(2, 3, 64, 64)).shape == (2, 200)
+    assert maps == [(2, 128, 2, 2)]
+    assert enc.stem[0].kernel_size == (4, 4) and enc.stem[0].stride == (4, 4)
+    with pytest.raises(ValueError, match="unknown backbone"):
+        ResNetEncoder("patch9")
+
+
 def test_paper_backbone_is_resnet50():
     enc = ResNetEncoder("resnet50")
     n = sum(x.numel() for x in enc.parameters())
@@ -110,3 +130,11 @@ def test_spectral_audio_encoder_exports_to_onnx_with_parity(tmp_path):
     got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"audio": x.numpy()})[0]
     with torch.no_grad():
         assert float((torch.from_numpy(got) - enc(x)).abs().max()) < 1e-4
+
+
+def test_encoder_latency_counts_multiply_adds():
+    """The MAC count benches/README.md and amendment 13 quote: the 3x3/2 stem alone is
+    32*32 outputs x 16 channels x 27 taps; patch3 has fewer than small."""
+    from vatcmr_train.encoder_latency import macs
+    assert macs("small") == 12_235_264
+    assert 32 * 32 * 16 * 27 < macs("patch3") < macs("small")

@@ -201,3 +201,42 @@ def test_the_shipped_models_are_the_best_methods_best_validation_seed(monkeypatc
     name, seed, by_seed = R.shipped_choice()
     assert (name, seed) == ("b", 2)
     assert by_seed == pytest.approx({0: 0.50, 1: 0.50, 2: 0.65})
+
+
+@pytest.mark.parametrize("shift,seeds,ships", [(0.0, (0, 1, 2), "v"), (-0.01, (0, 1, 2), "v"), (-0.1, (0, 1, 2), "b"),
+                                              (-0.01, (0, 1), "b")])
+def test_a_runtime_variant_ships_at_equal_validation_accuracy(monkeypatch, tmp_path, shift, seeds, ships):
+    """Amendment 13: the best method's runtime variant ships in its place when the
+    paired clustered interval of variant minus method includes 0 or lies above it,
+    and only once every seed of the variant is evaluated."""
+    import json
+    from vatcmr.constants import CONFIGURATIONS
+    from vatcmr_train import ow_report as R
+    objs = np.repeat(np.arange(20), 3)
+    rng = np.random.default_rng(0)
+    base = np.repeat(rng.uniform(0.3, 0.7, 20), 3)
+    # the variant: the method's per-object scores plus noise of mean 0 over objects, plus the shift
+    noise = np.repeat(rng.permutation(np.linspace(-0.05, 0.05, 20)), 3)
+    values = {"a": {s: base - 0.2 for s in (0, 1, 2)}, "b": {s: base for s in (0, 1, 2)},
+              "v": {s: base + noise + shift for s in seeds}}
+
+    def run(v):
+        return ({c: {"ap_k": v} for c in CONFIGURATIONS}, {"query_labels": objs})
+    sel = tmp_path / "selection.json"
+    sel.write_text(json.dumps({"chosen": {"a": 0, "b": 0, "v": 0}}))
+    monkeypatch.setattr(R, "METHODS", {"a": [{}], "b": [{}], "v": [{}]})
+    monkeypatch.setattr(R, "RUNTIME_VARIANTS", {"b": "v"})
+    monkeypatch.setattr(R, "selection_path", lambda: sel)
+    monkeypatch.setattr(R, "evaluated_seeds", lambda n: sorted(values[n]))
+    monkeypatch.setattr(R, "load", lambda n, job: [run(v) for v in values[n].values()])
+    monkeypatch.setattr(R, "load_seed", lambda n, job, s: [run(values[n][s])])
+    assert R.shipped_choice()[0] == ships
+    val_mean = {n: float(np.mean(list(v.values()))) for n, v in values.items()}
+    shipped, rule = R.shipped_method(val_mean)
+    assert shipped == ships
+    if len(seeds) < 3:
+        assert rule is None
+    else:
+        assert rule["variant_ships"] == (ships == "v")
+        assert (rule["variant_minus_of"]["hi"] >= 0) == (ships == "v")
+    assert R.own_parent("v") == "b" and R.own_parent("b") is None

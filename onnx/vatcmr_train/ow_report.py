@@ -27,7 +27,7 @@ STEM = ("open_world" if TAG == "c100" else f"open_world_{TAG or 'v100'}") + PRES
 SHORT = {"vision": "V", "touch": "T", "audio": "A"}
 # the amendments that govern each tag's catalogues (onnx/README.md)
 AMENDMENTS = {"g100": "1-5", "gs150": "1-6", "gs300": "1-6", "gt150": "1-7", "gt300": "1-7",
-              "gc150": "1-12", "gd150": "1-11"}.get(TAG, "1-4")
+              "gc150": "1-13", "gd150": "1-11"}.get(TAG, "1-4")
 
 
 def short(c):
@@ -63,16 +63,40 @@ def load_seed(name, job, seed):
     return [load_results(p)] if p.is_file() else None
 
 
+# amendment 13: a method's runtime variant (faster encoders in tract) ships in its place when their
+# paired validation interval includes 0 or lies above it
+RUNTIME_VARIANTS = {"infonce": "infonce_patch3"}
+
+
+def shipped_method(val_mean):
+    """(shipped method, the runtime rule's record or None) from {method: seed-mean validation
+    score}: the best (amendment 12), or its runtime variant once every seed of the variant is
+    evaluated and the paired difference variant minus best is not below 0 (amendment 13)."""
+    best = max(val_mean, key=val_mean.get)
+    var = RUNTIME_VARIANTS.get(best)
+    if var not in val_mean or evaluated_seeds(var) != list(_seeds(var)):
+        return best, None
+    a, objs = seed_mean_values(load(var, "val_k5_novel"))
+    d = paired_difference(a, seed_mean_values(load(best, "val_k5_novel"))[0], objs)
+    ships = d["hi"] >= 0
+    return (var if ships else best), {"variant": var, "of": best, "variant_minus_of": d, "variant_ships": ships}
+
+
 def shipped_choice():
-    """(method, seed, {seed: validation score}): the method with the best seed-mean
-    validation score and its best seed (amendment 12), or None before any is evaluated."""
+    """(method, seed, {seed: validation score}): the shipped method (shipped_method) and its
+    best seed (amendment 12), or None before any method is evaluated."""
     sel = json.loads(selection_path().read_text())
     val = {n: load(n, "val_k5_novel") for n in METHODS if n in sel["chosen"]}
     val = {n: float(seed_mean_values(v)[0].mean()) for n, v in val.items() if v is not None}
     if not val:
         return None
-    shipped = max(val, key=val.get)
+    shipped, _ = shipped_method(val)
     return (shipped, *best_seed(shipped))
+
+
+def own_parent(name):
+    """The method a runtime variant was derived from (amendment 13), or None."""
+    return next((m for m, v in RUNTIME_VARIANTS.items() if v == name), None)
 
 
 def best_seed(name):
@@ -102,14 +126,16 @@ def shipped_models(rep, shipped):
     nov, ref = per_config(t), per_config(r)
     ratio = {c: nov[c]["value"] / max(ref[c]["value"], 1e-12) for c in CONFIGURATIONS}
     a, objs = seed_mean_values(t)
-    vs = {}
+    vs, parent = {}, {}
     for name, e in rep["methods"].items():
         if name != shipped and "test" in e:
-            vs[name] = paired_difference(a, seed_mean_values(load(name, "test_k5_novel"))[0], objs)
+            d = paired_difference(a, seed_mean_values(load(name, "test_k5_novel"))[0], objs)
+            # amendment 13: a runtime variant is compared with its own parent beside the target, not in it
+            (parent if name == own_parent(shipped) else vs)[name] = d
     auroc = open_set(t, score)["auroc"]
     out["test"] = {
         "novel_over_reference": ratio, "novel_per_config": nov, "reference_per_config": ref,
-        "map_at_5_mean": clustered_mean(a, objs), "auroc": auroc, "vs_seed_mean_of": vs,
+        "map_at_5_mean": clustered_mean(a, objs), "auroc": auroc, "vs_seed_mean_of": vs, "vs_own_parent": parent,
         "targets": {"novel_over_reference_at_least_0.85_on_every_configuration": min(ratio.values()) >= 0.85,
                     "mean_auroc_at_least_0.9": auroc["value"] >= 0.9,
                     "above_every_other_method": bool(vs) and all(d["lo"] > 0 for d in vs.values())}}
@@ -265,8 +291,10 @@ def build_report():
                 if cj is not None:
                     e["test"]["conditions"][cond] = clustered_mean(*seed_mean_values(cj))
         rep["methods"][name] = e
-    shipped = max(val_mean, key=val_mean.get) if val_mean else None
+    shipped, rule = shipped_method(val_mean) if val_mean else (None, None)
     rep["shipped"] = shipped
+    if rule:
+        rep["runtime_rule"] = rule
     if shipped:
         a, objs = seed_mean_values(load(shipped, "val_k5_novel"))
         rep["best_on_validation_vs"] = {}
@@ -318,7 +346,15 @@ def markdown(rep) -> str:
         tried = "; ".join(f"{json.dumps(s['setting'])}: {s['val_map_at_5_mean']:.3f}" for s in rep["selection"]["scores"][name])
         val = fmt(e["val"]["map_at_5_mean"]) if "val" in e else "-"
         L.append(f"| {e['label']} | {tried} | {json.dumps(e['setting'])} | {len(e['seeds'])} | {val} |")
-    L += ["", f"**Best on validation objects: {rep['shipped']}** ({ms[rep['shipped']]['label']})." if rep["shipped"] else "", ""]
+    rule = rep.get("runtime_rule")
+    if rule:
+        d = rule["variant_minus_of"]
+        L += ["", f"**Best on validation objects: {rule['of']}** ({ms[rule['of']]['label']}). Its runtime variant "
+              f"{rule['variant']} minus it (amendment 13, paired, validation): {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}], "
+              + (f"not below 0, so **{rule['variant']} ships** (the faster in tract at equal accuracy)."
+                 if rule["variant_ships"] else f"below 0, so **{rule['of']} ships**."), ""]
+    else:
+        L += ["", f"**Best on validation objects: {rep['shipped']}** ({ms[rep['shipped']]['label']})." if rep["shipped"] else "", ""]
     sm = rep.get("shipped_models")
     if sm:
         by = ", ".join(f"seed {s} {v:.3f}" for s, v in sm["val_map_at_5_by_seed"].items())
@@ -339,7 +375,7 @@ def markdown(rep) -> str:
         L += ["", "Unknown objects on validation (the last 10 by id, never enrolled; mean over configurations and seeds):", ""]
         L += open_set_table(ms, vald, "val")
         if rep.get("best_on_validation_vs"):
-            L += ["", f"The best on validation ({rep['shipped']}) minus each other method, validation objects, mean over configurations:", ""]
+            L += ["", f"The shipped method ({rep['shipped']}) minus each other method, validation objects, mean over configurations:", ""]
             L += difference_table(rep["best_on_validation_vs"], lambda n: ms[n]["label"], "other method")
         L += tsne_links("val")
         if rep.get("fusion_pairs"):
@@ -389,6 +425,8 @@ def markdown(rep) -> str:
               f"| mean unknown-object AUROC at least 0.9 ({sm['rejection_score']}) | {fmt(t['auroc'])} | {yes(g['mean_auroc_at_least_0.9'])} |",
               "| above every other method (mean over configurations, clustered interval excluding 0) | "
               + "; ".join(f"{n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]" for n, d in t["vs_seed_mean_of"].items())
+              + "".join(f" (its own parent, amendment 13, beside the target: {n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}])"
+                        for n, d in t.get("vs_own_parent", {}).items())
               + f" | {yes(g['above_every_other_method'])} |", "",
               "Per configuration (novel MAP@5 / new samples of training objects): "
               + "; ".join(f"{short(c)} {t['novel_per_config'][c]['value']:.3f} / {t['reference_per_config'][c]['value']:.3f}"
