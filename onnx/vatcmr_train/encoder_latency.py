@@ -9,6 +9,10 @@ for `--rounds` rounds, so both see the same load; each cell is the median over
 rounds of the per-round medians of `--iters` runs.
 
     python -m vatcmr_train.encoder_latency --out results/encoder_latency.json
+    python -m vatcmr_train.encoder_latency --bundle new=models/robot_vt --bundle old=/tmp/old/robot_vt
+
+With `--bundle NAME=DIR` (repeatable) it times a bundle's own three encoder
+files instead (vision, touch, audio; their input shapes from bundle.json).
 """
 from __future__ import annotations
 
@@ -54,8 +58,8 @@ def tract_profile_binary() -> Path:
     return target / "release" / "examples" / "tract_profile"
 
 
-def tract_ms(binary: Path, onnx: Path, iters: int) -> float:
-    out = subprocess.run([str(binary), str(onnx), "1,3,64,64", str(iters)], capture_output=True, text=True,
+def tract_ms(binary: Path, onnx: Path, iters: int, shape=(1, 3, 64, 64)) -> float:
+    out = subprocess.run([str(binary), str(onnx), ",".join(map(str, shape)), str(iters)], capture_output=True, text=True,
                          check=True, env={**os.environ, "RAYON_NUM_THREADS": "1"}).stdout
     m = re.search(r"state reused ([0-9.]+) ms", out)
     if not m:
@@ -63,12 +67,12 @@ def tract_ms(binary: Path, onnx: Path, iters: int) -> float:
     return float(m.group(1))
 
 
-def ort_ms(onnx: Path, iters: int) -> float:
+def ort_ms(onnx: Path, iters: int, shape=(1, 3, 64, 64)) -> float:
     import onnxruntime as ort
     so = ort.SessionOptions()
     so.intra_op_num_threads, so.inter_op_num_threads = 1, 1
     s = ort.InferenceSession(str(onnx), so, providers=["CPUExecutionProvider"])
-    x = {"input": np.random.default_rng(0).standard_normal((1, 3, 64, 64)).astype(np.float32)}
+    x = {"input": np.random.default_rng(0).standard_normal(shape).astype(np.float32)}
     for _ in range(10):
         s.run(None, x)
     times = []
@@ -85,8 +89,12 @@ def main(argv=None):
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--iters", type=int, default=300)
     p.add_argument("--out", default=None)
+    p.add_argument("--bundle", action="append", default=[], metavar="NAME=DIR",
+                   help="time this bundle's encoder files instead of the random-weight candidates")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
+    if a.bundle:
+        return time_bundles(dict(b.split("=", 1) for b in a.bundle), a.rounds, a.iters, a.out)
     kinds = a.kinds.split(",")
     binary = tract_profile_binary()
     cells = {k: {"tract": [], "ort": []} for k in kinds}
@@ -115,6 +123,32 @@ def main(argv=None):
         Path(a.out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                                            "load_average": os.getloadavg()[0], "iters": a.iters,
                                            "rounds": a.rounds, "kinds": rows}, indent=1) + "\n")
+
+
+def time_bundles(bundles: dict, rounds: int, iters: int, out=None):
+    """tract and onnxruntime on each bundle's vision, touch and audio files, alternating, same run."""
+    binary = tract_profile_binary()
+    cells = {(n, m): {"tract": [], "ort": []} for n in bundles for m in ("vision", "touch", "audio")}
+    shapes = {n: json.loads((Path(d) / "bundle.json").read_text())["encoders"] for n, d in bundles.items()}
+    for _ in range(rounds):
+        for n, d in bundles.items():
+            for m in ("vision", "touch", "audio"):
+                f, shape = Path(d) / shapes[n][m]["file"], tuple(shapes[n][m]["input_shape"])
+                cells[(n, m)]["tract"].append(tract_ms(binary, f, iters, shape))
+                cells[(n, m)]["ort"].append(ort_ms(f, iters, shape))
+    rows = {}
+    print(f"{'bundle':<8} {'encoder':<7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9}")
+    for (n, m), c in cells.items():
+        t, o = float(np.median(c["tract"])), float(np.median(c["ort"]))
+        rows.setdefault(n, {})[m] = {"tract_ms": t, "ort_ms": o, "tract_over_ort": t / o, "rounds": c}
+        print(f"{n:<8} {m:<7} {t:9.3f} {o:7.3f} {t / o:9.2f}")
+    for n, r in rows.items():
+        print(f"{n:<8} {'all 3':<7} {sum(v['tract_ms'] for v in r.values()):9.3f} {sum(v['ort_ms'] for v in r.values()):7.3f}")
+    if out:
+        Path(out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                         "load_average": os.getloadavg()[0], "iters": iters, "rounds": rounds,
+                                         "bundles": {n: str(d) for n, d in bundles.items()}, "encoders": rows},
+                                        indent=1) + "\n")
 
 
 if __name__ == "__main__":
