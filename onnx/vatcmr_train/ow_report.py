@@ -361,6 +361,7 @@ def markdown(rep) -> str:
         L += [f"Its models to ship (amendment 12): seed {sm['seed']}, the best of its seeds on validation objects ({by}); "
               f"unknown-object score: {sm['rejection_score']} (validation AUROC: "
               + ", ".join(f"{k} {v:.3f}" for k, v in sm["val_auroc_by_score"].items()) + ").", ""]
+    L += latency_lines()
     vald = [n for n, e in ms.items() if "val" in e]
     if vald:
         L += ["## Validation objects, K = 5: MAP@5 per configuration (seed-mean)", "",
@@ -435,6 +436,21 @@ def markdown(rep) -> str:
         L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", ""]
         L += difference_table(rep["shipped_vs"], lambda n: ms[n]["label"], "other method")
     return "\n".join(L) + "\n"
+
+
+def latency_lines():
+    """Amendment 13's image-encoder candidates in tract and onnxruntime (the committed
+    results/encoder_latency.json of `vatcmr_train.encoder_latency`), when it is there."""
+    p = RESULTS / "encoder_latency.json"
+    if not p.is_file():
+        return []
+    d = json.loads(p.read_text())
+    L = [f"Image-encoder latency (amendment 13; `python -m vatcmr_train.encoder_latency`, {d['when']}, batch 1, "
+         f"one thread, medians of {d['rounds']} rounds of {d['iters']}; `infonce` runs `small`, `infonce_patch3` `patch3`):", "",
+         "| backbone | M multiply-adds | tract ms | onnxruntime ms | tract / onnxruntime |", "|---|---|---|---|---|"]
+    for k, r in d["kinds"].items():
+        L.append(f"| {k} | {r['macs'] / 1e6:.1f} | {r['tract_ms']:.3f} | {r['ort_ms']:.3f} | {r['tract_over_ort']:.2f} |")
+    return L + [""]
 
 
 def tsne_path(split):
