@@ -21,10 +21,7 @@ cd "$here"
 B="$PY -m vatcmr_train.ow_bench"
 figures_and_report() {   # the t-SNE figures (validation objects; test objects once the shipped models are scored there), then the tables
   $B tsne --split val --threads 2
-  if $PY -c 'import sys; from vatcmr_train import ow_bench as b, ow_report as r; m, s, _ = r.shipped_choice()
-sys.exit(not (b.root() / "results" / m / f"s{s}" / "test_k5_novel.npz").is_file())'; then
-    $B tsne --split test --threads 2
-  fi
+  $B tsne --split test --threads 2
   $B report
 }
 if [ "${1:-}" = "report" ]; then figures_and_report; exit; fi

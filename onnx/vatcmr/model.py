@@ -94,7 +94,7 @@ class ResNetEncoder(nn.Module):
             # one BasicBlock per stage after a stem: `small` is the robot preset's (3x3/2 stem, 64 px -> 4x4);
             # the `patch` kinds are the runtime candidates of amendment 13 (a k x k / k patch stem, wider blocks)
             (k, stride0, c0), stages = IMAGE_BACKBONES[kind]
-            pad = 1 if k == 3 else 0
+            pad = 0 if k == stride0 else k // 2   # a patch stem (kernel = stride) is unpadded
             self.stem = nn.Sequential(nn.Conv2d(3, c0, k, stride0, pad, bias=False), nn.BatchNorm2d(c0),
                                       nn.ReLU(inplace=True))
             layers, cin = [], c0

@@ -83,72 +83,83 @@ def ort_ms(onnx: Path, iters: int, shape=(1, 3, 64, 64)) -> float:
     return float(np.median(times)) * 1e3
 
 
+def time_files(files: dict, rounds: int, iters: int) -> dict:
+    """{key: {tract_ms, ort_ms, tract_over_ort, rounds}} for {key: (onnx file, input shape)}:
+    tract and onnxruntime alternate file by file for `rounds` rounds, so both see the same load."""
+    binary = tract_profile_binary()
+    cells = {k: {"tract": [], "ort": []} for k in files}
+    for _ in range(rounds):
+        for k, (f, shape) in files.items():
+            cells[k]["tract"].append(tract_ms(binary, f, iters, shape))
+            cells[k]["ort"].append(ort_ms(f, iters, shape))
+    rows = {}
+    for k, c in cells.items():
+        t, o = float(np.median(c["tract"])), float(np.median(c["ort"]))
+        rows[k] = {"tract_ms": t, "ort_ms": o, "tract_over_ort": t / o, "rounds": c}
+    return rows
+
+
+def write(out, rounds: int, iters: int, **fields):
+    Path(out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                                     "load_average": os.getloadavg()[0], "iters": iters, "rounds": rounds,
+                                     **fields}, indent=1) + "\n")
+
+
+def bundle_arg(text: str):
+    name, sep, d = text.partition("=")
+    if not sep or not name or not (Path(d) / "bundle.json").is_file():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=DIR with DIR/bundle.json")
+    return name, Path(d)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--kinds", default=",".join(IMAGE_BACKBONES))
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--iters", type=int, default=300)
     p.add_argument("--out", default=None)
-    p.add_argument("--bundle", action="append", default=[], metavar="NAME=DIR",
+    p.add_argument("--bundle", action="append", default=[], metavar="NAME=DIR", type=bundle_arg,
                    help="time this bundle's encoder files instead of the random-weight candidates")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     if a.bundle:
-        return time_bundles(dict(b.split("=", 1) for b in a.bundle), a.rounds, a.iters, a.out)
+        return time_bundles(dict(a.bundle), a.rounds, a.iters, a.out)
     kinds = a.kinds.split(",")
-    binary = tract_profile_binary()
-    cells = {k: {"tract": [], "ort": []} for k in kinds}
+    unknown = [k for k in kinds if k not in IMAGE_BACKBONES]
+    if unknown:
+        p.error(f"unknown backbone(s) {unknown}; known: {', '.join(IMAGE_BACKBONES)}")
     with tempfile.TemporaryDirectory() as tmp:
         files = {}
         for k in kinds:
             torch.manual_seed(0)
-            enc = ResNetEncoder(k).eval()
-            files[k] = Path(tmp) / f"{k}.onnx"
-            _export(enc, (torch.zeros(1, 3, 64, 64),), files[k], ["input"], ["feature"])
-        for _ in range(a.rounds):
-            for k in kinds:
-                cells[k]["tract"].append(tract_ms(binary, files[k], a.iters))
-                cells[k]["ort"].append(ort_ms(files[k], a.iters))
-    rows = {}
-    for k in kinds:
-        t, o = float(np.median(cells[k]["tract"])), float(np.median(cells[k]["ort"]))
-        rows[k] = {"macs": macs(k), "tract_ms": t, "ort_ms": o, "tract_over_ort": t / o,
-                   "rounds": cells[k]}
+            files[k] = (Path(tmp) / f"{k}.onnx", (1, 3, 64, 64))
+            _export(ResNetEncoder(k).eval(), (torch.zeros(1, 3, 64, 64),), files[k][0], ["input"], ["feature"])
+        rows = {k: {"macs": macs(k), **r} for k, r in time_files(files, a.rounds, a.iters).items()}
     base = rows.get("small")
     print(f"{'kind':<8} {'M MACs':>7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9} {'tract/small':>11}")
     for k, r in rows.items():
         rel = f"{r['tract_ms'] / base['tract_ms']:.2f}" if base else "-"
         print(f"{k:<8} {r['macs'] / 1e6:7.1f} {r['tract_ms']:9.3f} {r['ort_ms']:7.3f} {r['tract_over_ort']:9.2f} {rel:>11}")
     if a.out:
-        Path(a.out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                                           "load_average": os.getloadavg()[0], "iters": a.iters,
-                                           "rounds": a.rounds, "kinds": rows}, indent=1) + "\n")
+        write(a.out, a.rounds, a.iters, kinds=rows)
 
 
 def time_bundles(bundles: dict, rounds: int, iters: int, out=None):
     """tract and onnxruntime on each bundle's vision, touch and audio files, alternating, same run."""
-    binary = tract_profile_binary()
-    cells = {(n, m): {"tract": [], "ort": []} for n in bundles for m in ("vision", "touch", "audio")}
-    shapes = {n: json.loads((Path(d) / "bundle.json").read_text())["encoders"] for n, d in bundles.items()}
-    for _ in range(rounds):
-        for n, d in bundles.items():
-            for m in ("vision", "touch", "audio"):
-                f, shape = Path(d) / shapes[n][m]["file"], tuple(shapes[n][m]["input_shape"])
-                cells[(n, m)]["tract"].append(tract_ms(binary, f, iters, shape))
-                cells[(n, m)]["ort"].append(ort_ms(f, iters, shape))
+    files = {}
+    for n, d in bundles.items():
+        enc = json.loads((d / "bundle.json").read_text())["encoders"]
+        for m in ("vision", "touch", "audio"):
+            files[(n, m)] = (d / enc[m]["file"], tuple(enc[m]["input_shape"]))
     rows = {}
     print(f"{'bundle':<8} {'encoder':<7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9}")
-    for (n, m), c in cells.items():
-        t, o = float(np.median(c["tract"])), float(np.median(c["ort"]))
-        rows.setdefault(n, {})[m] = {"tract_ms": t, "ort_ms": o, "tract_over_ort": t / o, "rounds": c}
-        print(f"{n:<8} {m:<7} {t:9.3f} {o:7.3f} {t / o:9.2f}")
+    for (n, m), r in time_files(files, rounds, iters).items():
+        rows.setdefault(n, {})[m] = r
+        print(f"{n:<8} {m:<7} {r['tract_ms']:9.3f} {r['ort_ms']:7.3f} {r['tract_over_ort']:9.2f}")
     for n, r in rows.items():
         print(f"{n:<8} {'all 3':<7} {sum(v['tract_ms'] for v in r.values()):9.3f} {sum(v['ort_ms'] for v in r.values()):7.3f}")
     if out:
-        Path(out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                                         "load_average": os.getloadavg()[0], "iters": iters, "rounds": rounds,
-                                         "bundles": {n: str(d) for n, d in bundles.items()}, "encoders": rows},
-                                        indent=1) + "\n")
+        write(out, rounds, iters, bundles={n: str(d) for n, d in bundles.items()}, encoders=rows)
 
 
 if __name__ == "__main__":

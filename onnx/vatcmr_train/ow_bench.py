@@ -570,9 +570,13 @@ def stage_tsne(fe, split_group, log):
     if choice is None:
         raise SystemExit("no method evaluated on validation objects yet (evaluate first)")
     name, seed, _ = choice
+    cat = "val" if split_group == "val" else "test"
+    if cat == "test" and not (root() / "results" / name / f"s{seed}" / "test_k5_novel.npz").is_file():
+        # amendment 12: test objects are embedded for the figure only once the shipped models are scored there
+        log(f"tsne {name} s{seed} test: not drawn, the shipped models are not scored on test objects yet")
+        return
     sel = json.loads(selection_path().read_text())
     method, inputs = build(fe, name, METHODS[name][sel["chosen"][name]], seed, log)
-    cat = "val" if split_group == "val" else "test"
     labels = fe.tensors(cat)["test"].labels
     rows = np.flatnonzero((labels < TSNE_OBJECTS) & (rank_in_label(labels) < TSNE_SAMPLES))
     feats = inputs(cat, "test")
