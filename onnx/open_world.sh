@@ -89,11 +89,20 @@ I3="${I/--preset $PRESET/--preset robot-patch3}"
 $I3 --run ${R}ow_infonce_patch3_seed0 --seed 0 & $I3 --run ${R}ow_infonce_patch3_seed1 --seed 1 &
 $I3 --run ${R}ow_infonce_patch3_seed2 --seed 2 & wait
 stamp "infonce_patch3 encoders done"
+# amendment 14: the joint-loss row; per seed, one joint cross-entropy model per query modality (the bundle of the
+# two others), from that seed's sep image encoders, the dominant stage's passes; three single-threaded processes
+for s in 0 1 2; do
+  J="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_joint_seed$s --init-from ${R}ow_sep_seed$s \
+     --preset $PRESET --dominant joint --fusion attention --batch 32 --pre-epochs $PASSES --ce-epochs $PASSES \
+     --select-on $D/${P}val_seed1 --threads 1 --seed $s --only joint"
+  $J --bundles vt & $J --bundles va & $J --bundles ta & wait
+done
+stamp "joint encoders done"
 $B features --split val --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &
-$B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes --threads 1 & wait
-$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes,infonce_patch3
+$B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes,joint --threads 1 & wait
+$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes,infonce_patch3,joint
 # the dominant modality VAT-CMR chose is used by its variants and the shared-encoder baseline
 $B heads --seeds 0 --methods vatcmr_tokens --threads 1 &
 $B heads --seeds 0 --methods concat,objectfolder_shared --threads 1 & wait

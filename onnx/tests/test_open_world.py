@@ -106,6 +106,29 @@ def test_token_fusion_attends_where_single_token_fusion_cannot():
         assert torch.allclose(tokens(a[:, None], b[:, None]), single(a, b), atol=1e-5)
 
 
+def test_the_joint_row_embeds_each_configuration_with_its_query_modalitys_joint_model():
+    """Amendment 14: a configuration of bundle b is embedded on the features of the
+    joint model of b's query modality ("<query>/<modality>"), nothing else."""
+    from vatcmr.constants import BUNDLE_PAIRS, bundle_configurations, third_modality
+    from vatcmr_train.ow_bench import JointTripletMethod, TripletMethod
+    from vatcmr_train.stages import BundleHead
+    torch.manual_seed(0)
+    heads = {b: BundleHead(pair).eval() for b, pair in BUNDLE_PAIRS.items()}
+    rng = np.random.default_rng(0)
+    feats = {f"{q}/{m}": rng.normal(size=(4, 200)).astype(np.float32)
+             for q in ("vision", "touch", "audio") for m in ("vision", "touch", "audio")}
+    joint, plain = JointTripletMethod(heads), TripletMethod(heads)
+    for b, pair in BUNDLE_PAIRS.items():
+        q = third_modality(pair)
+        for c in bundle_configurations(pair):
+            for side in ((q,), pair):
+                want = plain.embed({m: feats[f"{q}/{m}"] for m in side}, side, c)
+                assert np.allclose(joint.embed(feats, side, c), want), (c, side)
+                other = next(o for o in ("vision", "touch", "audio") if o != q)
+                assert not np.allclose(joint.embed(feats, side, c),
+                                       plain.embed({m: feats[f"{other}/{m}"] for m in side}, side, c))
+
+
 def test_infonce_loss_is_lower_for_aligned_pairs():
     from vatcmr_train.infonce import InfoNCEModel
     torch.manual_seed(0)

@@ -161,3 +161,37 @@ def test_ce_epochs_are_selected_on_validation_objects(tmp_path):
     scores = [h["val_objects_map5"] for h in st["history"]]
     assert len(scores) == 3 and all(0.0 <= x <= 1.0 for x in scores) and all("val_acc" in h for h in st["history"])
     assert st["best"]["epoch"] == int(np.argmax(scores))
+
+
+def test_joint_models_start_from_the_pretrained_image_encoders_and_select_on_validation_objects(tmp_path, monkeypatch):
+    """Amendment 14: `--dominant joint --only joint --init-from RUN` starts each joint
+    model's vision and touch encoders from RUN's pre_vision/pre_touch (not from a
+    random initialisation) and keeps the epoch with the best mean validation-object
+    kNN MAP@5 over the three encoders."""
+    os.environ["VAT_CMR_TENSOR_CACHE"] = str(tmp_path / "cache")
+    from vatcmr_train import tensors as T
+    T.CACHE_ROOT = tmp_path / "cache"
+    data = make_fake_dataset(tmp_path / "train", n=(3, 1, 1), size=64, sr=44100, duration=1.0, n_objects=8)
+    novel = make_fake_dataset(tmp_path / "novel", n=(5, 0, 3), size=64, sr=44100, duration=1.0, n_objects=6, seed=1)
+    from vatcmr_train import train
+    import torch
+    common = ["--data", str(data), "--preset", "robot", "--pre-epochs", "1", "--batch", "8", "--workers", "1"]
+    train.main(common + ["--run", str(tmp_path / "sep"), "--only", "pre_vision,pre_touch"])
+    seen = {}
+    real = train.train_joint
+
+    def spy(tensors, rd, q, encoders, *args, **kwargs):
+        seen.update({m: {k: v.clone() for k, v in encoders[m].state_dict().items()} for m in ("vision", "touch")})
+        return real(tensors, rd, q, encoders, *args, **kwargs)
+    monkeypatch.setattr(train, "train_joint", spy)
+    run = tmp_path / "joint"
+    train.main(common + ["--run", str(run), "--dominant", "joint", "--ce-epochs", "2", "--bundles", "vt",
+                         "--only", "joint", "--init-from", str(tmp_path / "sep"), "--select-on", str(novel)])
+    for m in ("vision", "touch"):
+        pre = torch.load(tmp_path / "sep" / f"pre_{m}.pt", weights_only=False)["modules"]["encoder"]
+        assert all(torch.equal(seen[m][k], pre[k]) for k in pre), m
+    st = torch.load(run / "joint_audio.pt", weights_only=False)
+    scores = [h["val_objects_map5"] for h in st["history"]]
+    assert len(scores) == 2 and all(0.0 <= x <= 1.0 for x in scores)
+    assert st["best"]["epoch"] == int(np.argmax(scores))
+    assert not (run / "head_vt.pt").exists()   # --only: the triplet stage is ow_bench's

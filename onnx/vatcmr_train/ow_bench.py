@@ -35,7 +35,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from vatcmr.constants import BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config
+from vatcmr.constants import (BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config,
+                              third_modality)
 from vatcmr.model import encoder_tokens
 from vatcmr.paths import cache_path
 
@@ -77,6 +78,7 @@ METHODS = {
     "infonce": [{}],
     "attributes": [{}],
     "infonce_patch3": [{}],   # amendment 13: InfoNCE's schedule, the patch3 image backbone
+    "joint": [{"fusion": "attention", "dominant": "joint"}],   # amendment 14: no dominant modality
 }
 LABELS = {
     "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
@@ -89,6 +91,7 @@ LABELS = {
     "infonce": "InfoNCE, label-free, one space",
     "infonce_patch3": "InfoNCE with the patch3 image encoders (runtime candidate)",
     "attributes": "kNN on attribute posteriors (shape kind, material, size, wall)",
+    "joint": "VAT-CMR with the joint loss (no dominant modality), single-token attention",
 }
 SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
 # the joint-space (InfoNCE) methods and their encoders' preset (amendment 13: patch3 for vision and touch)
@@ -100,7 +103,7 @@ def root() -> Path:
 
 
 def encoder_run(kind: str, seed: int) -> Path:
-    """The run directory of an encoder training (kind "sep", "infonce" or "infonce_patch3")."""
+    """The run directory of an encoder training (kind "sep", "joint", "infonce" or "infonce_patch3")."""
     return run_dir(f"{RUN_PREFIX}ow_{kind}_seed{seed}")
 
 
@@ -132,9 +135,21 @@ def sep_encoders(seed: int):
     return encs, heads
 
 
+def joint_encoders(seed: int, q: str):
+    """Amendment 14: the three encoders of seed's joint cross-entropy model for query modality q (kept epoch)."""
+    from vatcmr.model import make_encoder
+    mods = _ce_module(encoder_run("joint", seed), f"joint_{q}")
+    encs = {}
+    for m in MODALITIES:
+        encs[m] = make_encoder(m, PRESET)
+        encs[m].load_state_dict(mods[f"enc_{m}"])
+        encs[m].eval()
+    return encs
+
+
 @torch.no_grad()
-def encode_split(encs, heads, norm, split_t, mods=MODALITIES, batch=250):
-    """{m: pooled [N,200] f32, m:tok: tokens [N,T,200] f16, m:post: softmax [N,C] f32}."""
+def encode_split(encs, heads, norm, split_t, mods=MODALITIES, batch=250, tokens=True):
+    """{m: pooled [N,200] f32, m:tok: tokens [N,T,200] f16 (unless not `tokens`), m:post: softmax [N,C] f32}."""
     out = {}
     for m in mods:
         pooled, toks, post = [], [], []
@@ -142,11 +157,14 @@ def encode_split(encs, heads, norm, split_t, mods=MODALITIES, batch=250):
             x = norm.batch(split_t, np.arange(s, min(s + batch, split_t.n)), (m,))[m]
             t = encoder_tokens(encs[m], x)
             p = t.mean(1)
-            pooled.append(p.numpy()); toks.append(t.numpy().astype(np.float16))
+            pooled.append(p.numpy())
+            if tokens:
+                toks.append(t.numpy().astype(np.float16))
             if heads.get(m) is not None:
                 post.append(F.softmax(heads[m](p), dim=1).numpy())
         out[m] = np.concatenate(pooled).astype(np.float32)
-        out[f"{m}:tok"] = np.concatenate(toks)
+        if toks:
+            out[f"{m}:tok"] = np.concatenate(toks)
         if post:
             out[f"{m}:post"] = np.concatenate(post).astype(np.float32)
     return out
@@ -206,6 +224,17 @@ class Features:
             raise ValueError(name)
         return f
 
+    def joint(self, seed, cat, split):
+        """Amendment 14: pooled features of the three joint models of a seed, "<query>/<modality>" for
+        the model of each query modality (JointTripletMethod picks each configuration's)."""
+        out = {}
+        for q in MODALITIES:
+            f = _cached(root() / "feats" / f"joint_s{seed}" / f"{q}_{cat}_{split}.npz",
+                        lambda: encode_split(joint_encoders(seed, q), {}, self.norm(), self.tensors(cat)[split],
+                                             tokens=False))
+            out.update({f"{q}/{m}": f[m] for m in MODALITIES})
+        return out
+
     def infonce(self, seed, cat, split, name="infonce"):
         """A joint-space method's embeddings (JOINT_SPACE: its encoders' preset; the inputs are the
         same tensors, as every preset here shares the image size and audio window)."""
@@ -243,6 +272,15 @@ class TripletMethod:
         return embed_split(head, f, side)
 
 
+class JointTripletMethod(TripletMethod):
+    """The joint-loss row (amendment 14): a configuration is embedded by its bundle's head on
+    the features of the joint model of that bundle's query modality ("<query>/<modality>")."""
+
+    def embed(self, feats, side, config):
+        q = third_modality(self.by_config[config].pair)
+        return super().embed({m: feats[f"{q}/{m}"] for m in side}, side, config)
+
+
 class DSCMRMethod:
     def __init__(self, net):
         self.net = net.eval()
@@ -278,19 +316,31 @@ def _val_view(fe):
     return NovelView(fe.tensors("val"), 5)
 
 
+def triplet_inputs(fe, setting, seed):
+    """inputs(cat, split) -> feats of a VAT-CMR setting: its encoder set, or with the joint loss
+    (amendment 14) the three joint models' features."""
+    if setting["dominant"] == "joint":
+        return lambda cat, split: fe.joint(seed, cat, split)
+    return lambda cat, split: fe.encoder_set(setting["dominant"], seed, cat, split)
+
+
 def train_triplet_method(fe, setting, seed, log):
     """{bundle: BundleHead} for one VAT-CMR setting (fusion, dominant) and seed."""
     d = root() / "heads" / f"triplet_{setting['fusion']}_{setting['dominant']}_s{seed}"
     d.mkdir(parents=True, exist_ok=True)
-    tok = setting["fusion"] == "tokens"
-    key = (lambda m: f"{m}:tok") if tok else (lambda m: m)
-    tr = fe.encoder_set(setting["dominant"], seed, "train", "train")
-    val = {s: fe.encoder_set(setting["dominant"], seed, "val", s) for s in ("train", "test")}
-    feats = {"train": {m: tr[key(m)] for m in MODALITIES}}
+    joint = setting["dominant"] == "joint"
+    kind = JointTripletMethod if joint else TripletMethod
+    inputs = triplet_inputs(fe, setting, seed)
+    tr = inputs("train", "train")
+    val = {s: inputs("val", s) for s in ("train", "test")}
     labels = {"train": fe.tensors("train")["train"].labels}
     view = _val_view(fe)
     heads = {}
     for b, pair in BUNDLE_PAIRS.items():
+        # the training features: the bundle's query modality's joint model, or the shared encoder set
+        key = (lambda m, q=third_modality(pair): f"{q}/{m}") if joint else \
+            (lambda m: f"{m}:tok") if setting["fusion"] == "tokens" else (lambda m: m)
+        feats = {"train": {m: tr[key(m)] for m in MODALITIES}}
         hp = d / f"head_{b}.pt"
         head = BundleHead(pair, setting["fusion"])
         if hp.is_file():
@@ -300,12 +350,12 @@ def train_triplet_method(fe, setting, seed, log):
         head, hist, best = train_triplet(
             feats, labels, pair, d / f"triplet_{b}.pt", log, HEAD_EPOCHS, TRIPLET_BATCH, TRIPLET_LR, seed,
             setting["fusion"], anchors_per_epoch=HEAD_ANCHORS,
-            val_fn=lambda h: mean_map5(TripletMethod({b: h}), val, view, configs))
+            val_fn=lambda h: mean_map5(kind({b: h}), val, view, configs))
         torch.save(head.state_dict(), hp)
         write_json(d / f"head_{b}.json", {"best_epoch": best, "history": hist, "seconds": time.time() - t0})
         log(f"{d.name} {b}: best epoch {best}, {time.time() - t0:.0f}s")
         heads[b] = head
-    return TripletMethod(heads)
+    return kind(heads)
 
 
 def fit_head(net, loss_of, n, method_of, val, view, seed, path, log, info=None):
@@ -452,9 +502,8 @@ def build(fe, name, setting, seed, log):
     """(method, inputs(cat, split) -> feats) for one method, setting and seed."""
     if name in ("vatcmr_tokens", "concat"):
         setting = {**setting, "dominant": shared_encoder_set()}
-    if name in ("vatcmr_single", "vatcmr_tokens", "concat"):
-        return train_triplet_method(fe, setting, seed, log), \
-            (lambda cat, split: fe.encoder_set(setting["dominant"], seed, cat, split))
+    if name in ("vatcmr_single", "vatcmr_tokens", "concat", "joint"):
+        return train_triplet_method(fe, setting, seed, log), triplet_inputs(fe, setting, seed)
     if name.startswith("objectfolder"):
         es = "audio" if name == "objectfolder_own" else shared_encoder_set()
         return train_dscmr_method(fe, setting, seed, es, log), (lambda cat, split: fe.encoder_set(es, seed, cat, split))

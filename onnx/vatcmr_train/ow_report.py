@@ -27,7 +27,7 @@ STEM = ("open_world" if TAG == "c100" else f"open_world_{TAG or 'v100'}") + PRES
 SHORT = {"vision": "V", "touch": "T", "audio": "A"}
 # the amendments that govern each tag's catalogues (onnx/README.md)
 AMENDMENTS = {"g100": "1-5", "gs150": "1-6", "gs300": "1-6", "gt150": "1-7", "gt300": "1-7",
-              "gc150": "1-13", "gd150": "1-11"}.get(TAG, "1-4")
+              "gc150": "1-14", "gd150": "1-11"}.get(TAG, "1-4")
 
 
 def short(c):
@@ -232,6 +232,18 @@ def difference_table(diffs, label_of, head):
     return rows
 
 
+def loss_pair_lines(rep, split, ms):
+    """Amendment 14's read-out: the joint loss minus the dominant modality (VAT-CMR single-token), paired."""
+    pairs = rep.get("loss_pairs", {}).get(split)
+    if not pairs:
+        return []
+    seeds = lambda n: ", ".join(map(str, ms[n]["seeds"]))
+    where = "validation objects" if split == "val" else "test objects, K = 5, nominal"
+    return ["", f"Dominant vs joint loss (amendment 14), {where}, mean over configurations, paired and clustered by "
+                f"object; joint seeds {seeds('joint')}, dominant seeds {seeds('vatcmr_single')}:", ""] \
+        + difference_table(pairs, lambda k: k, "loss pair") + ([""] if split == "test" else [])
+
+
 def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
 
@@ -319,6 +331,14 @@ def build_report():
             x, objs = seed_mean_values(va)
             y, _ = seed_mean_values(vb)
             rep["fusion_pairs"][f"{a_} - {b_}"] = paired_difference(x, y, objs)
+    # amendment 14: dominant vs joint loss, on validation objects and (once) on test objects
+    rep["loss_pairs"] = {}
+    for split, job in (("val", "val_k5_novel"), ("test", "test_k5_novel")):
+        va, vb = load("joint", job), load("vatcmr_single", job)
+        if va is not None and vb is not None:
+            x, objs = seed_mean_values(va)
+            y, _ = seed_mean_values(vb)
+            rep["loss_pairs"][split] = {"joint - vatcmr_single": paired_difference(x, y, objs)}
     return rep
 
 
@@ -382,6 +402,7 @@ def markdown(rep) -> str:
         if rep.get("fusion_pairs"):
             L += ["", "Fusion, validation objects, mean over configurations (paired, clustered by object):", ""]
             L += difference_table(rep["fusion_pairs"], lambda k: k, "fusion pair")
+        L += loss_pair_lines(rep, "val", ms)
         L.append("")
     tested = [n for n, e in ms.items() if "test" in e]
     if not tested:
@@ -411,6 +432,7 @@ def markdown(rep) -> str:
         c = ms[n]["test"]["conditions"]
         L.append(f"| {ms[n]['label']} | " + " | ".join(fmt(c[k]) if k in c else "-" for k in ("nominal", "robot", "harsh")) + " |")
     L += ["", f"![degradation]({STEM}_conditions.png)", ""]
+    L += loss_pair_lines(rep, "test", ms)
     L += tsne_links("test")
     if sm and "test" in sm:
         t = sm["test"]

@@ -68,23 +68,28 @@ def make_val_fn(tensors, heads_for, mods, n=1000):
     return val_fn
 
 
-def make_novel_val_fn(tensors, novel, m):
+def make_novel_val_fn(tensors, novel, mods, encoder_key=lambda m: "encoder"):
     """Epoch selection on validation objects (the open-world protocol): kNN MAP@5
-    of modality m's encoder features on a novel catalogue, its test samples
-    querying its train samples (K = 5 per object in the protocol), inputs
-    normalised with the training data's statistics."""
+    of each modality's encoder features (modules[encoder_key(m)]) on a novel
+    catalogue, its test samples querying its train samples (K = 5 per object in
+    the protocol), inputs normalised with the training data's statistics; the
+    mean over `mods` (one modality for a single-modality stage, all three for a
+    joint model, whose encoders change together)."""
     from vatcmr.metrics import per_query_ap
 
     @torch.no_grad()
-    def feats(encoder, split):
+    def feats(encoder, m, split):
         return np.concatenate([encoder(tensors.batch(split, np.arange(s, min(s + 250, split.n)), (m,))[m]).numpy()
                                for s in range(0, split.n, 250)])
 
     def val_fn(modules):
-        enc = modules["encoder"]
-        ap5, _ = per_query_ap(feats(enc, novel["test"]), novel["test"].labels, feats(enc, novel["train"]),
-                              novel["train"].labels, full=False)
-        return {"val_objects_map5": float(ap5.mean())}
+        scores = []
+        for m in mods:
+            enc = modules[encoder_key(m)]
+            ap5, _ = per_query_ap(feats(enc, m, novel["test"]), novel["test"].labels, feats(enc, m, novel["train"]),
+                                  novel["train"].labels, full=False)
+            scores.append(float(ap5.mean()))
+        return {"val_objects_map5": float(np.mean(scores))}
     return val_fn
 
 
@@ -99,13 +104,17 @@ def train_single(tensors, rd, tag, m, encoder, head, epochs, batch, lr, log, see
     if novel is None:
         val_fn, key = closed, "val_acc"
     else:
-        novel_fn = make_novel_val_fn(tensors, novel, m)
-        val_fn, key = (lambda mo: {**closed(mo), **novel_fn(mo)}), "val_objects_map5"
+        val_fn, key = _with_novel(closed, make_novel_val_fn(tensors, novel, mods))
     return train_ce(tensors, rd / f"{tag}.pt", modules, mods, loss_fn, epochs, batch, lr, log, seed,
                     train_idx, val_fn, select_key=key)
 
 
-def train_joint(tensors, rd, q, encoders, fusion, joint, epochs, batch, lr, log, seed, train_idx):
+def _with_novel(closed, novel_fn):
+    """(val_fn, select_key): closed-set accuracy logged beside, the validation-object score selecting."""
+    return (lambda mo: {**closed(mo), **novel_fn(mo)}), "val_objects_map5"
+
+
+def train_joint(tensors, rd, q, encoders, fusion, joint, epochs, batch, lr, log, seed, train_idx, novel=None):
     x, y_ = [m for m in MODALITIES if m != q]
     modules = {**{f"enc_{m}": encoders[m] for m in MODALITIES}, "fusion": fusion, "joint": joint}
 
@@ -113,10 +122,12 @@ def train_joint(tensors, rd, q, encoders, fusion, joint, epochs, batch, lr, log,
         f = {m: mo[f"enc_{m}"](inp[m]) for m in MODALITIES}
         return mo["joint"](torch.cat([f[q], mo["fusion"](f[x], f[y_])], dim=1))
 
-    val_fn = make_val_fn(tensors, logits, MODALITIES)
+    closed = make_val_fn(tensors, logits, MODALITIES)
+    val_fn, key = (closed, "val_acc") if novel is None else \
+        _with_novel(closed, make_novel_val_fn(tensors, novel, MODALITIES, lambda m: f"enc_{m}"))
     return train_ce(tensors, rd / f"joint_{q}.pt", modules, MODALITIES,
                     lambda mo, inp, y: F.cross_entropy(logits(mo, inp), y), epochs, batch, lr, log, seed,
-                    train_idx, val_fn)
+                    train_idx, val_fn, select_key=key)
 
 
 def _state_hash(module) -> str:
@@ -219,8 +230,10 @@ def main(argv=None):
     base = {}
     for m in MODALITIES:
         enc = seeded_encoder(m, preset, a.seed)
-        if m != "audio" and (a.only is None or a.only == "features" or f"pre_{m}" in a.only.split(",")
-                             or (f"ce_{m}" in a.only.split(",") and a.dominant == m)):
+        only = a.only.split(",") if a.only is not None else []
+        if m != "audio" and (a.only is None or a.only == "features" or f"pre_{m}" in only
+                             or (f"ce_{m}" in only and a.dominant == m)
+                             or ("joint" in only and a.dominant == "joint")):   # the joint models start from them
             head = Classifier(n_classes).heads[m]
             t0 = time.time()
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
@@ -259,7 +272,7 @@ def main(argv=None):
             torch.manual_seed(a.seed)
             fusion, joint = make_fusion(a.fusion), Classifier(n_classes).joint
             hist = train_joint(tensors, rd, q, encs, fusion, joint, a.ce_epochs, batch, a.lr_ce, log, a.seed,
-                               train_idx)
+                               train_idx, novel)
             timings[f"joint_{q}"] = sum(h["seconds"] for h in hist)
             sets[b] = (f"joint_{q}", encs)
     if a.only is not None and a.only != "features":
