@@ -632,7 +632,7 @@ def stage_tsne(fe, split_group, log):
     pts, objs, mods = [], [], []
     for m in MODALITIES:
         other = next(o for o in MODALITIES if o != m)
-        e = method.embed({k: v[rows] for k, v in feats.items() if k.split(":")[0] == m}, (m,), f"{m}->{other}")
+        e = method.embed({k: v[rows] for k, v in feats.items()}, (m,), f"{m}->{other}")
         pts.append(e); objs.append(labels[rows]); mods += [m] * len(rows)
     xy = TSNE(n_components=2, perplexity=30, init="pca", random_state=0).fit_transform(np.concatenate(pts))
     objs, mods = np.concatenate(objs), np.array(mods)
