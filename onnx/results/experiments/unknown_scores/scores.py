@@ -12,11 +12,15 @@ could compute from its gallery alone separates unknown objects better:
   knn5      minus the mean distance to the 5 nearest entries
   csls      the best CSLS score, 2 cos(q, g) - r(q) - r(g), with r the mean cosine to the
             10 nearest gallery entries (of other objects, for a gallery entry): a hubness correction
+  background  the nearest distance to a background of training-object entries (K = 5 new
+            samples of each of the 150 training objects, which a bundle could carry) minus the
+            nearest gallery distance: an unknown object should sit nearer the background
 
 Same enrolment as the protocol: 40 validation objects enrolled with K = 5, the
-last 10 by id unknown, every test-split query. Seeds 0-2 of the InfoNCE run.
+last 10 by id unknown, every test-split query. Seeds 0-2 of the InfoNCE run (or
+of another joint-space method of ow_bench.JOINT_SPACE, named second).
 
-    cd onnx && PYTHONPATH=. VAT_CMR_OW_TAG=gc150 python results/experiments/unknown_scores/scores.py [OUT.json]
+    cd onnx && PYTHONPATH=. VAT_CMR_OW_TAG=gc150 python results/experiments/unknown_scores/scores.py [OUT.json [METHOD]]
 """
 import json
 import sys
@@ -27,12 +31,12 @@ from vatcmr.constants import CONFIGURATIONS, parse_config
 from vatcmr.metrics import auroc
 from vatcmr_train import ow_bench
 from vatcmr_train.infonce import JointSpace
-from vatcmr_train.open_world import NovelView
+from vatcmr_train.open_world import NovelView, ReferenceView
 
 R = 10   # neighbourhood of the CSLS correction
 
 
-def scores(q, g, g_labels):
+def scores(q, g, g_labels, background):
     cos = q @ g.T
     d = np.sqrt(np.maximum(2 - 2 * cos, 0))
     objs = np.unique(g_labels)
@@ -46,22 +50,27 @@ def scores(q, g, g_labels):
     gg[g_labels[:, None] == g_labels[None, :]] = -np.inf     # other objects only
     r_g = np.sort(gg, 1)[:, -R:].mean(1)
     csls = 2 * cos - r_q[:, None] - r_g[None, :]
-    return {"nearest": -two[:, 0], "margin": two[:, 1] - two[:, 0], "centroid": -dc.min(1),
+    d_bg = np.sqrt(np.maximum(2 - 2 * q @ background.T, 0)).min(1)
+    return {"background": d_bg - two[:, 0], "nearest": -two[:, 0], "margin": two[:, 1] - two[:, 0], "centroid": -dc.min(1),
             "knn5": -np.sort(d, 1)[:, :5].mean(1), "csls": csls.max(1)}
 
 
 def main():
+    name = sys.argv[2] if len(sys.argv) > 2 else "infonce"
     fe = ow_bench.Features()
     view = NovelView(fe.tensors("val"), 5)
+    ref = ReferenceView(fe.tensors("train"), 5)   # the background: K = 5 new samples of each training object
     out = {}
     for seed in ow_bench.SEEDS:
-        f = {s: fe.infonce(seed, "val", s) for s in ("train", "test")}
+        f = {s: fe.infonce(seed, "val", s, name) for s in ("train", "test")}
+        bg = fe.infonce(seed, "train", "test", name)
         per = {}
         for c in CONFIGURATIONS:
             qs, rs = parse_config(c)
             q = JointSpace.embed({m: f["test"][m][view.query_rows] for m in qs}, qs)
             g = JointSpace.embed({m: f["train"][m][view.gallery_rows] for m in rs}, rs)
-            sc = scores(q, g, view.gallery_labels)
+            b = JointSpace.embed({m: bg[m][ref.gallery_rows] for m in rs}, rs)
+            sc = scores(q, g, view.gallery_labels, b)
             per[c] = {n: auroc(s[~view.unknown], s[view.unknown]) for n, s in sc.items()}
         out[seed] = {n: float(np.mean([per[c][n] for c in CONFIGURATIONS])) for n in per[CONFIGURATIONS[0]]}
         out[seed]["per_config"] = per
