@@ -21,7 +21,7 @@ amendments 1-4). Stages, each resumable and cached under the runs root
     python -m vatcmr_train.ow_bench STAGE [--methods M,...] [--seeds 0,1,2] [--split val|test]
 
 onnx/open_world.sh runs every stage in order, after training the encoders
-(`train.py --only ...` for the `sep` set, `infonce.py`).
+(`train.py --only ...` for the `sep` set and, amendment 14, the joint models; `infonce.py`).
 """
 from __future__ import annotations
 
