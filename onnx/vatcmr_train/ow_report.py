@@ -326,20 +326,26 @@ def build_report():
             rep["shipped_vs"][name] = paired_difference(a, b, objs)
     rep["fusion_pairs"] = {}
     for a_, b_ in (("vatcmr_tokens", "vatcmr_single"), ("vatcmr_single", "concat"), ("vatcmr_tokens", "concat")):
-        va, vb = load(a_, "val_k5_novel"), load(b_, "val_k5_novel")
-        if va is not None and vb is not None:
-            x, objs = seed_mean_values(va)
-            y, _ = seed_mean_values(vb)
-            rep["fusion_pairs"][f"{a_} - {b_}"] = paired_difference(x, y, objs)
+        d = paired_on(a_, b_, "val_k5_novel")
+        if d is not None:
+            rep["fusion_pairs"][f"{a_} - {b_}"] = d
     # amendment 14: dominant vs joint loss, on validation objects and (once) on test objects
     rep["loss_pairs"] = {}
     for split, job in (("val", "val_k5_novel"), ("test", "test_k5_novel")):
-        va, vb = load("joint", job), load("vatcmr_single", job)
-        if va is not None and vb is not None:
-            x, objs = seed_mean_values(va)
-            y, _ = seed_mean_values(vb)
-            rep["loss_pairs"][split] = {"joint - vatcmr_single": paired_difference(x, y, objs)}
+        d = paired_on("joint", "vatcmr_single", job)
+        if d is not None:
+            rep["loss_pairs"][split] = {"joint - vatcmr_single": d}
     return rep
+
+
+def paired_on(a, b, job):
+    """Method a minus method b on one job's queries (seed-means, paired, clustered by object), or None
+    while either has no results there."""
+    va, vb = load(a, job), load(b, job)
+    if va is None or vb is None:
+        return None
+    x, objs = seed_mean_values(va)
+    return paired_difference(x, seed_mean_values(vb)[0], objs)
 
 
 def markdown(rep) -> str:

@@ -228,9 +228,9 @@ def main(argv=None):
     # ---- stage 0: image encoders pretrained on their own labels (ImageNet substitute)
     src = run_dir(a.init_from) if a.init_from else rd
     base = {}
+    only = a.only.split(",") if a.only is not None else []
     for m in MODALITIES:
         enc = seeded_encoder(m, preset, a.seed)
-        only = a.only.split(",") if a.only is not None else []
         if m != "audio" and (a.only is None or a.only == "features" or f"pre_{m}" in only
                              or (f"ce_{m}" in only and a.dominant == m)
                              or ("joint" in only and a.dominant == "joint")):   # the joint models start from them
@@ -239,14 +239,13 @@ def main(argv=None):
             hist = train_single(tensors, src, f"pre_{m}", m, enc, head, a.pre_epochs, batch, a.lr_ce, log,
                                 a.seed, train_idx, novel)
             timings[f"pre_{m}"] = sum(h["seconds"] for h in hist)
-            if a.only is not None and f"pre_{m}" in a.only.split(",") and a.dominant != m:
+            if f"pre_{m}" in only and a.dominant != m:
                 modality_features(tensors, enc, m, rd.parent, log)   # this process's encoder is final
         base[m] = enc
 
     # ---- stage 1: dominant-modality CE
     sets = {}
-    if a.only is not None and f"ce_{a.dominant}" not in a.only.split(",") and "joint" not in a.only \
-            and a.only != "features":
+    if a.only is not None and f"ce_{a.dominant}" not in only and "joint" not in only and a.only != "features":
         log("--only: done"); return None
     if a.dominant != "joint":
         encs = dict(base)
