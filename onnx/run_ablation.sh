@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Tables II and III on a short schedule common to every cell (after train_default.sh):
+# Tables II and III on a short schedule common to every cell (after train_default.sh, or alone):
 #   onnx/run_ablation.sh [DATA_DIR] [VENV_DIR]
 # Every cell starts from the headline run's pre_vision/pre_touch encoders and a
 # randomly initialised audio encoder (as the reference implementation starts from
@@ -25,6 +25,17 @@ cell() {  # cell RUN DOMINANT FUSION
     && echo "$(date -u +%T) $1 done" || { echo "$(date -u +%T) $1 FAILED (see $RUNS/$1.out)"; return 1; }
 }
 export -f cell; export PY DATA EPOCHS HEAD RUNS
+# The cells' image encoders: the headline run's pre_vision/pre_touch, trained here with
+# train_default.sh's arguments when that script has not run (finished stages are loaded).
+mkdir -p "$RUNS"
+"$PY" -m vatcmr_train.train --data "$DATA" --run "$HEAD" --preset robot --only cache > "$RUNS/${HEAD}_cache.out" 2>&1
+pids=()
+for m in vision touch; do
+  "$PY" -m vatcmr_train.train --data "$DATA" --run "$HEAD" --preset robot --dominant audio --batch 32 \
+    --pre-epochs "$EPOCHS" --ce-epochs "$EPOCHS" --only "pre_$m" > "$RUNS/${HEAD}_pre_$m.out" 2>&1 & pids+=($!)
+done
+for p in "${pids[@]}"; do wait "$p" || { echo "$HEAD pre stage FAILED (see $RUNS/${HEAD}_pre_*.out)"; exit 1; }; done
+echo "$(date -u +%T) $HEAD pre_vision, pre_touch ready"
 # Table II: dominant audio / vision / touch / joint (attention fusion); the joint cell
 # (three joint CE models) is the longest, so it starts first.
 printf '%s\n' "t2_joint joint attention" "t2_audio audio attention" "t2_vision vision attention" \
@@ -38,9 +49,12 @@ for d in audio vision touch; do
 done
 printf '%s\n' "t3c_joint joint concat" "t3c_audio audio concat" "t3c_vision vision concat" \
   "t3c_touch touch concat" | xargs -P "$JOBS" -L 1 bash -c 'cell "$0" "$1" "$2"'
-# Tables I-III with their notes (train_default.sh's part 2 writes Table I alone and leaves II/III as they are)
+# Tables II-III with their notes, and Table I when train_default.sh's shipped run is here
+# (train_default.sh's part 2 writes Table I alone and leaves II/III as they are)
 RESULTS_OUT="${VAT_CMR_RESULTS_OUT:-$here/results}"
 SHIP="${VAT_CMR_SHIP_RUN:-robot_hard30}"
-"$PY" -m vatcmr_train.results --head "$SHIP" --faithful "$HEAD" --baselines "$RESULTS_OUT/baselines.json" \
-  --paired "$RESULTS_OUT/paired.json" --t2 audio=t2_audio,vision=t2_vision,touch=t2_touch,joint=t2_joint \
+T1=()
+[ -f "$RUNS/$SHIP/result.json" ] && T1=(--head "$SHIP" --faithful "$HEAD" --baselines "$RESULTS_OUT/baselines.json" \
+  --paired "$RESULTS_OUT/paired.json")
+"$PY" -m vatcmr_train.results "${T1[@]}" --t2 audio=t2_audio,vision=t2_vision,touch=t2_touch,joint=t2_joint \
   --t3-concat audio=t3c_audio,vision=t3c_vision,touch=t3c_touch,joint=t3c_joint --out "$RESULTS_OUT"

@@ -45,3 +45,20 @@ def test_table_three_takes_the_dominant_modality_from_validation_scores():
     assert dominant_attention["values"]["touch"] == 0.70       # the test score of the run chosen on validation
     old = {d: {"bundles": {"va": {"test": r["bundles"]["va"]["test"]}}} for d, r in t2.items()}
     assert results.table3(old, {})[2]["touch"] == "vision" and results.table3(old, {})[3] == "test"
+
+
+def test_without_a_headline_run_table_one_is_left_alone(monkeypatch, tmp_path):
+    """run_ablation.sh on a machine without train_default.sh's shipped run writes Tables II and III only."""
+    monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
+    monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
+    monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
+    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val"))
+    (tmp_path / "table1.md").write_text("committed\n")
+    results.main(["--t2", "audio=t2_audio", "--out", str(tmp_path)])   # plots on: they need the headline run
+    assert (tmp_path / "table1.md").read_text() == "committed\n"
+    assert not (tmp_path / "table1.json").exists() and not (tmp_path / "val_map_curve.png").exists()
+    assert (tmp_path / "table2.md").read_text().endswith("| table two |\n\n" + results.T23_NOTE + "\n")
+    assert "on the validation split" in (tmp_path / "table3.md").read_text()
+    import pytest
+    with pytest.raises(SystemExit, match="nothing to write"):
+        results.main(["--out", str(tmp_path)])

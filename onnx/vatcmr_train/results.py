@@ -228,8 +228,9 @@ def plot_tsne(run, out, classes=(0, 4, 8, 12, 16), n_per=60, seed=0):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--head", required=True, help="headline run")
-    p.add_argument("--baselines", required=True)
+    p.add_argument("--head", default=None,
+                   help="headline run (Table I and the plots; without it table1.* and the PNGs are left as they are)")
+    p.add_argument("--baselines", default=None, help="baselines.json (Table I's comparison columns)")
     p.add_argument("--faithful", default=None, help="run trained with the paper's triplet schedule (random negatives)")
     p.add_argument("--paired", default=None, help="paired.json from vatcmr_train.paired (the ours - OF column)")
     p.add_argument("--t2", default="", help="dominant=run pairs, e.g. audio=t2_audio,vision=t2_vision,...")
@@ -240,17 +241,22 @@ def main(argv=None):
     p.add_argument("--t23-note", default=T23_NOTE, help="text under Tables II and III (default: run_ablation.sh's schedule)")
     a = p.parse_args(argv)
     out = Path(a.out); out.mkdir(parents=True, exist_ok=True)
-    head = load_result(a.head)
-    base = json.loads(Path(a.baselines).read_text()) if Path(a.baselines).is_file() else {}
     parse = lambda s: {k: load_result(v) for k, v in (kv.split("=") for kv in s.split(",") if kv)}
     t2, t3c = parse(a.t2), parse(a.t3_concat)
-    paired = json.loads(Path(a.paired).read_text()) if a.paired and Path(a.paired).is_file() else None
-    r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None, paired)
-    write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
-                                     "headline_args": head["args"],
-                                     "faithful_args": load_result(a.faithful)["args"] if a.faithful else None, "timings_s": head.get("timings_s")})
-    (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n\n" + a.t1_note + "\n")
-    print("\n".join(md1))
+    if not a.head and not t2:
+        raise SystemExit("nothing to write: give --head (Table I) and/or --t2 (Tables II and III)")
+    if a.head:
+        head = load_result(a.head)
+        base = json.loads(Path(a.baselines).read_text()) if a.baselines and Path(a.baselines).is_file() else {}
+        paired = json.loads(Path(a.paired).read_text()) if a.paired and Path(a.paired).is_file() else None
+        r1, md1 = table1(head, base, load_result(a.faithful) if a.faithful else None, paired)
+        write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
+                                         "headline_args": head["args"],
+                                         "faithful_args": load_result(a.faithful)["args"] if a.faithful else None, "timings_s": head.get("timings_s")})
+        (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n\n" + a.t1_note + "\n")
+        print("\n".join(md1))
+    else:
+        print(f"Table I: no --head run given, {out}/table1.* and the plots left as they are (onnx/train_default.sh writes them)")
     if t2:   # Tables II and III need run_ablation.sh's cells; without them the committed files stay
         r2, md2 = table2(t2)
         r3, md3, best, chosen_on = table3(t2, t3c)
@@ -266,7 +272,7 @@ def main(argv=None):
         print(); print("\n".join(md2)); print(); print("\n".join(md3))
     else:
         print(f"Tables II and III: no --t2 runs given, {out}/table2.* and table3.* left as they are (onnx/run_ablation.sh writes them)")
-    if not a.no_plots:
+    if a.head and not a.no_plots:
         plot_curve(head, out / "val_map_curve.png")
         plot_tsne(a.head, out / "tsne.png")
 
