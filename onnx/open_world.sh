@@ -64,7 +64,7 @@ if [ "${1:-}" = "ship" ]; then
   # the node rejects by the nearest distance (bundle.json unknown_rejection): a margin chosen on validation is not wired
   [ "$SCORE" = nearest ] || { echo "the rejection score chosen on validation objects is $SCORE; the node's rule is the nearest distance" >&2; exit 2; }
   case "$M" in
-    infonce|infonce_patch3) $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
+    infonce|infonce_patch3|supcon_patch3) $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
     *) echo "the shipped method is $M; only the InfoNCE exports are wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;
   esac
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/${P}val_seed1" --models onnx/models --unknown-objects 10 --calibrate)
@@ -98,11 +98,16 @@ for s in 0 1 2; do
   $J --bundles vt & $J --bundles va & $J --bundles ta & wait
 done
 stamp "joint encoders done"
+# amendment 15: infonce_patch3's model and schedule with the supervised contrastive loss, three seeds side by side
+I3S="$I3 --supervised"
+$I3S --run ${R}ow_supcon_patch3_seed0 --seed 0 & $I3S --run ${R}ow_supcon_patch3_seed1 --seed 1 &
+$I3S --run ${R}ow_supcon_patch3_seed2 --seed 2 & wait
+stamp "supcon_patch3 encoders done"
 $B features --split val --threads 2
 # seed 0: every setting of the tuning budget, then the selection on validation objects
 $B heads --seeds 0 --methods vatcmr_single --threads 1 &
 $B heads --seeds 0 --methods objectfolder_own,knn_ce,cca,infonce,attributes,joint --threads 1 & wait
-$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes,infonce_patch3,joint
+$B select --methods vatcmr_single,objectfolder_own,knn_ce,cca,infonce,attributes,infonce_patch3,joint,supcon_patch3
 # the dominant modality VAT-CMR chose is used by its variants and the shared-encoder baseline
 $B heads --seeds 0 --methods vatcmr_tokens --threads 1 &
 $B heads --seeds 0 --methods concat,objectfolder_shared --threads 1 & wait

@@ -143,6 +143,32 @@ def test_infonce_loss_is_lower_for_aligned_pairs():
     assert aligned < np.log(8)
 
 
+def test_supervised_contrast_is_infonce_on_distinct_labels_and_pulls_same_object_samples():
+    """Amendment 15: with every label distinct the loss is InfoNCE's; it is SupCon's L_out
+    (mean log-softmax over the positives); two samples of one object near each other across
+    modalities lower it."""
+    from vatcmr_train.infonce import InfoNCEModel, supervised_contrastive
+    torch.manual_seed(0)
+    model = InfoNCEModel(PRESETS["robot"], 0)
+    for m in model.enc:
+        model.enc[m] = torch.nn.Identity()
+        model.proj[m] = torch.nn.Identity()
+    z = torch.nn.functional.normalize(torch.randn(8, 200), dim=1)
+    inp = {"vision": z, "touch": z.roll(1, 0), "audio": z.flip(0)}
+    assert model.loss(inp, torch.arange(8)).item() == pytest.approx(model.loss(inp).item(), rel=1e-6)
+    logits = torch.randn(6, 6)
+    labels = torch.tensor([0, 0, 1, 2, 3, 4])
+    pos = labels[:, None] == labels[None, :]
+    want = -np.mean([torch.log_softmax(logits[i], 0)[pos[i]].mean().item() for i in range(6)])
+    assert supervised_contrastive(logits, labels).item() == pytest.approx(want, rel=1e-6)
+    # samples 0 and 1 are one object: moving 1's touch embedding onto 0's vision lowers the supervised loss only
+    near = z.clone(); near[1] = z[0]
+    far = z.clone(); far[1] = -z[0]
+    y = torch.tensor([0, 0, 1, 2, 3, 4, 5, 6])
+    sup = lambda t: supervised_contrastive(10 * z @ t.T, y).item()
+    assert sup(near) < sup(far)
+
+
 def test_resampled_auroc_point_is_auroc_and_resamples_match_a_direct_computation():
     from vatcmr_train.ow_report import _auroc_resampled
     rng = np.random.default_rng(1)

@@ -243,7 +243,7 @@ def export_joint_space(run, out_root, data_dir, prefix="robot", n_parity=8, log=
             "encoders": encoder_entries(preset, mean, std),
             "fusion": {"file": "fusion.onnx", "pair": list(pair)},
             "projector": {"file": "projector.onnx"},
-            "method": "infonce",
+            "method": "supcon" if args.get("supervised") else "infonce",   # the loss (amendment 15)
             "query_modality": third_modality(pair),
             "configurations": configs,
             "dataset_manifest_sha256": manifest_sha256(data_dir),

@@ -45,15 +45,29 @@ class InfoNCEModel(nn.Module):
     def embed(self, m, x):
         return F.normalize(self.proj[m](self.enc[m](x)), dim=1)
 
-    def loss(self, inp):
+    def loss(self, inp, labels=None):
+        """Symmetric InfoNCE over the three modality pairs; with `labels` (amendment 15) every
+        batch sample of the anchor's object is a positive (supervised_contrastive)."""
         z = {m: self.embed(m, inp[m]) for m in MODALITIES}
         scale = self.logit_scale.exp().clamp(max=100.0)
         target = torch.arange(len(z[MODALITIES[0]]))
         total = 0.0
         for a, b in PAIRS:
             logits = scale * z[a] @ z[b].T
-            total = total + (F.cross_entropy(logits, target) + F.cross_entropy(logits.T, target)) / 2
+            if labels is None:
+                total = total + (F.cross_entropy(logits, target) + F.cross_entropy(logits.T, target)) / 2
+            else:
+                total = total + (supervised_contrastive(logits, labels) + supervised_contrastive(logits.T, labels)) / 2
         return total / len(PAIRS)
+
+
+def supervised_contrastive(logits, labels):
+    """SupCon's L_out across modalities: row i's positives are the columns with label i's
+    label (its own pair, the diagonal, included); the mean over anchors of the mean negative
+    log-softmax over their positives. Equals cross_entropy(logits, arange) when labels are distinct."""
+    pos = (labels[:, None] == labels[None, :]).to(logits.dtype)
+    logp = F.log_softmax(logits, dim=1)
+    return -((logp * pos).sum(1) / pos.sum(1)).mean()
 
 
 class JointSpace:
@@ -101,6 +115,8 @@ def main(argv=None):
     p.add_argument("--batch", type=int, default=128)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--supervised", action="store_true",
+                   help="amendment 15: the training objects' labels make positives (supervised_contrastive)")
     p.add_argument("--max-steps", type=int, default=None, help="steps per epoch cap (smoke tests)")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
@@ -118,7 +134,8 @@ def main(argv=None):
     idx = None
     if a.max_steps:
         idx = np.random.default_rng(a.seed).permutation(tensors["train"].n)[:a.max_steps * a.batch]
-    hist = train_ce(tensors, rd / "infonce.pt", {"model": model}, MODALITIES, lambda mo, inp, y: mo["model"].loss(inp),
+    hist = train_ce(tensors, rd / "infonce.pt", {"model": model}, MODALITIES,
+                    lambda mo, inp, y: mo["model"].loss(inp, y if a.supervised else None),
                     a.epochs, a.batch, a.lr, log, a.seed, idx, make_val_fn(tensors, novel),
                     select_key="val_objects_map5")
     write_json(rd / "result.json", {"args": vars(a), "history": hist, "seconds": time.time() - t0,

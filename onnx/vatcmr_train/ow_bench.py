@@ -79,6 +79,7 @@ METHODS = {
     "attributes": [{}],
     "infonce_patch3": [{}],   # amendment 13: InfoNCE's schedule, the patch3 image backbone
     "joint": [{"fusion": "attention", "dominant": "joint"}],   # amendment 14: no dominant modality
+    "supcon_patch3": [{}],    # amendment 15: infonce_patch3 with the labels' positives (supervised contrast)
 }
 LABELS = {
     "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
@@ -92,10 +93,11 @@ LABELS = {
     "infonce_patch3": "InfoNCE with the patch3 image encoders (runtime candidate)",
     "attributes": "kNN on attribute posteriors (shape kind, material, size, wall)",
     "joint": "VAT-CMR with the joint loss (no dominant modality), single-token attention",
+    "supcon_patch3": "Supervised contrastive (object labels as positives), patch3 encoders, one space",
 }
 SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
 # the joint-space (InfoNCE) methods and their encoders' preset (amendment 13: patch3 for vision and touch)
-JOINT_SPACE = {"infonce": _PRESET_NAME, "infonce_patch3": "robot-patch3"}
+JOINT_SPACE = {"infonce": _PRESET_NAME, "infonce_patch3": "robot-patch3", "supcon_patch3": "robot-patch3"}
 
 
 def root() -> Path:
@@ -103,7 +105,7 @@ def root() -> Path:
 
 
 def encoder_run(kind: str, seed: int) -> Path:
-    """The run directory of an encoder training (kind "sep", "joint", "infonce" or "infonce_patch3")."""
+    """The run directory of an encoder training (kind "sep", "joint" or a JOINT_SPACE method)."""
     return run_dir(f"{RUN_PREFIX}ow_{kind}_seed{seed}")
 
 

@@ -27,7 +27,7 @@ STEM = ("open_world" if TAG == "c100" else f"open_world_{TAG or 'v100'}") + PRES
 SHORT = {"vision": "V", "touch": "T", "audio": "A"}
 # the amendments that govern each tag's catalogues (onnx/README.md)
 AMENDMENTS = {"g100": "1-5", "gs150": "1-6", "gs300": "1-6", "gt150": "1-7", "gt300": "1-7",
-              "gc150": "1-14", "gd150": "1-11"}.get(TAG, "1-4")
+              "gc150": "1-15", "gd150": "1-11"}.get(TAG, "1-4")
 
 
 def short(c):
@@ -232,15 +232,20 @@ def difference_table(diffs, label_of, head):
     return rows
 
 
+# the loss pairs, a minus b: amendment 14 (dominant vs joint loss), amendment 15 (supervised vs label-free contrast)
+LOSS_PAIRS = (("joint", "vatcmr_single"), ("supcon_patch3", "infonce_patch3"))
+
+
 def loss_pair_lines(rep, split, ms):
-    """Amendment 14's read-out: the joint loss minus the dominant modality (VAT-CMR single-token), paired."""
+    """Amendments 14-15's read-out: each loss pair's paired difference, with the seeds behind it."""
     pairs = rep.get("loss_pairs", {}).get(split)
     if not pairs:
         return []
-    seeds = lambda n: ", ".join(map(str, ms[n]["seeds"]))
+    names = list(dict.fromkeys(n for k in pairs for n in k.split(" - ")))
+    seeds = "; ".join(f"{n} {', '.join(map(str, ms[n]['seeds']))}" for n in names)
     where = "validation objects" if split == "val" else "test objects, K = 5, nominal"
-    return ["", f"Dominant vs joint loss (amendment 14), {where}, mean over configurations, paired and clustered by "
-                f"object; joint seeds {seeds('joint')}, dominant seeds {seeds('vatcmr_single')}:", ""] \
+    return ["", f"Loss pairs (amendment 14: dominant vs joint loss; amendment 15: supervised vs label-free "
+                f"contrast), {where}, mean over configurations, paired and clustered by object; seeds: {seeds}:", ""] \
         + difference_table(pairs, lambda k: k, "loss pair") + ([""] if split == "test" else [])
 
 
@@ -329,12 +334,13 @@ def build_report():
         d = paired_on(a_, b_, "val_k5_novel")
         if d is not None:
             rep["fusion_pairs"][f"{a_} - {b_}"] = d
-    # amendment 14: dominant vs joint loss, on validation objects and (once) on test objects
+    # amendments 14-15: the loss pairs, on validation objects and (once) on test objects
     rep["loss_pairs"] = {}
     for split, job in (("val", "val_k5_novel"), ("test", "test_k5_novel")):
-        d = paired_on("joint", "vatcmr_single", job)
-        if d is not None:
-            rep["loss_pairs"][split] = {"joint - vatcmr_single": d}
+        for a_, b_ in LOSS_PAIRS:
+            d = paired_on(a_, b_, job)
+            if d is not None:
+                rep["loss_pairs"].setdefault(split, {})[f"{a_} - {b_}"] = d
     return rep
 
 
