@@ -20,7 +20,7 @@ def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, 
     monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
     monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
     monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
-    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val"))
+    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val", {}))
     (tmp_path / "table2.md").write_text("committed\n")
     base = ["--head", "h", "--baselines", str(tmp_path / "none.json"), "--out", str(tmp_path), "--no-plots"]
     results.main(base)
@@ -39,8 +39,9 @@ def test_table_three_takes_the_dominant_modality_from_validation_scores():
             b["val"] = {"touch->vision+audio": {"map_at_5": val}}
         return {"bundles": {"va": b}}
     t2 = {"audio": run(0.70, 0.90), "vision": run(0.80, 0.60), "touch": run(0.60, 0.50), "joint": run(0.40, 0.40)}
-    rows, md, best, chosen_on = results.table3(t2, {})
+    rows, md, best, chosen_on, scores = results.table3(t2, {})
     assert (best["touch"], chosen_on) == ("audio", "val")
+    assert scores["touch"] == {"audio": 0.90, "vision": 0.60, "touch": 0.50}   # validation, not test
     dominant_attention = next(r for r in rows if r["attention"] and r["dominant"])
     assert dominant_attention["values"]["touch"] == 0.70       # the test score of the run chosen on validation
     old = {d: {"bundles": {"va": {"test": r["bundles"]["va"]["test"]}}} for d, r in t2.items()}
@@ -52,7 +53,7 @@ def test_without_a_headline_run_table_one_is_left_alone(monkeypatch, tmp_path):
     monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
     monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
     monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
-    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val"))
+    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val", {}))
     (tmp_path / "table1.md").write_text("committed\n")
     results.main(["--t2", "audio=t2_audio", "--out", str(tmp_path)])   # plots on: they need the headline run
     assert (tmp_path / "table1.md").read_text() == "committed\n"

@@ -147,10 +147,10 @@ def table3(t2, t3c):
     doms = [d for d in ("audio", "vision", "touch") if t2.get(d)]
     choose_on = "val" if doms and all(b.get("val") for d in doms for b in t2[d]["bundles"].values()) else "test"
     tabs_choice = {d: config_table(t2[d], choose_on) for d in doms}
-    best_dom = {}
+    best_dom, scores = {}, {}
     for q, c in cols:
         cand = {d: tabs_choice[d].get(c, {}).get("map_at_5") for d in doms}
-        cand = {d: v for d, v in cand.items() if v is not None}
+        scores[q] = cand = {d: v for d, v in cand.items() if v is not None}
         best_dom[q] = max(cand, key=cand.get) if cand else None
     for att in (False, True):
         for dom in (False, True):
@@ -163,7 +163,7 @@ def table3(t2, t3c):
                          "paper": dict(zip([q for q, _ in cols], PAPER_T3[(att, dom)]))})
             md.append(f"| {'✓' if att else ''} | {'✓' if dom else ''} | " + " | ".join(f2(v) for v in vals) + " | "
                       + " | ".join(f2(v) for v in PAPER_T3[(att, dom)]) + " |")
-    return rows, md, best_dom, choose_on
+    return rows, md, best_dom, choose_on, scores
 
 
 def plot_curve(head, out):
@@ -259,15 +259,19 @@ def main(argv=None):
         print(f"Table I: no --head run given, {out}/table1.* and the plots left as they are (onnx/train_default.sh writes them)")
     if t2:   # Tables II and III need run_ablation.sh's cells; without them the committed files stay
         r2, md2 = table2(t2)
-        r3, md3, best, chosen_on = table3(t2, t3c)
+        r3, md3, best, chosen_on, scores = table3(t2, t3c)
         write_json(out / "table2.json", {"rows": r2, "schedules": {d: (t2[d]["args"] if t2.get(d) else None) for d in DOMS}})
         write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best, "dominant_chosen_on": chosen_on,
+                                         "dominant_scores": scores,
                                          "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
         (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
         (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
                                        + f"\n\nDominant modality used in the ✓ rows (best of Table II per query, on the "
                                        + ("validation" if chosen_on == "val" else "test (these runs predate validation scores)")
                                        + f" split): {best}\n\n"
+                                       + "The candidates' MAP@5 there (Table II's runs, dominant modality: score): "
+                                       + "; ".join(f"{q} query " + ", ".join(f"{d} {v:.4f}" for d, v in sc.items())
+                                                   for q, sc in scores.items()) + "\n\n"
                                        + a.t23_note + "\n")
         print(); print("\n".join(md2)); print(); print("\n".join(md3))
     else:
