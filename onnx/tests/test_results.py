@@ -16,11 +16,16 @@ def test_the_committed_notes_are_the_ones_the_commands_write():
     assert _note("table2.md") == _note("table3.md") == results.T23_NOTE
 
 
-def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, tmp_path):
+def _stub_tables(monkeypatch):
+    """results.main with every table function and run loader replaced by a marker."""
     monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
     monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
     monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
     monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val", {}))
+
+
+def test_without_ablation_runs_tables_two_and_three_are_left_alone(monkeypatch, tmp_path):
+    _stub_tables(monkeypatch)
     (tmp_path / "table2.md").write_text("committed\n")
     base = ["--head", "h", "--baselines", str(tmp_path / "none.json"), "--out", str(tmp_path), "--no-plots"]
     results.main(base)
@@ -50,10 +55,7 @@ def test_table_three_takes_the_dominant_modality_from_validation_scores():
 
 def test_without_a_headline_run_table_one_is_left_alone(monkeypatch, tmp_path):
     """run_ablation.sh on a machine without train_default.sh's shipped run writes Tables II and III only."""
-    monkeypatch.setattr(results, "load_result", lambda run: {"args": {"run": run}})
-    monkeypatch.setattr(results, "table1", lambda *a: ([], ["| table one |"]))
-    monkeypatch.setattr(results, "table2", lambda t2: ([], ["| table two |"]))
-    monkeypatch.setattr(results, "table3", lambda t2, t3c: ([], ["| table three |"], {}, "val", {}))
+    _stub_tables(monkeypatch)
     (tmp_path / "table1.md").write_text("committed\n")
     results.main(["--t2", "audio=t2_audio", "--out", str(tmp_path)])   # plots on: they need the headline run
     assert (tmp_path / "table1.md").read_text() == "committed\n"
