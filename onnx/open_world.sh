@@ -60,13 +60,12 @@ R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
 if [ "${1:-}" = "ship" ]; then
   # amendment 12: the best method on validation objects and its best seed become onnx/models,
   # their unknown-object thresholds calibrated on the validation objects (the paper bundles stay in models/paper)
-  read -r M S SCORE <<<"$($PY -c 'from vatcmr_train import ow_report as r; m, s, _ = r.shipped_choice(); print(m, s, r.rejection_choice(m, s)[0])')"
+  read -r M S SCORE SPACE <<<"$($PY -c 'from vatcmr_train import ow_report as r, ow_bench as b; m, s, _ = r.shipped_choice(); print(m, s, r.rejection_choice(m, s)[0], m in b.JOINT_SPACE)')"
   # the node rejects by the nearest distance (bundle.json unknown_rejection): a margin chosen on validation is not wired
   [ "$SCORE" = nearest ] || { echo "the rejection score chosen on validation objects is $SCORE; the node's rule is the nearest distance" >&2; exit 2; }
-  case "$M" in
-    infonce|infonce_patch3|supcon_patch3) $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench ;;
-    *) echo "the shipped method is $M; only the InfoNCE exports are wired (vatcmr_train.export --joint-space)" >&2; exit 2 ;;
-  esac
+  # only the one-space methods (ow_bench.JOINT_SPACE: InfoNCE and SupCon) have an export
+  [ "$SPACE" = True ] || { echo "the shipped method is $M; only the one-space exports are wired (vatcmr_train.export --joint-space)" >&2; exit 2; }
+  $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/${P}val_seed1" --models onnx/models --unknown-objects 10 --calibrate)
   stamp "shipped $M seed $S to $here/models"
   exit
