@@ -4,7 +4,7 @@
 # Idempotent: an up-to-date venv is left as is (pip only checks the pins), so CI
 # can keep VENV_DIR cached outside the clone; a fresh machine gets a full install.
 set -euo pipefail
-here="$(cd "$(dirname "$0")" && pwd)"
+. "$(dirname "$0")/env.sh"   # here: onnx/ (its VENV is the drivers' default; this script's is VENV_DIR)
 venv="${1:-$here/.venv}"
 py="${PYTHON:-python3}"
 if [ ! -x "$venv/bin/python" ]; then

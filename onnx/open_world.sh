@@ -9,16 +9,12 @@
 # Writes onnx/results/open_world.{md,json}, open_world_tsne_{val,test}.png and open_world_conditions.png.
 # Stage times go to $RUNS/open_world.times.
 set -euo pipefail
-here="$(cd "$(dirname "$0")" && pwd)"
-CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
-PY="${VAT_CMR_VENV:-$CACHE/venv}/bin/python"
-D="${VAT_CMR_DATA:-$CACHE/data}/protocol"
-RUNS="${VAT_CMR_RUNS:-$CACHE/runs}"
+. "$(dirname "$0")/env.sh"
+D="$DATA_ROOT/protocol"
 mkdir -p "$RUNS" "$D"
 TIMES="$RUNS/open_world.times"
-stamp() { echo "$(date -u +%FT%TZ) $*" | tee -a "$TIMES"; }
 cd "$here"
-B="$PY -m vatcmr_train.ow_bench"
+B="$PY -m vatcmr_train ow_bench"
 figures_and_report() {   # the t-SNE figures (validation objects; test objects once the shipped models are scored there), then the tables
   $B tsne --split val --threads 2
   $B tsne --split test --threads 2
@@ -26,10 +22,6 @@ figures_and_report() {   # the t-SNE figures (validation objects; test objects o
 }
 if [ "${1:-}" = "report" ]; then figures_and_report; exit; fi
 
-gen() {   # gen NAME ARGS...: render one catalogue unless it is there
-  local out="$D/$1"; shift
-  [ -f "$out/manifest.json" ] || (cd "$here/.." && cargo run --release -q -- dataset generate --out "$out" "$@")
-}
 stamp "start (nproc $(nproc))"
 # the catalogues of ow_bench's VAT_CMR_OW_TAG (default gc150, amendment 12's frozen one): amendment 4's coupled
 # ones (c100), amendment 5's graded ones without siblings (g100), amendment 6's
@@ -54,18 +46,18 @@ NTRAIN=150; case "$TAG" in *300) NTRAIN=300 ;; esac
 # the encoders' passes over the training objects: amendment 2's 5, doubled by amendment 10
 PASSES=5; case "$TAG" in gc*|gd*) PASSES=10 ;; esac
 P="${TAG:+${TAG}_}"
-# the encoders' preset (amendment 9: robot-spectral); its runs carry its name (ow_bench.RUN_PREFIX)
+# the encoders' preset (amendment 9: robot-spectral); its runs carry its name (config.OpenWorld.run_prefix)
 PRESET="${VAT_CMR_OW_PRESET:-robot}"; export VAT_CMR_OW_PRESET="$PRESET" VAT_CMR_OW_TAG="$TAG"
-R="$($PY -c 'from vatcmr_train import ow_bench; print(ow_bench.RUN_PREFIX)')"
+R="$($PY -c 'from vatcmr_train import config; print(config.load().ow.run_prefix)')"
 if [ "${1:-}" = "ship" ]; then
   # amendment 12: the best method on validation objects and its best seed become onnx/models,
   # their unknown-object thresholds calibrated on the validation objects (the paper bundles stay in models/paper)
-  read -r M S SCORE SPACE <<<"$($PY -c 'from vatcmr_train import ow_report as r, ow_bench as b; m, s, _ = r.shipped_choice(); print(m, s, r.rejection_choice(m, s)[0], m in b.JOINT_SPACE)')"
+  read -r M S SCORE SPACE <<<"$($PY -c 'from vatcmr_train import config, ow_report as r; ow = config.load().ow; m, s, _ = r.shipped_choice(); print(m, s, r.rejection_choice(m, s)[0], m in ow.joint_space)')"
   # the node rejects by the nearest distance (bundle.json unknown_rejection): a margin chosen on validation is not wired
   [ "$SCORE" = nearest ] || { echo "the rejection score chosen on validation objects is $SCORE; the node's rule is the nearest distance" >&2; exit 2; }
-  # only the one-space methods (ow_bench.JOINT_SPACE: InfoNCE and SupCon) have an export
-  [ "$SPACE" = True ] || { echo "the shipped method is $M; only the one-space exports are wired (vatcmr_train.export --joint-space)" >&2; exit 2; }
-  $PY -m vatcmr_train.export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench
+  # only the one-space methods (config.OpenWorld.joint_space: InfoNCE and SupCon) have an export
+  [ "$SPACE" = True ] || { echo "the shipped method is $M; only the one-space exports are wired (vatcmr_train export --joint-space)" >&2; exit 2; }
+  $PY -m vatcmr_train export --joint-space --run "${R}ow_${M}_seed$S" --data "$D/${P}train_seed0" --out "$here/models" --bench
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/${P}val_seed1" --models onnx/models --unknown-objects 10 --calibrate)
   stamp "shipped $M seed $S to $here/models"
   exit
@@ -74,12 +66,12 @@ gen ${P}train_seed0 $C --object-seed 0 --objects $NTRAIN --train 25500 --val 450
 gen ${P}val_seed1 $C --object-seed 1 --objects 50 --train 250 --val 0 --test 2250
 stamp "data done"
 for s in 0 1 2; do   # the sep encoder sets: three single-threaded processes
-  T="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_sep_seed$s --preset $PRESET --dominant audio \
+  T="$PY -m vatcmr_train train --data $D/${P}train_seed0 --run ${R}ow_sep_seed$s --preset $PRESET --dominant audio \
      --batch 32 --pre-epochs $PASSES --ce-epochs $PASSES --select-on $D/${P}val_seed1 --threads 1 --seed $s"
   $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
 done
 stamp "sep encoders done"
-I="$PY -m vatcmr_train.infonce --preset $PRESET --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs $PASSES --batch 128 --threads 1"
+I="$PY -m vatcmr_train infonce --preset $PRESET --data $D/${P}train_seed0 --select-on $D/${P}val_seed1 --epochs $PASSES --batch 128 --threads 1"
 $I --run ${R}ow_infonce_seed0 --seed 0 & $I --run ${R}ow_infonce_seed1 --seed 1 & wait
 $I --run ${R}ow_infonce_seed2 --seed 2
 stamp "infonce encoders done"
@@ -91,7 +83,7 @@ stamp "infonce_patch3 encoders done"
 # amendment 14: the joint-loss row; per seed, one joint cross-entropy model per query modality (the bundle of the
 # two others), from that seed's sep image encoders, the dominant stage's passes; three single-threaded processes
 for s in 0 1 2; do
-  J="$PY -m vatcmr_train.train --data $D/${P}train_seed0 --run ${R}ow_joint_seed$s --init-from ${R}ow_sep_seed$s \
+  J="$PY -m vatcmr_train train --data $D/${P}train_seed0 --run ${R}ow_joint_seed$s --init-from ${R}ow_sep_seed$s \
      --preset $PRESET --dominant joint --fusion attention --batch 32 --pre-epochs $PASSES --ce-epochs $PASSES \
      --select-on $D/${P}val_seed1 --threads 1 --seed $s --only joint"
   $J --bundles vt & $J --bundles va & $J --bundles ta & wait

@@ -9,17 +9,15 @@
 # is always the full train split. Resumable; at most VAT_CMR_JOBS (2) single-threaded
 # cells run at once.
 set -euo pipefail
-here="$(cd "$(dirname "$0")" && pwd)"
-DATA="${1:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/data/default}"
-VENV="${2:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/venv}"
-PY="$VENV/bin/python"
+. "$(dirname "$0")/env.sh"
+DATA="${1:-$CACHE/data/default}"
+PY="${2:-$VENV}/bin/python"
 EPOCHS="${VAT_CMR_EPOCHS:-2}"
 HEAD="${VAT_CMR_RUN:-robot_default}"
-RUNS="${VAT_CMR_RUNS:-${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}/runs}"
 JOBS="${VAT_CMR_JOBS:-2}"
 cd "$here"
 cell() {  # cell RUN DOMINANT FUSION
-  "$PY" -m vatcmr_train.train --data "$DATA" --preset robot --batch 32 --pre-epochs "$EPOCHS" \
+  "$PY" -m vatcmr_train train --data "$DATA" --preset robot --batch 32 --pre-epochs "$EPOCHS" \
     --init-from "$HEAD" --max-train 6000 --ce-epochs 1 --triplet-epochs 5 --triplet-anchors 2048 \
     --run "$1" --dominant "$2" --fusion "$3" > "$RUNS/$1.out" 2>&1 \
     && echo "$(date -u +%T) $1 done" || { echo "$(date -u +%T) $1 FAILED (see $RUNS/$1.out)"; return 1; }
@@ -28,10 +26,10 @@ export -f cell; export PY DATA EPOCHS HEAD RUNS
 # The cells' image encoders: the headline run's pre_vision/pre_touch, trained here with
 # train_default.sh's arguments when that script has not run (finished stages are loaded).
 mkdir -p "$RUNS"
-"$PY" -m vatcmr_train.train --data "$DATA" --run "$HEAD" --preset robot --only cache > "$RUNS/${HEAD}_cache.out" 2>&1
+"$PY" -m vatcmr_train train --data "$DATA" --run "$HEAD" --preset robot --only cache > "$RUNS/${HEAD}_cache.out" 2>&1
 pids=()
 for m in vision touch; do
-  "$PY" -m vatcmr_train.train --data "$DATA" --run "$HEAD" --preset robot --dominant audio --batch 32 \
+  "$PY" -m vatcmr_train train --data "$DATA" --run "$HEAD" --preset robot --dominant audio --batch 32 \
     --pre-epochs "$EPOCHS" --ce-epochs "$EPOCHS" --only "pre_$m" > "$RUNS/${HEAD}_pre_$m.out" 2>&1 & pids+=($!)
 done
 for p in "${pids[@]}"; do wait "$p" || { echo "$HEAD pre stage FAILED (see $RUNS/${HEAD}_pre_*.out)"; exit 1; }; done
@@ -56,5 +54,5 @@ SHIP="${VAT_CMR_SHIP_RUN:-robot_hard30}"
 T1=()
 [ -f "$RUNS/$SHIP/result.json" ] && T1=(--head "$SHIP" --faithful "$HEAD" --baselines "$RESULTS_OUT/baselines.json" \
   --paired "$RESULTS_OUT/paired.json")
-"$PY" -m vatcmr_train.results "${T1[@]}" --t2 audio=t2_audio,vision=t2_vision,touch=t2_touch,joint=t2_joint \
+"$PY" -m vatcmr_train results "${T1[@]}" --t2 audio=t2_audio,vision=t2_vision,touch=t2_touch,joint=t2_joint \
   --t3-concat audio=t3c_audio,vision=t3c_vision,touch=t3c_touch,joint=t3c_joint --out "$RESULTS_OUT"

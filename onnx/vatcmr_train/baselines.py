@@ -246,7 +246,8 @@ def load_objectfolder_ap(features_path):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train baselines", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="JSON output path")
     p.add_argument("--which", default="cca,objectfolder")
@@ -285,7 +286,3 @@ def main(argv=None):
         write_json(outp, out)
     log(f"baselines done in {time.time() - t0:.0f}s")
     return out
-
-
-if __name__ == "__main__":
-    main()

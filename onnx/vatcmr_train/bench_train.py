@@ -8,14 +8,16 @@ import torch.nn.functional as F
 from vatcmr.constants import PRESETS
 from vatcmr.model import make_encoder
 
+from .common import set_threads
+
 
 def main(argv=None):
-    p = argparse.ArgumentParser()
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train bench_train", description=__doc__)
     p.add_argument("--preset", default="robot")
     p.add_argument("--batches", default="5,16,32,64")
     p.add_argument("--seconds", type=float, default=6.0)
     a = p.parse_args(argv)
-    import os; torch.set_num_threads(int(os.environ.get("VAT_CMR_THREADS", "1")))
+    set_threads()
     pr = PRESETS[a.preset]
     out = {}
     for m in ("vision", "audio"):
@@ -33,7 +35,3 @@ def main(argv=None):
             out[(m, b)] = n / (time.time() - t0)
             print(f"{m} batch {b}: {out[(m, b)]:.0f} samples/s", flush=True)
     return out
-
-
-if __name__ == "__main__":
-    main()

@@ -9,15 +9,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vatcmr.paths import cache_path
-
-RUNS_ROOT = cache_path("VAT_CMR_RUNS", "runs")
+from .config import current
 
 
 def run_dir(name_or_path) -> Path:
+    """A run's directory (created): a bare name lives under the runs root (config: VAT_CMR_RUNS)."""
     p = Path(name_or_path)
     if not p.is_absolute() and "/" not in str(name_or_path):
-        p = RUNS_ROOT / name_or_path
+        p = current().runs / name_or_path
     p.mkdir(parents=True, exist_ok=True)
     return p
 
@@ -56,7 +55,8 @@ def write_json(path: Path, obj):
 
 
 def set_threads(n=None):
-    n = n or int(os.environ.get("VAT_CMR_THREADS", "1"))
+    """torch's threads: n, else the configuration's (VAT_CMR_THREADS, default 1)."""
+    n = n or current().threads
     torch.set_num_threads(n)
 
 

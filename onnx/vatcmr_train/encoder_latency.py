@@ -8,8 +8,8 @@ onnxruntime through one `InferenceSession`. The two alternate, kind by kind,
 for `--rounds` rounds, so both see the same load; each cell is the median over
 rounds of the per-round medians of `--iters` runs.
 
-    python -m vatcmr_train.encoder_latency --out results/encoder_latency.json
-    python -m vatcmr_train.encoder_latency --bundle new=models/robot_vt --bundle old=/tmp/old/robot_vt
+    python -m vatcmr_train encoder_latency --out results/encoder_latency.json
+    python -m vatcmr_train encoder_latency --bundle new=models/robot_vt --bundle old=/tmp/old/robot_vt
 
 With `--bundle NAME=DIR` (repeatable) it times a bundle's own three encoder
 files instead (vision, touch, audio; their input shapes from bundle.json).
@@ -113,7 +113,8 @@ def bundle_arg(text: str):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train encoder_latency", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--kinds", default=",".join(IMAGE_BACKBONES))
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--iters", type=int, default=300)
@@ -160,7 +161,3 @@ def time_bundles(bundles: dict, rounds: int, iters: int, out=None):
         print(f"{n:<8} {'all 3':<7} {sum(v['tract_ms'] for v in r.values()):9.3f} {sum(v['ort_ms'] for v in r.values()):7.3f}")
     if out:
         write(out, rounds, iters, bundles={n: str(d) for n, d in bundles.items()}, encoders=rows)
-
-
-if __name__ == "__main__":
-    main()

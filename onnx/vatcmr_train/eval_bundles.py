@@ -7,7 +7,7 @@ the bundles serve, from the bundle files alone (bundle.json + ONNX) and the
 dataset's PNG/WAV files, preprocessed as the bundle contract says
 (vatcmr.data). The Rust `vat-cmr eval` must agree with it within 0.005.
 
-    python -m vatcmr_train.eval_bundles --data DIR --models onnx/models --out py.json
+    python -m vatcmr_train eval_bundles --data DIR --models onnx/models --out py.json
 """
 from __future__ import annotations
 
@@ -111,7 +111,8 @@ def evaluate(data_dir, models_dir, k=5, unknown_objects=0):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train eval_bundles", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--models", required=True)
     p.add_argument("--k", type=int, default=5)
@@ -124,5 +125,7 @@ def main(argv=None):
         print(f"{c:<24} MAP@{a.k} {v[f'map_at_{a.k}']:.4f}  mAP {v['map']:.4f}")
 
 
+# tests/integration/eval_parity.rs still runs `python -m vatcmr_train.eval_bundles`; the entry is
+# `python -m vatcmr_train eval_bundles` (this block goes once that test calls it)
 if __name__ == "__main__":
     main()

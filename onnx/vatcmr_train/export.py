@@ -283,7 +283,7 @@ def bench_bundle(bundle_dir, repeats=200, threads=1):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train export", description=__doc__)
     p.add_argument("--run", required=True)
     p.add_argument("--data", required=True)
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "models"))
@@ -312,7 +312,3 @@ def main(argv=None):
             med, p95 = bench_bundle(Path(a.out) / f"{prefix}_{b}")
             print(f"{prefix}_{b}: onnxruntime 1 thread, query set median {med:.2f} ms, p95 {p95:.2f} ms")
     return out
-
-
-if __name__ == "__main__":
-    main()

@@ -14,7 +14,7 @@ The new run holds every bundle of the source run: the fine-tuned ones with
 their own encoder set (`encoders_ft_<bundle>.pt`, `features_ft_<bundle>.npz`),
 the others linked unchanged, so `export.py` and `paired.py` read it as any run.
 
-    python -m vatcmr_train.finetune --data DIR --from robot_hard30 --run robot_ft \\
+    python -m vatcmr_train finetune --data DIR --from robot_hard30 --run robot_ft \\
         --bundles ta --epochs 3
 """
 from __future__ import annotations
@@ -79,7 +79,8 @@ def finetune_bundle(a, b, src, rd, result, tensors, preset, labels, log):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train finetune", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--from", dest="src", required=True, help="finished run: its encoders and heads")
     p.add_argument("--run", required=True, help="the new run")
@@ -128,7 +129,3 @@ def main(argv=None):
     write_json(rd / "result.json", out)
     log("done")
     return out
-
-
-if __name__ == "__main__":
-    main()

@@ -10,7 +10,7 @@ learned temperature starting at 0.07. A fused side is the normalised mean of
 its two embeddings. Epochs are kept by the protocol's validation score: mean
 MAP@5 over the twelve configurations on the validation objects (K = 5).
 
-    python -m vatcmr_train.infonce --data TRAIN --select-on VAL --run ow_infonce_seed0 --seed 0
+    python -m vatcmr_train infonce --data TRAIN --select-on VAL --run ow_infonce_seed0 --seed 0
 """
 from __future__ import annotations
 
@@ -106,7 +106,8 @@ def make_val_fn(tensors, novel):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train infonce", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--select-on", required=True, help="validation-object catalogue (epoch selection)")
     p.add_argument("--run", required=True)
@@ -141,7 +142,3 @@ def main(argv=None):
     write_json(rd / "result.json", {"args": vars(a), "history": hist, "seconds": time.time() - t0,
                                     "temperature": float(1.0 / model.logit_scale.detach().exp())})
     log("done")
-
-
-if __name__ == "__main__":
-    main()

@@ -18,16 +18,15 @@ amendments 1-4). Stages, each resumable and cached under the runs root
   tsne      a t-SNE PNG of the validation (or --split test: test) objects in the
             shipped models' space (the best method on validation, its best seed)
 
-    python -m vatcmr_train.ow_bench STAGE [--methods M,...] [--seeds 0,1,2] [--split val|test]
+    python -m vatcmr_train ow_bench STAGE [--methods M,...] [--seeds 0,1,2] [--split val|test]
 
 onnx/open_world.sh runs every stage in order, after training the encoders
-(`train.py --only ...` for the `sep` set and, amendment 14, the joint models; `infonce.py`).
+(`train --only ...` for the `sep` set and, amendment 14, the joint models; `infonce`).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
@@ -38,79 +37,38 @@ import torch.nn.functional as F
 from vatcmr.constants import (BUNDLE_PAIRS, CONFIGURATIONS, MODALITIES, PRESETS, bundle_configurations, parse_config,
                               third_modality)
 from vatcmr.model import encoder_tokens
-from vatcmr.paths import cache_path
 
 from .common import Logger, run_dir, set_threads, write_json
+from .config import LABELS, METHODS, SEED_FREE, SEEDS, current, root, selection_path
 from .open_world import KS, NovelView, ReferenceView, mean_map5, novel_results, reference_results, save_results
+from .ow_report import main as report, shipped_choice, tsne_path
 from .stages import BundleHead, embed_split, train_triplet
 from .tensors import load_tensors
 
-DATA_ROOT = cache_path("VAT_CMR_DATA", "data") / "protocol"
-# Which catalogues: by default amendment 12's frozen protocol catalogue ("gc150_");
-# VAT_CMR_OW_TAG=c100 gives amendment 4's, VAT_CMR_OW_TAG= (empty) catalogue 1.0.0 of amendments 1-3.
-TAG = os.environ.get("VAT_CMR_OW_TAG", "gc150")
-_P = f"{TAG}_" if TAG else ""
-CATALOGUES = {"train": f"{_P}train_seed0", "val": f"{_P}val_seed1", "test": f"{_P}test_seed2",
-              "test_robot": f"{_P}test_seed2_robot", "test_harsh": f"{_P}test_seed2_harsh"}
-SEEDS = (0, 1, 2)
-# The encoders' preset (amendment 9: `robot-spectral` for the spectral audio encoder).
-_PRESET_NAME = os.environ.get("VAT_CMR_OW_PRESET", "robot")
-if _PRESET_NAME not in PRESETS:
-    raise SystemExit(f"VAT_CMR_OW_PRESET={_PRESET_NAME}: no such preset (known: {', '.join(PRESETS)})")
-PRESET = PRESETS[_PRESET_NAME]
-# Runs of any other preset carry its name (`gt150_spectral_ow_sep_seed0`, `ow_gt150_spectral/`).
-PRESET_SUFFIX = "" if PRESET.name == "robot" else "_" + PRESET.name.removeprefix("robot-")
-# encoder runs' name prefix; the shell scripts read it from here
-RUN_PREFIX = _P + (f"{PRESET_SUFFIX[1:]}_" if PRESET_SUFFIX else "")
 HEAD_EPOCHS, HEAD_ANCHORS = 10, 4096          # amendment 3: 1.6 passes over the 25,500 samples
 TRIPLET_BATCH, TRIPLET_LR = 64, 1e-4
 DSCMR_BATCH, DSCMR_LR = 256, 1e-3
-
-# method -> its settings (the tuning budget, at most 3), each a dict of arguments
-METHODS = {
-    "vatcmr_single": [{"fusion": "attention", "dominant": "audio"}, {"fusion": "attention", "dominant": "image"}],
-    "vatcmr_tokens": [{"fusion": "tokens"}],      # dominant: VAT-CMR single-token's choice (amendment 3)
-    "concat": [{"fusion": "concat"}],
-    "objectfolder_own": [{"lam": 0.01}, {"lam": 0.1}, {"lam": 1.0}],
-    "objectfolder_shared": [{"lam": 0.01}, {"lam": 0.1}, {"lam": 1.0}],
-    "knn_ce": [{}],
-    "cca": [{"components": 10}, {"components": 20}, {"components": 40}],
-    "infonce": [{}],
-    "attributes": [{}],
-    "infonce_patch3": [{}],   # amendment 13: InfoNCE's schedule, the patch3 image backbone
-    "joint": [{"fusion": "attention", "dominant": "joint"}],   # amendment 14: no dominant modality
-    "supcon_patch3": [{}],    # amendment 15: infonce_patch3 with the labels' positives (supervised contrast)
-}
-LABELS = {
-    "vatcmr_single": "VAT-CMR, paper-literal single-token attention",
-    "vatcmr_tokens": "VAT-CMR, attention over token sequences",
-    "concat": "VAT-CMR with concatenation fusion",
-    "objectfolder_own": "ObjectFolder-style (DSCMR), own encoders",
-    "objectfolder_shared": "ObjectFolder-style (DSCMR), VAT-CMR's encoders",
-    "knn_ce": "kNN on cross-entropy features (class posteriors)",
-    "cca": "CCA (raw features)",
-    "infonce": "InfoNCE, label-free, one space",
-    "infonce_patch3": "InfoNCE with the patch3 image encoders (runtime candidate)",
-    "attributes": "kNN on attribute posteriors (shape kind, material, size, wall)",
-    "joint": "VAT-CMR with the joint loss (no dominant modality), single-token attention",
-    "supcon_patch3": "Supervised contrastive (object labels as positives), patch3 encoders, one space",
-}
-SEED_FREE = {"cca"}   # one deterministic fit: one "seed"
-# the joint-space (InfoNCE) methods and their encoders' preset (amendment 13: patch3 for vision and touch)
-JOINT_SPACE = {"infonce": _PRESET_NAME, "infonce_patch3": "robot-patch3", "supcon_patch3": "robot-patch3"}
+# Which catalogues and encoder preset (config.OpenWorld: VAT_CMR_OW_TAG, by default amendment 12's frozen
+# protocol catalogue "gc150"; VAT_CMR_OW_PRESET): read from the configuration, not at import time. These
+# names of it stay readable here (ow_bench.CATALOGUES, ...) for the callers that ask this module.
+_FROM_CONFIG = {"TAG": "tag", "CATALOGUES": "catalogues", "PRESET": "preset", "PRESET_SUFFIX": "preset_suffix",
+                "RUN_PREFIX": "run_prefix", "DATA_ROOT": "data", "JOINT_SPACE": "joint_space"}
 
 
-def root() -> Path:
-    return run_dir((f"ow_{TAG}" if TAG else "ow") + PRESET_SUFFIX)
+def __getattr__(name):
+    if name in _FROM_CONFIG:
+        return getattr(current().ow, _FROM_CONFIG[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def encoder_run(kind: str, seed: int) -> Path:
     """The run directory of an encoder training (kind "sep", "joint" or a JOINT_SPACE method)."""
-    return run_dir(f"{RUN_PREFIX}ow_{kind}_seed{seed}")
+    return run_dir(f"{current().ow.run_prefix}ow_{kind}_seed{seed}")
 
 
 def tensors_of(cat: str):
-    return load_tensors(DATA_ROOT / CATALOGUES[cat], PRESET, 2, print)
+    ow = current().ow
+    return load_tensors(ow.data / ow.catalogues[cat], ow.preset, 2, print)
 
 
 # ----------------------------------------------------------------- encoder features
@@ -128,7 +86,7 @@ def sep_encoders(seed: int):
     encs, heads = {}, {}
     for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
         mods = _ce_module(rd, stage)
-        e = make_encoder(m, PRESET)
+        e = make_encoder(m, current().ow.preset)
         e.load_state_dict(mods["encoder"])
         n_classes, dim = mods["head"]["weight"].shape
         h = torch.nn.Linear(dim, n_classes)
@@ -143,7 +101,7 @@ def joint_encoders(seed: int, q: str):
     mods = _ce_module(encoder_run("joint", seed), f"joint_{q}")
     encs = {}
     for m in MODALITIES:
-        encs[m] = make_encoder(m, PRESET)
+        encs[m] = make_encoder(m, current().ow.preset)
         encs[m].load_state_dict(mods[f"enc_{m}"])
         encs[m].eval()
     return encs
@@ -214,7 +172,7 @@ class Features:
         from .train import seeded_encoder
 
         def make():
-            enc = seeded_encoder("audio", PRESET, seed).eval()
+            enc = seeded_encoder("audio", current().ow.preset, seed).eval()
             return encode_split({"audio": enc}, {}, self.norm(), self.tensors(cat)[split], ("audio",))
         return _cached(root() / "feats" / f"randaudio_s{seed}" / f"{cat}_{split}.npz", make)
 
@@ -249,7 +207,7 @@ class Features:
             st = torch.load(ckpt, map_location="cpu", weights_only=False)
             if not st.get("done"):
                 raise SystemExit(f"{encoder_run(name, seed)}: not finished")
-            model = InfoNCEModel(PRESETS[JOINT_SPACE[name]], seed)
+            model = InfoNCEModel(PRESETS[current().ow.joint_space[name]], seed)
             model.load_state_dict(st["modules"]["model"])
             return embeddings(model, self.norm(), self.tensors(cat)[split])
         return _cached(root() / "feats" / f"{name}_s{seed}" / f"{cat}_{split}.npz", make)
@@ -451,7 +409,7 @@ class AttributeMethod:
 def train_attribute_method(fe, seed, log):
     d = root() / "heads" / f"attributes_s{seed}"
     d.mkdir(parents=True, exist_ok=True)
-    attrs = object_attributes(DATA_ROOT / CATALOGUES["train"])
+    attrs = object_attributes(current().ow.data / current().ow.catalogues["train"])
     sizes = [int(attrs[:, j].max()) + 1 for j in range(attrs.shape[1])]
     torch.manual_seed(seed)
     heads = torch.nn.ModuleDict({m: torch.nn.Sequential(torch.nn.Linear(200, 256), torch.nn.ReLU(),
@@ -516,14 +474,10 @@ def build(fe, name, setting, seed, log):
     if name == "cca":
         m = cca_method(fe, setting)
         return m, (lambda cat, split: cca_inputs(fe, m, cat, split))
-    if name in JOINT_SPACE:
+    if name in current().ow.joint_space:
         return __import__("vatcmr_train.infonce", fromlist=["JointSpace"]).JointSpace, \
             (lambda cat, split: fe.infonce(seed, cat, split, name))
     raise ValueError(name)
-
-
-def selection_path() -> Path:
-    return root() / "selection.json"
 
 
 def shared_encoder_set() -> str:
@@ -616,7 +570,6 @@ def stage_tsne(fe, split_group, log):
     import matplotlib.pyplot as plt
     from sklearn.manifold import TSNE
     from .open_world import rank_in_label
-    from .ow_report import shipped_choice, tsne_path
     choice = shipped_choice()
     if choice is None:
         raise SystemExit("no method evaluated on validation objects yet (evaluate first)")
@@ -654,7 +607,8 @@ def stage_tsne(fe, split_group, log):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train ow_bench", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("stage", choices=["features", "heads", "select", "evaluate", "report", "tsne"])
     p.add_argument("--methods", default=",".join(METHODS))
     p.add_argument("--seeds", default=",".join(map(str, SEEDS)))
@@ -684,18 +638,13 @@ def main(argv=None):
     elif a.stage == "evaluate":
         stage_evaluate(fe, methods, a.split, log, tuple(map(int, a.seeds.split(","))))
     elif a.stage == "report":
-        from .ow_report import main as report
-        report()
+        report([])
     elif a.stage == "tsne":
         stage_tsne(fe, a.split, log)
     elif a.stage == "features":
         # the test catalogues only with --split test (amendment 12: they are rendered by `open_world.sh test`)
-        cats = [c for c in CATALOGUES if a.split == "test" or not c.startswith("test")]
+        cats = [c for c in current().ow.catalogues if a.split == "test" or not c.startswith("test")]
         for seed in map(int, a.seeds.split(",")):
             for cat in cats:
                 for split in ("train", "test"):   # a novel catalogue has no val split
                     fe.sep(seed, cat, split)
-
-
-if __name__ == "__main__":
-    main()

@@ -9,7 +9,7 @@ one that contains it is a tie at this test-set size. The baseline's per-query
 AP@5 comes from baselines.py's run on the same features (objectfolder_ap5.npz
 beside them, matched by hash); without it the baseline is retrained the same way.
 
-    python -m vatcmr_train.paired --head robot_hard30 --features-run robot_default \
+    python -m vatcmr_train paired --head robot_hard30 --features-run robot_default \
         --data DATA --out results/paired.json
 """
 from __future__ import annotations
@@ -47,7 +47,8 @@ def verdict(lo, hi):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train paired", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--head", required=True, help="run with the VAT-CMR heads (head_<bundle>.pt)")
     p.add_argument("--features-run", required=True,
@@ -99,7 +100,3 @@ def main(argv=None):
             f"[{lo:+.5f}, {hi:+.5f}] {verdict(lo, hi)}")
     write_json(Path(a.out), out)
     return out
-
-
-if __name__ == "__main__":
-    main()

@@ -227,12 +227,12 @@ def plot_tsne(run, out, classes=(0, 4, 8, 12, 16), n_per=60, seed=0):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train results", description=__doc__)
     p.add_argument("--head", default=None,
                    help="headline run (Table I and the plots; without it table1.* and the PNGs are left as they are)")
     p.add_argument("--baselines", default=None, help="baselines.json (Table I's comparison columns)")
     p.add_argument("--faithful", default=None, help="run trained with the paper's triplet schedule (random negatives)")
-    p.add_argument("--paired", default=None, help="paired.json from vatcmr_train.paired (the ours - OF column)")
+    p.add_argument("--paired", default=None, help="paired.json of the paired stage (the ours - OF column)")
     p.add_argument("--t2", default="", help="dominant=run pairs, e.g. audio=t2_audio,vision=t2_vision,...")
     p.add_argument("--t3-concat", default="", help="dominant=run pairs for the concatenation rows")
     p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "results"))
@@ -279,7 +279,3 @@ def main(argv=None):
     if a.head and not a.no_plots:
         plot_curve(head, out / "val_map_curve.png")
         plot_tsne(a.head, out / "tsne.png")
-
-
-if __name__ == "__main__":
-    main()

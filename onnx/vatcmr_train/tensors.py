@@ -2,9 +2,10 @@
 contract of `vatcmr.data`) into .npy memmaps, so that epochs only read them,
 and batches as normalised torch tensors.
 
-Decoded arrays are cached under CACHE_ROOT/<hash>/ (hash of the manifest bytes,
-the preset sizes and CACHE_VERSION). CACHE_ROOT is $VAT_CMR_TENSOR_CACHE, else
-the `tensors` directory of the project cache ($VAT_CMR_CACHE).
+Decoded arrays are cached under cache_root()/<hash>/ (hash of the manifest bytes,
+the preset sizes and CACHE_VERSION): CACHE_ROOT when set (tests point it
+elsewhere), else the configuration's, $VAT_CMR_TENSOR_CACHE or the `tensors`
+directory of the project cache ($VAT_CMR_CACHE).
 """
 from __future__ import annotations
 
@@ -18,9 +19,10 @@ import numpy as np
 
 from vatcmr.constants import MODALITIES, SPLITS
 from vatcmr.data import DatasetError, load_image, manifest_sha256, prepare_audio, read_samples, read_wav, sample_paths
-from vatcmr.paths import cache_path
 
-CACHE_ROOT = cache_path("VAT_CMR_TENSOR_CACHE", "tensors")
+from .config import current
+
+CACHE_ROOT: Path | None = None   # None: the configuration's tensor cache (config.Config.tensor_cache)
 CACHE_VERSION = 2
 
 
@@ -90,15 +92,19 @@ def cache_key(data_dir, image_size, sample_rate_hz, window_samples) -> str:
     return h.hexdigest()[:16]
 
 
+def cache_root() -> Path:
+    return CACHE_ROOT if CACHE_ROOT is not None else current().tensor_cache
+
+
 def build_cache(data_dir, image_size, sample_rate_hz, window_samples, workers=2, log=print) -> Path:
     """Decode the dataset once into memmaps; returns the cache directory."""
     data_dir = Path(data_dir)
     key = cache_key(data_dir, image_size, sample_rate_hz, window_samples)
-    final = CACHE_ROOT / key
+    final = cache_root() / key
     if (final / "meta.json").is_file():
         return final
     samples = read_samples(data_dir)
-    tmp = CACHE_ROOT / f"{key}.tmp{os.getpid()}"
+    tmp = cache_root() / f"{key}.tmp{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     meta = {"data_dir": str(data_dir), "manifest_sha256": manifest_sha256(data_dir),

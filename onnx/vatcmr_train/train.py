@@ -170,7 +170,8 @@ def features_for(tensors, encoders, path, log):
 
 
 def parse_args(argv):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)
     p.add_argument("--run", required=True, help="run name (under the runs root) or path")
     p.add_argument("--preset", default="robot", choices=sorted(PRESETS))
@@ -324,7 +325,3 @@ def main(argv=None):
     write_json(rd / "result.json", result)
     log("done")
     return result
-
-
-if __name__ == "__main__":
-    main()

@@ -7,7 +7,7 @@ with the gallery's mean and standard deviation. Compare with the trained
 `small` encoder's same-modality MAP@5 on the same objects (train.log of the
 sep encoders, `val_objects_map5`). Written for amendment 9 (onnx/README.md).
 
-    cd onnx && PYTHONPATH=. python results/experiments/audio_encoder/spectral_probe.py DATA_DIR
+    cd onnx && PYTHONPATH=. python experiments/audio_encoder/spectral_probe.py DATA_DIR
 """
 import json
 import sys

@@ -3,14 +3,12 @@
 # run (batch 1, one 44,100-sample clip, one thread, medians of N runs): `small`
 # (the robot preset's) and `spectral` (robot-spectral's), exported with random
 # weights (the arithmetic does not depend on them) by the bundles' exporter settings.
-#   onnx/results/experiments/audio_encoder/latency.sh [N]
+#   onnx/experiments/audio_encoder/latency.sh [N]   (results: onnx/results/experiments/audio_encoder)
 set -euo pipefail
-here="$(cd "$(dirname "$0")" && pwd)"; root="$here/../../../.."
-CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
-PY="${VAT_CMR_VENV:-$CACHE/venv}/bin/python"
+. "$(dirname "$0")/../../env.sh"; root="$here/.."   # here: onnx/
 N="${1:-300}"
 tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-(cd "$root/onnx" && "$PY" - "$tmp" <<'PY'
+(cd "$here" && "$PY" - "$tmp" <<'PY'
 import sys, torch
 from vatcmr.constants import PRESETS
 from vatcmr.model import make_encoder

@@ -20,7 +20,7 @@ Same enrolment as the protocol: 40 validation objects enrolled with K = 5, the
 last 10 by id unknown, every test-split query. Seeds 0-2 of the InfoNCE run (or
 of another joint-space method of ow_bench.JOINT_SPACE, named second).
 
-    cd onnx && PYTHONPATH=. VAT_CMR_OW_TAG=gc150 python results/experiments/unknown_scores/scores.py [OUT.json [METHOD]]
+    cd onnx && PYTHONPATH=. VAT_CMR_OW_TAG=gc150 python experiments/unknown_scores/scores.py [OUT.json [METHOD]]
 """
 import json
 import sys
@@ -29,7 +29,7 @@ import numpy as np
 
 from vatcmr.constants import CONFIGURATIONS, parse_config
 from vatcmr.metrics import auroc
-from vatcmr_train import ow_bench
+from vatcmr_train import config, ow_bench
 from vatcmr_train.infonce import JointSpace
 from vatcmr_train.open_world import NovelView, ReferenceView
 
@@ -56,6 +56,7 @@ def scores(q, g, g_labels, background):
 
 
 def main():
+    config.load()
     name = sys.argv[2] if len(sys.argv) > 2 else "infonce"
     fe = ow_bench.Features()
     view = NovelView(fe.tensors("val"), 5)

@@ -7,17 +7,19 @@ material (7) and the quartile of size and of wall thickness (class boundaries
 from the training objects); accuracy on the validation objects' 2,250 test
 samples, beside the training accuracy and the validation majority class.
 
-    cd onnx && VAT_CMR_OW_TAG= PYTHONPATH=. python results/experiments/open_world_transfer/attribute_probe.py
+    cd onnx && VAT_CMR_OW_TAG= PYTHONPATH=. python experiments/open_world_transfer/attribute_probe.py
 
 (VAT_CMR_OW_TAG= selects catalogue 1.0.0; the default is the coupled catalogue of amendment 4.)
 """
 import json, numpy as np, torch, torch.nn.functional as F
 from pathlib import Path
-from vatcmr_train.ow_bench import Features, DATA_ROOT, CATALOGUES
+from vatcmr_train import config
+from vatcmr_train.ow_bench import Features
+OW = config.load().ow
 torch.set_num_threads(1)
 fe=Features()
 def attrs(cat, ref=None):
-    objs=json.loads((DATA_ROOT/CATALOGUES[cat]/"manifest.json").read_text())["objects"]
+    objs=json.loads((OW.data/OW.catalogues[cat]/"manifest.json").read_text())["objects"]
     kinds = ref["kinds"] if ref else sorted({o["procedural"]["kind"] for o in objs})
     mats = ref["mats"] if ref else sorted({o["procedural"]["material"] for o in objs})
     size=np.array([o["size_m"] for o in objs]); wall=np.array([o["thickness_m"] for o in objs])
