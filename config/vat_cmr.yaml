@@ -55,3 +55,5 @@ vat_cmr:
     audio_onset_min_rms: 0.01
     # Minimum time between two onsets of the same modality.
     onset_refractory_s: 1.0
+    # Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.
+    use_sim_time: false

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Lists Rust functions longer than a limit (default 80 lines, signature to
-closing brace), for `src/` by default. Exit status 1 if any is found.
+closing brace), for `src/`, `tests/`, `benches/` and `examples/` by default.
+Exit status 1 if any is found.
 Usage: python3 scripts/fn_lengths.py [--limit N] [--all] [PATH...]
 (--all prints every function's length, longest first.)
 """
@@ -94,7 +95,7 @@ def main(argv):
         else:
             paths.append(pathlib.Path(a))
     files = []
-    for p in paths or [pathlib.Path("src")]:
+    for p in paths or [pathlib.Path(d) for d in ("src", "tests", "benches", "examples") if pathlib.Path(d).is_dir()]:
         files += sorted(p.rglob("*.rs")) if p.is_dir() else [p]
     found = sorted(((n, f, name, line) for f in files for name, line, n in functions(f)), reverse=True)
     long = [x for x in found if x[0] > limit]

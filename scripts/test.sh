@@ -3,13 +3,15 @@
 # reference implementations: onnxruntime, rosbags, Cyclone DDS, and rclpy on
 # Fast DDS from the ros-jazzy-* and ros-kilted-* wheels), then the Python
 # training/export package in onnx/.
-# Build outputs and the virtual environment live in a cache directory outside
-# the clone (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are
-# incremental and a cold run still works.
+# The virtual environments live in a cache directory outside the clone
+# (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are incremental
+# and a cold run still works. The build goes where `cargo run --release`
+# puts it (./target, or CARGO_TARGET_DIR when set), so a newcomer who ran the
+# demo first builds the crate once; CI (.ci/run) sets CARGO_TARGET_DIR to its
+# cache directory.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export VAT_CMR_CACHE="${VAT_CMR_CACHE:-$HOME/.cache/vat-cmr}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$VAT_CMR_CACHE/target}"
 export VAT_CMR_VENV="${VAT_CMR_VENV:-$VAT_CMR_CACHE/venv}"
 # A missing reference implementation fails the run instead of skipping tests.
 export VAT_CMR_REQUIRE_PYTHON=1

@@ -489,6 +489,12 @@ fn gallery_services_and_bad_input() {
     let r = rm("", &padding);
     assert!(r.success && r.removed as usize == padding.len(), "{}", r.message);
 
+    gallery_cli_calls();
+    read_only_set_live(&mut p, &enroll, &pan_query);
+}
+
+/// The CLI clients of the gallery services on the node of `gallery_services_and_bad_input`.
+fn gallery_cli_calls() {
     // The CLI clients of the same services. Each is a new DDS participant:
     // discovery can take more than the CLI's default 10 s on a loaded machine
     // (seen once in a cold CI rehearsal), and the wait ends as soon as it is done.
@@ -504,6 +510,17 @@ fn gallery_services_and_bad_input() {
     let o = call(&["remove", "--object-id", "wood_bowl"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stdout).contains("no object `wood_bowl`"), "{o:?}");
 
+}
+
+/// `gallery_read_only` set live on the node of `gallery_services_and_bad_input`.
+fn read_only_set_live(p: &mut Peer, enroll: &ros2_client::Client<EnrollRequest, vat_cmr::wire::EnrollResponse>, pan_query: &RetrieveRequest) {
+    let t = Duration::from_secs(30);
+    let list = p.gallery_list_client(peer::mapping(false)).unwrap();
+    let remove = p.gallery_remove_client(peer::mapping(false)).unwrap();
+    assert!(p.wait_for_service(&list, t) && p.wait_for_service(&remove, t));
+    let ls = |id: &str| peer::call(&list, GalleryListRequest { object_id: id.into() }, t).expect("/gallery/list answered");
+    let rm = |id: &str, ids: &[u32]| peer::call(&remove, GalleryRemoveRequest { object_id: id.into(), gallery_ids: ids.to_vec() }, t).expect("/gallery/remove answered");
+    let cat = catalogue();
     // gallery_read_only, set live: /enroll and /gallery/remove refuse, /retrieve and /gallery/list answer.
     use ros2_client::parameters::raw;
     use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
@@ -516,18 +533,18 @@ fn gallery_services_and_bad_input() {
     assert!(r.results[0].successful, "{:?}", r.results);
     let s = generator_sample(&cat[4], 9, Split::Train, 0, &RenderOptions::default());
     let full = enroll_request("my_mug", std::slice::from_ref(&s));
-    let e = peer::call(&enroll, full.clone(), t).unwrap();
+    let e = peer::call(enroll, full.clone(), t).unwrap();
     assert!(!e.success && e.message.contains("read-only (parameter gallery_read_only): /enroll refused"), "{}", e.message);
     let r = rm("glass_bottle", &[]);
     assert!(!r.success && r.message.contains("read-only (parameter gallery_read_only): /gallery/remove refused"), "{}", r.message);
     assert!(ls("glass_bottle").success);
-    assert!(retrieve(&mut p, pan_query.clone()).success);
+    assert!(retrieve(p, pan_query.clone()).success);
     // and back: enrolment of three samples at once
     let param = raw::Parameter { name: "gallery_read_only".into(), value: ros2_client::ParameterValue::Boolean(false).into() };
     assert!(peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap().results[0].successful);
     let three: Vec<_> = (0..3).map(|i| generator_sample(&cat[4], 9, Split::Train, i, &RenderOptions::default())).collect();
     let many = enroll_request("my_mug", &three);
-    let e = peer::call(&enroll, many, t).unwrap();
+    let e = peer::call(enroll, many, t).unwrap();
     assert!(e.success && e.gallery_ids.len() == 3, "{}", e.message);
     assert_eq!(ls("my_mug").entry_counts, [3]);
 }
@@ -632,7 +649,7 @@ fn diagnostics_and_retrieval_image() {
 }
 
 /// Calls `send` until `got` gives something (at most 10 times).
-fn resend_until<T>(send: impl Fn(), got: impl Fn() -> Option<T>) -> Option<T> {
+fn resend_until<T>(send: impl Fn(), mut got: impl FnMut() -> Option<T>) -> Option<T> {
     (0..10).find_map(|_| {
         send();
         got()
@@ -682,6 +699,142 @@ fn bag_play_gives_the_bag_eval_answers() {
     let by = |v: &[(String, String)], c: &str| v.iter().filter(|(k, _)| k == c).map(|(_, o)| o.clone()).collect::<Vec<_>>();
     for c in ["touch->vision+audio", "audio->vision+touch"] {
         assert_eq!(by(&live, c), by(&offline, c), "{c}");
+    }
+}
+
+/// A result as both sides report it: (configuration, query stamp in ns, top-1 object).
+type Answer = (String, i64, String);
+
+/// `bag eval --out` lines as answers, in log-time order.
+fn offline_answers(jsonl: &Path) -> Vec<Answer> {
+    let text = std::fs::read_to_string(jsonl).unwrap();
+    text.lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (v["configuration"].as_str().unwrap().to_string(), v["stamp_ns"].as_i64().unwrap(), v["object_ids"][0].as_str().unwrap().to_string())
+        })
+        .collect()
+}
+
+/// Regression (issue 33): with every `*_configuration` parameter set to a
+/// non-default configuration, `bag play` into the node and `bag eval
+/// --trigger onset` on the same bag and params file give the same answers,
+/// one by one. `touch_configuration:=vision+touch->audio` once fired on
+/// tactile frames in the node and on camera frames in `bag eval`.
+fn node_and_bag_eval_agree_on_every_configuration_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("rec");
+    let ok = |c: &mut Command| drop(util::run_ok(c));
+    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
+    let params = dir.path().join("params.yaml");
+    let configs = ["vision+touch->audio", "vision+audio->touch", "vision->audio"];
+    std::fs::write(
+        &params,
+        format!(
+            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 0.5\n",
+            configs[0], configs[1], configs[2]
+        ),
+    )
+    .unwrap();
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let jsonl = dir.path().join("eval.jsonl");
+    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(util::paper_models()).args(["--gallery", &g, "--trigger", "onset", "--params-file"]).arg(&params).arg("--out").arg(&jsonl).env("VAT_CMR_CACHE", dir.path()));
+    let offline = offline_answers(&jsonl);
+    let by = |v: &[Answer], c: &str| v.iter().filter(|a| a.0 == c).cloned().collect::<Vec<_>>();
+    assert_eq!((by(&offline, configs[0]).len(), by(&offline, configs[1]).len()), (3, 3), "3 contacts and 3 impacts: {offline:?}");
+    assert!(by(&offline, configs[2]).len() >= 4, "vision every 2 s over 9 s: {offline:?}");
+
+    let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
+    let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
+    let player = std::thread::spawn(move || {
+        let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
+        vat_cmr::ros::bag_play::play(&mut pp, &b, &Default::default(), &AtomicBool::new(false)).unwrap()
+    });
+    let mut live: Vec<Answer> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(25) && live.len() < offline.len() {
+        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
+            live.push((format!("{}->{}", r.query, r.retrieval), r.header.stamp.as_nanos(), r.matches[0].object_id.clone()));
+        }
+    }
+    player.join().unwrap();
+    eprintln!("    offline {offline:?}\n    live    {live:?}");
+    // Onset-triggered queries: the same queries, one by one.
+    for c in &configs[..2] {
+        assert_eq!(by(&live, c), by(&offline, c), "{c}");
+    }
+    // Vision is rate-capped on each side's own clock (arrival vs log time): the
+    // frames both queried give the same answer, and at most one differs.
+    let (lv, ov) = (by(&live, configs[2]), by(&offline, configs[2]));
+    let common: Vec<&Answer> = lv.iter().filter(|a| ov.iter().any(|o| o.1 == a.1)).collect();
+    for a in &common {
+        assert!(ov.contains(a), "{a:?} vs {ov:?}");
+    }
+    assert!(common.len() + 1 >= lv.len().max(ov.len()), "live {lv:?} offline {ov:?}");
+}
+
+/// Simulated time (issue 31): a node started with a params file whose `/**`
+/// block sets `use_sim_time: true` (and a key meant for other nodes) stamps a
+/// /retrieve result with the time of `/clock` (1000 s here), and a latched
+/// /audio_info sent before the node started still reaches it.
+fn sim_time_stamps_results_from_clock() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("params.yaml");
+    std::fs::write(&params, "/**:\n  ros__parameters:\n    use_sim_time: true\n    some_other_nodes_key: 3\n").unwrap();
+    let mut p = Peer::new("clock_peer", RosArgs::default()).unwrap();
+    // The microphone's format, latched before the node exists.
+    let info: ros2_client::Publisher<vat_cmr::wire::AudioInfo> = p.publisher(topics::AUDIO_INFO, topics::audio_info_type(), vat_cmr::ros::qos::latched_qos()).unwrap();
+    let format = vat_cmr::wire::AudioInfo { channels: 1, sample_rate: 16_000, sample_format: "S16LE".into(), bitrate: 0, coding_format: "wave".into() };
+    info.publish(format).unwrap();
+    let node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap())]);
+    assert!(!node.logged("some_other_nodes_key").is_empty(), "the skipped key is named in a warning");
+    let clock: ros2_client::Publisher<vat_cmr::wire::Clock> = p.publisher(topics::CLOCK, topics::clock_type(), vat_cmr::ros::qos::reliable_qos()).unwrap();
+    assert!(p.wait_for_reader(&clock, Duration::from_secs(20)), "the node reads /clock");
+    let tick = || clock.publish(vat_cmr::wire::Clock { clock: vat_cmr::wire::Time::from_nanos(1_000_000_000_000) }).unwrap();
+    let s = generator_sample(&catalogue()[3], 9, Split::Test, 1, &RenderOptions::default());
+    let r = resend_until(tick, || {
+        std::thread::sleep(Duration::from_millis(200));
+        Some(retrieve(&mut p, RetrieveRequest { audio: clip_of(&s), ..req("audio", "vision", 1) })).filter(|r| r.result.header.stamp.sec != 0)
+    })
+    .expect("a result stamped after /clock");
+    assert!(r.success, "{}", r.message);
+    assert_eq!((r.result.header.stamp.sec, r.result.header.stamp.nanosec), (1000, 0), "stamped in /clock time");
+    let diag = p.subscription::<DiagnosticArray>("/diagnostics", topics::diagnostics_type(), vat_cmr::ros::qos::diagnostics_qos()).unwrap();
+    let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "sensors"), "received audio_info") > 0);
+    assert!(ok, "the latched /audio_info did not arrive: {:?}", status(&a, "sensors").values);
+}
+
+/// `bag play --clock` into a node with `use_sim_time`: every result is stamped
+/// in bag time (the recording's log times), the header-less /audio chunks' too.
+fn bag_play_clock_gives_bag_time_stamps() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("rec");
+    drop(util::run_ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "wood_bowl", "--duration-s", "6", "--camera-hz", "10", "--camera-size", "320x240"])));
+    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
+    let times: Vec<i64> = b.messages().map(|m| m.unwrap().log_time_ns as i64).collect();
+    let (first, last) = (*times.iter().min().unwrap(), *times.iter().max().unwrap());
+    let g = gallery_arg(shared_gallery().to_str().unwrap());
+    let _node = start_node(&["--ros-args", "-p", &g, "-p", "use_sim_time:=true", "-p", "vision_rate_hz:=0.0"]);
+    let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let player = std::thread::spawn(move || {
+        let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
+        let o = vat_cmr::ros::bag_play::PlayOptions { clock_hz: Some(40.0), ..Default::default() };
+        vat_cmr::ros::bag_play::play(&mut pp, &b, &o, &AtomicBool::new(false)).unwrap()
+    });
+    let mut got = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(20) && got.len() < 4 {
+        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
+            got.push((format!("{}->{}", r.query, r.retrieval), r.header.stamp.as_nanos()));
+        }
+    }
+    player.join().unwrap();
+    assert!(got.iter().any(|(c, _)| c.starts_with("audio->")) && got.iter().any(|(c, _)| c.starts_with("touch->")), "{got:?}");
+    for (c, stamp) in &got {
+        assert!((first..=last).contains(stamp), "{c} stamped {stamp}, outside the bag's {first}..{last}");
     }
 }
 
@@ -1072,11 +1225,14 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 13] = [
+    let tests: [(&str, fn()); 16] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
+        ("node_and_bag_eval_agree_on_every_configuration_parameter", node_and_bag_eval_agree_on_every_configuration_parameter),
+        ("sim_time_stamps_results_from_clock", sim_time_stamps_results_from_clock),
+        ("bag_play_clock_gives_bag_time_stamps", bag_play_clock_gives_bag_time_stamps),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
         ("diagnostics_and_retrieval_image", diagnostics_and_retrieval_image),

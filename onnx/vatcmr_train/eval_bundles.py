@@ -123,9 +123,3 @@ def main(argv=None):
     Path(a.out).write_text(json.dumps(res, indent=2, sort_keys=True))
     for c, v in sorted(res.items()):
         print(f"{c:<24} MAP@{a.k} {v[f'map_at_{a.k}']:.4f}  mAP {v['map']:.4f}")
-
-
-# tests/integration/eval_parity.rs still runs `python -m vatcmr_train.eval_bundles`; the entry is
-# `python -m vatcmr_train eval_bundles` (this block goes once that test calls it)
-if __name__ == "__main__":
-    main()

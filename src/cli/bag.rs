@@ -11,14 +11,13 @@ use anyhow::Context;
 
 use vat_cmr::bag::{Bag, BagWriter, WriteOptions};
 use vat_cmr::live::truth::{self, Truth};
-use vat_cmr::live::engine::{parse_config_name, RetrievalOutput};
+use vat_cmr::live::engine::parse_config_name;
 use vat_cmr::live::topics;
 use vat_cmr::live::triggers::TriggerMode;
-use vat_cmr::replay::{self, ReplayOptions, ReplayResult, ReplaySummary, ReplayTopics};
+use vat_cmr::replay::{self, ReplayOptions, ReplayRecord, ReplaySummary, ReplayTopics};
 use vat_cmr::live::sim::{SimMessage, SimOptions, SimStream};
 use vat_cmr::live::{Engine, NodeParams, RosArgs};
 use vat_cmr::ros::{bag_play, peer::Peer};
-use vat_cmr::wire::RetrievalResult;
 
 #[derive(Debug, clap::Subcommand)]
 pub enum BagCommand {
@@ -84,6 +83,10 @@ pub struct PlayArgs {
     /// Only these topics.
     #[arg(long, num_args = 1..)]
     pub topics: Vec<String>,
+    /// Publish /clock from the bag's log time (at HZ, default 40), like
+    /// `ros2 bag play --clock`: a node with use_sim_time then stamps in bag time.
+    #[arg(long, value_name = "HZ", num_args = 0..=1, default_missing_value = "40")]
+    pub clock: Option<f64>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -170,7 +173,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     let engine = Engine::open(&models, &a.gallery).context("loading the retrieval core")?;
     let mut sinks = Sinks::create(&a)?;
     let t0 = Instant::now();
-    let summary = replay::run(&bag, &engine, &opts, truth, &mut |r, o| sinks.write(r, o))?;
+    let summary = replay::run(&bag, &engine, &opts, truth, &mut |r| sinks.write(r))?;
     let wall = t0.elapsed().as_secs_f64();
     sinks.finish()?;
     if a.json {
@@ -182,15 +185,11 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
 }
 
 /// The node's parameters (declared defaults, then `--params-file`) and the
-/// configurations to evaluate (default: the node's three continuous ones).
+/// configurations to evaluate (none given: the node's three continuous ones,
+/// triggered as the node triggers them).
 fn replay_options(a: &EvalArgs) -> anyhow::Result<ReplayOptions> {
     let params = NodeParams::resolve(&RosArgs { params_files: a.params_file.iter().cloned().collect(), ..Default::default() })?;
-    let configs = if a.configs.is_empty() {
-        vec![params.touch_configuration.clone(), params.audio_configuration.clone(), params.vision_configuration.clone()]
-    } else {
-        a.configs.clone()
-    };
-    let configs = configs.iter().filter(|c| !c.is_empty()).map(|c| parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
+    let configs = a.configs.iter().map(|c| parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
     Ok(ReplayOptions { configs, trigger: a.trigger, k: a.k, params, topics: ReplayTopics { truth: a.truth_topic.clone(), ..Default::default() } })
 }
 
@@ -215,7 +214,7 @@ impl Sinks {
         Ok(Sinks { out, record, error: None })
     }
 
-    fn write(&mut self, r: &ReplayResult, o: &RetrievalOutput) {
+    fn write(&mut self, r: &ReplayRecord) {
         if self.error.is_some() {
             return;
         }
@@ -225,9 +224,7 @@ impl Sinks {
             }
         }
         if let Some(b) = self.record.as_mut() {
-            let header = vat_cmr::wire::Header { stamp: vat_cmr::wire::Time::from_nanos(r.stamp_ns), frame_id: String::new() };
-            let msg: RetrievalResult = vat_cmr::live::services::result_msg(o, header);
-            if let Err(e) = b.write(&topics::absolute(topics::RETRIEVAL), r.log_time_ns, &msg) {
+            if let Err(e) = b.write(&topics::absolute(topics::RETRIEVAL), r.log_time_ns, &r.result.to_msg()) {
                 self.error = Some(e.into());
             }
         }
@@ -278,7 +275,7 @@ fn play(a: PlayArgs) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     let mut peer = Peer::new(&format!("vat_cmr_bag_play_{}", std::process::id()), RosArgs::default())?;
-    let o = bag_play::PlayOptions { rate: a.rate, looped: a.looped, remaps, topics: a.topics.clone(), ..Default::default() };
+    let o = bag_play::PlayOptions { rate: a.rate, looped: a.looped, remaps, topics: a.topics.clone(), clock_hz: a.clock, ..Default::default() };
     let s = bag_play::play(&mut peer, &bag, &o, &AtomicBool::new(false))?;
     println!("published {} messages", s.published);
     for (t, n) in &s.skipped {

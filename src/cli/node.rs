@@ -66,6 +66,7 @@ impl log::Log for StderrLog {
     fn log(&self, r: &log::Record) {
         if self.enabled(r.metadata()) {
             eprintln!("[{} {}] {}", r.level(), r.target(), r.args());
+            vat_cmr::ros::rosout::forward(r);
         }
     }
     fn flush(&self) {}

@@ -18,7 +18,8 @@ use std::time::Instant;
 use image::RgbImage;
 use sha2::Digest;
 
-use super::sample::{AudioSamples, SampleError};
+use super::sample::{audio_to_clip, image_to_msg, AudioSamples, SampleError};
+use crate::wire::{Header, Match, RetrievalResult};
 use crate::bundle::{BundleError, BundleSet};
 use crate::dataset::split::SampleBytes;
 use crate::gallery::{default, Gallery, GalleryError};
@@ -52,8 +53,13 @@ pub struct RetrievedMatch {
     pub samples: SensorData,
 }
 
+/// The one result of a retrieval, wherever it runs (the node's worker,
+/// /retrieve, `bag eval`); `to_msg` is its one wire form.
 #[derive(Clone, Debug)]
 pub struct RetrievalOutput {
+    /// The query's stamp: the triggering sample's header, or the node's
+    /// clock for a /retrieve call (empty until the caller sets it).
+    pub header: Header,
     pub config: Configuration,
     /// How long each stage took (the node's /diagnostics percentiles).
     pub stage_ms: StageMs,
@@ -65,6 +71,35 @@ pub struct RetrievalOutput {
     pub known: bool,
     /// The rejection distance applied (None: rejection off or not calibrated).
     pub threshold: Option<f32>,
+}
+
+impl RetrievalOutput {
+    /// The `vat_cmr_msgs/msg/RetrievalResult` of this result; the matches'
+    /// samples carry its header.
+    pub fn to_msg(&self) -> RetrievalResult {
+        let h = &self.header;
+        let matches = self
+            .matches
+            .iter()
+            .map(|m| Match {
+                object_id: m.object_id.clone(),
+                gallery_id: m.gallery_id,
+                distance: m.distance,
+                vision: m.samples.vision.as_ref().map(|f| image_to_msg(f, h.clone())).unwrap_or_default(),
+                touch: m.samples.touch.as_ref().map(|f| image_to_msg(f, h.clone())).unwrap_or_default(),
+                audio: m.samples.audio.as_ref().map(|a| audio_to_clip(a, h.clone())).unwrap_or_default(),
+            })
+            .collect();
+        RetrievalResult {
+            header: h.clone(),
+            query: self.config.query.to_string(),
+            retrieval: self.config.retrieval.to_string(),
+            matches,
+            inference_ms: self.inference_ms,
+            known: self.known,
+            unknown_threshold: self.threshold.unwrap_or(0.0),
+        }
+    }
 }
 
 /// The unknown-object rule a retrieval applies: the calibrated distance of
@@ -302,7 +337,7 @@ impl Engine {
             (Some(t), Some(best)) => best.distance <= t,
             _ => true,
         };
-        Ok(RetrievalOutput { config: *config, stage_ms, matches, inference_ms, known, threshold })
+        Ok(RetrievalOutput { header: Header::default(), config: *config, stage_ms, matches, inference_ms, known, threshold })
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three

@@ -2,10 +2,12 @@
 //! messages and answering with results, as plain Rust that the ROS 2 node
 //! (`ros`) and offline replay (`replay`) both drive.
 //!
+//! - `clock`: the node's clock (system time, or `/clock` with `use_sim_time`);
 //! - `sample`: sensor messages -> decoded samples (one decoder per format);
 //! - `slots`: the latest sample of each modality and a ring of recent audio;
 //! - `topics`: the node's endpoint names;
-//! - `triggers`: which messages trigger which retrievals (node and replay);
+//! - `session`: the one driver of slots and triggers (node and replay);
+//! - `triggers`: which messages trigger which retrievals;
 //! - `engine`: the retrieval engine (bundles + gallery) and its errors;
 //! - `stats`: latencies per stage, messages dropped per topic and reason, onsets;
 //! - `diagnostics`: the node's /diagnostics statuses from those statistics;
@@ -17,6 +19,7 @@
 //!
 //! Like image_pipeline's processors, nothing here knows about the node.
 
+pub mod clock;
 pub mod diagnostics;
 pub mod engine;
 pub mod panel;
@@ -27,6 +30,7 @@ pub mod sim;
 pub mod slots;
 pub mod stats;
 pub mod topics;
+pub mod session;
 pub mod triggers;
 pub mod truth;
 

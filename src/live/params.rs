@@ -230,6 +230,7 @@ node_params! {
     audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";
     audio_onset_min_rms: f64 = 0.01, "Impact onset: minimum short-term RMS (full scale 1.0).";
     onset_refractory_s: f64 = 1.0, "Minimum time between two onsets of the same modality.";
+    use_sim_time: bool = false, "Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.";
 }
 
 impl Default for NodeParams {

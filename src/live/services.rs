@@ -6,14 +6,25 @@
 use std::sync::Mutex;
 use std::time::Duration;
 
-use super::engine::{Engine, EngineError, Modality, SensorData, RetrievalOutput, UnknownRule};
+use super::engine::{Engine, EngineError, Modality, SensorData, UnknownRule};
 use super::params::NodeParams;
-use super::sample::{self, audio_to_clip, image_to_msg};
+use super::sample;
 use super::slots::{crop_at_onset, Slots};
 use crate::wire::{
     AudioClip, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, Header, Image,
-    Match, RetrievalResult, RetrieveRequest, RetrieveResponse,
+    RetrievalResult, RetrieveRequest, RetrieveResponse, Time,
 };
+
+/// What a /retrieve or /enroll call reads besides its request: the latest
+/// topic samples, the parameters, the session's clock (for the samples' max
+/// age) and the node's clock (the result's stamp).
+#[derive(Clone)]
+pub struct CallContext<'a> {
+    pub slots: &'a Mutex<Slots>,
+    pub params: &'a NodeParams,
+    pub now: Duration,
+    pub stamp: Time,
+}
 
 /// Samples of `modalities`: from the request where given, else the latest from the topics.
 pub fn gather(
@@ -51,32 +62,8 @@ pub fn gather(
     Ok(out)
 }
 
-/// The wire message of an engine result; `header.stamp` is the query sample's stamp.
-pub fn result_msg(out: &RetrievalOutput, header: Header) -> RetrievalResult {
-    let matches = out
-        .matches
-        .iter()
-        .map(|m| Match {
-            object_id: m.object_id.clone(),
-            gallery_id: m.gallery_id,
-            distance: m.distance,
-            vision: m.samples.vision.as_ref().map(|f| image_to_msg(f, header.clone())).unwrap_or_default(),
-            touch: m.samples.touch.as_ref().map(|f| image_to_msg(f, header.clone())).unwrap_or_default(),
-            audio: m.samples.audio.as_ref().map(|a| audio_to_clip(a, header.clone())).unwrap_or_default(),
-        })
-        .collect();
-    RetrievalResult {
-        header,
-        query: out.config.query.to_string(),
-        retrieval: out.config.retrieval.to_string(),
-        matches,
-        inference_ms: out.inference_ms,
-        known: out.known,
-        unknown_threshold: out.threshold.unwrap_or(0.0),
-    }
-}
-
-fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> Result<RetrievalResult, EngineError> {
+fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, ctx: &CallContext) -> Result<RetrievalResult, EngineError> {
+    let params = ctx.params;
     let config = super::engine::parse_config(&req.query, &req.retrieval)?;
     if !engine.configurations().contains(&config) {
         return Err(EngineError::Unsupported(config.name()));
@@ -86,14 +73,15 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, 
     if k > gallery {
         return Err(EngineError::KTooLarge { k, gallery });
     }
-    let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, slots, params, now)?;
-    let out = engine.retrieve(&inputs, &config, k, req.include_samples, &UnknownRule::from_params(params))?;
-    Ok(result_msg(&out, Header { stamp: now_stamp(), frame_id: String::new() }))
+    let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, ctx.slots, params, ctx.now)?;
+    let mut out = engine.retrieve(&inputs, &config, k, req.include_samples, &UnknownRule::from_params(params))?;
+    out.header = Header { stamp: ctx.stamp.clone(), frame_id: String::new() };
+    Ok(out.to_msg())
 }
 
 /// Answers a /retrieve request; never panics, every failure is `success: false`.
-pub fn retrieve(req: &RetrieveRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> RetrieveResponse {
-    match retrieve_inner(req, engine, slots, params, now) {
+pub fn retrieve(req: &RetrieveRequest, engine: &Engine, ctx: &CallContext) -> RetrieveResponse {
+    match retrieve_inner(req, engine, ctx) {
         Ok(result) => RetrieveResponse { success: true, message: format!("{} matches", result.matches.len()), result },
         Err(e) => RetrieveResponse {
             success: false,
@@ -126,7 +114,8 @@ fn enroll_samples(req: &EnrollRequest, slots: &Mutex<Slots>, params: &NodeParams
 }
 
 /// Answers an /enroll request; the engine persists before this returns success.
-pub fn enroll(req: &EnrollRequest, engine: &Engine, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> EnrollResponse {
+pub fn enroll(req: &EnrollRequest, engine: &Engine, ctx: &CallContext) -> EnrollResponse {
+    let (slots, params, now) = (ctx.slots, ctx.params, ctx.now);
     let run = || -> Result<Vec<u32>, EngineError> {
         if params.gallery_read_only {
             return Err(EngineError::ReadOnly("/enroll"));
@@ -148,7 +137,7 @@ pub fn enroll(req: &EnrollRequest, engine: &Engine, slots: &Mutex<Slots>, params
 }
 
 /// Answers a /gallery/list request (allowed on a read-only gallery).
-pub fn gallery_list(req: &GalleryListRequest, engine: &Engine, _slots: &Mutex<Slots>, _params: &NodeParams, _now: Duration) -> GalleryListResponse {
+pub fn gallery_list(req: &GalleryListRequest, engine: &Engine) -> GalleryListResponse {
     match engine.list(&req.object_id) {
         Ok(objects) => {
             let mut resp = GalleryListResponse { success: true, ..Default::default() };
@@ -165,9 +154,10 @@ pub fn gallery_list(req: &GalleryListRequest, engine: &Engine, _slots: &Mutex<Sl
 }
 
 /// Answers a /gallery/remove request; the removal is committed before success.
-pub fn gallery_remove(req: &GalleryRemoveRequest, engine: &Engine, _slots: &Mutex<Slots>, params: &NodeParams, _now: Duration) -> GalleryRemoveResponse {
+/// `read_only`: the `gallery_read_only` parameter.
+pub fn gallery_remove(req: &GalleryRemoveRequest, engine: &Engine, read_only: bool) -> GalleryRemoveResponse {
     let run = || {
-        if params.gallery_read_only {
+        if read_only {
             return Err(EngineError::ReadOnly("/gallery/remove"));
         }
         engine.remove(&req.object_id, &req.gallery_ids)
@@ -178,12 +168,6 @@ pub fn gallery_remove(req: &GalleryRemoveRequest, engine: &Engine, _slots: &Mute
     }
 }
 
-/// Wall-clock time as a ROS stamp.
-pub fn now_stamp() -> crate::wire::Time {
-    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-    crate::wire::Time::from_nanos(d.as_nanos() as i64)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -191,8 +175,12 @@ mod tests {
     use crate::gallery::build::{synthetic, SyntheticSpec};
     use crate::live::engine::Engine;
     use crate::live::params::ParamValue;
-    use crate::live::sample::pcm_s16le;
+    use crate::live::sample::{image_to_msg, pcm_s16le};
     use crate::live::sim::generator_sample;
+
+    fn ctx<'a>(slots: &'a Mutex<Slots>, params: &'a NodeParams) -> CallContext<'a> {
+        CallContext { slots, params, now: Duration::ZERO, stamp: Time::default() }
+    }
 
     /// The paper-catalogue bundles, trained on the catalogue objects these tests retrieve.
     fn paper_models() -> std::path::PathBuf {
@@ -234,18 +222,18 @@ mod tests {
             (req("vision", "touch", 1), "no vision sample"),
         ];
         for (r, why) in cases {
-            let resp = retrieve(&r, e, &s, &p, Duration::ZERO);
+            let resp = retrieve(&r, e, &ctx(&s, &p));
             assert!(!resp.success && resp.message.contains(why), "{r:?}: {}", resp.message);
         }
         let mut bad = req("vision", "touch", 1);
         bad.vision = Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 7], ..Default::default() };
-        let resp = retrieve(&bad, e, &s, &p, Duration::ZERO);
+        let resp = retrieve(&bad, e, &ctx(&s, &p));
         assert!(!resp.success && resp.message.contains("expected step"), "{}", resp.message);
         let mut nan = req("audio", "vision", 1);
         nan.audio = AudioClip { sample_rate: 16000, channels: 1, encoding: "F32LE".into(), data: f32::NAN.to_le_bytes().repeat(100), ..Default::default() };
-        let resp = retrieve(&nan, e, &s, &p, Duration::ZERO);
+        let resp = retrieve(&nan, e, &ctx(&s, &p));
         assert!(!resp.success && resp.message.contains("NaN"), "{}", resp.message);
-        let resp = enroll(&EnrollRequest { object_id: "x".into(), ..Default::default() }, e, &s, &p, Duration::ZERO);
+        let resp = enroll(&EnrollRequest { object_id: "x".into(), ..Default::default() }, e, &ctx(&s, &p));
         assert!(!resp.success && resp.message.contains("no vision sample"), "{}", resp.message);
     }
 
@@ -261,11 +249,11 @@ mod tests {
     }
 
     fn list(e: &Engine, id: &str) -> GalleryListResponse {
-        gallery_list(&GalleryListRequest { object_id: id.into() }, e, &Mutex::new(Slots::new(16000, 3.0)), &NodeParams::default(), Duration::ZERO)
+        gallery_list(&GalleryListRequest { object_id: id.into() }, e)
     }
 
     fn remove(e: &Engine, p: &NodeParams, id: &str, ids: &[u32]) -> GalleryRemoveResponse {
-        gallery_remove(&GalleryRemoveRequest { object_id: id.into(), gallery_ids: ids.to_vec() }, e, &Mutex::new(Slots::new(16000, 3.0)), p, Duration::ZERO)
+        gallery_remove(&GalleryRemoveRequest { object_id: id.into(), gallery_ids: ids.to_vec() }, e, p.gallery_read_only)
     }
 
     fn enroll_req(id: &str, samples: &[SensorData]) -> EnrollRequest {
@@ -317,7 +305,7 @@ mod tests {
         let huge = "a".repeat(100_000);
         let control = "mug\u{7}\n\u{1b}[31m";
         for (id, why) in [("", "bad object id \"\" (0 bytes)"), (huge.as_str(), "(100000 bytes)"), (control, "\\u{7}\\n\\u{1b}")] {
-            let en = enroll(&EnrollRequest { object_id: id.into(), ..Default::default() }, &e, &s, &p, Duration::ZERO);
+            let en = enroll(&EnrollRequest { object_id: id.into(), ..Default::default() }, &e, &ctx(&s, &p));
             let mut messages = vec![en.message];
             if !id.is_empty() {
                 // (an empty object_id with gallery_ids is a removal by id alone)
@@ -373,16 +361,16 @@ mod tests {
         let (_dir, e) = own_engine();
         let s = Mutex::new(Slots::new(16000, 3.0));
         let p = NodeParams::default().with("gallery_read_only", crate::live::params::ParamValue::Bool(true)).unwrap();
-        let en = enroll(&enroll_req("my_mug", &train_samples(2, 1)), &e, &s, &p, Duration::ZERO);
+        let en = enroll(&enroll_req("my_mug", &train_samples(2, 1)), &e, &ctx(&s, &p));
         assert!(!en.success && en.message.contains("read-only (parameter gallery_read_only): /enroll refused"), "{}", en.message);
         let rm = remove(&e, &p, "steel_pan", &[]);
         assert!(!rm.success && rm.message.contains("read-only (parameter gallery_read_only): /gallery/remove refused"), "{}", rm.message);
         assert_eq!(e.gallery_len(), 20);
-        let l = gallery_list(&GalleryListRequest::default(), &e, &s, &p, Duration::ZERO);
+        let l = gallery_list(&GalleryListRequest::default(), &e);
         assert!(l.success && l.object_ids.len() == 20, "{}", l.message);
         let mut r = req("audio", "vision", 1);
         r.audio = enroll_req("x", &train_samples(3, 1)).audio;
-        assert!(retrieve(&r, &e, &s, &p, Duration::ZERO).success);
+        assert!(retrieve(&r, &e, &ctx(&s, &p)).success);
     }
 
     #[test]
@@ -390,7 +378,7 @@ mod tests {
         let (_dir, e) = own_engine();
         let s = Mutex::new(Slots::new(16000, 3.0));
         let p = NodeParams::default();
-        let r = enroll(&enroll_req("my_mug", &train_samples(2, 3)), &e, &s, &p, Duration::ZERO);
+        let r = enroll(&enroll_req("my_mug", &train_samples(2, 3)), &e, &ctx(&s, &p));
         assert!(r.success, "{}", r.message);
         assert_eq!(r.gallery_ids.len(), 3);
         assert_eq!(r.gallery_id, r.gallery_ids[0]);
@@ -398,17 +386,17 @@ mod tests {
         assert_eq!(list(&e, "my_mug").entry_counts, [3]);
         // the cap: 3 + 2 > 4 is refused as a whole
         let capped = NodeParams::default().with("max_entries_per_object", crate::live::params::ParamValue::Int(4)).unwrap();
-        let r = enroll(&enroll_req("my_mug", &train_samples(2, 2)), &e, &s, &capped, Duration::ZERO);
+        let r = enroll(&enroll_req("my_mug", &train_samples(2, 2)), &e, &ctx(&s, &capped));
         assert!(!r.success && r.message.contains("has 3 entries; 2 more would pass the cap of 4") && r.message.contains("max_entries_per_object"), "{}", r.message);
         assert_eq!(list(&e, "my_mug").entry_counts, [3]);
         // lists of different lengths, an empty further sample
         let mut bad = enroll_req("my_mug", &train_samples(2, 2));
         bad.more_touch.clear();
-        let r = enroll(&bad, &e, &s, &p, Duration::ZERO);
+        let r = enroll(&bad, &e, &ctx(&s, &p));
         assert!(!r.success && r.message.contains("must have the same number"), "{}", r.message);
         let mut bad = enroll_req("my_mug", &train_samples(2, 2));
         bad.more_audio[0] = AudioClip::default();
-        let r = enroll(&bad, &e, &s, &p, Duration::ZERO);
+        let r = enroll(&bad, &e, &ctx(&s, &p));
         assert!(!r.success && r.message.contains("sample 0 of more_vision/more_touch/more_audio is empty"), "{}", r.message);
         assert_eq!(list(&e, "my_mug").entry_counts, [3]);
     }
@@ -421,13 +409,13 @@ mod tests {
         let s = Mutex::new(Slots::new(16000, 3.0));
         let p = NodeParams::default();
         let samples = train_samples(6, 4);
-        let r = enroll(&enroll_req("my_pan", &samples[..3]), &e, &s, &p, Duration::ZERO);
+        let r = enroll(&enroll_req("my_pan", &samples[..3]), &e, &ctx(&s, &p));
         assert!(r.success, "{}", r.message);
         let mut q = req("audio", "vision+touch", 20);
         q.audio = enroll_req("x", &samples[3..]).audio;
         let count = |resp: &RetrieveResponse| resp.result.matches.iter().filter(|m| m.object_id == "my_pan").count();
         // k = 20 of 23 entries ranks all three before the removal, and 20 of 20 after it
-        assert_eq!(count(&retrieve(&q, &e, &s, &p, Duration::ZERO)), 3);
+        assert_eq!(count(&retrieve(&q, &e, &ctx(&s, &p))), 3);
         use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
         let (stop, done) = (AtomicBool::new(false), AtomicUsize::new(0));
         let seen = std::thread::scope(|scope| {
@@ -438,7 +426,7 @@ mod tests {
                     if stop.load(Ordering::SeqCst) {
                         after += 1;
                     }
-                    let resp = retrieve(&q, &e, &s, &p, Duration::ZERO);
+                    let resp = retrieve(&q, &e, &ctx(&s, &p));
                     assert!(resp.success, "{}", resp.message);
                     seen.push(count(&resp));
                     done.fetch_add(1, Ordering::SeqCst);
@@ -467,7 +455,7 @@ mod tests {
         r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
         r.audio = AudioClip { sample_rate: 44100, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&q.audio.as_ref().unwrap().samples), ..Default::default() };
         r.include_samples = true;
-        let resp = retrieve(&r, e, &s, &p, Duration::ZERO);
+        let resp = retrieve(&r, e, &ctx(&s, &p));
         assert!(resp.success, "{}", resp.message);
         assert_eq!((resp.result.query.as_str(), resp.result.retrieval.as_str()), ("touch+audio", "vision"));
         assert_eq!(resp.result.matches.len(), 3);
@@ -493,7 +481,7 @@ mod tests {
         r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
         r.audio = AudioClip { sample_rate: 44100, channels: 1, encoding: "S16LE".into(), data: pcm_s16le(&q.audio.as_ref().unwrap().samples), ..Default::default() };
         let answer = |p: &NodeParams| {
-            let resp = retrieve(&r, e, &s, p, Duration::ZERO);
+            let resp = retrieve(&r, e, &ctx(&s, p));
             assert!(resp.success, "{}", resp.message);
             resp.result
         };

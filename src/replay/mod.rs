@@ -3,10 +3,13 @@
 //! node uses them, driven by the bag's log times instead of a clock, so it is
 //! deterministic and runs as fast as the machine allows. No DDS here.
 //!
-//! Which messages trigger which queries is `live::triggers` (modes `Every`
-//! and `Onset`); a configuration is triggered by its first query modality
-//! (vision, then touch, then audio) and a pair query takes the latest sample
-//! of its other modality.
+//! The replay is a loop over a bag's messages into the node's driver,
+//! `live::session`: which messages trigger which queries is decided there
+//! (modes `Every` and `Onset`). With no configurations given, they are the
+//! node's `*_configuration` parameters, each triggered by the modality its
+//! parameter names, as in the node; a configuration given explicitly is
+//! triggered by its first query modality (vision, then touch, then audio).
+//! A pair query takes the latest sample of its other modality.
 
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -16,11 +19,11 @@ use serde::Serialize;
 use crate::bag::{Bag, BagError, DecodeStats};
 use crate::live::engine::{Engine, RetrievalOutput, UnknownRule};
 use crate::live::params::NodeParams;
-use crate::live::slots::{Slots, VisionMsg};
-use crate::live::triggers::{Due, Dropped, Job, TriggerMode, Triggers};
+use crate::live::session::{self, Arrival, FeedError, Session, Stream};
+use crate::live::triggers::{Job, TriggerMode};
 use crate::live::truth::{self, Truth};
-use crate::modality::{Configuration, Modality};
-use crate::wire::{Header, SensorMessage};
+use crate::modality::Configuration;
+use crate::wire::{SensorMessage, Time};
 
 /// Which topics carry which stream (the node's defaults, absolute).
 #[derive(Clone, Debug)]
@@ -51,8 +54,28 @@ impl Default for ReplayTopics {
     }
 }
 
+impl ReplayTopics {
+    /// The stream `topic` carries (None: not a sensor topic of the node).
+    fn stream(&self, topic: &str) -> Option<Stream> {
+        [
+            (&self.camera, Stream::Camera),
+            (&self.camera_compressed, Stream::CameraCompressed),
+            (&self.tactile, Stream::Tactile),
+            (&self.audio, Stream::Audio),
+            (&self.audio_stamped, Stream::AudioStamped),
+            (&self.audio_info, Stream::AudioInfo),
+            (&self.audio_clip, Stream::AudioClip),
+        ]
+        .into_iter()
+        .find_map(|(t, s)| (t == topic).then_some(s))
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct ReplayOptions {
+    /// Configurations to evaluate, each triggered by its first query
+    /// modality; empty: the node's `*_configuration` parameters, as the node
+    /// triggers them.
     pub configs: Vec<Configuration>,
     pub trigger: TriggerMode,
     /// Matches per query (0: the `top_k` parameter).
@@ -62,23 +85,37 @@ pub struct ReplayOptions {
     pub topics: ReplayTopics,
 }
 
-/// One retrieval of the replay.
-#[derive(Clone, Debug, Serialize)]
-pub struct ReplayResult {
-    /// Stamp of the triggering sample's header (its log time if it has none), ns.
-    pub stamp_ns: i64,
-    /// Log time of the message that completed the query, ns.
+/// One retrieval of the replay: the node's result, with the log time of the
+/// message that completed the query and the object shown then. Its JSON line
+/// (`bag eval --out`) has the fields `stamp_ns` (the triggering sample's
+/// header stamp, or its log time when it has none), `log_time_ns`,
+/// `configuration`, `object_ids`, `gallery_ids`, `distances`,
+/// `inference_ms`, `known` and, when the truth is known, `truth`.
+#[derive(Clone, Debug)]
+pub struct ReplayRecord<'a> {
+    pub result: &'a RetrievalOutput,
     pub log_time_ns: u64,
-    pub configuration: String,
-    pub object_ids: Vec<String>,
-    pub gallery_ids: Vec<u32>,
-    pub distances: Vec<f32>,
-    pub inference_ms: f32,
-    /// False when the best match is farther than the rejection distance.
-    pub known: bool,
-    /// The object shown then, when the ground truth is known.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<String>,
+}
+
+impl Serialize for ReplayRecord<'_> {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let r = self.result;
+        let mut m = ser.serialize_map(None)?;
+        m.serialize_entry("stamp_ns", &r.header.stamp.as_nanos())?;
+        m.serialize_entry("log_time_ns", &self.log_time_ns)?;
+        m.serialize_entry("configuration", &r.config.name())?;
+        m.serialize_entry("object_ids", &r.matches.iter().map(|x| x.object_id.as_str()).collect::<Vec<_>>())?;
+        m.serialize_entry("gallery_ids", &r.matches.iter().map(|x| x.gallery_id).collect::<Vec<_>>())?;
+        m.serialize_entry("distances", &r.matches.iter().map(|x| x.distance).collect::<Vec<_>>())?;
+        m.serialize_entry("inference_ms", &r.inference_ms)?;
+        m.serialize_entry("known", &r.known)?;
+        if let Some(t) = &self.truth {
+            m.serialize_entry("truth", t)?;
+        }
+        m.end()
+    }
 }
 
 /// Accuracy (top-1) and MAP@k of one configuration over the queries with a known truth.
@@ -122,29 +159,24 @@ pub enum ReplayError {
     Bag(#[from] BagError),
     #[error("configuration {0} is not served by the loaded models")]
     Unserved(String),
+    #[error(transparent)]
+    Config(#[from] session::ConfigError),
     #[error("no configurations to evaluate")]
     NoConfigurations,
     #[error("the gallery is empty")]
     EmptyGallery,
 }
 
-/// The modality whose messages trigger `c`: its first query modality
-/// (vision, then touch, then audio).
-fn trigger_modality(c: &Configuration) -> Modality {
-    c.query.modalities()[0]
-}
-
 /// Where each result goes.
-type Sink<'a> = &'a mut dyn FnMut(&ReplayResult, &RetrievalOutput);
+type Sink<'a> = &'a mut dyn FnMut(&ReplayRecord);
 
-/// The replay's state: the live layer's slots and triggers, driven by log time.
+/// The replay's state: the node's session, driven by log time.
 struct State<'a> {
     engine: &'a Engine,
     opts: &'a ReplayOptions,
     k: usize,
     counts: BTreeMap<String, usize>,
-    slots: Slots,
-    triggers: Triggers,
+    session: Session,
     first_log_ns: Option<u64>,
     truth: Truth,
     summary: ReplaySummary,
@@ -155,79 +187,53 @@ impl State<'_> {
         *self.summary.skipped_queries.entry(why).or_default() += 1;
     }
 
-    /// Runs what one sensor message triggered.
-    fn run(&mut self, due: Result<Due, Dropped>, log_ns: u64, sink: Sink) {
-        let due = match due {
-            Ok(d) => d,
-            Err(e) => return self.skip(e.to_string()),
-        };
-        for job in due {
-            match job {
-                Ok(job) => self.query(job, log_ns, sink),
-                Err(e) => self.skip(e.to_string()),
-            }
-        }
-    }
-
     fn query(&mut self, job: Job, log_ns: u64, sink: Sink) {
         let c = &job.config;
-        let out = match self.engine.retrieve(&job.inputs, c, self.k, false, &UnknownRule::from_params(&self.opts.params)) {
+        let mut out = match self.engine.retrieve(&job.inputs, c, self.k, false, &UnknownRule::from_params(&self.opts.params)) {
             Ok(o) => o,
             Err(e) => return self.skip(format!("{}: {e}", c.name())),
         };
         let first = self.first_log_ns.unwrap_or(log_ns);
+        out.header = job.header;
+        if out.header.stamp.as_nanos() <= 0 {
+            out.header.stamp = Time::from_nanos((first + job.at.as_nanos() as u64) as i64);
+        }
         let truth = self.truth.at(log_ns);
-        let r = ReplayResult {
-            stamp_ns: stamp_or(&job.header, first + job.at.as_nanos() as u64),
-            log_time_ns: log_ns,
-            configuration: c.name(),
-            object_ids: out.matches.iter().map(|m| m.object_id.clone()).collect(),
-            gallery_ids: out.matches.iter().map(|m| m.gallery_id).collect(),
-            distances: out.matches.iter().map(|m| m.distance).collect(),
-            inference_ms: out.inference_ms,
-            known: out.known,
-            truth: truth.clone(),
-        };
         let score = self.summary.scores.entry(c.name()).or_default();
         score.queries += 1;
         if let Some(t) = &truth {
-            let rel: Vec<bool> = r.object_ids.iter().map(|id| id == t).collect();
+            let rel: Vec<bool> = out.matches.iter().map(|m| &m.object_id == t).collect();
             score.with_truth += 1;
             score.top1_correct += rel.first().copied().unwrap_or(false) as usize;
             // running sums; normalised in `finish`
             score.map_at_k += crate::eval::ap_at_k(&rel, self.k, self.counts.get(t).copied().unwrap_or(0));
         }
-        sink(&r, &out);
+        sink(&ReplayRecord { result: &out, log_time_ns: log_ns, truth });
     }
 
-    /// Feeds one decoded sensor message on `topic` to the triggers.
+    /// Feeds one decoded sensor message on `topic` to the session and runs what is due.
     fn on_message(&mut self, msg: SensorMessage, topic: &str, log_ns: u64, stats: &mut DecodeStats, sink: Sink) {
-        let t = &self.opts.topics;
-        let p = &self.opts.params;
-        let (s, tr) = (&mut self.slots, &mut self.triggers);
-        let due = match msg {
-            SensorMessage::Image(i) if topic == t.camera => {
-                let now = at(&mut self.first_log_ns, log_ns);
-                tr.on_vision(s, VisionMsg::Raw(i), now, p)
-            }
-            SensorMessage::CompressedImage(c) if topic == t.camera_compressed => {
-                let now = at(&mut self.first_log_ns, log_ns);
-                tr.on_vision(s, VisionMsg::Compressed(c), now, p)
-            }
-            SensorMessage::Image(i) if topic == t.tactile => tr.on_touch(s, i, at(&mut self.first_log_ns, log_ns), p),
-            SensorMessage::AudioData(a) if topic == t.audio => tr.on_pcm(s, &a.data, Header::default(), at(&mut self.first_log_ns, log_ns), p),
-            SensorMessage::AudioDataStamped(a) if topic == t.audio_stamped => tr.on_pcm(s, &a.audio.data, a.header, at(&mut self.first_log_ns, log_ns), p),
-            SensorMessage::AudioInfo(i) if topic == t.audio_info => {
-                tr.on_audio_info(&i);
-                return;
-            }
-            SensorMessage::AudioClip(c) if topic == t.audio_clip => tr.on_clip(s, c, at(&mut self.first_log_ns, log_ns), p),
-            other => {
-                *stats.unknown_types.entry(format!("{} on {topic}", other.type_name())).or_default() += 1;
-                return;
-            }
+        let Some(stream) = self.opts.topics.stream(topic) else {
+            *stats.unknown_types.entry(format!("{} on {topic}", msg.type_name())).or_default() += 1;
+            return;
         };
-        self.run(due, log_ns, sink);
+        let at = Arrival { now: at(&mut self.first_log_ns, log_ns), stamp: Time::from_nanos(log_ns as i64) };
+        let fed = match self.session.feed(stream, msg, at, &self.opts.params) {
+            Ok(fed) => fed,
+            // as before the session: an audio format the node cannot decode is ignored
+            Err(FeedError::AudioFormat(_)) => return,
+            Err(e @ FeedError::WrongType { .. }) => {
+                *stats.unknown_types.entry(format!("{e} ({topic})")).or_default() += 1;
+                return;
+            }
+            Err(e) => return self.skip(e.to_string()),
+        };
+        for job in fed.due {
+            match job {
+                Ok(job) => self.query(job, log_ns, sink),
+                Err(e) => self.skip(e.to_string()),
+            }
+        }
     }
 }
 
@@ -237,22 +243,13 @@ fn at(first_log_ns: &mut Option<u64>, log_ns: u64) -> Duration {
     Duration::from_nanos(log_ns.saturating_sub(first))
 }
 
-fn stamp_or(h: &Header, log_ns: u64) -> i64 {
-    let s = h.stamp.as_nanos();
-    if s > 0 {
-        s
-    } else {
-        log_ns as i64
-    }
-}
-
 /// Checks the options against the engine; the number of matches per query.
-fn check(engine: &Engine, opts: &ReplayOptions) -> Result<usize, ReplayError> {
-    if opts.configs.is_empty() {
+fn check(engine: &Engine, opts: &ReplayOptions, configs: &[(crate::modality::Modality, Configuration)]) -> Result<usize, ReplayError> {
+    if configs.is_empty() {
         return Err(ReplayError::NoConfigurations);
     }
     let served = engine.configurations();
-    if let Some(c) = opts.configs.iter().find(|c| !served.contains(c)) {
+    if let Some((_, c)) = configs.iter().find(|(_, c)| !served.contains(c)) {
         return Err(ReplayError::Unserved(c.name()));
     }
     if engine.gallery_len() == 0 {
@@ -271,19 +268,18 @@ fn count_error(stats: &mut DecodeStats, topic: &str, e: impl std::fmt::Display) 
 /// Replays `bag` through `engine`; `sink` sees every retrieval in log-time order.
 /// `truth` is the ground truth from a file (else the bag's truth topic is used).
 pub fn run(bag: &Bag, engine: &Engine, opts: &ReplayOptions, truth: Option<Truth>, sink: Sink) -> Result<ReplaySummary, ReplayError> {
-    let k = check(engine, opts)?;
-    let p = &opts.params;
+    let configs = match opts.configs.as_slice() {
+        [] => session::continuous_configs(&opts.params, &engine.configurations())?,
+        explicit => session::first_query_triggers(explicit),
+    };
+    let k = check(engine, opts, &configs)?;
     let from_file = truth.is_some();
-    let configs = opts.configs.iter().map(|c| (trigger_modality(c), c.clone())).collect();
-    let mut slots = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
-    slots.vision_input = engine.vision_input(); // as the node decodes camera frames
     let mut st = State {
         engine,
         opts,
         k,
         counts: engine.object_counts(),
-        slots,
-        triggers: Triggers::new(opts.trigger, configs, p),
+        session: Session::new(opts.trigger, configs, &opts.params, engine.vision_input()),
         first_log_ns: None,
         truth: truth.unwrap_or_default(),
         summary: ReplaySummary { k, ..Default::default() },

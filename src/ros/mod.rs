@@ -1,7 +1,8 @@
 //! The ROS 2 side: the only module that imports ros2-client and rustdds. It
 //! adapts DDS messages to the live layer (`crate::live`) and back: node
 //! wiring (`node`), a client/publisher peer (`peer`), named QoS profiles
-//! (`qos`), endpoint names and types (`topics`), `bag play` (`bag_play`), the
+//! (`qos`), endpoint names and types (`topics`), the log bridge to `/rosout`
+//! (`rosout`), `bag play` (`bag_play`), the
 //! simulated sensors' publishers (`simulate`) and the private network
 //! namespace the tests and the demo run in (`netns`).
 
@@ -10,6 +11,7 @@ pub mod netns;
 pub mod node;
 pub mod peer;
 pub mod qos;
+pub mod rosout;
 pub mod simulate;
 pub mod topics;
 

@@ -11,25 +11,25 @@ use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::{Duration, Instant};
 
-use futures::{FutureExt, StreamExt};
+use futures::StreamExt;
 use ros2_client::{Context, Message, MessageTypeName, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Server, ServiceMapping, Subscription};
 use serde::de::DeserializeOwned;
 
-use super::qos::{diagnostics_qos, image_qos, info_qos, reliable_qos, sensor_qos};
+use super::qos::{clock_qos, diagnostics_qos, image_qos, info_qos, latched_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
 use crate::live::diagnostics::{self, ReportContext};
-use crate::live::engine::{parse_config_name, Engine, RetrievalOutput, SensorData, UnknownRule};
+use crate::live::engine::{Engine, RetrievalOutput, SensorData, UnknownRule};
 use crate::live::panel::{self, PanelMatch};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::sample::image_to_msg;
-use crate::live::services;
+use crate::live::clock::NodeClock;
+use crate::live::services::{self, CallContext};
 use crate::live::stats::{DropReason, NodeStats};
-use crate::live::slots::{Slots, VisionMsg};
-use crate::live::triggers::{DropReport, Dropped, Due, Job, TriggerMode, Triggers};
-use crate::modality::{Configuration, Modality};
+use crate::live::session::{self, Arrival, FeedError, Session, Stream};
+use crate::live::triggers::{DropReport, Job, TriggerMode};
 use crate::wire::{
-    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
-    GalleryRemoveRequest, GalleryRemoveResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, Clock, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
+    GalleryRemoveRequest, GalleryRemoveResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse, SensorMessage,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -38,8 +38,10 @@ pub enum NodeError {
     Dds(String),
     #[error(transparent)]
     Name(#[from] topics::NameError),
-    #[error("configuration parameter {name}: {message}")]
-    Config { name: &'static str, message: String },
+    #[error(transparent)]
+    Config(#[from] session::ConfigError),
+    #[error("{name}: {message}")]
+    Invalid { name: &'static str, message: String },
     #[error(transparent)]
     Sim(#[from] crate::live::sim::SimError),
 }
@@ -67,12 +69,11 @@ fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
     })
 }
 
-/// What the DDS callbacks share: parameters, the live layer's slots and
-/// triggers, the engine, the worker's queue and the statistics.
+/// What the DDS callbacks share: parameters, the live session (slots and
+/// triggers), the engine, the worker's queue and the statistics.
 struct Shared {
     params: RwLock<NodeParams>,
-    slots: Mutex<Slots>,
-    triggers: Mutex<Triggers>,
+    session: Session,
     engine: Arc<Engine>,
     jobs: smol::channel::Sender<Job>,
     stats: Mutex<NodeStats>,
@@ -80,13 +81,26 @@ struct Shared {
     image_subscribed: AtomicBool,
     /// Due retrievals dropped while the worker was busy (warned about every 10 s).
     busy: Mutex<DropReport>,
-    /// The live layer's clock starts here.
+    /// The live session's clock starts here.
     started: Instant,
+    /// The node's ROS time (stamps).
+    clock: NodeClock,
 }
 
 impl Shared {
     fn params(&self) -> NodeParams {
         self.params.read().map(|p| p.clone()).unwrap_or_default()
+    }
+
+    /// The node's time now (`/clock` with `use_sim_time`).
+    fn stamp(&self, p: &NodeParams) -> crate::wire::Time {
+        self.clock.now(p.use_sim_time)
+    }
+
+    /// Runs a service handler with what a call reads of the node.
+    fn call<R>(&self, f: impl FnOnce(&CallContext) -> R) -> R {
+        let p = self.params();
+        f(&CallContext { slots: self.session.slots(), params: &p, now: self.started.elapsed(), stamp: self.stamp(&p) })
     }
 
     fn stats(&self, f: impl FnOnce(&mut NodeStats)) {
@@ -95,27 +109,27 @@ impl Shared {
         }
     }
 
-    /// Feeds one message of `topic` to the triggers and queues what is due
+    /// Feeds one message of `stream` to the session and queues what is due
     /// (the worker takes one job at a time: one due while it is busy is
     /// dropped, counted and warned about at most once every 10 s); every
     /// drop is counted with its reason.
-    fn feed(&self, topic: &'static str, f: impl FnOnce(&mut Triggers, &mut Slots, Duration, &NodeParams) -> Result<Due, Dropped>) {
+    fn feed(&self, stream: Stream, msg: SensorMessage) {
         let p = self.params();
         let now = self.started.elapsed();
-        let (due, events) = {
-            let (Ok(mut t), Ok(mut s)) = (self.triggers.lock(), self.slots.lock()) else { return };
-            let due = f(&mut t, &mut s, now, &p);
-            (due, t.take_events())
-        };
-        self.stats(|st| st.received(topic, &events, now));
-        let due = match due {
-            Ok(d) => d,
+        let topic = stream.topic();
+        let fed = match self.session.feed(stream, msg, Arrival { now, stamp: self.stamp(&p) }, &p) {
+            Ok(fed) => fed,
             Err(e) => {
-                log::warn!("{} dropped: {}", e.what, e.source);
+                match &e {
+                    FeedError::Dropped(d) => log::warn!("{} dropped: {}", d.what, d.source),
+                    other => log::warn!("{topic}: {other}"),
+                }
+                self.stats(|st| st.received(topic, &Default::default(), now));
                 return self.stats(|st| st.dropped(topic, DropReason::Undecodable, &e.to_string()));
             }
         };
-        for job in due {
+        self.stats(|st| st.received(topic, &fed.events, now));
+        for job in fed.due {
             match job {
                 Ok(job) => {
                     if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
@@ -141,41 +155,6 @@ impl Shared {
             );
         }
     }
-
-    fn on_audio_info(&self, info: AudioInfo) {
-        let known = self.triggers.lock().map(|mut t| t.on_audio_info(&info).is_some()).unwrap_or(true);
-        self.stats(|st| st.received(topics::AUDIO_INFO, &Default::default(), self.started.elapsed()));
-        if !known {
-            let what = format!("{} channels at {} Hz, format `{}`, coding `{}`", info.channels, info.sample_rate, info.sample_format, info.coding_format);
-            log::warn!("audio_info ignored: {what}");
-            self.stats(|st| st.dropped(topics::AUDIO_INFO, DropReason::Undecodable, &what));
-        }
-    }
-}
-
-/// The continuous-retrieval configurations of the `*_configuration`
-/// parameters that the engine serves, with the modality that triggers each.
-fn continuous_configs(params: &NodeParams, engine: &Engine) -> Result<Vec<(Modality, Configuration)>, NodeError> {
-    let mut configs = Vec::new();
-    for (m, name, value) in [
-        (Modality::Touch, "touch_configuration", &params.touch_configuration),
-        (Modality::Audio, "audio_configuration", &params.audio_configuration),
-        (Modality::Vision, "vision_configuration", &params.vision_configuration),
-    ] {
-        if value.is_empty() {
-            continue;
-        }
-        let c = parse_config_name(value).map_err(|e| NodeError::Config { name, message: e.to_string() })?;
-        if !c.query.contains(m) {
-            return Err(NodeError::Config { name, message: format!("{} does not query {}", c.name(), m.name()) });
-        }
-        if !engine.configurations().contains(&c) {
-            log::warn!("{name} = {}: not served by the loaded models; continuous {} retrieval is off", c.name(), m.name());
-            continue;
-        }
-        configs.push((m, c));
-    }
-    Ok(configs)
 }
 
 /// Says at start-up which rejection distance each configuration uses, and
@@ -259,6 +238,8 @@ struct Sensors {
     audio: Subscription<AudioData>,
     audio_stamped: Subscription<AudioDataStamped>,
     audio_info: Subscription<AudioInfo>,
+    /// /audio_info once more, transient-local: the latched format sent before the node started.
+    audio_info_latched: Subscription<AudioInfo>,
     audio_clip: Subscription<AudioClip>,
 }
 
@@ -271,26 +252,26 @@ impl Sensors {
             audio: subscribe(node, args, topics::AUDIO, topics::audio_type(), sensor_qos())?,
             audio_stamped: subscribe(node, args, topics::AUDIO_STAMPED, topics::audio_stamped_type(), sensor_qos())?,
             audio_info: subscribe(node, args, topics::AUDIO_INFO, topics::audio_info_type(), info_qos())?,
+            audio_info_latched: subscribe(node, args, topics::AUDIO_INFO, topics::audio_info_type(), latched_qos())?,
             audio_clip: subscribe(node, args, topics::AUDIO_CLIP, topics::audio_clip_type(), sensor_qos())?,
         })
     }
 
     /// Runs until the subscriptions end.
     async fn listen(&self, s: &Shared) {
-        // /audio carries no header: its chunks are stamped on arrival.
-        let arrival = || Header { stamp: services::now_stamp(), frame_id: String::new() };
         use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, TACTILE};
         futures::future::join5(
-            listen(&self.camera, CAMERA, s, |m| s.feed(CAMERA, |t, sl, now, p| t.on_vision(sl, VisionMsg::Raw(m), now, p))),
-            listen(&self.camera_compressed, CAMERA_COMPRESSED, s, |m| s.feed(CAMERA_COMPRESSED, |t, sl, now, p| t.on_vision(sl, VisionMsg::Compressed(m), now, p))),
-            listen(&self.tactile, TACTILE, s, |m| s.feed(TACTILE, |t, sl, now, p| t.on_touch(sl, m, now, p))),
+            listen(&self.camera, CAMERA, s, |m| s.feed(Stream::Camera, SensorMessage::Image(m))),
+            listen(&self.camera_compressed, CAMERA_COMPRESSED, s, |m| s.feed(Stream::CameraCompressed, SensorMessage::CompressedImage(m))),
+            listen(&self.tactile, TACTILE, s, |m| s.feed(Stream::Tactile, SensorMessage::Image(m))),
             futures::future::join(
-                listen(&self.audio, AUDIO, s, |m: AudioData| s.feed(AUDIO, |t, sl, now, p| t.on_pcm(sl, &m.data, arrival(), now, p))),
-                listen(&self.audio_stamped, AUDIO_STAMPED, s, |m: AudioDataStamped| s.feed(AUDIO_STAMPED, |t, sl, now, p| t.on_pcm(sl, &m.audio.data, m.header, now, p))),
+                listen(&self.audio, AUDIO, s, |m| s.feed(Stream::Audio, SensorMessage::AudioData(m))),
+                listen(&self.audio_stamped, AUDIO_STAMPED, s, |m| s.feed(Stream::AudioStamped, SensorMessage::AudioDataStamped(m))),
             ),
-            futures::future::join(
-                listen(&self.audio_info, AUDIO_INFO, s, |m| s.on_audio_info(m)),
-                listen(&self.audio_clip, AUDIO_CLIP, s, |m| s.feed(AUDIO_CLIP, |t, sl, now, p| t.on_clip(sl, m, now, p))),
+            futures::future::join3(
+                listen(&self.audio_info, AUDIO_INFO, s, |m| s.feed(Stream::AudioInfo, SensorMessage::AudioInfo(m))),
+                listen(&self.audio_info_latched, AUDIO_INFO, s, |m| s.feed(Stream::AudioInfo, SensorMessage::AudioInfo(m))),
+                listen(&self.audio_clip, AUDIO_CLIP, s, |m| s.feed(Stream::AudioClip, SensorMessage::AudioClip(m))),
             ),
         )
         .await;
@@ -301,7 +282,6 @@ impl Sensors {
 struct PanelJob {
     inputs: SensorData,
     out: RetrievalOutput,
-    header: Header,
 }
 
 /// The worker: one job at a time, publishing each result on ~/retrieval,
@@ -332,7 +312,7 @@ fn spawn_worker(
 fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panels: &SyncSender<PanelJob>) {
     let p = shared.params();
     let k = (p.top_k as usize).min(shared.engine.gallery_len());
-    let out = match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples, &UnknownRule::from_params(&p)) {
+    let mut out = match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples, &UnknownRule::from_params(&p)) {
         Ok(out) => out,
         Err(e) => {
             log::warn!("{}: {e}", job.config.name());
@@ -340,7 +320,8 @@ fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panel
         }
     };
     shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms, out.known));
-    let msg = services::result_msg(&out, job.header.clone());
+    out.header = job.header;
+    let msg = out.to_msg();
     if let Some(m) = msg.matches.first() {
         let verdict = if msg.known { "" } else { ", unknown object" };
         log::info!("{}: {} ({:.3}{verdict}) in {:.1} ms", job.config.name(), m.object_id, m.distance, msg.inference_ms);
@@ -351,7 +332,7 @@ fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panel
     if !(p.retrieval_image || shared.image_subscribed.load(Ordering::Relaxed)) {
         return;
     }
-    if let Err(TrySendError::Full(_)) = panels.try_send(PanelJob { inputs: job.inputs, out, header: job.header }) {
+    if let Err(TrySendError::Full(_)) = panels.try_send(PanelJob { inputs: job.inputs, out }) {
         log::debug!("~/retrieval/image renderer busy: panel skipped");
         shared.stats(|st| st.panel_skipped());
     }
@@ -386,7 +367,7 @@ fn render_panel(shared: &Shared, job: PanelJob, images: &Publisher<Image>) {
     let samples: Vec<SensorData> = job.out.matches.iter().map(fetch).collect();
     let matches: Vec<PanelMatch> = job.out.matches.iter().zip(&samples).map(|(m, s)| PanelMatch { object_id: &m.object_id, distance: m.distance, samples: s }).collect();
     let img = panel::render(&config, &job.inputs, &matches, job.out.known);
-    match images.publish(image_to_msg(&img, job.header)) {
+    match images.publish(image_to_msg(&img, job.out.header)) {
         Ok(()) => shared.stats(|st| st.panel_rendered()),
         Err(e) => log::warn!("publishing ~/retrieval/image failed: {e:?}"),
     }
@@ -403,7 +384,7 @@ async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArra
         let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
         let mut status = Vec::new();
         shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
-        let header = Header { stamp: services::now_stamp(), frame_id: String::new() };
+        let header = Header { stamp: shared.stamp(&shared.params()), frame_id: String::new() };
         if let Err(e) = diag.publish(DiagnosticArray { header, status }) {
             log::warn!("publishing /diagnostics failed: {e:?}");
         }
@@ -423,13 +404,8 @@ async fn watch_image_subscribers(node: &Node, shared: &Shared, images: &Publishe
 }
 
 /// Answers each request of `srv` off the executor with `handle`.
-async fn serve<Req, Resp>(
-    srv: &Server<Req, Resp>,
-    what: &'static str,
-    shared: &Arc<Shared>,
-    handle: fn(&Req, &Engine, &Mutex<Slots>, &NodeParams, Duration) -> Resp,
-    report: fn(&Resp),
-) where
+async fn serve<Req, Resp>(srv: &Server<Req, Resp>, what: &'static str, shared: &Arc<Shared>, handle: fn(&Req, &Shared) -> Resp, report: fn(&Resp))
+where
     Req: Message + Send + 'static,
     Resp: Message + Send + 'static,
 {
@@ -438,7 +414,7 @@ async fn serve<Req, Resp>(
             match r {
                 Ok((id, req)) => {
                     let sh = shared.clone();
-                    let resp = smol::unblock(move || handle(&req, &sh.engine, &sh.slots, &sh.params(), sh.started.elapsed())).await;
+                    let resp = smol::unblock(move || handle(&req, &sh)).await;
                     report(&resp);
                     if let Err(e) = srv.async_send_response(id, resp).await {
                         log::warn!("{what}: sending the response failed: {e:?}");
@@ -529,16 +505,13 @@ impl LossReport {
 /// Runs the node until `stop` is set; calls `ready` once it subscribes and
 /// serves. Blocks.
 pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
-    let configs = continuous_configs(&params, &engine)?;
+    let configs = session::continuous_configs(&params, &engine.configurations())?;
     log_unknown_rule(&engine, &params);
     let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
     let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
-    let mut slots = Slots::new(params.audio_sample_rate_hz, params.audio_buffer_s);
-    slots.vision_input = engine.vision_input();
     let shared = Arc::new(Shared {
-        slots: Mutex::new(slots),
-        triggers: Mutex::new(Triggers::new(TriggerMode::Onset, configs, &params)),
+        session: Session::new(TriggerMode::Onset, configs, &params, engine.vision_input()),
         params: RwLock::new(params.clone()),
         engine,
         jobs: jobs_tx,
@@ -546,12 +519,15 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         image_subscribed: AtomicBool::new(false),
         busy: Mutex::new(DropReport::new(Duration::from_secs(10))),
         started: Instant::now(),
+        clock: NodeClock::default(),
     });
     let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(0).socket_receive_buffer_size(SOCKET_RECEIVE_BUFFER_BYTES).build().map_err(dds("participant"))?;
     let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
+    super::rosout::attach(&node, &args.fully_qualified_node_name());
     let sensors = Sensors::new(&mut node, args)?;
+    let clock: Subscription<Clock> = subscribe(&mut node, args, topics::CLOCK, topics::clock_type(), clock_qos())?;
     let Endpoints { results, images, diagnostics, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
     let (panels_tx, panels_rx) = mpsc::sync_channel::<PanelJob>(1);
     let images = Arc::new(images);
@@ -567,14 +543,17 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     .detach();
     let services = smol::future::or(
         smol::future::or(
-            serve(&retrieve, "/retrieve", &shared, services::retrieve, |r| if !r.success { log::warn!("/retrieve: {}", r.message) }),
-            serve(&enroll, "/enroll", &shared, services::enroll, |r| log::info!("/enroll: {}", r.message)),
+            serve(&retrieve, "/retrieve", &shared, |r, sh| sh.call(|ctx| services::retrieve(r, &sh.engine, ctx)), |r| if !r.success { log::warn!("/retrieve: {}", r.message) }),
+            serve(&enroll, "/enroll", &shared, |r, sh| sh.call(|ctx| services::enroll(r, &sh.engine, ctx)), |r| log::info!("/enroll: {}", r.message)),
         ),
         smol::future::or(
-            serve(&gallery_list, "/gallery/list", &shared, services::gallery_list, |r| if !r.success { log::warn!("/gallery/list: {}", r.message) }),
-            serve(&gallery_remove, "/gallery/remove", &shared, services::gallery_remove, |r| log::info!("/gallery/remove: {}", r.message)),
+            serve(&gallery_list, "/gallery/list", &shared, |r, sh| services::gallery_list(r, &sh.engine), |r| if !r.success { log::warn!("/gallery/list: {}", r.message) }),
+            serve(&gallery_remove, "/gallery/remove", &shared, |r, sh| services::gallery_remove(r, &sh.engine, sh.params().gallery_read_only), |r| {
+                log::info!("/gallery/remove: {}", r.message)
+            }),
         ),
     );
+    let sim_clock = listen(&clock, topics::CLOCK, &shared, |m: Clock| shared.clock.on_clock(m.clock));
     let stopper = async {
         let compressed = resolved(args, topics::CAMERA_COMPRESSED).map(|n| n.to_string()).unwrap_or_default();
         let mut losses = LossReport::default();
@@ -587,7 +566,9 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     log::info!("node {} up: {} gallery entries, service mapping {service}", args.fully_qualified_node_name(), shared.engine.gallery_len());
     ready();
     let report = smol::future::or(report(args, &shared, &diagnostics), watch_image_subscribers(&node, &shared, &images));
-    smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), smol::future::or(stopper, report))));
+    let inputs = smol::future::or(sensors.listen(&shared), sim_clock);
+    smol::block_on(ex.run(smol::future::or(smol::future::or(inputs, services), smol::future::or(stopper, report))));
+    super::rosout::detach();
     drop(shared);
     let _ = worker.join();
     let _ = renderer.join();

@@ -17,9 +17,27 @@ pub fn reliable_qos() -> QosProfile {
         .history(History::KeepLast { depth: 10 })
 }
 
-/// Latched-style info topics such as /audio_info.
+/// Info topics such as /audio_info from any writer: best-effort, volatile,
+/// keep-last 1 (matches every writer, but misses what was sent before it).
 pub fn info_qos() -> QosProfile {
     QosProfile::subscription_default().reliability_best_effort().history(History::KeepLast { depth: 1 })
+}
+
+/// Latched info topics: reliable, transient-local, keep-last 1, as
+/// audio_capture publishes /audio_info (once, at start). A reader of this
+/// QoS also gets the sample sent before it started, but matches only
+/// transient-local writers, so the node reads /audio_info with both.
+pub fn latched_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// `/clock` as rclcpp's `ClockQoS`: best-effort keep-last 1 (matches both
+/// best-effort and reliable publishers).
+pub fn clock_qos() -> QosProfile {
+    sensor_qos()
 }
 
 /// /diagnostics as diagnostic_updater publishes it: reliable, volatile,

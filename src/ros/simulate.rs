@@ -10,9 +10,9 @@ use ros2_client::Publisher;
 
 use super::node::NodeError;
 use super::peer::Peer;
-use super::qos::sensor_qos;
+use super::qos::{latched_qos, sensor_qos};
 use super::topics;
-use crate::live::services::now_stamp;
+use crate::live::clock::system_now as now_stamp;
 use crate::live::sim::{SimMessage, SimOptions, SimStream};
 use crate::live::truth::Truth;
 use crate::wire::{AudioData, AudioInfo, Image};
@@ -30,7 +30,7 @@ impl SimPublishers {
             camera: peer.publisher(topics::CAMERA, topics::image_type(), sensor_qos())?,
             tactile: peer.publisher(topics::TACTILE, topics::image_type(), sensor_qos())?,
             audio: peer.publisher(topics::AUDIO, topics::audio_type(), sensor_qos())?,
-            info: peer.publisher(topics::AUDIO_INFO, topics::audio_info_type(), sensor_qos())?,
+            info: peer.publisher(topics::AUDIO_INFO, topics::audio_info_type(), latched_qos())?,
         })
     }
 

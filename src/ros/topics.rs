@@ -5,11 +5,12 @@ use ros2_client::{Message, MessageTypeName, Name, ServiceTypeName};
 
 use crate::live::params::{split_name, RosArgs};
 use crate::wire::{
-    AudioClip, AudioData, AudioDataStamped, AudioInfo, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest,
+    AudioClip, AudioData, AudioDataStamped, AudioInfo, Clock, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest,
     GalleryListResponse, GalleryRemoveRequest, GalleryRemoveResponse, Image, RetrievalResult, RetrieveRequest, RetrieveResponse,
 };
 
 impl Message for Image {}
+impl Message for Clock {}
 impl Message for CompressedImage {}
 impl Message for AudioData {}
 impl Message for AudioDataStamped {}
@@ -32,6 +33,12 @@ pub use crate::live::topics::{
     TACTILE,
 };
 
+/// `/clock`, absolute, as every ROS node reads simulated time.
+pub const CLOCK: &str = "/clock";
+
+pub fn clock_type() -> MessageTypeName {
+    MessageTypeName::new("rosgraph_msgs", "Clock")
+}
 pub fn image_type() -> MessageTypeName {
     MessageTypeName::new("sensor_msgs", "Image")
 }

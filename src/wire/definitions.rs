@@ -8,6 +8,8 @@ use super::msg_def;
 pub const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
 /// `std_msgs/msg/Header`.
 pub const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+/// `rosgraph_msgs/msg/Clock` (comments dropped).
+pub const CLOCK_MSG: &str = "builtin_interfaces/Time clock\n";
 /// `std_msgs/msg/String` (e.g. a ground-truth topic).
 pub const STRING_MSG: &str = "string data\n";
 /// `sensor_msgs/msg/Image`.
@@ -47,6 +49,7 @@ pub fn msg_text(type_name: &str) -> Option<&'static str> {
     Some(match type_name {
         "builtin_interfaces/msg/Time" => TIME_MSG,
         "std_msgs/msg/Header" => HEADER_MSG,
+        "rosgraph_msgs/msg/Clock" => CLOCK_MSG,
         "sensor_msgs/msg/Image" => IMAGE_MSG,
         "sensor_msgs/msg/CompressedImage" => COMPRESSED_IMAGE_MSG,
         "audio_common_msgs/msg/AudioData" => AUDIO_DATA_MSG,

@@ -15,7 +15,7 @@ pub mod vat_cmr_msgs;
 pub use audio_common::{AudioData, AudioDataStamped, AudioInfo};
 pub use cdr::CdrError;
 pub use diagnostic::{DiagnosticArray, DiagnosticStatus, KeyValue};
-pub use ros_std::{CompressedImage, Header, Image, Time};
+pub use ros_std::{Clock, CompressedImage, Header, Image, Time};
 pub use schema::{Byte, Field, WireField, WireMessage};
 pub use sensor::SensorMessage;
 pub use vat_cmr_msgs::{

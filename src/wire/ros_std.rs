@@ -1,6 +1,6 @@
 //! Mirrors of the standard ROS 2 messages the node consumes:
 //! `builtin_interfaces/Time`, `std_msgs/Header`, `sensor_msgs/Image`,
-//! `sensor_msgs/CompressedImage`.
+//! `sensor_msgs/CompressedImage`, `rosgraph_msgs/Clock`.
 
 use super::schema::wire_message;
 
@@ -23,6 +23,13 @@ impl Time {
         let sec = nanos.div_euclid(1_000_000_000);
         let nanosec = nanos.rem_euclid(1_000_000_000) as u32;
         Time { sec: sec.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32, nanosec }
+    }
+}
+
+wire_message! {
+    /// `rosgraph_msgs/msg/Clock`: simulated time, published on `/clock`.
+    pub struct Clock = "rosgraph_msgs/msg/Clock" {
+        pub clock: Time,
     }
 }
 

@@ -24,7 +24,7 @@ fn rust_eval_matches_the_python_evaluation_within_0_005() {
         let (rs, py) = (dir.path().join(format!("rs{unknown}.json")), dir.path().join(format!("py{unknown}.json")));
         run(crate::util::vat_cmr().args(["eval", "--data"]).arg(&data).arg("--models").arg(&models).args(["--unknown-objects", unknown, "--out"]).arg(&rs));
         run(Command::new(&python)
-            .args(["-m", "vatcmr_train.eval_bundles", "--data"])
+            .args(["-m", "vatcmr_train", "eval_bundles", "--data"])
             .arg(&data)
             .arg("--models").arg(&models).args(["--unknown-objects", unknown, "--out"])
             .arg(&py)
