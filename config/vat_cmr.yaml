@@ -1,6 +1,9 @@
 # Parameters of the vat-cmr node (ROS 2 params-file format).
 # Use: vat-cmr node --params-file config/vat_cmr.yaml  (or --ros-args --params-file ...)
-# Command-line -p name:=value overrides these.
+# Command-line -p name:=value overrides these. This block is the node /vat_cmr; under
+# a namespace name it /ns/vat_cmr or /**/vat_cmr (see docs/ros2.md, parameter files).
+# models, gallery, rmw, audio_sample_rate_hz, audio_channels, audio_encoding,
+# audio_buffer_s, the three *_configuration and use_sim_time are read only at start-up.
 vat_cmr:
   ros__parameters:
     # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.
@@ -55,3 +58,5 @@ vat_cmr:
     audio_onset_min_rms: 0.01
     # Minimum time between two onsets of the same modality.
     onset_refractory_s: 1.0
+    # Use simulated time from the /clock topic instead of the system clock (the standard ROS 2 parameter).
+    use_sim_time: false

@@ -70,6 +70,11 @@ fn gallery_copy(dir: &Path) -> String {
 }
 
 fn start_node(extra: &[&str]) -> NodeProc {
+    start_node_env(extra, &[])
+}
+
+/// `start_node` with extra environment variables for the node.
+fn start_node_env(extra: &[&str], env: &[(&str, &str)]) -> NodeProc {
     let ready = tempfile::NamedTempFile::new().unwrap().into_temp_path();
     std::fs::remove_file(&ready).unwrap();
     // util::vat_cmr: an empty cache, so a test never builds or touches the user's default gallery
@@ -81,6 +86,7 @@ fn start_node(extra: &[&str]) -> NodeProc {
     }
     c.stderr(Stdio::piped()).stdout(Stdio::null()).env("RUST_LOG", "info");
     c.env("VAT_CMR_READY_FILE", &ready);
+    c.envs(env.iter().copied());
     let mut child = c.spawn().expect("start vat-cmr node");
     let stderr = child.stderr.take().unwrap();
     let log = Arc::new(Mutex::new(Vec::new()));
@@ -690,9 +696,18 @@ fn bag_play_gives_the_bag_eval_answers() {
 /// and validated (a bad value is refused and changes nothing).
 fn parameters_over_ros2_param_services() {
     use ros2_client::parameters::raw;
-    use ros2_client::rcl_interfaces::{GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest, SetParametersResponse};
+    use ros2_client::rcl_interfaces::{
+        DescribeParametersRequest, DescribeParametersResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, SetParametersRequest,
+        SetParametersResponse,
+    };
     use ros2_client::ServiceTypeName;
-    let _node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap())]);
+    // A params file as launch files write them: a `/**` block for every node, with
+    // use_sim_time and a parameter this node does not declare (skipped, one warning).
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("all_nodes.yaml");
+    std::fs::write(&file, "/**:\n  ros__parameters:\n    use_sim_time: true\n    other_nodes_rate: 5\n").unwrap();
+    let node = start_node(&["--params-file", file.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap())]);
+    assert_eq!(node.logged("other_nodes_rate").len(), 1, "one warning: {:?}", node.logged("WARN"));
     let mut p = Peer::new("param_peer", RosArgs::default()).unwrap();
     let m = peer::mapping(false);
     let list = p.client::<ListParametersRequest, ListParametersResponse>(m, "/vat_cmr/list_parameters", &ServiceTypeName::new("rcl_interfaces", "ListParameters")).unwrap();
@@ -722,6 +737,29 @@ fn parameters_over_ros2_param_services() {
     let r = peer::call(&set, SetParametersRequest { parameter: vec![int("top_k", 0)] }, t).unwrap();
     assert!(!r.results[0].successful && r.results[0].reason.contains("top_k"), "{:?}", r.results);
     assert_eq!(top_k(&get), (raw::ParameterType::INTEGER, 3));
+    // use_sim_time came from the `/**` block
+    let v = peer::call(&get, GetParametersRequest { names: vec!["use_sim_time".into()] }, t).unwrap().values;
+    assert_eq!((v[0].ptype, v[0].boolean_value), (raw::ParameterType::BOOL, true));
+    // start-up-only parameters are refused with the reason, and stay as they were
+    let string = |name: &str, s: &str| raw::Parameter { name: name.into(), value: ros2_client::ParameterValue::String(s.into()).into() };
+    let boolean = |name: &str, b: bool| raw::Parameter { name: name.into(), value: ros2_client::ParameterValue::Boolean(b).into() };
+    for (param, name) in [(string("models", "/no/such/models"), "models"), (boolean("use_sim_time", false), "use_sim_time")] {
+        let r = peer::call(&set, SetParametersRequest { parameter: vec![param] }, t).unwrap();
+        let want = format!("{name} is read only at start-up; restart the node to change it");
+        assert!(!r.results[0].successful && r.results[0].reason == want, "{name}: {:?}", r.results);
+    }
+    let v = peer::call(&get, GetParametersRequest { names: vec!["models".into(), "use_sim_time".into()] }, t).unwrap().values;
+    assert_eq!((v[0].string_value.as_str(), v[1].boolean_value), (util::paper_models().to_str().unwrap(), true));
+    // `ros2 param describe`: the table's descriptions and read-only flags
+    let describe = p.client::<DescribeParametersRequest, DescribeParametersResponse>(m, "/vat_cmr/describe_parameters", &ServiceTypeName::new("rcl_interfaces", "DescribeParameters")).unwrap();
+    assert!(p.wait_for_service(&describe, t));
+    let names: Vec<String> = vat_cmr::live::params::PARAMS.iter().map(|d| d.name.to_string()).collect();
+    let got = peer::call(&describe, DescribeParametersRequest { names: names.clone() }, t).unwrap().values;
+    assert_eq!(got.len(), names.len());
+    for (d, want) in got.iter().zip(vat_cmr::live::params::PARAMS) {
+        assert_eq!((d.name.as_str(), d.description.as_str(), d.read_only), (want.name, want.description, want.startup_only));
+    }
+    assert!(got.iter().any(|d| d.name == "models" && d.read_only) && got.iter().any(|d| d.name == "top_k" && !d.read_only));
 }
 
 /// Namespace and remaps: the node under /robot with its camera remapped.
@@ -881,22 +919,7 @@ fn rclpy_peer(distro: &str) {
         "gallery_entries": catalogue().len() as u32 * PER_OBJECT,
     });
     std::fs::write(d.join("spec.json"), spec.to_string()).unwrap();
-    // Fast DDS on UDPv4 only: shared memory is not confined by the network namespace.
-    let out = Command::new("timeout")
-        .args(["300", "sh", "-c", ". \"$0\" && exec python3 \"$@\""])
-        .arg(&env)
-        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rclpy_peer.py"))
-        .arg(d)
-        .env_remove("PYTHONPATH")
-        .env_remove("PYTHONHOME")
-        .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-        .env("ROS_DOMAIN_ID", "0")
-        .output()
-        .expect("run the rclpy peer");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    eprintln!("    rclpy| {}", stdout.trim().replace('\n', "\n    rclpy| "));
-    assert!(out.status.success(), "rclpy peer failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<serde_json::Value> = stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let (stdout, lines) = run_rclpy_peer(&env, &[d.as_os_str()], "0");
     let event = |e: &str| lines.iter().find(|l| l["event"] == e).unwrap_or_else(|| panic!("no {e} event: {stdout}"));
     let tagged = |e: &str, tag: &str| lines.iter().find(|l| l["event"] == e && l["tag"] == tag).unwrap_or_else(|| panic!("no {e} {tag}: {stdout}"));
     let s = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
@@ -912,6 +935,13 @@ fn rclpy_peer(distro: &str) {
     }
     assert_eq!((p["top_k_before"].as_i64(), &p["set_3"][0], p["top_k_after"].as_i64()), (Some(5), &serde_json::json!(true), Some(3)), "{p}");
     assert!(p["set_0"][0] == false && s(&p["set_0"][1]).contains("top_k") && p["top_k_after_refused"] == 3, "refused value: {p}");
+    let st = event("startup_only");
+    assert_eq!(st["set_models"], serde_json::json!([false, "models is read only at start-up; restart the node to change it"]), "{st}");
+    assert_eq!(st["models_after"], util::paper_models().to_str().unwrap(), "{st}");
+    let desc = |n: &str| vat_cmr::live::params::PARAMS.iter().find(|d| d.name == n).unwrap().description;
+    for (n, ro) in [("models", true), ("top_k", false), ("use_sim_time", true)] {
+        assert_eq!(st["describe"][n], serde_json::json!([desc(n), ro]), "ros2 param describe {n}: {st}");
+    }
     let r = tagged("retrieve", "k0_after_set");
     assert!(r["success"] == true && r["matches"].as_array().unwrap().len() == 3, "k = 0 after top_k := 3: {r}");
 
@@ -979,6 +1009,76 @@ fn rclpy_peer(distro: &str) {
     assert!(r["success"] == false && r["removed"] == 0 && !s(&r["message"]).is_empty(), "removing it twice: {r}");
     let gone = tagged("gallery_list", "after_remove");
     assert!(gone["success"] == false || gone["object_ids"].as_array().unwrap().is_empty(), "{gone}");
+}
+
+/// Runs tests/fixtures/rclpy_peer.py with `args` in the ROS 2 environment
+/// `env` and ROS_DOMAIN_ID `domain`: its stdout and the JSON lines in it.
+fn run_rclpy_peer(env: &Path, args: &[&std::ffi::OsStr], domain: &str) -> (String, Vec<serde_json::Value>) {
+    // Fast DDS on UDPv4 only: shared memory is not confined by the network namespace.
+    let out = Command::new("timeout")
+        .args(["300", "sh", "-c", ". \"$0\" && exec python3 \"$@\""])
+        .arg(env)
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/rclpy_peer.py"))
+        .args(args)
+        .env_remove("PYTHONPATH")
+        .env_remove("PYTHONHOME")
+        .env("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+        .env("ROS_DOMAIN_ID", domain)
+        .output()
+        .expect("run the rclpy peer");
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    eprintln!("    rclpy| {}", stdout.trim().replace('\n', "\n    rclpy| "));
+    assert!(out.status.success(), "rclpy peer failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr));
+    let lines = stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    (stdout, lines)
+}
+
+/// ROS_DOMAIN_ID: a node in domain 7 is seen and answers /retrieve for an
+/// rclpy (Fast DDS) peer in domain 7, and is not seen by one in domain 0.
+fn ros_domain_id_separates_nodes() {
+    let Some(env) = ros2_env("jazzy") else {
+        eprintln!("    SKIP: no ROS 2 jazzy environment (scripts/setup_ros2.sh makes it)");
+        return;
+    };
+    let node = start_node_env(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap()), "-p", "rmw:=fastrtps"], &[("ROS_DOMAIN_ID", "7")]);
+    assert_eq!(node.logged(", domain 7").len(), 1, "the start-up line names the domain: {:?}", node.logged(" up: "));
+    let probe = |domain: &str, secs: &str| {
+        let (stdout, lines) = run_rclpy_peer(&env, &["--probe".as_ref(), secs.as_ref()], domain);
+        lines.into_iter().find(|l| l["event"] == "probe").unwrap_or_else(|| panic!("no probe event: {stdout}"))
+    };
+    let me = serde_json::json!(["vat_cmr", "/"]);
+    let same = probe("7", "30");
+    assert!(same["nodes"].as_array().unwrap().contains(&me), "domain 7 does not see the node: {same}");
+    assert!(same["answer"].as_str().is_some_and(|m| m.contains("unknown modality")), "/retrieve in domain 7: {same}");
+    // The same wait as the peer above needed, and more: the other domain sees nothing.
+    let other = probe("0", "10");
+    assert!(!other["nodes"].as_array().unwrap().contains(&me) && other["answer"].is_null(), "domain 0 sees the node: {other}");
+    assert_eq!(other["service_ready"], false, "{other}");
+}
+
+/// ROS_DOMAIN_ID outside 0..=232 stops the node at start with a clear error.
+fn bad_ros_domain_id_is_refused() {
+    for bad in ["500", "seven"] {
+        let mut c = util::vat_cmr();
+        c.args(["node", "--ros-args", "-p", &format!("models:={}", util::paper_models().display())]);
+        let mut child = c.env("ROS_DOMAIN_ID", bad).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t0.elapsed() > Duration::from_secs(60) {
+                let _ = child.kill();
+                panic!("ROS_DOMAIN_ID={bad}: the node still runs after 60 s");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let mut stderr = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+        assert!(!status.success(), "ROS_DOMAIN_ID={bad}: {status} {stderr}");
+        assert!(stderr.contains(&format!("ROS_DOMAIN_ID=`{bad}`")) && stderr.contains("0..=232"), "{stderr}");
+        assert!(!stderr.contains("models "), "fails before loading the models: {stderr}");
+    }
 }
 
 /// A request with every modality of `d` (the node takes the query side's).
@@ -1072,7 +1172,10 @@ fn main() {
         std::process::exit(1);
     }
     let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
-    let tests: [(&str, fn()); 13] = [
+    // Every participant here and in the node children joins ROS_DOMAIN_ID's
+    // domain: the tests set it where they mean to, never from the caller's shell.
+    std::env::remove_var("ROS_DOMAIN_ID");
+    let tests: [(&str, fn()); 15] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
@@ -1083,6 +1186,8 @@ fn main() {
         ("four_k_frame_is_answered_or_warned", four_k_frame_is_answered_or_warned),
         ("gallery_services_and_bad_input", gallery_services_and_bad_input),
         ("namespace_and_remap", namespace_and_remap),
+        ("ros_domain_id_separates_nodes", ros_domain_id_separates_nodes),
+        ("bad_ros_domain_id_is_refused", bad_ros_domain_id_is_refused),
         ("cyclone_dds_peer", cyclone_dds_peer),
         ("rclpy_fast_dds_peer", rclpy_fast_dds_peer),
         ("rclpy_kilted_fast_dds_peer", rclpy_kilted_fast_dds_peer),

@@ -27,6 +27,7 @@ pub fn run(a: NodeArgs) -> anyhow::Result<()> {
     init_logging();
     let args = RosArgs::parse(&a.ros)?;
     let params = NodeParams::resolve(&args)?;
+    ros::domain::domain_id()?; // a bad ROS_DOMAIN_ID fails before the models load
     if !netns::inside() && std::env::var_os("VAT_CMR_ALLOW_NETWORK").is_none() {
         eprintln!("vat-cmr node: not in a private network namespace (set VAT_CMR_ALLOW_NETWORK=1 on a robot)");
     }

@@ -5,7 +5,8 @@
 //!
 //! Raw arguments are parsed without I/O into `RosArgs`; `NodeParams::resolve`
 //! then reads the params file and applies the overrides in ROS 2 order
-//! (declared default < params file < `-p`). Nothing here imports DDS.
+//! (declared default < params file < `-p`). Also the DDS domain as rcl reads
+//! `ROS_DOMAIN_ID` (`domain_id`). Nothing here imports DDS.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -86,14 +87,36 @@ pub enum ParamsError {
     BadFile { path: PathBuf, message: String },
     #[error("bad name `{0}`: ROS names are [A-Za-z0-9_/~] and must not end with `/`")]
     BadName(String),
+    #[error("{0} is read only at start-up; restart the node to change it")]
+    StartupOnly(String),
+    #[error("{var}=`{0}` is not a DDS domain id: expected an integer in 0..={max} (unset or empty = 0)", var = DOMAIN_ID_VAR, max = MAX_DOMAIN_ID)]
+    DomainId(String),
 }
 
-/// One declared parameter: name, default, and its one-line description (also
-/// the comment in config/vat_cmr.yaml).
+/// The environment variable that names the DDS domain, as rcl reads it.
+pub const DOMAIN_ID_VAR: &str = "ROS_DOMAIN_ID";
+
+/// The largest domain id: with the RTPS default port mapping (port base 7400,
+/// domain gain 250) higher ids give ports above 65535 (rmw's limit too).
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+/// The DDS domain of a `ROS_DOMAIN_ID` value: unset or empty -> 0.
+pub fn domain_id(value: Option<&str>) -> Result<u16, ParamsError> {
+    let v = value.unwrap_or_default().trim();
+    if v.is_empty() {
+        return Ok(0);
+    }
+    v.parse::<u16>().ok().filter(|d| *d <= MAX_DOMAIN_ID).ok_or_else(|| ParamsError::DomainId(v.into()))
+}
+
+/// One declared parameter: name, default, its one-line description (also
+/// the comment in config/vat_cmr.yaml), and whether it is only read at
+/// start-up (`ros2 param set` is then refused; `describe` says read-only).
 pub struct ParamDecl {
     pub name: &'static str,
     pub default: fn() -> ParamValue,
     pub description: &'static str,
+    pub startup_only: bool,
 }
 
 /// A Rust type a parameter is held as, and its ROS 2 value.
@@ -167,10 +190,11 @@ macro_rules! unsigned_param {
 unsigned_param!(u8, u32);
 
 /// The parameter table: each row is a field of `NodeParams`, its type
-/// (integers with their maximum), its default and its description. The
+/// (integers with their maximum), its default, `startup` (read once when the
+/// node starts) or `live` (re-read while it runs), and its description. The
 /// struct, `PARAMS`, the decoding and `values` are generated from it.
 macro_rules! node_params {
-    ($($name:ident : $ty:ty $([max $max:expr])? = $default:expr, $desc:literal;)*) => {
+    ($($name:ident : $ty:ty $([max $max:expr])? = $default:expr, $when:ident, $desc:literal;)*) => {
         /// The node's parameters as typed values.
         #[derive(Clone, Debug, PartialEq)]
         pub struct NodeParams {
@@ -185,6 +209,7 @@ macro_rules! node_params {
                 d.encode()
             },
             description: $desc,
+            startup_only: node_params!(@when $when),
         },)*];
 
         impl NodeParams {
@@ -201,35 +226,38 @@ macro_rules! node_params {
     };
     (@max $max:expr) => { $max };
     (@max) => { u64::MAX };
+    (@when startup) => { true };
+    (@when live) => { false };
 }
 
 node_params! {
-    models: String = "onnx/models", "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.";
-    gallery: String = "", "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
-    gallery_read_only: bool = false, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
-    max_entries_per_object: u32 [max 1_000_000] = 100u32, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";
-    top_k: u32 [max 10_000] = 5u32, "Default number of matches (a request's k = 0 uses this).";
-    max_sample_age_s: f64 = 2.0, "Latest topic samples older than this are not used for queries.";
-    rmw: String = "auto", "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds.";
-    audio_sample_rate_hz: u32 [max 384_000] = 16000u32, "Sample rate of /audio (AudioData carries none); /audio_info overrides it.";
-    audio_channels: u8 [max 16] = 1u8, "Channels of /audio (interleaved); /audio_info overrides it.";
-    audio_encoding: String = "S16LE", "PCM format of /audio: S16LE or F32LE; /audio_info overrides it.";
-    audio_buffer_s: f64 = 3.0, "Seconds of recent audio kept (bounded ring buffer).";
-    audio_window_s: f64 = 1.0, "Seconds of audio from the impact onset used as a query.";
-    touch_configuration: String = "touch->vision+audio", "Retrieved on tactile contact onset; empty disables.";
-    audio_configuration: String = "audio->vision+touch", "Retrieved on audio impact onset; empty disables.";
-    vision_configuration: String = "vision->touch+audio", "Retrieved from the camera at vision_rate_hz; empty disables.";
-    vision_rate_hz: f64 = 1.0, "Cap on continuous vision retrievals per second (0 disables).";
-    include_samples: bool = false, "Continuous results on ~/retrieval carry the matches' stored samples.";
-    reject_unknown: bool = true, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
-    unknown_threshold_scale: f64 = 1.0, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
-    unknown_threshold: f64 = 0.0, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
-    retrieval_image: bool = false, "Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.";
-    touch_onset_threshold: f64 = 0.012, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
-    touch_background_alpha: f64 = 0.05, "Adaptation rate of the tactile resting background while not in contact.";
-    audio_onset_ratio: f64 = 6.0, "Impact onset: short-term energy over the background energy.";
-    audio_onset_min_rms: f64 = 0.01, "Impact onset: minimum short-term RMS (full scale 1.0).";
-    onset_refractory_s: f64 = 1.0, "Minimum time between two onsets of the same modality.";
+    models: String = "onnx/models", startup, "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.";
+    gallery: String = "", startup, "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
+    gallery_read_only: bool = false, live, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
+    max_entries_per_object: u32 [max 1_000_000] = 100u32, live, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";
+    top_k: u32 [max 10_000] = 5u32, live, "Default number of matches (a request's k = 0 uses this).";
+    max_sample_age_s: f64 = 2.0, live, "Latest topic samples older than this are not used for queries.";
+    rmw: String = "auto", startup, "Service mapping: auto (from RMW_IMPLEMENTATION), fastrtps (Enhanced) or cyclonedds.";
+    audio_sample_rate_hz: u32 [max 384_000] = 16000u32, startup, "Sample rate of /audio (AudioData carries none); /audio_info overrides it.";
+    audio_channels: u8 [max 16] = 1u8, startup, "Channels of /audio (interleaved); /audio_info overrides it.";
+    audio_encoding: String = "S16LE", startup, "PCM format of /audio: S16LE or F32LE; /audio_info overrides it.";
+    audio_buffer_s: f64 = 3.0, startup, "Seconds of recent audio kept (bounded ring buffer).";
+    audio_window_s: f64 = 1.0, live, "Seconds of audio from the impact onset used as a query.";
+    touch_configuration: String = "touch->vision+audio", startup, "Retrieved on tactile contact onset; empty disables.";
+    audio_configuration: String = "audio->vision+touch", startup, "Retrieved on audio impact onset; empty disables.";
+    vision_configuration: String = "vision->touch+audio", startup, "Retrieved from the camera at vision_rate_hz; empty disables.";
+    vision_rate_hz: f64 = 1.0, live, "Cap on continuous vision retrievals per second (0 disables).";
+    include_samples: bool = false, live, "Continuous results on ~/retrieval carry the matches' stored samples.";
+    reject_unknown: bool = true, live, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
+    unknown_threshold_scale: f64 = 1.0, live, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
+    unknown_threshold: f64 = 0.0, live, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
+    retrieval_image: bool = false, live, "Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.";
+    touch_onset_threshold: f64 = 0.012, live, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
+    touch_background_alpha: f64 = 0.05, live, "Adaptation rate of the tactile resting background while not in contact.";
+    audio_onset_ratio: f64 = 6.0, live, "Impact onset: short-term energy over the background energy.";
+    audio_onset_min_rms: f64 = 0.01, live, "Impact onset: minimum short-term RMS (full scale 1.0).";
+    onset_refractory_s: f64 = 1.0, live, "Minimum time between two onsets of the same modality.";
+    use_sim_time: bool = false, startup, "Use simulated time from the /clock topic instead of the system clock (the standard ROS 2 parameter).";
 }
 
 impl Default for NodeParams {
@@ -265,19 +293,37 @@ impl NodeParams {
         Ok(p)
     }
 
-    /// Declared defaults, then the params file, then `-p` overrides.
+    /// Declared defaults, then the params files, then `-p` overrides; an
+    /// undeclared name from a wildcard block is skipped with one warning.
     pub fn resolve(args: &RosArgs) -> Result<Self, ParamsError> {
+        let (params, skipped) = NodeParams::resolve_skipping(args)?;
+        for name in skipped {
+            log::warn!("params file: `{name}` (from a wildcard node block) is not a parameter of this node; skipped");
+        }
+        Ok(params)
+    }
+
+    /// `resolve`, returning the undeclared names that wildcard blocks set
+    /// (each once) instead of logging them. A block addressed to this node by
+    /// name, or `-p`, setting an undeclared name is an error, as in rcl.
+    pub fn resolve_skipping(args: &RosArgs) -> Result<(Self, Vec<String>), ParamsError> {
         let mut values: BTreeMap<String, ParamValue> = PARAMS.iter().map(|d| (d.name.to_string(), (d.default)())).collect();
-        let fq = args.fully_qualified_node_name();
+        let mut skipped: Vec<String> = Vec::new();
         for file in &args.params_files {
-            for (name, value) in read_params_file(file, &args.node_name(), &fq)? {
-                set_checked(&mut values, &name, value)?;
+            for e in read_params_file(file, &args.fully_qualified_node_name())? {
+                if e.wildcard && !values.contains_key(&e.name) {
+                    if !skipped.contains(&e.name) {
+                        skipped.push(e.name);
+                    }
+                    continue;
+                }
+                set_checked(&mut values, &e.name, e.value)?;
             }
         }
         for (name, value) in &args.params {
             set_checked(&mut values, name, value.clone())?;
         }
-        NodeParams::from_values(&values)
+        Ok((NodeParams::from_values(&values)?, skipped))
     }
 
     /// The service mapping the node uses: `rmw` unless `auto`, else from
@@ -290,12 +336,23 @@ impl NodeParams {
         }
     }
 
-    /// Applies one runtime change (`ros2 param set`), validating it as a whole.
+    /// Applies one runtime change (`ros2 param set`), validating it as a
+    /// whole. A start-up-only parameter may only be "set" to its current value
+    /// (ros2-client re-validates the declared values when the node starts).
     pub fn with(&self, name: &str, value: ParamValue) -> Result<NodeParams, ParamsError> {
-        let mut values: BTreeMap<String, ParamValue> = self.values().into_iter().map(|(n, v)| (n.to_string(), v)).collect();
+        let before: BTreeMap<String, ParamValue> = self.values().into_iter().map(|(n, v)| (n.to_string(), v)).collect();
+        let mut values = before.clone();
         set_checked(&mut values, name, value)?;
+        if is_startup_only(name) && values.get(name) != before.get(name) {
+            return Err(ParamsError::StartupOnly(name.into()));
+        }
         NodeParams::from_values(&values)
     }
+}
+
+/// Whether `name` is a declared parameter read only when the node starts.
+pub fn is_startup_only(name: &str) -> bool {
+    PARAMS.iter().any(|d| d.name == name && d.startup_only)
 }
 
 /// Sets a declared parameter; an integer given for a double is widened, as rcl does
@@ -313,9 +370,38 @@ fn set_checked(values: &mut BTreeMap<String, ParamValue>, name: &str, value: Par
     Ok(())
 }
 
-/// Reads `node: ros__parameters: {...}` entries that apply to this node:
-/// its plain name, its fully qualified name, or the `/**` wildcard.
-pub fn read_params_file(path: &Path, node_name: &str, fq_name: &str) -> Result<Vec<(String, ParamValue)>, ParamsError> {
+/// One parameter a params file sets for this node.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FileParam {
+    pub name: String,
+    pub value: ParamValue,
+    /// From a block whose node name has a wildcard (`/**`, `/*/vat_cmr`).
+    pub wildcard: bool,
+}
+
+/// Whether a params-file node key applies to the node `fq_name`, as
+/// rclcpp/rclpy match it: a missing leading `/` is added, then each `/*`
+/// becomes the regex `(/\w+)`, so a `*` token is one name token and `**`
+/// any number of namespace levels (`/**`, `/**/vat_cmr`, `/*/vat_cmr`);
+/// anything else must equal the fully qualified name. So a plain `vat_cmr:`
+/// is the node `/vat_cmr`, not `/robot/vat_cmr`.
+pub fn node_key_matches(key: &str, fq_name: &str) -> bool {
+    fn tokens_match(key: &[&str], name: &[&str]) -> bool {
+        match key.split_first() {
+            None => name.is_empty(),
+            Some((&"**", rest)) => (0..=name.len()).any(|skip| tokens_match(rest, &name[skip..])),
+            Some((&"*", rest)) => !name.is_empty() && tokens_match(rest, &name[1..]),
+            Some((k, rest)) => name.first() == Some(k) && tokens_match(rest, &name[1..]),
+        }
+    }
+    let key: Vec<&str> = key.trim_start_matches('/').split('/').collect();
+    let name: Vec<&str> = fq_name.trim_start_matches('/').split('/').collect();
+    tokens_match(&key, &name)
+}
+
+/// Reads the `node: ros__parameters: {...}` blocks that apply to the node
+/// `fq_name` (see [`node_key_matches`]), in file order.
+pub fn read_params_file(path: &Path, fq_name: &str) -> Result<Vec<FileParam>, ParamsError> {
     let text = std::fs::read_to_string(path).map_err(|source| ParamsError::ReadFile { path: path.into(), source })?;
     let bad = |message: String| ParamsError::BadFile { path: path.into(), message };
     let doc: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| bad(e.to_string()))?;
@@ -323,15 +409,17 @@ pub fn read_params_file(path: &Path, node_name: &str, fq_name: &str) -> Result<V
     let mut out = Vec::new();
     for (key, body) in top {
         let key = key.as_str().unwrap_or_default();
-        let applies = key == "/**" || key == node_name || key == fq_name || key.trim_start_matches('/') == fq_name.trim_start_matches('/');
-        if !applies {
+        if !node_key_matches(key, fq_name) {
             continue;
         }
         let params = body
             .get("ros__parameters")
             .and_then(|p| p.as_mapping())
             .ok_or_else(|| bad(format!("`{key}` has no `ros__parameters` mapping")))?;
-        flatten("", params, &mut out).map_err(bad)?;
+        let mut block = Vec::new();
+        flatten("", params, &mut block).map_err(bad)?;
+        let wildcard = key.contains('*');
+        out.extend(block.into_iter().map(|(name, value)| FileParam { name, value, wildcard }));
     }
     Ok(out)
 }
@@ -540,11 +628,11 @@ mod tests {
     #[test]
     fn shipped_params_file_declares_every_parameter_with_its_default() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/vat_cmr.yaml");
-        let entries = read_params_file(&path, "vat_cmr", "/vat_cmr").unwrap();
-        let names: Vec<&str> = entries.iter().map(|(n, _)| n.as_str()).collect();
+        let entries = read_params_file(&path, "/vat_cmr").unwrap();
+        let names: Vec<&str> = entries.iter().map(|e| e.name.as_str()).collect();
         let declared: Vec<&str> = PARAMS.iter().map(|d| d.name).collect();
         assert_eq!(names, declared, "config/vat_cmr.yaml must list every declared parameter in order");
-        for ((_, v), d) in entries.iter().zip(PARAMS) {
+        for (FileParam { value: v, .. }, d) in entries.iter().zip(PARAMS) {
             let dv = (d.default)();
             let same = match (v, &dv) {
                 (ParamValue::Int(i), ParamValue::Double(x)) => *i as f64 == *x,
@@ -571,5 +659,117 @@ mod tests {
         assert_eq!(NodeParams::resolve(&a).unwrap().top_k, 2);
         assert!(NodeParams::default().with("top_k", ParamValue::Int(0)).is_err());
         assert_eq!(NodeParams::default().with("vision_rate_hz", ParamValue::Int(3)).unwrap().vision_rate_hz, 3.0);
+    }
+
+    fn params_file(text: &str) -> (tempfile::TempDir, String) {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("p.yaml");
+        std::fs::write(&f, text).unwrap();
+        (dir, f.display().to_string())
+    }
+
+    fn resolve_file(file: &str, extra: &[&str]) -> Result<(NodeParams, Vec<String>), ParamsError> {
+        let mut argv = vec!["--params-file", file];
+        argv.extend_from_slice(extra);
+        NodeParams::resolve_skipping(&RosArgs::parse(&argv).unwrap())
+    }
+
+    #[test]
+    fn domain_id_is_ros_domain_id_in_0_to_232() {
+        assert_eq!(domain_id(None).unwrap(), 0);
+        assert_eq!(domain_id(Some("")).unwrap(), 0);
+        assert_eq!(domain_id(Some("7")).unwrap(), 7);
+        assert_eq!(domain_id(Some("232")).unwrap(), 232);
+        for bad in ["233", "500", "-1", "seven", "7.0", "70000"] {
+            let e = domain_id(Some(bad)).unwrap_err();
+            assert!(matches!(&e, ParamsError::DomainId(v) if v == bad), "{bad}: {e:?}");
+            let msg = e.to_string();
+            assert!(msg.contains("ROS_DOMAIN_ID") && msg.contains("0..=232") && msg.contains(bad), "{msg}");
+        }
+    }
+
+    #[test]
+    fn node_keys_match_as_rclcpp_matches_them() {
+        let cases = [
+            ("/**", "/vat_cmr", true),
+            ("/**", "/robot/arm/vat_cmr", true),
+            ("/*", "/vat_cmr", true),
+            ("/*", "/robot/vat_cmr", false),
+            ("*", "/vat_cmr", true),
+            ("/*/vat_cmr", "/robot/vat_cmr", true),
+            ("/*/vat_cmr", "/vat_cmr", false),
+            ("/*/vat_cmr", "/a/b/vat_cmr", false),
+            ("/**/vat_cmr", "/vat_cmr", true),
+            ("/**/vat_cmr", "/a/b/vat_cmr", true),
+            ("/**/vat_cmr", "/a/b/other", false),
+            ("/robot/*", "/robot/vat_cmr", true),
+            ("/robot/**", "/robot/x/vat_cmr", true),
+            ("/robot/**", "/other/vat_cmr", false),
+            ("vat_cmr", "/vat_cmr", true),
+            ("/vat_cmr", "/vat_cmr", true),
+            ("vat_cmr", "/robot/vat_cmr", false),
+            ("/robot/vat_cmr", "/robot/vat_cmr", true),
+            ("other_node", "/vat_cmr", false),
+            ("/vat_*", "/vat_cmr", false),
+        ];
+        for (key, fq, want) in cases {
+            assert_eq!(node_key_matches(key, fq), want, "{key} vs {fq}");
+        }
+    }
+
+    #[test]
+    fn undeclared_keys_are_skipped_from_wildcard_blocks_only() {
+        let (_d, f) = params_file(concat!(
+            "/**:\n  ros__parameters:\n    use_sim_time: true\n    not_ours: 1\n",
+            "/**/vat_cmr:\n  ros__parameters:\n    top_k: 4\n    not_ours: 2\n    also_not: x\n",
+            "other_node:\n  ros__parameters:\n    whatever: 1\n",
+        ));
+        let (p, skipped) = resolve_file(&f, &[]).unwrap();
+        assert!(p.use_sim_time);
+        assert_eq!(p.top_k, 4);
+        assert_eq!(skipped, ["not_ours", "also_not"], "each skipped name once");
+        // The same through `resolve` (which warns), and -p still applies after the file.
+        let a = RosArgs::parse(&["--params-file", &f, "--ros-args", "-p", "top_k:=2"]).unwrap();
+        assert_eq!(NodeParams::resolve(&a).unwrap().top_k, 2);
+        // A declared key of the wrong type from a wildcard block is still an error.
+        let (_d, f) = params_file("/**:\n  ros__parameters:\n    top_k: many\n");
+        assert!(matches!(resolve_file(&f, &[]), Err(ParamsError::Type { .. })));
+    }
+
+    #[test]
+    fn undeclared_keys_addressed_by_name_or_p_are_errors() {
+        for key in ["vat_cmr", "/vat_cmr"] {
+            let (_d, f) = params_file(&format!("{key}:\n  ros__parameters:\n    top_k: 4\n    not_ours: 1\n"));
+            assert!(matches!(resolve_file(&f, &[]), Err(ParamsError::Unknown(n)) if n == "not_ours"), "{key}");
+        }
+        let (_d, f) = params_file("/robot/v2:\n  ros__parameters:\n    not_ours: 1\n");
+        let renamed = ["--ros-args", "-r", "__ns:=/robot", "-r", "__node:=v2"];
+        assert!(matches!(resolve_file(&f, &renamed), Err(ParamsError::Unknown(_))));
+        assert!(resolve_file(&f, &[]).is_ok(), "a block for another node is ignored");
+        let (_d, f) = params_file("/**:\n  ros__parameters:\n    top_k: 4\n");
+        assert!(matches!(resolve_file(&f, &["--ros-args", "-p", "not_ours:=1"]), Err(ParamsError::Unknown(_))));
+    }
+
+    #[test]
+    fn startup_only_parameters_refuse_changes_and_live_ones_apply() {
+        let startup: Vec<&str> = PARAMS.iter().filter(|d| d.startup_only).map(|d| d.name).collect();
+        for n in ["models", "gallery", "rmw", "touch_configuration", "audio_configuration", "vision_configuration", "audio_buffer_s", "use_sim_time"] {
+            assert!(startup.contains(&n), "{n} is read only at start-up");
+        }
+        assert!(!is_startup_only("top_k") && !is_startup_only("no_such"));
+        let p = NodeParams::default();
+        let e = p.with("models", ParamValue::Str("/no/such/models".into())).unwrap_err();
+        assert_eq!(e.to_string(), "models is read only at start-up; restart the node to change it");
+        assert!(matches!(p.with("use_sim_time", ParamValue::Bool(true)), Err(ParamsError::StartupOnly(_))));
+        assert!(matches!(p.with("audio_buffer_s", ParamValue::Int(5)), Err(ParamsError::StartupOnly(_))));
+        // Its current value (what ros2-client re-validates at start) is accepted,
+        // also given as an integer for a double.
+        assert_eq!(p.with("models", ParamValue::Str(p.models.clone())).unwrap(), p);
+        assert_eq!(p.with("audio_buffer_s", ParamValue::Int(3)).unwrap(), p);
+        assert_eq!(p.with("top_k", ParamValue::Int(9)).unwrap().top_k, 9);
+        // But a start-up-only parameter is set from the files and -p.
+        let (_d, f) = params_file("/**:\n  ros__parameters:\n    use_sim_time: true\n    audio_buffer_s: 5\n");
+        let (q, _) = resolve_file(&f, &["--ros-args", "-p", "rmw:=cyclonedds"]).unwrap();
+        assert!(q.use_sim_time && q.audio_buffer_s == 5.0 && q.rmw == "cyclonedds");
     }
 }

@@ -201,11 +201,17 @@ fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     }
 }
 
-/// Node options with every parameter declared, validated and applied on change.
+/// Node options with every parameter declared and described, validated and
+/// applied on change (start-up-only ones refused).
 fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions {
     let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
     for (name, value) in params.values() {
         options = options.declare_parameter(name, to_ros(&value));
+    }
+    // `ros2 param describe`: the table's description; start-up-only ones read-only
+    // (the validator below refuses changing them: `NodeParams::with`).
+    for d in crate::live::params::PARAMS {
+        options = options.describe_parameter(d.name, d.description, d.startup_only);
     }
     let (validate, apply) = (shared.clone(), shared.clone());
     options
@@ -547,7 +553,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         busy: Mutex::new(DropReport::new(Duration::from_secs(10))),
         started: Instant::now(),
     });
-    let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(0).socket_receive_buffer_size(SOCKET_RECEIVE_BUFFER_BYTES).build().map_err(dds("participant"))?;
+    let (participant, domain) = super::domain::participant(Some(SOCKET_RECEIVE_BUFFER_BYTES))?;
     let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
@@ -584,7 +590,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
         }
     };
     let service = if cyclone { "Cyclone" } else { "Enhanced" };
-    log::info!("node {} up: {} gallery entries, service mapping {service}", args.fully_qualified_node_name(), shared.engine.gallery_len());
+    log::info!("node {} up: {} gallery entries, service mapping {service}, domain {domain}", args.fully_qualified_node_name(), shared.engine.gallery_len());
     ready();
     let report = smol::future::or(report(args, &shared, &diagnostics), watch_image_subscribers(&node, &shared, &images));
     smol::block_on(ex.run(smol::future::or(smol::future::or(sensors.listen(&shared).map(|_| ()), services), smol::future::or(stopper, report))));

@@ -35,7 +35,7 @@ impl Peer {
     /// A participant named `name` in the namespace of `args`, with its spinner
     /// (graph events, needed to wait for services) on a background thread.
     pub fn new(name: &str, args: RosArgs) -> Result<Peer, NodeError> {
-        let context = Context::new().map_err(dds("context"))?;
+        let context = super::domain::context()?;
         let mut node = context
             .new_node(NodeName::new(&args.namespace(), name).map_err(dds("node name"))?, NodeOptions::new().enable_rosout(false))
             .map_err(dds("node"))?;
