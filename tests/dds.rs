@@ -737,7 +737,7 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     std::fs::write(
         &params,
         format!(
-            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 0.5\n",
+            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 10.0\n",
             configs[0], configs[1], configs[2]
         ),
     )
@@ -748,7 +748,7 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     let offline = offline_answers(&jsonl);
     let by = |v: &[Answer], c: &str| v.iter().filter(|a| a.0 == c).cloned().collect::<Vec<_>>();
     assert_eq!((by(&offline, configs[0]).len(), by(&offline, configs[1]).len()), (3, 3), "3 contacts and 3 impacts: {offline:?}");
-    assert!(by(&offline, configs[2]).len() >= 4, "vision every 2 s over 9 s: {offline:?}");
+    assert!(by(&offline, configs[2]).len() >= 85, "every 10 Hz camera frame over 9 s: {offline:?}");
 
     let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
     let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
@@ -766,19 +766,23 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
         }
     }
     player.join().unwrap();
-    eprintln!("    offline {offline:?}\n    live    {live:?}");
-    // Onset-triggered queries: the same queries, one by one.
-    for c in &configs[..2] {
-        assert_eq!(by(&live, c), by(&offline, c), "{c}");
-    }
-    // Vision is rate-capped on each side's own clock (arrival vs log time): the
-    // frames both queried give the same answer, and at most one differs.
+    let short = |v: &[Answer]| v.iter().filter(|a| a.0 != configs[2]).cloned().collect::<Vec<_>>();
+    eprintln!("    offline {:?}\n    live    {:?}", short(&offline), short(&live));
+    // Contacts: the same queries (by their tactile frames' stamps), one by one.
+    assert_eq!(by(&live, configs[0]), by(&offline, configs[0]), "{}", configs[0]);
+    // Impacts: the same answers, one by one; the stamps differ by design, as
+    // the node stamps header-less /audio chunks on arrival in its own clock and
+    // bag eval in log time (with use_sim_time and bag play --clock they agree).
+    let objects = |v: Vec<Answer>| v.into_iter().map(|a| a.2).collect::<Vec<_>>();
+    assert_eq!(objects(by(&live, configs[1])), objects(by(&offline, configs[1])), "{}", configs[1]);
+    // Vision: every camera frame at the 10 Hz cap on each side's clock; the
+    // frames both queried (by stamp) give the same answer, and they are nearly all.
     let (lv, ov) = (by(&live, configs[2]), by(&offline, configs[2]));
     let common: Vec<&Answer> = lv.iter().filter(|a| ov.iter().any(|o| o.1 == a.1)).collect();
     for a in &common {
         assert!(ov.contains(a), "{a:?} vs {ov:?}");
     }
-    assert!(common.len() + 1 >= lv.len().max(ov.len()), "live {lv:?} offline {ov:?}");
+    assert!(common.len() * 10 >= ov.len() * 9, "{} of {} vision queries in common: live {lv:?}", common.len(), ov.len());
 }
 
 /// Simulated time (issue 31): a node started with a params file whose `/**`
@@ -842,6 +846,31 @@ fn bag_play_clock_gives_bag_time_stamps() {
     for (c, stamp) in &got {
         assert!((first..=last).contains(stamp), "{c} stamped {stamp}, outside the bag's {first}..{last}");
     }
+}
+
+/// /rosout (issue 31): the node's start-up line and its warnings arrive as
+/// rcl_interfaces/msg/Log records named after the node, beside stderr; a late
+/// subscriber still gets the start-up line (rcl's transient-local QoS).
+fn logs_reach_rosout() {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(shared_gallery().to_str().unwrap()), "-p", "vision_rate_hz:=0.0"]);
+    let mut p = Peer::new("rosout_peer", RosArgs::default()).unwrap();
+    let qos = ros2_client::QosProfile::subscription_default().reliability_reliable(WhenFull::DEFAULT).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1000 });
+    let logs = p.subscription::<ros2_client::log::Log>("/rosout", ros2_client::MessageTypeName::new("rcl_interfaces", "Log"), qos).unwrap();
+    let tac: ros2_client::Publisher<Image> = p.publisher(topics::TACTILE, topics::image_type(), sensor_qos()).unwrap();
+    let bad = Image { width: 4, height: 4, encoding: "rgb8".into(), step: 12, data: vec![0; 10], ..Default::default() };
+    let mut got: Vec<ros2_client::log::Log> = Vec::new();
+    let t0 = Instant::now();
+    let seen = |got: &[ros2_client::log::Log], level: u8, needle: &str| got.iter().any(|l| l.level == level && l.name == "vat_cmr" && l.msg.contains(needle));
+    while t0.elapsed() < Duration::from_secs(20) && !(seen(&got, 20, "up:") && seen(&got, 30, "tactile frame dropped")) {
+        tac.publish(bad.clone()).unwrap();
+        if let Some(l) = peer::next(&logs, Duration::from_millis(200)) {
+            got.push(l);
+        }
+    }
+    let summary: Vec<(u8, &str)> = got.iter().map(|l| (l.level, l.msg.as_str())).collect();
+    assert!(seen(&got, 20, "up:"), "no start-up line (INFO) on /rosout: {summary:?}");
+    assert!(seen(&got, 30, "tactile frame dropped"), "no warning (WARN) on /rosout: {summary:?}");
 }
 
 /// The node's parameters through the rcl_interfaces services `ros2 param
@@ -1328,7 +1357,7 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 18] = [
+    let tests: [(&str, fn()); 19] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
@@ -1336,6 +1365,7 @@ fn main() {
         ("node_and_bag_eval_agree_on_every_configuration_parameter", node_and_bag_eval_agree_on_every_configuration_parameter),
         ("sim_time_stamps_results_from_clock", sim_time_stamps_results_from_clock),
         ("bag_play_clock_gives_bag_time_stamps", bag_play_clock_gives_bag_time_stamps),
+        ("logs_reach_rosout", logs_reach_rosout),
         ("parameters_over_ros2_param_services", parameters_over_ros2_param_services),
         ("bad_input_keeps_serving", bad_input_keeps_serving),
         ("diagnostics_and_retrieval_image", diagnostics_and_retrieval_image),

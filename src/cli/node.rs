@@ -24,8 +24,12 @@ pub fn engine(p: &NodeParams) -> anyhow::Result<Arc<Engine>> {
 }
 
 pub fn run(a: NodeArgs) -> anyhow::Result<()> {
-    init_logging();
     let args = RosArgs::parse(&a.ros)?;
+    let (level, others) = args.log_level();
+    init_logging_at(level);
+    if !others.is_empty() {
+        log::warn!("--log-level for {}: not this node's logger, ignored", others.join(", "));
+    }
     let params = NodeParams::resolve(&args)?;
     ros::domain::domain_id()?; // a bad ROS_DOMAIN_ID fails before the models load
     if !netns::inside() && std::env::var_os("VAT_CMR_ALLOW_NETWORK").is_none() {
@@ -74,6 +78,11 @@ impl log::Log for StderrLog {
 }
 
 pub fn init_logging() {
+    init_logging_at(None)
+}
+
+/// The logger, with this crate's level from `level` (`--log-level`) or RUST_LOG.
+pub fn init_logging_at(level: Option<log::LevelFilter>) {
     let parse = |var: &str, default| match std::env::var(var).unwrap_or_default().as_str() {
         "trace" => log::LevelFilter::Trace,
         "debug" => log::LevelFilter::Debug,
@@ -83,7 +92,7 @@ pub fn init_logging() {
         "off" => log::LevelFilter::Off,
         _ => default,
     };
-    let level = parse("RUST_LOG", log::LevelFilter::Info);
+    let level = level.unwrap_or_else(|| parse("RUST_LOG", log::LevelFilter::Info));
     let dds = parse("VAT_CMR_DDS_LOG", log::LevelFilter::Error);
     if log::set_boxed_logger(Box::new(StderrLog(level, dds))).is_ok() {
         log::set_max_level(log::LevelFilter::Trace);

@@ -81,6 +81,8 @@ pub enum ParamsError {
     BadRosArg(String),
     #[error("`{0}` needs a value")]
     MissingValue(String),
+    #[error("--log-level `{0}`: expected LEVEL or NAME:=LEVEL with LEVEL debug, info, warn, error or fatal")]
+    BadLogLevel(String),
     #[error("cannot read params file {path}: {source}")]
     ReadFile { path: PathBuf, source: std::io::Error },
     #[error("params file {path} is not ROS 2 parameters YAML: {message}")]
@@ -444,6 +446,8 @@ pub struct RosArgs {
     pub remaps: Vec<(String, String)>,
     pub params: Vec<(String, ParamValue)>,
     pub params_files: Vec<PathBuf>,
+    /// `--log-level LEVEL` or `--log-level NAME:=LEVEL`, in order.
+    pub log_levels: Vec<(Option<String>, log::LevelFilter)>,
 }
 
 pub const DEFAULT_NODE_NAME: &str = "vat_cmr";
@@ -482,6 +486,10 @@ impl RosArgs {
                     let (name, value) = split_assign(rule)?;
                     out.params.push((name.into(), ParamValue::parse_scalar(value)));
                 }
+                "--log-level" if in_ros => {
+                    let rule = it.next().ok_or_else(|| ParamsError::MissingValue(a.into()))?;
+                    out.log_levels.push(parse_log_level(rule)?);
+                }
                 other => return Err(ParamsError::BadRosArg(other.into())),
             }
         }
@@ -490,6 +498,23 @@ impl RosArgs {
 
     pub fn node_name(&self) -> String {
         self.node.clone().unwrap_or_else(|| DEFAULT_NODE_NAME.to_string())
+    }
+
+    /// The level `--log-level` sets for this node's records (the last one
+    /// given without a name or with the node's name), and the names given
+    /// that are other loggers' (rcl, rmw), which this node does not have.
+    pub fn log_level(&self) -> (Option<log::LevelFilter>, Vec<String>) {
+        let node = self.node_name();
+        let mut level = None;
+        let mut others = Vec::new();
+        for (name, l) in &self.log_levels {
+            match name {
+                None => level = Some(*l),
+                Some(n) if *n == node || n.trim_start_matches('/').replace('.', "/") == self.fully_qualified_node_name().trim_start_matches('/') => level = Some(*l),
+                Some(n) => others.push(n.clone()),
+            }
+        }
+        (level, others)
     }
 
     pub fn namespace(&self) -> String {
@@ -544,6 +569,23 @@ pub fn split_name(full: &str) -> (String, String) {
     }
 }
 
+/// `LEVEL` or `NAME:=LEVEL`, levels as rcl spells them (any case):
+/// debug, info, warn, error, fatal (shown as error), unset (info).
+fn parse_log_level(rule: &str) -> Result<(Option<String>, log::LevelFilter), ParamsError> {
+    let (name, level) = match rule.split_once(":=") {
+        Some((n, l)) => (Some(n.to_string()), l),
+        None => (None, rule),
+    };
+    let l = match level.to_ascii_lowercase().as_str() {
+        "debug" => log::LevelFilter::Debug,
+        "info" | "unset" => log::LevelFilter::Info,
+        "warn" | "warning" => log::LevelFilter::Warn,
+        "error" | "fatal" => log::LevelFilter::Error,
+        _ => return Err(ParamsError::BadLogLevel(rule.into())),
+    };
+    Ok((name, l))
+}
+
 fn split_assign(rule: &str) -> Result<(&str, &str), ParamsError> {
     rule.split_once(":=").filter(|(a, _)| !a.is_empty()).ok_or_else(|| ParamsError::BadRosArg(rule.into()))
 }
@@ -577,6 +619,16 @@ fn check_base(s: &str) -> Result<String, ParamsError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_level_as_rcl_spells_it() {
+        let a = RosArgs::parse(&["--ros-args", "--log-level", "WARN", "--log-level", "rcl:=debug"]).unwrap();
+        assert_eq!(a.log_level(), (Some(log::LevelFilter::Warn), vec!["rcl".to_string()]));
+        let a = RosArgs::parse(&["--ros-args", "-r", "__node:=arm", "--log-level", "arm:=debug"]).unwrap();
+        assert_eq!(a.log_level().0, Some(log::LevelFilter::Debug));
+        assert_eq!(RosArgs::parse(&["--ros-args"]).unwrap().log_level(), (None, vec![]));
+        assert!(matches!(RosArgs::parse(&["--ros-args", "--log-level", "loud"]), Err(ParamsError::BadLogLevel(_))));
+    }
 
     #[test]
     fn ros_args_remaps_namespace_and_params() {
