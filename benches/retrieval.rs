@@ -108,13 +108,9 @@ fn bench_models() -> Option<PathBuf> {
     Some(dir)
 }
 
-fn main() {
-    let mut c = Criterion::default().sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3)).configure_from_args();
-    let mut summary = serde_json::Map::new();
-    let threads = rayon::current_num_threads();
-    println!("rayon threads: {threads}");
-
-    // ---- encoders ----
+/// The encoders of the bench bundle: tract (criterion and medians, sequential
+/// and concurrent) against onnxruntime in the same run.
+fn bench_encoders(c: &mut Criterion, summary: &mut serde_json::Map<String, serde_json::Value>, threads: usize) {
     let encoders = std::env::var("VAT_CMR_BENCH_ENCODERS").map_or(true, |v| v != "0");
     if let Some(models) = bench_models().filter(|_| encoders) {
         let set = BundleSet::load(&models).expect("bench bundles load");
@@ -163,6 +159,16 @@ fn main() {
     } else {
         println!("encoder benchmark skipped (VAT_CMR_BENCH_ENCODERS=0, or no VAT_CMR_BENCH_MODELS and no Python venv to export one)");
     }
+
+}
+
+fn main() {
+    let mut c = Criterion::default().sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3)).configure_from_args();
+    let mut summary = serde_json::Map::new();
+    let threads = rayon::current_num_threads();
+    println!("rayon threads: {threads}");
+
+    bench_encoders(&mut c, &mut summary, threads);
 
     // ---- search ----
     let sizes: Vec<usize> = std::env::var("VAT_CMR_BENCH_SIZES")

@@ -26,6 +26,11 @@ for distro in jazzy kilted; do
   VAT_CMR_ROS2_DISTRO=$distro scripts/setup_ros2.sh
 done
 
+echo "== Structure guards: module layers, function lengths, docs/architecture.md"
+python3 scripts/module_deps.py --check src
+python3 scripts/fn_lengths.py
+python3 scripts/architecture.py --check
+
 echo "== Rust: unit and integration tests (release profile: the renderers are slow unoptimised)"
 cargo test --release --locked
 

@@ -1055,20 +1055,8 @@ fn rclpy_kilted_fast_dds_peer() {
     rclpy_peer("kilted");
 }
 
-/// A real ROS 2 user: rclpy on Fast DDS (`tests/fixtures/rclpy_peer.py`,
-/// in this namespace) sees the node in the graph, lists/gets/sets its
-/// parameters (and is refused a bad value), publishes the simulated camera,
-/// tactile sensor and an audio clip of steel_pan and gets `~/retrieval`
-/// results and `/retrieve` answers naming it, sends 1920x1080 frames, and
-/// enrols a new object through `/enroll` that `/retrieve` then finds.
-fn rclpy_peer(distro: &str) {
-    let Some(env) = ros2_env(distro) else {
-        eprintln!("    SKIP: no ROS 2 {distro} environment (VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh makes it)");
-        return;
-    };
-    let dir = tempfile::tempdir().unwrap();
-    let g = gallery_copy(dir.path());
-    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=2.0", "-p", "rmw:=fastrtps"]);
+/// The inputs of tests/fixtures/rclpy_peer.py in `d` (spec.json and the raw samples it names).
+fn write_rclpy_spec(d: &Path) {
     // The sim's first cycle of steel_pan (test split): camera, resting and touching gel.
     let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into()], period_s: 4.0, duration_s: Some(1.5), ..Default::default() };
     let (mut camera, mut rest, mut contact) = (None, None, None);
@@ -1085,7 +1073,6 @@ fn rclpy_peer(distro: &str) {
     let sample = |id: &str, i: u64| generator_sample(cat.iter().find(|o| o.id == id).unwrap(), 2026, Split::Test, i, &opts);
     let pan = sample("steel_pan", 0);
     let bottle = sample("glass_bottle", 3);
-    let d = dir.path();
     std::fs::write(d.join("audio.s16"), pcm_s16le(&pan.audio.as_ref().unwrap().samples)).unwrap();
     std::fs::write(d.join("enroll_audio.s16"), pcm_s16le(&bottle.audio.as_ref().unwrap().samples)).unwrap();
     let full_hd = image_to_msg(&vat_cmr::live::sample::resize(pan.vision.as_ref().unwrap(), 1920, 1080), Default::default());
@@ -1101,6 +1088,59 @@ fn rclpy_peer(distro: &str) {
         "gallery_entries": catalogue().len() as u32 * PER_OBJECT,
     });
     std::fs::write(d.join("spec.json"), spec.to_string()).unwrap();
+}
+
+/// The rclpy peer's /gallery/list and /gallery/remove calls (`gallery_id`: its enrolled entry, `n`: the entries then).
+fn assert_rclpy_gallery<'a>(tagged: &dyn Fn(&str, &str) -> &'a serde_json::Value, gallery_id: &serde_json::Value, n: u32) {
+    let s = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
+    // /gallery/list and /gallery/remove from rclpy.
+    let all = tagged("gallery_list", "all");
+    assert_eq!(all["success"], true, "{all}");
+    let ids = all["object_ids"].as_array().unwrap();
+    assert_eq!(ids.len(), catalogue().len() + 1, "{all}");
+    let counts: Vec<u64> = all["entry_counts"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).collect();
+    assert_eq!(counts.iter().sum::<u64>(), n as u64);
+    assert_eq!(all["gallery_ids"].as_array().unwrap().len(), n as usize);
+    let mine = tagged("gallery_list", "rclpy_bottle");
+    assert_eq!((mine["object_ids"].clone(), mine["gallery_ids"].clone()), (serde_json::json!(["rclpy_bottle"]), serde_json::json!([gallery_id])), "{mine}");
+    let r = tagged("gallery_remove", "rclpy_bottle");
+    assert!(r["success"] == true && r["removed"] == 1, "{r}");
+    let r = tagged("gallery_remove", "again");
+    assert!(r["success"] == false && r["removed"] == 0 && !s(&r["message"]).is_empty(), "removing it twice: {r}");
+    let gone = tagged("gallery_list", "after_remove");
+    assert!(gone["success"] == false || gone["object_ids"].as_array().unwrap().is_empty(), "{gone}");
+}
+
+/// /diagnostics as a ROS 2 tool sees it (the rclpy peer's `diagnostics` event).
+fn assert_rclpy_diagnostics(d: &serde_json::Value) {
+    let s = |v: &serde_json::Value| v.as_str().unwrap_or_default().to_string();
+    // /diagnostics as a ROS 2 tool sees it: the node's statuses with the latency keys.
+    let names: Vec<String> = d["names"].as_array().unwrap().iter().map(s).collect();
+    assert_eq!(names, ["vat_cmr: retrieval", "vat_cmr: sensors", "vat_cmr: gallery"], "{d}");
+    assert!(d["levels"].as_array().unwrap().iter().all(|l| l.as_u64().is_some_and(|l| l <= 2)), "{d}");
+    for key in ["decode_ms_p50", "preprocess_ms_p90", "encode_ms_p99", "fuse_ms_max", "search_ms_p99"] {
+        assert!(d["retrieval"][key].as_str().is_some_and(|v| v.parse::<f64>().is_ok()), "{key}: {d}");
+    }
+    assert!(s(&d["retrieval"]["retrievals"]).parse::<u64>().is_ok_and(|n| n > 0), "{d}");
+
+}
+
+/// A real ROS 2 user: rclpy on Fast DDS (`tests/fixtures/rclpy_peer.py`,
+/// in this namespace) sees the node in the graph, lists/gets/sets its
+/// parameters (and is refused a bad value), publishes the simulated camera,
+/// tactile sensor and an audio clip of steel_pan and gets `~/retrieval`
+/// results and `/retrieve` answers naming it, sends 1920x1080 frames, and
+/// enrols a new object through `/enroll` that `/retrieve` then finds.
+fn rclpy_peer(distro: &str) {
+    let Some(env) = ros2_env(distro) else {
+        eprintln!("    SKIP: no ROS 2 {distro} environment (VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh makes it)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let g = gallery_copy(dir.path());
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=2.0", "-p", "rmw:=fastrtps"]);
+    let d = dir.path();
+    write_rclpy_spec(d);
     let (stdout, lines) = run_rclpy_peer(&env, &[d.as_os_str()], "0");
     let event = |e: &str| lines.iter().find(|l| l["event"] == e).unwrap_or_else(|| panic!("no {e} event: {stdout}"));
     let tagged = |e: &str, tag: &str| lines.iter().find(|l| l["event"] == e && l["tag"] == tag).unwrap_or_else(|| panic!("no {e} {tag}: {stdout}"));
@@ -1151,15 +1191,7 @@ fn rclpy_peer(distro: &str) {
     let right = results.iter().filter(|r| r["top"] == "steel_pan").count();
     assert!(right * 4 >= results.len() * 3, "{right}/{} ~/retrieval results name steel_pan", results.len());
 
-    // /diagnostics as a ROS 2 tool sees it: the node's statuses with the latency keys.
-    let d = event("diagnostics");
-    let names: Vec<String> = d["names"].as_array().unwrap().iter().map(s).collect();
-    assert_eq!(names, ["vat_cmr: retrieval", "vat_cmr: sensors", "vat_cmr: gallery"], "{d}");
-    assert!(d["levels"].as_array().unwrap().iter().all(|l| l.as_u64().is_some_and(|l| l <= 2)), "{d}");
-    for key in ["decode_ms_p50", "preprocess_ms_p90", "encode_ms_p99", "fuse_ms_max", "search_ms_p99"] {
-        assert!(d["retrieval"][key].as_str().is_some_and(|v| v.parse::<f64>().is_ok()), "{key}: {d}");
-    }
-    assert!(s(&d["retrieval"]["retrievals"]).parse::<u64>().is_ok_and(|n| n > 0), "{d}");
+    assert_rclpy_diagnostics(event("diagnostics"));
 
     let f = event("full_hd");
     assert!(f["answered"].as_i64() > Some(0), "no result for a 1920x1080 frame: {f}");
@@ -1175,22 +1207,7 @@ fn rclpy_peer(distro: &str) {
     let n = catalogue().len() as u32 * PER_OBJECT + 1;
     assert!(r["success"] == false && s(&r["message"]).contains(&format!("({n} entries)")), "{r}");
 
-    // /gallery/list and /gallery/remove from rclpy.
-    let all = tagged("gallery_list", "all");
-    assert_eq!(all["success"], true, "{all}");
-    let ids = all["object_ids"].as_array().unwrap();
-    assert_eq!(ids.len(), catalogue().len() + 1, "{all}");
-    let counts: Vec<u64> = all["entry_counts"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).collect();
-    assert_eq!(counts.iter().sum::<u64>(), n as u64);
-    assert_eq!(all["gallery_ids"].as_array().unwrap().len(), n as usize);
-    let mine = tagged("gallery_list", "rclpy_bottle");
-    assert_eq!((mine["object_ids"].clone(), mine["gallery_ids"].clone()), (serde_json::json!(["rclpy_bottle"]), serde_json::json!([e["gallery_id"]])), "{mine}");
-    let r = tagged("gallery_remove", "rclpy_bottle");
-    assert!(r["success"] == true && r["removed"] == 1, "{r}");
-    let r = tagged("gallery_remove", "again");
-    assert!(r["success"] == false && r["removed"] == 0 && !s(&r["message"]).is_empty(), "removing it twice: {r}");
-    let gone = tagged("gallery_list", "after_remove");
-    assert!(gone["success"] == false || gone["object_ids"].as_array().unwrap().is_empty(), "{gone}");
+    assert_rclpy_gallery(&tagged, &e["gallery_id"], n);
 }
 
 /// Runs tests/fixtures/rclpy_peer.py with `args` in the ROS 2 environment
