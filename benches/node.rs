@@ -81,7 +81,7 @@ fn main() {
     let results = peer.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut peer).unwrap();
     assert!(pubs.wait_for_node(&peer, Duration::from_secs(30)));
-    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
+    let o = vat_cmr::sim::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
     let sim = {
         let s = stop.clone();
         std::thread::spawn(move || simulate::run(&pubs, &o, &s, None))

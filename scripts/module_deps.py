@@ -6,7 +6,8 @@ Prints one line per top-level module of the library (`src/<module>/` or
 `crate::<module>` (or `vat_cmr::<module>` from the binary's `cli`; in `use` lines or inline paths), and whether it imports
 ros2_client or rustdds. `--dot` prints a Graphviz graph instead; `--check` also places each module
 in the layer table below and lists every import of a module in a higher
-layer and every import cycle between modules (exit status 1 if any).
+layer, every import cycle between modules, and every import of the generator
+(`dataset`) by a core module (CORE below; exit status 1 if any).
 
 The tree of an older revision, for a before/after picture:
     git archive REV src | tar -x -C /tmp/before && python3 scripts/module_deps.py --check /tmp/before/src
@@ -58,15 +59,20 @@ def edges(src: pathlib.Path):
 # what they held: `retrieval` (names, search and the pipeline) by its highest
 # part, `split` with the dataset.
 LAYERS = [
-    ["wire", "modality", "dataset", "split", "hash"],
+    ["wire", "modality", "codec", "dataset", "split", "hash"],
     ["preprocess", "bag"],
     ["bundle", "search"],
     ["pipeline", "gallery", "retrieval"],
-    ["live", "eval"],
+    ["live", "eval", "enrol", "sim"],
     ["ros", "replay"],
     ["cli"],
 ]
 LAYER = {m: i for i, ms in enumerate(LAYERS) for m in ms}
+
+# The retrieval core: it stores and searches samples as `codec` bytes and
+# never names their producer, the generator (`dataset`); galleries rendered
+# from it are built by `enrol`, simulated sensors live in `sim`.
+CORE = ["search", "bundle", "preprocess", "pipeline", "gallery", "live"]
 
 
 def check(deps):
@@ -77,6 +83,7 @@ def check(deps):
                 problems.append(f"upward: {m} (layer {LAYER.get(m)}) imports {t} (layer {LAYER.get(t)})")
             if m < t and m in deps.get(t, set()):
                 problems.append(f"cycle: {m} <-> {t}")
+    problems += [f"core imports dataset: {m}" for m in CORE if "dataset" in deps.get(m, set())]
     unplaced = sorted(set(deps) - set(LAYER))
     problems += [f"not in the layer table: {m}" for m in unplaced]
     return problems
@@ -102,7 +109,7 @@ def main(argv):
     if not checking:
         return 0
     problems = check(deps)
-    print("\n".join(problems) if problems else "no upward imports, no cycles")
+    print("\n".join(problems) if problems else "no upward imports, no cycles, no core imports of dataset")
     return 1 if problems else 0
 
 

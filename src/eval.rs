@@ -251,7 +251,7 @@ pub fn embed_split(
     split: &DatasetSplit,
     keys: &[SideKey],
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<Vec<Vec<f32>>>, GalleryError> {
+) -> Result<Vec<Vec<Vec<f32>>>, EvalError> {
     let total = split.samples.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
     split
@@ -259,8 +259,8 @@ pub fn embed_split(
         .par_iter()
         .map(|s| {
             let bytes = s.read()?;
-            let data = SensorData::from_bytes(&bytes)?;
-            let e = embed_sides(bundles, keys, &data, WindowStart::Beginning)?;
+            let data = SensorData::from_bytes(&bytes).map_err(GalleryError::from)?;
+            let e = embed_sides(bundles, keys, &data, WindowStart::Beginning).map_err(GalleryError::from)?;
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if n % 64 == 0 || n == total {
                 progress(n, total);

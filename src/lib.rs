@@ -4,13 +4,17 @@
 //! docs/architecture.md):
 //!
 //! - `wire` (ROS 2 message types and CDR), `modality` (modality and
-//!   configuration names), `dataset` (the synthetic generator and the
-//!   on-disk split reader), `hash`;
+//!   configuration names), `codec` (`SampleBytes` and the one PNG and WAV
+//!   codec), `dataset` (the synthetic generator and the on-disk split
+//!   reader), `hash`;
 //! - `preprocess` (sensor data -> model input tensors) and `bag` (rosbag2);
 //! - `bundle` (model bundles run through tract) and `search`;
 //! - `pipeline` (the query pipeline) and `gallery` (the stored gallery);
 //! - `live` (the live retrieval layer: slots, triggers, engine, services,
-//!   parameters; no DDS) and `eval` (the evaluation protocol);
+//!   parameters; no DDS), `eval` (the evaluation protocol), `enrol`
+//!   (galleries built from dataset splits and the generator, the default
+//!   gallery) and `sim` (simulated sensors from the generator); the core
+//!   (`search` up to `live`) never imports `dataset`;
 //! - `ros` (the ROS 2 node and tools: the only module that talks DDS) and
 //!   `replay` (bags through the live layer, offline).
 //!
@@ -18,7 +22,9 @@
 
 pub mod bag;
 pub mod bundle;
+pub mod codec;
 pub mod dataset;
+pub mod enrol;
 pub mod eval;
 pub mod gallery;
 pub mod hash;
@@ -29,4 +35,5 @@ pub mod preprocess;
 pub mod replay;
 pub mod ros;
 pub mod search;
+pub mod sim;
 pub mod wire;

@@ -13,7 +13,7 @@ use crate::bundle::{BundleError, BundleSet};
 use crate::preprocess::InputSpec;
 use crate::preprocess::audio::{AudioSamples, WindowStart};
 use crate::preprocess::{self, PreprocessError};
-use crate::dataset::split::SampleBytes;
+use crate::codec::SampleBytes;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {

@@ -20,11 +20,11 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use vat_cmr::dataset::{catalogue, RenderOptions, Split};
-use vat_cmr::gallery::build::{synthetic, SyntheticSpec};
+use vat_cmr::enrol::build::{synthetic, SyntheticSpec};
 use vat_cmr::ros::peer::{self, Peer};
 use vat_cmr::ros::qos::sensor_qos;
 use vat_cmr::live::sample::{audio_to_clip, image_to_msg, pcm_s16le};
-use vat_cmr::live::sim::{enroll_request, generator_sample};
+use vat_cmr::sim::{enroll_request, generator_sample};
 use vat_cmr::live::RosArgs;
 use vat_cmr::ros::{netns, simulate, topics};
 use vat_cmr::wire::{AudioClip, CompressedImage, DiagnosticArray, DiagnosticStatus, EnrollRequest, GalleryListRequest, GalleryRemoveRequest, Image, RetrievalResult, RetrieveRequest};
@@ -160,7 +160,7 @@ fn sensors_to_results_and_retrieve() {
     let results = p.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut p).unwrap();
     assert!(pubs.wait_for_node(&p, Duration::from_secs(20)), "node did not subscribe");
-    let o = vat_cmr::live::sim::SimOptions {
+    let o = vat_cmr::sim::SimOptions {
         objects: vec!["steel_pan".into()],
         seed: 2026,
         split: Split::Test,
@@ -419,7 +419,7 @@ fn big_gallery(dir: &Path, total: usize) -> String {
     let embs = vat_cmr::pipeline::embed_sides(&bundles, &g.side_keys(), &s, vat_cmr::preprocess::audio::WindowStart::Beginning).unwrap();
     let items: Vec<_> = (0..total - g.len())
         .map(|i| {
-            let s = vat_cmr::dataset::split::SampleBytes { object_id: format!("obj_{i:05}"), label: 100 + i as u32, index: None, vision_png: vec![], touch_png: vec![], audio_wav: vec![] };
+            let s = vat_cmr::codec::SampleBytes { object_id: format!("obj_{i:05}"), label: 100 + i as u32, index: None, vision_png: vec![], touch_png: vec![], audio_wav: vec![] };
             (s, embs.clone())
         })
         .collect();
@@ -1041,13 +1041,13 @@ fn rclpy_peer(distro: &str) {
     let g = gallery_copy(dir.path());
     let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=2.0", "-p", "rmw:=fastrtps"]);
     // The sim's first cycle of steel_pan (test split): camera, resting and touching gel.
-    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into()], period_s: 4.0, duration_s: Some(1.5), ..Default::default() };
+    let o = vat_cmr::sim::SimOptions { objects: vec!["steel_pan".into()], period_s: 4.0, duration_s: Some(1.5), ..Default::default() };
     let (mut camera, mut rest, mut contact) = (None, None, None);
-    for (t, m) in vat_cmr::live::sim::SimStream::new(&o, 0).unwrap() {
+    for (t, m) in vat_cmr::sim::SimStream::new(&o, 0).unwrap() {
         match m {
-            vat_cmr::live::sim::SimMessage::Camera(i) if camera.is_none() => camera = Some(i),
-            vat_cmr::live::sim::SimMessage::Tactile(i) if rest.is_none() => rest = Some(i),
-            vat_cmr::live::sim::SimMessage::Tactile(i) if t >= 1.2 && contact.is_none() => contact = Some(i),
+            vat_cmr::sim::SimMessage::Camera(i) if camera.is_none() => camera = Some(i),
+            vat_cmr::sim::SimMessage::Tactile(i) if rest.is_none() => rest = Some(i),
+            vat_cmr::sim::SimMessage::Tactile(i) if t >= 1.2 && contact.is_none() => contact = Some(i),
             _ => {}
         }
     }

@@ -32,11 +32,11 @@ const CASES: [Case; 5] = [
 /// The sim's first camera frame of steel_pan, resized to `w x h`, with a
 /// little fixed noise so a JPEG of it is camera-sized (not a smooth upscale).
 fn frame(w: u32, h: u32) -> RgbImage {
-    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into()], duration_s: Some(0.5), ..Default::default() };
-    let first = vat_cmr::live::sim::SimStream::new(&o, 0)
+    let o = vat_cmr::sim::SimOptions { objects: vec!["steel_pan".into()], duration_s: Some(0.5), ..Default::default() };
+    let first = vat_cmr::sim::SimStream::new(&o, 0)
         .unwrap()
         .find_map(|(_, m)| match m {
-            vat_cmr::live::sim::SimMessage::Camera(i) => Some(i),
+            vat_cmr::sim::SimMessage::Camera(i) => Some(i),
             _ => None,
         })
         .expect("a camera frame");

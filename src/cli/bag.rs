@@ -15,7 +15,7 @@ use vat_cmr::live::engine::parse_config_name;
 use vat_cmr::live::topics;
 use vat_cmr::live::triggers::TriggerMode;
 use vat_cmr::replay::{self, ReplayOptions, ReplayRecord, ReplaySummary, ReplayTopics};
-use vat_cmr::live::sim::{SimMessage, SimOptions, SimStream};
+use vat_cmr::sim::{SimMessage, SimOptions, SimStream};
 use vat_cmr::live::{Engine, NodeParams, RosArgs};
 use vat_cmr::ros::{bag_play, peer::Peer};
 

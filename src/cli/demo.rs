@@ -55,7 +55,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
         std::thread::spawn(move || ros::run(&args, params, engine, stop, || {}))
     };
     let objects = if a.objects.is_empty() { vat_cmr::dataset::catalogue().iter().map(|o| o.id.to_string()).collect() } else { a.objects.clone() };
-    let o = vat_cmr::live::sim::SimOptions {
+    let o = vat_cmr::sim::SimOptions {
         objects,
         camera_hz: a.camera_hz,
         period_s: a.period_s,

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Subcommand;
 
 use vat_cmr::bundle::BundleSet;
-use vat_cmr::gallery::build::{build, synthetic, SyntheticSpec};
+use vat_cmr::enrol::build::{build, synthetic, SyntheticSpec};
 use vat_cmr::gallery::Gallery;
 use vat_cmr::live::engine::check_object_id;
 use vat_cmr::wire::GalleryListResponse;

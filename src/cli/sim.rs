@@ -38,9 +38,9 @@ pub struct SimArgs {
     pub sensing: super::SensingArgs,
 }
 
-pub fn options(a: &SimArgs) -> anyhow::Result<vat_cmr::live::sim::SimOptions> {
+pub fn options(a: &SimArgs) -> anyhow::Result<vat_cmr::sim::SimOptions> {
     let split = Split::parse(&a.split).ok_or_else(|| anyhow::anyhow!("--split {}: expected train, val or test", a.split))?;
-    Ok(vat_cmr::live::sim::SimOptions {
+    Ok(vat_cmr::sim::SimOptions {
         objects: a.object.clone(),
         seed: a.seed,
         split,

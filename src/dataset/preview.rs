@@ -3,10 +3,11 @@
 
 use super::audio::spectrum;
 use super::font::draw_text;
-use super::writer::DatasetError;
 use super::Split;
 use image::{imageops, Rgb, RgbImage};
 use std::path::{Path, PathBuf};
+
+use crate::codec::{self, CodecError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PreviewError {
@@ -23,7 +24,7 @@ pub enum PreviewError {
     #[error("no object `{0}` in the dataset's manifest")]
     UnknownObject(String),
     #[error(transparent)]
-    Write(#[from] DatasetError),
+    Write(#[from] CodecError),
 }
 
 const CELL: u32 = 128;
@@ -112,15 +113,16 @@ pub fn render_sheet(data: &Path, options: &SheetOptions) -> Result<RgbImage, Pre
 }
 
 fn load_png(path: &Path) -> Result<RgbImage, PreviewError> {
-    Ok(image::open(path).map_err(|e| PreviewError::Decode { path: path.to_path_buf(), message: e.to_string() })?.to_rgb8())
+    let decode = |message: String| PreviewError::Decode { path: path.to_path_buf(), message };
+    let bytes = std::fs::read(path).map_err(|e| decode(e.to_string()))?;
+    codec::decode_png(&bytes).map_err(|e| decode(e.to_string()))
 }
 
 /// Log-magnitude spectrogram (0 to 8 kHz, newest frames to the right).
 fn spectrogram(path: &Path, width: u32, height: u32) -> Result<RgbImage, PreviewError> {
-    let decode = |e: hound::Error| PreviewError::Decode { path: path.to_path_buf(), message: e.to_string() };
-    let mut reader = hound::WavReader::open(path).map_err(decode)?;
-    let rate = reader.spec().sample_rate;
-    let samples: Vec<f32> = reader.samples::<i16>().map(|s| s.map(|v| v as f32 / 32768.0)).collect::<Result<_, _>>().map_err(decode)?;
+    let decode = |message: String| PreviewError::Decode { path: path.to_path_buf(), message };
+    let bytes = std::fs::read(path).map_err(|e| decode(e.to_string()))?;
+    let (samples, rate) = codec::decode_wav(&bytes).map_err(|e| decode(e.to_string()))?;
     let frame = 1024usize;
     let hop = (samples.len().saturating_sub(frame) / width as usize).max(1);
     let max_bin = ((8000.0 / rate as f32) * frame as f32).min(frame as f32 / 2.0) as usize;
@@ -171,6 +173,6 @@ pub fn object_position(data: &Path, id: &str) -> Result<usize, PreviewError> {
 /// Renders the sheet and writes it as PNG.
 pub fn write_sheet(data: &Path, out: &Path, options: &SheetOptions) -> Result<(), PreviewError> {
     let sheet = render_sheet(data, options)?;
-    let bytes = super::writer::encode_png(&sheet, out)?;
+    let bytes = codec::encode_png(&sheet, out)?;
     std::fs::write(out, bytes).map_err(|source| PreviewError::Io { path: out.to_path_buf(), source })
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::codec::SampleBytes;
 use crate::hash::sha256_hex;
 
 #[derive(Debug, thiserror::Error)]
@@ -44,17 +45,6 @@ pub struct SampleRef {
     pub vision: PathBuf,
     pub touch: PathBuf,
     pub audio: PathBuf,
-}
-
-/// One paired sample as stored bytes.
-#[derive(Debug, Clone)]
-pub struct SampleBytes {
-    pub object_id: String,
-    pub label: u32,
-    pub index: Option<u32>,
-    pub vision_png: Vec<u8>,
-    pub touch_png: Vec<u8>,
-    pub audio_wav: Vec<u8>,
 }
 
 #[derive(Debug)]

@@ -7,6 +7,7 @@
 //! half-written dataset behind.
 
 use super::catalogue::{Catalogue, CatalogueError};
+use crate::codec::{encode_png, encode_wav, CodecError};
 use super::conditions::{SampleConditions, CONDITIONS_VERSION};
 use super::procedural::ObjectSpec;
 use super::{render_sample, Object, RenderOptions, Split, GENERATOR_VERSION};
@@ -33,8 +34,8 @@ pub enum DatasetError {
     NotADirectory(PathBuf),
     #[error("cannot write {}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("cannot encode {}: {message}", path.display())]
-    Encode { path: PathBuf, message: String },
+    #[error(transparent)]
+    Encode(#[from] CodecError),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
@@ -237,29 +238,6 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
     f.write_all(bytes).map_err(io_err(path))
 }
 
-pub fn encode_png(img: &image::RgbImage, path: &Path) -> Result<Vec<u8>, DatasetError> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    use image::ImageEncoder;
-    let mut buf = Vec::new();
-    PngEncoder::new_with_quality(&mut buf, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
-        .map_err(|e| DatasetError::Encode { path: path.to_path_buf(), message: e.to_string() })?;
-    Ok(buf)
-}
-
-/// 16-bit PCM mono WAV bytes.
-pub fn encode_wav(samples: &[f32], sample_rate_hz: u32) -> Vec<u8> {
-    let spec = hound::WavSpec { channels: 1, sample_rate: sample_rate_hz, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
-    let mut cursor = std::io::Cursor::new(Vec::with_capacity(44 + samples.len() * 2));
-    {
-        let mut w = hound::WavWriter::new(&mut cursor, spec).expect("in-memory wav header");
-        for &s in samples {
-            w.write_sample((s.clamp(-1.0, 1.0) * 32767.0).round() as i16).expect("in-memory wav write");
-        }
-        w.finalize().expect("in-memory wav finalize");
-    }
-    cursor.into_inner()
-}
 
 
 #[derive(Serialize)]

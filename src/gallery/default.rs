@@ -1,6 +1,6 @@
-//! Where galleries come from when the user names none: the default gallery
-//! (the generator's catalogue, encoded with the loaded models on first use
-//! and cached), and an empty gallery created for a path that does not exist
+//! Where galleries live: the cache directory (the default gallery's home,
+//! built by `enrol::default`), the fingerprint of the loaded models that
+//! names it, and an empty gallery created for a path that does not exist
 //! yet, ready for enrolment. No ROS here; the node and the CLI share it.
 
 use std::collections::BTreeMap;
@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 
 use sha2::Digest;
 
-use super::build::{synthetic, SyntheticSpec};
 use super::{Gallery, GalleryError};
 use crate::bundle::BundleSet;
 
@@ -38,30 +37,6 @@ pub fn models_fingerprint(bundles: &BundleSet) -> String {
         }
     }
     crate::hash::hex(&h.finalize()[..6])
-}
-
-/// The default gallery's file for these models: one per model set and
-/// generator version, so new models never meet a gallery encoded by old ones
-/// and a new generator's samples never meet a gallery rendered by an old one.
-pub fn default_path(bundles: &BundleSet) -> PathBuf {
-    let name = format!("default-{}-gen{}.db", models_fingerprint(bundles), crate::dataset::GENERATOR_VERSION);
-    cache_dir().join("galleries").join(name)
-}
-
-/// Opens the default gallery, building it from the generator first when it
-/// is missing (`progress(done, total)` while it builds).
-pub fn open_default(bundles: &BundleSet, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Gallery, GalleryError> {
-    let path = default_path(bundles);
-    if !path.exists() {
-        let dir = path.parent().expect("a file under the cache directory");
-        std::fs::create_dir_all(dir).map_err(|source| GalleryError::Io { path: dir.to_path_buf(), source })?;
-        match synthetic(&SyntheticSpec::default(), bundles, &path, progress) {
-            // another process built it meanwhile
-            Err(GalleryError::Exists { .. }) => {}
-            other => drop(other?),
-        }
-    }
-    Gallery::open_for(&path, bundles)
 }
 
 /// Opens `path` for these models, or creates an empty gallery there (serving

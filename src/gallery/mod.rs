@@ -7,7 +7,6 @@
 //! transaction, and memory follows only after the commit. Entry ids are never
 //! reused: the highest id ever given is kept in `meta` across removals.
 
-pub mod build;
 pub mod default;
 pub mod schema;
 
@@ -23,7 +22,7 @@ use crate::modality::{Configuration, Side};
 use crate::pipeline::{embed_sides, PipelineError, SensorData, SideKey};
 use crate::search::{EmbeddingMatrix, Neighbour};
 use crate::search::SearchError;
-use crate::dataset::split::{SampleBytes, SplitError};
+use crate::codec::SampleBytes;
 
 #[derive(Debug, thiserror::Error)]
 pub enum GalleryError {
@@ -58,11 +57,7 @@ pub enum GalleryError {
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
     #[error(transparent)]
-    Split(#[from] SplitError),
-    #[error(transparent)]
     Search(#[from] SearchError),
-    #[error("rendering a synthetic sample: {message}")]
-    Sample { message: String },
 }
 
 /// What one entry is, without its samples.

@@ -7,7 +7,7 @@
 //!
 //! The gallery parameter: empty means the default gallery (the generator's
 //! catalogue encoded with these models, built on first start and cached, see
-//! `gallery::default`); a path that does not exist yet becomes a new, empty
+//! `enrol::default`); a path that does not exist yet becomes a new, empty
 //! gallery for enrolment.
 
 use std::collections::BTreeMap;
@@ -21,7 +21,8 @@ use sha2::Digest;
 use super::sample::{audio_to_clip, image_to_msg, AudioSamples, SampleError};
 use crate::wire::{Header, Match, RetrievalResult};
 use crate::bundle::{BundleError, BundleSet};
-use crate::dataset::split::SampleBytes;
+use crate::codec::{encode_png, encode_wav, CodecError, SampleBytes};
+use crate::enrol::{self, EnrolError};
 use crate::gallery::{default, Gallery, GalleryError};
 pub use crate::gallery::ObjectEntries;
 use crate::preprocess::audio::WindowStart;
@@ -35,12 +36,12 @@ pub use crate::modality::{Configuration, Modality, Side};
 
 /// A configuration from its query and retrieval sides as users spell them
 /// (`tactile`, `audio+visual`, any pair order).
-pub fn parse_config(query: &str, retrieval: &str) -> Result<Configuration, EngineError> {
+pub fn parse_config(query: &str, retrieval: &str) -> Result<Configuration, RequestError> {
     Ok(Configuration::new(query.parse()?, retrieval.parse()?)?)
 }
 
 /// A configuration from its `query->retrieval` name.
-pub fn parse_config_name(name: &str) -> Result<Configuration, EngineError> {
+pub fn parse_config_name(name: &str) -> Result<Configuration, RequestError> {
     Ok(name.parse::<Configuration>()?)
 }
 
@@ -149,14 +150,18 @@ fn files_digest(files: &BTreeMap<String, String>) -> String {
     crate::hash::hex(&h.finalize()[..6])
 }
 
+/// A request the engine refuses as asked: names, inputs, sizes and policy.
+/// The caller can fix it; nothing failed.
 #[derive(Debug, thiserror::Error)]
-pub enum EngineError {
+pub enum RequestError {
     #[error("unknown modality `{0}` (expected vision, touch or audio; aliases visual, tactile)")]
     UnknownModality(String),
     #[error("bad configuration: {0}")]
     BadConfiguration(#[source] ModalityError),
     #[error("configuration {0} is not served by the loaded models")]
     Unsupported(String),
+    #[error("configuration {config} is not served by the loaded models: {source}")]
+    Unserved { config: String, source: BundleError },
     #[error("no {0} sample: none in the request and no recent one on its topic")]
     MissingInput(&'static str),
     #[error("k = {k} is larger than the gallery ({gallery} entries)")]
@@ -173,12 +178,23 @@ pub enum EngineError {
     ReadOnly(&'static str),
     #[error("{what}: {source}")]
     Sample { what: &'static str, source: SampleError },
-    #[error("configuration {config} is not served by the loaded models: {source}")]
-    Unserved { config: String, source: BundleError },
-    #[error(transparent)]
-    Pipeline(PipelineError),
+}
+
+/// Loading the engine: the model bundles and the gallery file.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
     #[error("models {}: {source}", path.display())]
     Models { path: PathBuf, source: BundleError },
+    #[error(transparent)]
+    Gallery(#[from] GalleryError),
+    #[error(transparent)]
+    DefaultGallery(#[from] EnrolError),
+}
+
+/// The gallery and its stored samples while serving: reading, writing,
+/// encoding an enrolment, and the shared lock.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
     #[error("stored sample: {0}")]
     Stored(#[from] PreprocessError),
     #[error(transparent)]
@@ -186,31 +202,57 @@ pub enum EngineError {
     #[error("enrolment: {0}")]
     Enrol(#[source] GalleryError),
     #[error("PNG encoding: {0}")]
-    Png(#[source] crate::dataset::writer::DatasetError),
+    Png(#[source] CodecError),
     #[error("engine failure: the gallery lock is poisoned")]
     Poisoned,
 }
 
-impl From<ModalityError> for EngineError {
+/// Any engine failure, by layer: a refused request, loading, the stored
+/// gallery, or running the query through the models.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    #[error(transparent)]
+    Load(#[from] LoadError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error(transparent)]
+    Pipeline(PipelineError),
+}
+
+impl From<ModalityError> for RequestError {
     fn from(e: ModalityError) -> Self {
         match e {
-            ModalityError::UnknownModality(m) => EngineError::UnknownModality(m),
-            other => EngineError::BadConfiguration(other),
+            ModalityError::UnknownModality(m) => RequestError::UnknownModality(m),
+            other => RequestError::BadConfiguration(other),
         }
+    }
+}
+
+impl From<GalleryError> for EngineError {
+    fn from(e: GalleryError) -> Self {
+        EngineError::Store(StoreError::Gallery(e))
+    }
+}
+
+impl From<PreprocessError> for EngineError {
+    fn from(e: PreprocessError) -> Self {
+        EngineError::Store(StoreError::Stored(e))
     }
 }
 
 /// Validates an object id (kept printable and file-safe). The error quotes at
 /// most 64 characters of a bad id, escaped, so a 100 kB id or control
 /// characters never come back verbatim in a reply or a log line.
-pub fn check_object_id(id: &str) -> Result<(), EngineError> {
+pub fn check_object_id(id: &str) -> Result<(), RequestError> {
     let ok = !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
     if ok {
         return Ok(());
     }
     let head: String = id.chars().take(64).collect();
     let more = if head.len() < id.len() { "..." } else { "" };
-    Err(EngineError::BadObjectId { preview: format!("\"{}\"{more}", head.escape_default()), bytes: id.len() })
+    Err(RequestError::BadObjectId { preview: format!("\"{}\"{more}", head.escape_default()), bytes: id.len() })
 }
 
 /// The retrieval engine, shared by the service handlers and the
@@ -224,13 +266,13 @@ impl Engine {
     /// Loads the bundles and opens the gallery (`""` = the default gallery),
     /// refusing one built with other models.
     pub fn open(models: &Path, gallery: &str) -> Result<Engine, EngineError> {
-        let bundles = BundleSet::load(models).map_err(|source| EngineError::Models { path: models.into(), source })?;
+        let bundles = BundleSet::load(models).map_err(|source| LoadError::Models { path: models.into(), source })?;
         let gallery = if gallery.is_empty() { open_default(&bundles)? } else { open_path(Path::new(gallery), &bundles)? };
         Ok(Engine { bundles, gallery: Mutex::new(gallery) })
     }
 
     fn gallery(&self) -> Result<MutexGuard<'_, Gallery>, EngineError> {
-        self.gallery.lock().map_err(|_| EngineError::Poisoned)
+        self.gallery.lock().map_err(|_| StoreError::Poisoned.into())
     }
 
     /// The gallery file in use.
@@ -310,18 +352,18 @@ impl Engine {
     pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool, rule: &UnknownRule) -> Result<RetrievalOutput, EngineError> {
         let t0 = Instant::now();
         if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
-            return Err(EngineError::MissingInput(m.name()));
+            return Err(RequestError::MissingInput(m.name()).into());
         }
         let (q, mut stage_ms) = embed_query_timed(&self.bundles, *config, inputs, WindowStart::Beginning).map_err(|e| match e {
-            PipelineError::Bundle(source) => EngineError::Unserved { config: config.name(), source },
+            PipelineError::Bundle(source) => RequestError::Unserved { config: config.name(), source }.into(),
             other => EngineError::Pipeline(other),
         })?;
         let g = self.gallery()?;
         if g.is_empty() {
-            return Err(EngineError::EmptyGallery);
+            return Err(RequestError::EmptyGallery.into());
         }
         if k > g.len() {
-            return Err(EngineError::KTooLarge { k, gallery: g.len() });
+            return Err(RequestError::KTooLarge { k, gallery: g.len() }.into());
         }
         let t_search = Instant::now();
         let hits = g.search(*config, &q, k)?;
@@ -348,20 +390,20 @@ impl Engine {
     pub fn enroll(&self, object_id: &str, samples: &[SensorData], max_per_object: u32) -> Result<Vec<u32>, EngineError> {
         check_object_id(object_id)?;
         if samples.is_empty() {
-            return Err(EngineError::MoreSamples("no samples to enrol".into()));
+            return Err(RequestError::MoreSamples("no samples to enrol".into()).into());
         }
         let keys = {
             let g = self.gallery()?;
             let have = g.entries().iter().filter(|e| e.object_id == object_id).count();
             check_cap(object_id, have, samples.len(), max_per_object)?;
-            g.check_models(&self.bundles).map_err(EngineError::Enrol)?;
+            g.check_models(&self.bundles).map_err(enrol_err)?;
             g.side_keys()
         };
         let mut items = Vec::with_capacity(samples.len());
         for inputs in samples {
             let (Some(v), Some(t), Some(a)) = (&inputs.vision, &inputs.touch, &inputs.audio) else {
                 let missing = Modality::ALL.into_iter().find(|m| !inputs.has(*m)).map(|m| m.name()).unwrap_or("audio");
-                return Err(EngineError::MissingInput(missing));
+                return Err(RequestError::MissingInput(missing).into());
             };
             let sample = SampleBytes {
                 object_id: object_id.to_string(),
@@ -369,11 +411,11 @@ impl Engine {
                 index: None,
                 vision_png: png(v, "enrolled vision")?,
                 touch_png: png(t, "enrolled touch")?,
-                audio_wav: crate::dataset::writer::encode_wav(&a.samples, a.sample_rate_hz),
+                audio_wav: encode_wav(&a.samples, a.sample_rate_hz),
             };
             // the stored bytes are what is embedded, as for every gallery entry
-            let data = SensorData::from_bytes(&sample).map_err(|e| EngineError::Enrol(e.into()))?;
-            let embs = embed_sides(&self.bundles, &keys, &data, WindowStart::Beginning).map_err(|e| EngineError::Enrol(e.into()))?;
+            let data = SensorData::from_bytes(&sample).map_err(enrol_err)?;
+            let embs = embed_sides(&self.bundles, &keys, &data, WindowStart::Beginning).map_err(enrol_err)?;
             items.push((sample, embs));
         }
         let mut g = self.gallery()?;
@@ -389,7 +431,7 @@ impl Engine {
         for (s, _) in &mut items {
             s.label = label;
         }
-        let ids = g.insert(&items).map_err(EngineError::Enrol)?;
+        let ids = g.insert(&items).map_err(enrol_err)?;
         Ok(ids.into_iter().map(|id| id as u32).collect())
     }
 
@@ -413,25 +455,25 @@ impl Engine {
     }
 }
 
-fn check_cap(object_id: &str, have: usize, adding: usize, cap: u32) -> Result<(), EngineError> {
+fn check_cap(object_id: &str, have: usize, adding: usize, cap: u32) -> Result<(), RequestError> {
     if cap > 0 && have + adding > cap as usize {
-        return Err(EngineError::TooManyEntries { object_id: object_id.to_string(), have, adding, cap });
+        return Err(RequestError::TooManyEntries { object_id: object_id.to_string(), have, adding, cap });
     }
     Ok(())
 }
 
-fn open_default(bundles: &BundleSet) -> Result<Gallery, EngineError> {
-    let path = default::default_path(bundles);
+fn open_default(bundles: &BundleSet) -> Result<Gallery, LoadError> {
+    let path = enrol::default::default_path(bundles);
     if !path.exists() {
         log::info!("building the default gallery {} (once per model set)", path.display());
     }
     let t0 = Instant::now();
-    let g = default::open_default(bundles, &|done, total| log::info!("default gallery: encoded {done}/{total} samples"))?;
+    let g = enrol::default::open_default(bundles, &|done, total| log::info!("default gallery: encoded {done}/{total} samples"))?;
     log::info!("default gallery {}: {} entries ({:.1} s)", path.display(), g.len(), t0.elapsed().as_secs_f64());
     Ok(g)
 }
 
-fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, EngineError> {
+fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, LoadError> {
     let (g, created) = default::open_or_create(path, bundles)?;
     if created {
         log::info!("created an empty gallery {}: enrol objects with /enroll", path.display());
@@ -439,9 +481,13 @@ fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, EngineError> {
     Ok(g)
 }
 
-/// PNG bytes of an enrolled image (the dataset's PNG encoder, as for every stored sample).
-fn png(f: &RgbImage, what: &str) -> Result<Vec<u8>, EngineError> {
-    crate::dataset::writer::encode_png(f, Path::new(what)).map_err(EngineError::Png)
+/// PNG bytes of an enrolled image (the codec's PNG encoder, as for every stored sample).
+fn png(f: &RgbImage, what: &str) -> Result<Vec<u8>, StoreError> {
+    encode_png(f, Path::new(what)).map_err(StoreError::Png)
+}
+
+fn enrol_err(e: impl Into<GalleryError>) -> EngineError {
+    EngineError::Store(StoreError::Enrol(e.into()))
 }
 
 /// A gallery entry's stored samples of the config's retrieval side.
@@ -465,10 +511,10 @@ mod tests {
         let c = parse_config("tactile", "audio+visual").unwrap();
         assert_eq!(c.name(), "touch->vision+audio");
         assert_eq!(parse_config_name("audio->touch+vision").unwrap().name(), "audio->vision+touch");
-        assert!(matches!(parse_config("smell", "vision"), Err(EngineError::UnknownModality(_))));
-        assert!(matches!(parse_config("vision", "vision+touch"), Err(EngineError::BadConfiguration(_))));
-        assert!(matches!(parse_config("vision+vision", "touch"), Err(EngineError::BadConfiguration(_))));
-        assert!(matches!(parse_config("", "touch"), Err(EngineError::UnknownModality(_))));
+        assert!(matches!(parse_config("smell", "vision"), Err(RequestError::UnknownModality(_))));
+        assert!(matches!(parse_config("vision", "vision+touch"), Err(RequestError::BadConfiguration(_))));
+        assert!(matches!(parse_config("vision+vision", "touch"), Err(RequestError::BadConfiguration(_))));
+        assert!(matches!(parse_config("", "touch"), Err(RequestError::UnknownModality(_))));
         assert!(parse_config_name("vision touch").is_err());
     }
 }

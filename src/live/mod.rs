@@ -14,7 +14,6 @@
 //! - `panel`: the rendered query-and-matches image of ~/retrieval/image;
 //! - `services`: /retrieve, /enroll, /gallery/list and /gallery/remove handling;
 //! - `params`: the node's parameters and the ROS 2 argument conventions;
-//! - `sim`: simulated sensor streams from the dataset generator;
 //! - `truth`: ground truth of a recording (which object was shown when).
 //!
 //! Like image_pipeline's processors, nothing here knows about the node.
@@ -26,7 +25,6 @@ pub mod panel;
 pub mod params;
 pub mod sample;
 pub mod services;
-pub mod sim;
 pub mod slots;
 pub mod stats;
 pub mod topics;
@@ -34,5 +32,5 @@ pub mod session;
 pub mod triggers;
 pub mod truth;
 
-pub use engine::{Engine, EngineError, Modality, Configuration, SensorData, RetrievalOutput};
+pub use engine::{Engine, EngineError, LoadError, Modality, Configuration, SensorData, RequestError, RetrievalOutput, StoreError};
 pub use params::{NodeParams, RosArgs};

@@ -6,7 +6,7 @@
 use std::sync::Mutex;
 use std::time::Duration;
 
-use super::engine::{Engine, EngineError, Modality, SensorData, UnknownRule};
+use super::engine::{Engine, EngineError, Modality, RequestError, SensorData, StoreError, UnknownRule};
 use super::params::NodeParams;
 use super::sample;
 use super::slots::{crop_at_onset, Slots};
@@ -37,9 +37,9 @@ pub fn gather(
     now: Duration,
 ) -> Result<SensorData, EngineError> {
     let max_age = Duration::from_secs_f64(params.max_sample_age_s);
-    let input = |what: &'static str, source: sample::SampleError| EngineError::Sample { what, source };
+    let input = |what: &'static str, source: sample::SampleError| RequestError::Sample { what, source };
     let mut out = SensorData::default();
-    let slots = slots.lock().map_err(|_| EngineError::Poisoned)?;
+    let slots = slots.lock().map_err(|_| StoreError::Poisoned)?;
     for m in modalities {
         match m {
             Modality::Vision => {
@@ -66,12 +66,12 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, ctx: &CallContext) -> 
     let params = ctx.params;
     let config = super::engine::parse_config(&req.query, &req.retrieval)?;
     if !engine.configurations().contains(&config) {
-        return Err(EngineError::Unsupported(config.name()));
+        return Err(RequestError::Unsupported(config.name()).into());
     }
     let k = if req.k == 0 { params.top_k as usize } else { req.k as usize };
     let gallery = engine.gallery_len();
     if k > gallery {
-        return Err(EngineError::KTooLarge { k, gallery });
+        return Err(RequestError::KTooLarge { k, gallery }.into());
     }
     let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, ctx.slots, params, ctx.now)?;
     let mut out = engine.retrieve(&inputs, &config, k, req.include_samples, &UnknownRule::from_params(params))?;
@@ -96,17 +96,18 @@ pub fn retrieve(req: &RetrieveRequest, engine: &Engine, ctx: &CallContext) -> Re
 fn enroll_samples(req: &EnrollRequest, slots: &Mutex<Slots>, params: &NodeParams, now: Duration) -> Result<Vec<SensorData>, EngineError> {
     let n = req.more_vision.len();
     if req.more_touch.len() != n || req.more_audio.len() != n {
-        return Err(EngineError::MoreSamples(format!(
+        return Err(RequestError::MoreSamples(format!(
             "more_vision, more_touch and more_audio have {}, {} and {} samples; they must have the same number",
             n,
             req.more_touch.len(),
             req.more_audio.len()
-        )));
+        ))
+        .into());
     }
     let mut out = vec![gather(&Modality::ALL, &req.vision, &req.touch, &req.audio, slots, params, now)?];
     for (i, ((v, t), a)) in req.more_vision.iter().zip(&req.more_touch).zip(&req.more_audio).enumerate() {
         if v.is_empty() || t.is_empty() || a.is_empty() {
-            return Err(EngineError::MoreSamples(format!("sample {i} of more_vision/more_touch/more_audio is empty; every further sample must be given")));
+            return Err(RequestError::MoreSamples(format!("sample {i} of more_vision/more_touch/more_audio is empty; every further sample must be given")).into());
         }
         out.push(gather(&Modality::ALL, v, t, a, slots, params, now)?);
     }
@@ -118,7 +119,7 @@ pub fn enroll(req: &EnrollRequest, engine: &Engine, ctx: &CallContext) -> Enroll
     let (slots, params, now) = (ctx.slots, ctx.params, ctx.now);
     let run = || -> Result<Vec<u32>, EngineError> {
         if params.gallery_read_only {
-            return Err(EngineError::ReadOnly("/enroll"));
+            return Err(RequestError::ReadOnly("/enroll").into());
         }
         super::engine::check_object_id(&req.object_id)?;
         let samples = enroll_samples(req, slots, params, now)?;
@@ -158,7 +159,7 @@ pub fn gallery_list(req: &GalleryListRequest, engine: &Engine) -> GalleryListRes
 pub fn gallery_remove(req: &GalleryRemoveRequest, engine: &Engine, read_only: bool) -> GalleryRemoveResponse {
     let run = || {
         if read_only {
-            return Err(EngineError::ReadOnly("/gallery/remove"));
+            return Err(EngineError::from(RequestError::ReadOnly("/gallery/remove")));
         }
         engine.remove(&req.object_id, &req.gallery_ids)
     };
@@ -172,11 +173,11 @@ pub fn gallery_remove(req: &GalleryRemoveRequest, engine: &Engine, read_only: bo
 mod tests {
     use super::*;
     use crate::dataset::{catalogue, RenderOptions, Split};
-    use crate::gallery::build::{synthetic, SyntheticSpec};
+    use crate::enrol::build::{synthetic, SyntheticSpec};
     use crate::live::engine::Engine;
     use crate::live::params::ParamValue;
     use crate::live::sample::{image_to_msg, pcm_s16le};
-    use crate::live::sim::generator_sample;
+    use crate::sim::generator_sample;
 
     fn ctx<'a>(slots: &'a Mutex<Slots>, params: &'a NodeParams) -> CallContext<'a> {
         CallContext { slots, params, now: Duration::ZERO, stamp: Time::default() }
@@ -257,7 +258,7 @@ mod tests {
     }
 
     fn enroll_req(id: &str, samples: &[SensorData]) -> EnrollRequest {
-        crate::live::sim::enroll_request(id, samples)
+        crate::sim::enroll_request(id, samples)
     }
 
     fn train_samples(object: usize, n: u64) -> Vec<SensorData> {
@@ -339,7 +340,7 @@ mod tests {
             // stored samples are not read unless asked for: empty bytes keep the file small
             let items: Vec<_> = (0..9_980)
                 .map(|i| {
-                    let s = crate::dataset::split::SampleBytes { object_id: format!("obj_{i:05}"), label: 100 + i, index: None, vision_png: vec![], touch_png: vec![], audio_wav: vec![] };
+                    let s = crate::codec::SampleBytes { object_id: format!("obj_{i:05}"), label: 100 + i, index: None, vision_png: vec![], touch_png: vec![], audio_wav: vec![] };
                     (s, embs.clone())
                 })
                 .collect();

@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use super::engine::{EngineError, Modality, SensorData, Side};
+use super::engine::{RequestError, Modality, SensorData, Side};
 use image::RgbImage;
 
 use super::sample::{self, AudioSamples, SampleError};
@@ -138,25 +138,25 @@ impl Slots {
     }
 
     /// The latest vision frame, decoded at full size, if not older than `max_age`.
-    pub fn latest_vision(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
+    pub fn latest_vision(&self, now: Duration, max_age: Duration) -> Result<RgbImage, RequestError> {
         self.latest_vision_at(now, max_age, None)
     }
 
     /// The same decoded at `size` (None: full size).
-    fn latest_vision_at(&self, now: Duration, max_age: Duration, size: Option<(u32, u32)>) -> Result<RgbImage, EngineError> {
-        let s = self.vision.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Vision.name()))?;
-        s.value.decode_at(size).map_err(|source| EngineError::Sample { what: "latest vision frame", source })
+    fn latest_vision_at(&self, now: Duration, max_age: Duration, size: Option<(u32, u32)>) -> Result<RgbImage, RequestError> {
+        let s = self.vision.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(RequestError::MissingInput(Modality::Vision.name()))?;
+        s.value.decode_at(size).map_err(|source| RequestError::Sample { what: "latest vision frame", source })
     }
 
-    pub fn latest_touch(&self, now: Duration, max_age: Duration) -> Result<RgbImage, EngineError> {
-        let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(EngineError::MissingInput(Modality::Touch.name()))?;
-        sample::image_from_msg(&s.value).map_err(|source| EngineError::Sample { what: "latest tactile frame", source })
+    pub fn latest_touch(&self, now: Duration, max_age: Duration) -> Result<RgbImage, RequestError> {
+        let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(RequestError::MissingInput(Modality::Touch.name()))?;
+        sample::image_from_msg(&s.value).map_err(|source| RequestError::Sample { what: "latest tactile frame", source })
     }
 
     /// Fills the modalities of `query` that `inputs` lacks with the latest
     /// samples (a pair query's other modality; vision at `vision_input`), or
     /// says which one is missing.
-    pub fn complete(&self, query: Side, mut inputs: SensorData, now: Duration, max_age: Duration, audio_window_s: f64) -> Result<SensorData, EngineError> {
+    pub fn complete(&self, query: Side, mut inputs: SensorData, now: Duration, max_age: Duration, audio_window_s: f64) -> Result<SensorData, RequestError> {
         for m in query.modalities() {
             if inputs.has(m) {
                 continue;
@@ -173,7 +173,7 @@ impl Slots {
     /// The latest audio: `window_s` seconds (at the source's own rate) from
     /// the newest clip on /audio_clip, or from the last impact onset in the
     /// /audio ring, whichever is newer.
-    pub fn latest_audio(&self, now: Duration, max_age: Duration, window_s: f64) -> Result<AudioSamples, EngineError> {
+    pub fn latest_audio(&self, now: Duration, max_age: Duration, window_s: f64) -> Result<AudioSamples, RequestError> {
         let ring_fresh = self.audio.last_at.filter(|t| Self::fresh(*t, now, max_age));
         let clip_fresh = self.clip.as_ref().filter(|c| Self::fresh(c.at, now, max_age));
         let samples = |rate: u32| (window_s * rate as f64) as usize;
@@ -186,7 +186,7 @@ impl Slots {
                     None => Ok(crop_at_onset(&self.audio.all(), window)),
                 }
             }
-            _ => Err(EngineError::MissingInput(Modality::Audio.name())),
+            _ => Err(RequestError::MissingInput(Modality::Audio.name())),
         }
     }
 }
@@ -223,14 +223,14 @@ mod tests {
     fn stale_or_missing_samples_are_refused() {
         let s = Slots::new(16000, 2.0);
         let now = Duration::ZERO;
-        assert!(matches!(s.latest_vision(now, Duration::from_secs(1)), Err(EngineError::MissingInput("vision"))));
-        assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 1.0), Err(EngineError::MissingInput("audio"))));
+        assert!(matches!(s.latest_vision(now, Duration::from_secs(1)), Err(RequestError::MissingInput("vision"))));
+        assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 1.0), Err(RequestError::MissingInput("audio"))));
         let mut s = s;
         let img = Image { width: 1, height: 1, encoding: "rgb8".into(), step: 3, data: vec![1, 2, 3], ..Default::default() };
         s.touch = Some(Stamped { at: now, value: img });
         assert!(s.latest_touch(now, Duration::from_secs(1)).is_ok());
         let later = now + Duration::from_secs(3);
-        assert!(matches!(s.latest_touch(later, Duration::from_secs(1)), Err(EngineError::MissingInput("touch"))));
+        assert!(matches!(s.latest_touch(later, Duration::from_secs(1)), Err(RequestError::MissingInput("touch"))));
     }
 
     #[test]

@@ -16,7 +16,7 @@
 
 use std::time::Duration;
 
-use super::engine::{EngineError, SensorData};
+use super::engine::{RequestError, SensorData};
 use super::params::NodeParams;
 use super::sample::{self, AudioFormat, SampleError};
 use super::slots::{crop_at_onset, Slots, Stamped, VisionMsg};
@@ -71,7 +71,7 @@ pub struct Dropped {
 pub struct Incomplete {
     pub config: Configuration,
     #[source]
-    pub source: EngineError,
+    pub source: RequestError,
 }
 
 /// What a sensor message did besides its jobs, for the node's statistics
@@ -475,7 +475,7 @@ mod tests {
         let mut t = Triggers::new(TriggerMode::Every, vec![config("vision+touch->audio")], &p);
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.0), &p).unwrap();
-        assert!(matches!(&due[..], [Err(Incomplete { source: EngineError::MissingInput("touch"), .. })]), "{due:?}");
+        assert!(matches!(&due[..], [Err(Incomplete { source: RequestError::MissingInput("touch"), .. })]), "{due:?}");
         t.on_touch(&mut s, frame(4), secs(0.1), &p).unwrap();
         let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.2), &p).unwrap();
         assert!(matches!(&due[..], [Ok(Job { inputs: SensorData { vision: Some(_), touch: Some(_), audio: None }, .. })]), "{due:?}");

@@ -1,44 +1,25 @@
 //! WAV bytes (as the dataset stores them and the gallery keeps them) to mono
 //! f32 in [-1, 1]: integer PCM divided by 2^(bits-1), float as is, channels
-//! averaged. The one WAV writer is the dataset's (`dataset::writer::encode_wav`).
+//! averaged. The one WAV reader and writer are `codec`'s.
 
 use super::PreprocessError;
+use crate::codec::{self, CodecError};
 
-/// Mono samples and the sample rate of a WAV file's bytes.
+/// Mono samples and the sample rate of a WAV file's bytes (the codec's
+/// decoder), refused when silent or not finite.
 pub fn decode_wav(bytes: &[u8]) -> Result<(Vec<f32>, u32), PreprocessError> {
-    let reader = hound::WavReader::new(std::io::Cursor::new(bytes)).map_err(|e| PreprocessError::Wav(e.to_string()))?;
-    let spec = reader.spec();
-    if spec.channels == 0 || spec.sample_rate == 0 {
-        return Err(PreprocessError::AudioHeader { channels: spec.channels, sample_rate_hz: spec.sample_rate });
-    }
-    let samples: Vec<f32> = match spec.sample_format {
-        hound::SampleFormat::Int => {
-            let scale = 1.0 / (1u64 << (spec.bits_per_sample.clamp(1, 32) - 1)) as f32;
-            reader
-                .into_samples::<i32>()
-                .map(|s| s.map(|v| v as f32 * scale))
-                .collect::<Result<_, _>>()
-                .map_err(|e| PreprocessError::Wav(e.to_string()))?
-        }
-        hound::SampleFormat::Float => reader
-            .into_samples::<f32>()
-            .collect::<Result<_, _>>()
-            .map_err(|e| PreprocessError::Wav(e.to_string()))?,
-    };
-    let ch = spec.channels as usize;
-    let mono = if ch == 1 {
-        samples
-    } else {
-        samples.chunks_exact(ch).map(|f| f.iter().sum::<f32>() / ch as f32).collect()
-    };
+    let (mono, rate) = codec::decode_wav(bytes).map_err(|e| match e {
+        CodecError::WavHeader { channels, sample_rate_hz } => PreprocessError::AudioHeader { channels, sample_rate_hz },
+        other => PreprocessError::Wav(other.to_string()),
+    })?;
     super::audio::check(&mono)?;
-    Ok((mono, spec.sample_rate))
+    Ok((mono, rate))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dataset::writer::encode_wav as encode_wav_s16;
+    use crate::codec::encode_wav as encode_wav_s16;
 
     #[test]
     fn wav_round_trip_and_bad_bytes() {

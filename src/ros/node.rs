@@ -43,7 +43,7 @@ pub enum NodeError {
     #[error("{name}: {message}")]
     Invalid { name: &'static str, message: String },
     #[error(transparent)]
-    Sim(#[from] crate::live::sim::SimError),
+    Sim(#[from] crate::sim::SimError),
 }
 
 fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {

@@ -1,4 +1,4 @@
-//! The simulated sensors' publishers: `live::sim`'s streams published in
+//! The simulated sensors' publishers: `sim`'s streams published in
 //! real time on the node's sensor topics (`vat-cmr sim`, `demo`, the tests
 //! and the bench).
 
@@ -13,7 +13,7 @@ use super::peer::Peer;
 use super::qos::{latched_qos, sensor_qos};
 use super::topics;
 use crate::live::clock::system_now as now_stamp;
-use crate::live::sim::{SimMessage, SimOptions, SimStream};
+use crate::sim::{SimMessage, SimOptions, SimStream};
 use crate::live::truth::Truth;
 use crate::wire::{AudioData, AudioInfo, Image};
 

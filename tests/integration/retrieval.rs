@@ -7,7 +7,8 @@ use std::path::Path;
 
 use vat_cmr::bundle::{Bundle, BundleError, BundleSet};
 use vat_cmr::eval::{self, ap_at_k, average_precision};
-use vat_cmr::gallery::{build::build, Gallery, GalleryError};
+use vat_cmr::enrol::{build::build, EnrolError};
+use vat_cmr::gallery::{Gallery, GalleryError};
 use vat_cmr::preprocess::audio::{AudioSamples, WindowStart};
 use vat_cmr::modality::{Configuration, Modality, Side};
 use vat_cmr::pipeline::{embed_query, embed_sides, query, side_keys, SensorData};
@@ -204,7 +205,7 @@ fn gallery_build_stores_every_entry_side_and_configuration() {
     assert_eq!(sample.vision_png, std::fs::read(&ds.samples[5].vision).unwrap());
     assert!(!out.with_extension("db.partial").exists());
     // building over an existing file is refused
-    assert!(matches!(build(&data, "train", &set, &out, &|_, _| {}), Err(GalleryError::Exists { .. })));
+    assert!(matches!(build(&data, "train", &set, &out, &|_, _| {}), Err(EnrolError::Gallery(GalleryError::Exists { .. }))));
 }
 
 #[test]

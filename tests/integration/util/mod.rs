@@ -91,7 +91,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 
 use image::RgbImage;
-use vat_cmr::dataset::writer::encode_wav as encode_wav_s16;
+use vat_cmr::codec::encode_wav as encode_wav_s16;
 
 pub fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")

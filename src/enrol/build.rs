@@ -1,7 +1,8 @@
 //! Building a gallery file: every sample embedded on the retrieval sides of
 //! every configuration the bundles serve. Two sources: a dataset split on disk
 //! (`gallery build --data`) and the generator itself (`synthetic`, the
-//! default gallery the node serves out of the box). Written under a
+//! default gallery the node serves out of the box), both producers above the
+//! gallery, which only stores what it is given. Written under a
 //! temporary name and renamed at the end, so an interrupted build never
 //! leaves a file that looks complete.
 
@@ -10,12 +11,14 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use super::{Gallery, GalleryError};
+use super::EnrolError;
 use crate::bundle::BundleSet;
-use crate::dataset::{self, writer, RenderOptions, Split};
-use crate::preprocess::audio::WindowStart;
+use crate::codec::{encode_png, encode_wav, SampleBytes};
+use crate::dataset::split::DatasetSplit;
+use crate::dataset::{self, RenderOptions, Split};
+use crate::gallery::{Gallery, GalleryError};
 use crate::pipeline::{embed_sides, SensorData};
-use crate::dataset::split::{DatasetSplit, SampleBytes};
+use crate::preprocess::audio::WindowStart;
 
 /// Samples embedded and stored per transaction.
 const CHUNK: usize = 64;
@@ -27,9 +30,9 @@ pub fn build(
     bundles: &BundleSet,
     out: &Path,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Gallery, GalleryError> {
+) -> Result<Gallery, EnrolError> {
     if out.exists() {
-        return Err(GalleryError::Exists { path: out.to_path_buf() });
+        return Err(GalleryError::Exists { path: out.to_path_buf() }.into());
     }
     let ds = DatasetSplit::open(data_dir, split)?;
     let mut meta = BTreeMap::new();
@@ -56,10 +59,10 @@ impl Default for SyntheticSpec {
 }
 
 /// One generator sample as the stored bytes (PNG images, 16-bit WAV).
-pub fn synthetic_sample(object: &dataset::Object, seed: u64, split: Split, index: u32, render: &RenderOptions) -> Result<SampleBytes, GalleryError> {
+pub fn synthetic_sample(object: &dataset::Object, seed: u64, split: Split, index: u32, render: &RenderOptions) -> Result<SampleBytes, EnrolError> {
     let s = dataset::render_sample(object, seed, split, index as u64, render);
     let png = |img: &image::RgbImage, what: &str| {
-        writer::encode_png(img, Path::new(what)).map_err(|e| GalleryError::Sample { message: e.to_string() })
+        encode_png(img, Path::new(what)).map_err(EnrolError::Sample)
     };
     Ok(SampleBytes {
         object_id: object.id.to_string(),
@@ -67,14 +70,14 @@ pub fn synthetic_sample(object: &dataset::Object, seed: u64, split: Split, index
         index: Some(index),
         vision_png: png(&s.vision, "vision")?,
         touch_png: png(&s.touch, "touch")?,
-        audio_wav: writer::encode_wav(&s.audio, render.sample_rate_hz),
+        audio_wav: encode_wav(&s.audio, render.sample_rate_hz),
     })
 }
 
 /// Builds `out` from the generator (no dataset on disk needed).
-pub fn synthetic(spec: &SyntheticSpec, bundles: &BundleSet, out: &Path, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Gallery, GalleryError> {
+pub fn synthetic(spec: &SyntheticSpec, bundles: &BundleSet, out: &Path, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Gallery, EnrolError> {
     if out.exists() {
-        return Err(GalleryError::Exists { path: out.to_path_buf() });
+        return Err(GalleryError::Exists { path: out.to_path_buf() }.into());
     }
     let cat = dataset::catalogue();
     let per = spec.per_object as usize;
@@ -89,9 +92,9 @@ fn build_from(
     out: &Path,
     mut meta: BTreeMap<String, String>,
     total: usize,
-    sample: &(dyn Fn(usize) -> Result<SampleBytes, GalleryError> + Sync),
+    sample: &(dyn Fn(usize) -> Result<SampleBytes, EnrolError> + Sync),
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Gallery, GalleryError> {
+) -> Result<Gallery, EnrolError> {
     let mut tmp_name = out.as_os_str().to_owned();
     tmp_name.push(".partial");
     let tmp = PathBuf::from(tmp_name);
@@ -104,10 +107,10 @@ fn build_from(
     for chunk in indices.chunks(CHUNK) {
         let items = chunk
             .par_iter()
-            .map(|&i| -> Result<_, GalleryError> {
+            .map(|&i| -> Result<_, EnrolError> {
                 let bytes = sample(i)?;
-                let data = SensorData::from_bytes(&bytes)?;
-                let embs = embed_sides(bundles, &keys, &data, WindowStart::Beginning)?;
+                let data = SensorData::from_bytes(&bytes).map_err(GalleryError::from)?;
+                let embs = embed_sides(bundles, &keys, &data, WindowStart::Beginning).map_err(GalleryError::from)?;
                 Ok((bytes, embs))
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -116,5 +119,5 @@ fn build_from(
     }
     drop(g);
     std::fs::rename(&tmp, out).map_err(|source| GalleryError::Io { path: out.to_path_buf(), source })?;
-    Gallery::open(out)
+    Ok(Gallery::open(out)?)
 }

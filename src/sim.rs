@@ -6,10 +6,10 @@
 //! time (`vat-cmr sim`, `demo`, the tests and the bench), `bag record-sim`
 //! writes it to a bag.
 
-use super::engine::SensorData;
+use crate::live::engine::SensorData;
 use image::RgbImage;
 
-use super::sample::{pcm_s16le, resize, AudioSamples};
+use crate::live::sample::{pcm_s16le, resize, AudioSamples};
 use crate::dataset::{self, RenderOptions, Split};
 use crate::wire::{AudioData, AudioInfo, Header, Image, Time};
 
@@ -70,8 +70,8 @@ struct Cycle {
 /// An /enroll request carrying `samples` (each with all three modalities; the
 /// first in the single fields, the rest in `more_*`), as a client sends them.
 pub fn enroll_request(object_id: &str, samples: &[SensorData]) -> crate::wire::EnrollRequest {
-    let img = |f: &Option<RgbImage>| f.as_ref().map(|f| super::sample::image_to_msg(f, Header::default())).unwrap_or_default();
-    let clip = |d: &SensorData| d.audio.as_ref().map(|a| super::sample::audio_to_clip(a, Header::default())).unwrap_or_default();
+    let img = |f: &Option<RgbImage>| f.as_ref().map(|f| crate::live::sample::image_to_msg(f, Header::default())).unwrap_or_default();
+    let clip = |d: &SensorData| d.audio.as_ref().map(|a| crate::live::sample::audio_to_clip(a, Header::default())).unwrap_or_default();
     let (first, rest) = samples.split_first().map_or((None, &[][..]), |(f, r)| (Some(f), r));
     crate::wire::EnrollRequest {
         object_id: object_id.into(),
@@ -95,7 +95,7 @@ pub fn generator_sample(object: &dataset::Object, seed: u64, split: Split, index
 }
 
 fn image(f: &RgbImage, header: Header) -> Image {
-    super::sample::image_to_msg(f, header)
+    crate::live::sample::image_to_msg(f, header)
 }
 
 fn render(object: &dataset::Object, o: &SimOptions, index: u64) -> Cycle {
