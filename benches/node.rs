@@ -95,7 +95,7 @@ fn main() {
     let mut next_rss = 1.0;
     while t0.elapsed().as_secs_f64() < seconds {
         if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
-            let now = vat_cmr::live::services::now_stamp().as_nanos();
+            let now = vat_cmr::live::clock::system_now().as_nanos();
             lat.entry(format!("{}->{}", r.query, r.retrieval)).or_default().push((now - r.header.stamp.as_nanos()) as f64 / 1e6);
         }
         if t0.elapsed().as_secs_f64() >= next_rss {

@@ -139,7 +139,7 @@ fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::
     loop {
         rss = rss.max(super::rss_of(&pid));
         if let Some(r) = peer::next(results, Duration::from_millis(50)) {
-            got.push((r.header.stamp.as_nanos(), vat_cmr::live::services::now_stamp().as_nanos()));
+            got.push((r.header.stamp.as_nanos(), vat_cmr::live::clock::system_now().as_nanos()));
         }
         if done_at.is_none() && publ.try_wait().ok().flatten().is_some() {
             done_at = Some(Instant::now());
