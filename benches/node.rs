@@ -81,7 +81,7 @@ fn main() {
     let results = peer.results("/vat_cmr").unwrap();
     let pubs = simulate::SimPublishers::new(&mut peer).unwrap();
     assert!(pubs.wait_for_node(&peer, Duration::from_secs(30)));
-    let o = vat_cmr::live::sim::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
+    let o = vat_cmr::sim::SimOptions { objects: vec!["steel_pan".into(), "ceramic_mug".into()], sample_rate_hz: 16_000, duration_s: Some(seconds + 2.0), ..Default::default() };
     let sim = {
         let s = stop.clone();
         std::thread::spawn(move || simulate::run(&pubs, &o, &s, None))
@@ -95,7 +95,7 @@ fn main() {
     let mut next_rss = 1.0;
     while t0.elapsed().as_secs_f64() < seconds {
         if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
-            let now = vat_cmr::live::services::now_stamp().as_nanos();
+            let now = vat_cmr::live::clock::system_now().as_nanos();
             lat.entry(format!("{}->{}", r.query, r.retrieval)).or_default().push((now - r.header.stamp.as_nanos()) as f64 / 1e6);
         }
         if t0.elapsed().as_secs_f64() >= next_rss {
