@@ -41,6 +41,8 @@ vat_cmr:
     # Continuous results on ~/retrieval carry the matches' stored samples.
     include_samples: false
     # Answer known: false when the best match is farther than the rejection distance (false = every result is known).
+    # Which enrolled senses a query is compared with: all (every pair of a query sense and an enrolled sense, fused by the bundles' fitted weights) or cross_modal (the retrieval senses only: the paper's ranking).
+    evidence: "all"
     reject_unknown: true
     # Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.
     unknown_threshold_scale: 1.0

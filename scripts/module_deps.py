@@ -61,7 +61,7 @@ def edges(src: pathlib.Path):
 LAYERS = [
     ["wire", "modality", "codec", "dataset", "split", "hash"],
     ["preprocess", "bag"],
-    ["bundle", "search"],
+    ["bundle", "search", "evidence"],
     ["pipeline", "gallery", "retrieval"],
     ["live", "eval", "enrol", "sim"],
     ["ros", "replay"],
@@ -72,7 +72,7 @@ LAYER = {m: i for i, ms in enumerate(LAYERS) for m in ms}
 # The retrieval core: it stores and searches samples as `codec` bytes and
 # never names their producer, the generator (`dataset`); galleries rendered
 # from it are built by `enrol`, simulated sensors live in `sim`.
-CORE = ["search", "bundle", "preprocess", "pipeline", "gallery", "live"]
+CORE = ["search", "evidence", "bundle", "preprocess", "pipeline", "gallery", "live"]
 
 
 def check(deps):

@@ -33,10 +33,11 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use crate::bundle::BundleSet;
+use crate::evidence::{self, Aggregate, Evidence, FusionRule, Pair};
 use crate::gallery::GalleryError;
 use crate::preprocess::audio::WindowStart;
 use crate::modality::Configuration;
-use crate::pipeline::{embed_sides, side_keys, SensorData, SideKey};
+use crate::pipeline::{embed_sides, SensorData, SideKey};
 use crate::search::EmbeddingMatrix;
 use crate::dataset::split::DatasetSplit;
 
@@ -149,23 +150,29 @@ fn rank_all(queries: &[f32], query_labels: &[u32], gallery: &EmbeddingMatrix, ga
                     let row = &dist[qi * n..(qi + 1) * n];
                     let mut order: Vec<usize> = (0..n).collect();
                     order.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
-                    let rel: Vec<bool> = order.iter().map(|&i| gallery_labels[i] == label).collect();
-                    let total = counts.get(&label).copied().unwrap_or(0);
-                    let first = order.first().copied();
-                    let nearest = first.map_or(f32::INFINITY, |i| row[i]);
-                    let other = first.and_then(|f| order.iter().find(|&&i| gallery_labels[i] != gallery_labels[f]));
-                    QueryResult {
-                        ap_k: ap_at_k(&rel, k, total),
-                        ap_k_ref: ap_at_k_ref(&rel, k, n),
-                        hit_1: rel.first() == Some(&true),
-                        ap: average_precision(&rel, total),
-                        nearest,
-                        margin: other.map_or(f32::INFINITY, |&i| row[i] - nearest),
-                    }
+                    query_result(&order, |i| row[i], label, gallery_labels, counts.get(&label).copied().unwrap_or(0), k)
                 })
                 .collect::<Vec<_>>()
         })
         .collect()
+}
+
+/// One query's result from its ranking of the gallery (`order`, best first)
+/// and the score of each entry (lower: nearer; the rejection score is the
+/// first entry's, the margin is to the first entry of another object).
+fn query_result(order: &[usize], score: impl Fn(usize) -> f32, label: u32, gallery_labels: &[u32], total: usize, k: usize) -> QueryResult {
+    let rel: Vec<bool> = order.iter().map(|&i| gallery_labels[i] == label).collect();
+    let first = order.first().copied();
+    let nearest = first.map_or(f32::INFINITY, &score);
+    let other = first.and_then(|f| order.iter().find(|&&i| gallery_labels[i] != gallery_labels[f]));
+    QueryResult {
+        ap_k: ap_at_k(&rel, k, total),
+        ap_k_ref: ap_at_k_ref(&rel, k, gallery_labels.len()),
+        hit_1: rel.first() == Some(&true),
+        ap: average_precision(&rel, total),
+        nearest,
+        margin: other.map_or(f32::INFINITY, |&i| score(i) - nearest),
+    }
 }
 
 fn mean_scores(results: &[QueryResult]) -> Scores {
@@ -283,35 +290,150 @@ pub enum EvalError {
 /// Every configuration's scores, and open-set results when objects were held out.
 #[derive(Debug, Clone)]
 pub struct EvalReport {
+    /// Which enrolled senses the queries were compared with.
+    pub evidence: Evidence,
     pub scores: BTreeMap<Configuration, Scores>,
     pub open_set: BTreeMap<Configuration, OpenSet>,
     /// The objects left out of the gallery (the last `unknown_objects` by id).
     pub unknown_objects: Vec<String>,
+    /// Under `Evidence::All`: each configuration's rule (the bundles', equal
+    /// weights where they have none, or the one fitted on these data).
+    pub rules: BTreeMap<Configuration, FusionRule>,
+}
+
+/// How `evaluate` ranks: which evidence, and under `Evidence::All` whether
+/// to fit each configuration's rule on these data (validation objects only).
+#[derive(Debug, Clone, Copy)]
+pub struct Ranking {
+    pub evidence: Evidence,
+    pub fit: bool,
+}
+
+impl Default for Ranking {
+    /// The paper's ranking (what its tables use).
+    fn default() -> Self {
+        Ranking { evidence: Evidence::CrossModal, fit: false }
+    }
+}
+
+/// Distances of every query to every gallery entry on each compared pair
+/// (`rows[p]`: queries x entries, row-major).
+struct PairDistances {
+    pairs: Vec<Pair>,
+    rows: Vec<Vec<f32>>,
+    entries: usize,
+}
+
+/// What the fused rankings need besides the distances.
+struct Labels<'a> {
+    query: &'a [u32],
+    gallery: &'a [u32],
+    /// Dense object index of each gallery entry.
+    objects: Vec<usize>,
+    counts: BTreeMap<u32, usize>,
+    k: usize,
+}
+
+/// Every query's result under the fused rule `weights` (one per pair of `pd`).
+fn fused_results(pd: &PairDistances, weights: &[f32], aggregate: Aggregate, l: &Labels, queries: &[usize]) -> Vec<QueryResult> {
+    let n = pd.entries;
+    queries
+        .par_iter()
+        .map(|&qi| {
+            let rows: Vec<&[f32]> = pd.rows.iter().zip(weights).map(|(r, w)| if *w > 0.0 { &r[qi * n..(qi + 1) * n] } else { &[][..] }).collect();
+            let scores = evidence::fuse(&rows, weights, &l.objects, aggregate);
+            let order = evidence::rank(&scores);
+            let label = l.query[qi];
+            query_result(&order, |i| scores[i].0, label, l.gallery, l.counts.get(&label).copied().unwrap_or(0), l.k)
+        })
+        .collect()
+}
+
+/// The weights tried for each pair when fitting.
+const WEIGHT_GRID: [f32; 6] = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0];
+
+/// The rule with the best MAP@k (Recall@1 breaking ties) over the `known`
+/// queries: coordinate ascent over `WEIGHT_GRID` from equal weights, two
+/// sweeps, for each aggregation. Only for validation objects.
+fn fit_rule(pd: &PairDistances, l: &Labels, known: &[usize]) -> FusionRule {
+    let objective = |w: &[f32], agg| {
+        let s = mean_scores(&fused_results(pd, w, agg, l, known));
+        s.map_at_k + 1e-3 * s.recall_at_1
+    };
+    let mut best: Option<(f64, Vec<f32>, Aggregate)> = None;
+    for agg in [Aggregate::Min, Aggregate::Mean] {
+        let mut w = vec![1.0f32; pd.pairs.len()];
+        let mut score = objective(&w, agg);
+        for _sweep in 0..2 {
+            for p in 0..w.len() {
+                for v in WEIGHT_GRID {
+                    let mut t = w.clone();
+                    t[p] = v;
+                    if t.iter().all(|x| *x == 0.0) {
+                        continue;
+                    }
+                    let s = objective(&t, agg);
+                    if s > score + 1e-9 {
+                        (score, w) = (s, t);
+                    }
+                }
+            }
+        }
+        if best.as_ref().is_none_or(|b| score > b.0) {
+            best = Some((score, w, agg));
+        }
+    }
+    let (_, w, aggregate) = best.expect("two aggregations tried");
+    FusionRule { weights: pd.pairs.iter().copied().zip(w).collect(), aggregate }
+}
+
+/// The pairs `c` is ranked on: its own (cross-modal), or under `Evidence::All`
+/// the candidates its bundle can embed (when fitting) or its rule's.
+fn pairs_of(bundles: &BundleSet, c: Configuration, r: Ranking) -> Result<(String, Vec<Pair>, Option<FusionRule>), EvalError> {
+    let b = bundles.for_configuration(c).map_err(|e| GalleryError::from(crate::pipeline::PipelineError::from(e)))?;
+    let own = Pair { query: c.query, enrolled: c.retrieval };
+    let rule = match (r.evidence, r.fit) {
+        (Evidence::CrossModal, _) => return Ok((b.name().to_string(), vec![own], None)),
+        (Evidence::All, true) => None,
+        (Evidence::All, false) => Some(bundles.fusion_rule(c).map_or_else(|| FusionRule::equal(c), |(rule, _)| rule)),
+    };
+    let pairs: Vec<Pair> = match &rule {
+        Some(rule) => rule.weights.iter().map(|(p, _)| *p).collect(),
+        None => evidence::candidate_pairs(c),
+    };
+    let pairs = pairs.into_iter().filter(|p| b.manifest.can_embed(p.query) && b.manifest.can_embed(p.enrolled)).collect();
+    Ok((b.name().to_string(), pairs, rule))
+}
+
+/// Adds `key` to `list` once; its index.
+fn key_index(list: &mut Vec<SideKey>, key: SideKey) -> usize {
+    list.iter().position(|k| *k == key).unwrap_or_else(|| {
+        list.push(key);
+        list.len() - 1
+    })
 }
 
 /// Runs the protocol for every configuration the bundles serve, with the last
-/// `unknown_objects` objects (by id) left out of the gallery as unknowns.
+/// `unknown_objects` objects (by id) left out of the gallery as unknowns,
+/// ranked as `ranking` says.
 pub fn evaluate(
     bundles: &BundleSet,
     data_dir: &Path,
-    gallery_split: &str,
-    query_split: &str,
+    splits: (&str, &str),
     k: usize,
     unknown_objects: usize,
+    ranking: Ranking,
     progress: &(dyn Fn(&str, usize, usize) + Sync),
 ) -> Result<EvalReport, EvalError> {
-    let configs = bundles.configurations();
+    let (gallery_split, query_split) = splits;
     let mut q_keys: Vec<SideKey> = Vec::new();
     let mut g_keys: Vec<SideKey> = Vec::new();
-    let mut pairs = Vec::new();
-    for &c in &configs {
-        let (q, r) = side_keys(bundles, c).map_err(|e| GalleryError::from(crate::pipeline::PipelineError::from(e)))?;
-        for (key, list) in [(&q, &mut q_keys), (&r, &mut g_keys)] {
-            if !list.contains(key) {
-                list.push(key.clone());
-            }
-        }
-        pairs.push((c, q, r));
+    let mut plans = Vec::new();
+    for c in bundles.configurations() {
+        let (bundle, pairs, rule) = pairs_of(bundles, c, ranking)?;
+        let key = |side| SideKey { bundle: bundle.clone(), side };
+        let ix: Vec<(usize, usize)> = pairs.iter().map(|p| (key_index(&mut q_keys, key(p.query)), key_index(&mut g_keys, key(p.enrolled)))).collect();
+        plans.push((c, pairs, ix, rule));
     }
     let mut gs = DatasetSplit::open(data_dir, gallery_split)?;
     let qs = DatasetSplit::open(data_dir, query_split)?;
@@ -321,23 +443,43 @@ pub fn evaluate(
     let q_emb = embed_split(bundles, &qs, &q_keys, &|d, t| progress(query_split, d, t))?;
     let g_labels: Vec<u32> = gs.samples.iter().map(|s| s.label).collect();
     let q_labels: Vec<u32> = qs.samples.iter().map(|s| s.label).collect();
-    let is_unknown: Vec<bool> = qs.samples.iter().map(|s| unknown.contains(&s.object_id)).collect();
-    let mut report = EvalReport { scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: unknown.iter().cloned().collect() };
-    for (c, q, r) in pairs {
-        let gi = g_keys.iter().position(|k| *k == r).expect("key listed above");
-        let qi = q_keys.iter().position(|k| *k == q).expect("key listed above");
-        let dim = g_emb.first().map_or(0, |e| e[gi].len());
-        let gm = EmbeddingMatrix::from_rows(dim, g_emb.iter().flat_map(|e| e[gi].iter().copied()).collect()).map_err(GalleryError::from)?;
-        let qm: Vec<f32> = q_emb.iter().flat_map(|e| e[qi].iter().copied()).collect();
-        let results = rank_all(&qm, &q_labels, &gm, &g_labels, k);
-        let (known, unknown): (Vec<QueryResult>, Vec<QueryResult>) = {
-            let (a, b): (Vec<_>, Vec<_>) = results.iter().zip(&is_unknown).partition(|(_, &u)| !u);
-            (a.into_iter().map(|(r, _)| *r).collect(), b.into_iter().map(|(r, _)| *r).collect())
-        };
-        report.scores.insert(c, mean_scores(&known));
-        if !unknown.is_empty() {
-            report.open_set.insert(c, open_set(&known, &unknown));
+    let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
+    for &l in &g_labels {
+        *counts.entry(l).or_default() += 1;
+    }
+    let labels = Labels { query: &q_labels, gallery: &g_labels, objects: evidence::object_indices(gs.samples.iter().map(|s| s.object_id.as_str())), counts, k };
+    let (known, unknown_q): (Vec<usize>, Vec<usize>) = (0..qs.samples.len()).partition(|&i| !unknown.contains(&qs.samples[i].object_id));
+    let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: unknown.iter().cloned().collect(), rules: BTreeMap::new() };
+    for (c, pairs, ix, rule) in plans {
+        let matrix = |emb: &[Vec<Vec<f32>>], i: usize| emb.iter().flat_map(|e| e[i].iter().copied()).collect::<Vec<f32>>();
+        let gallery = |gi: usize| EmbeddingMatrix::from_rows(g_emb.first().map_or(0, |e| e[gi].len()), matrix(&g_emb, gi)).map_err(GalleryError::from);
+        if ranking.evidence == Evidence::CrossModal {
+            // The paper's ranking, entry by entry.
+            let (qi, gi) = ix[0];
+            let results = rank_all(&matrix(&q_emb, qi), &q_labels, &gallery(gi)?, &g_labels, k);
+            let pick = |ids: &[usize]| ids.iter().map(|&i| results[i]).collect::<Vec<QueryResult>>();
+            report.scores.insert(c, mean_scores(&pick(&known)));
+            if !unknown_q.is_empty() {
+                report.open_set.insert(c, open_set(&pick(&known), &pick(&unknown_q)));
+            }
+            continue;
         }
+        let mut rows = Vec::with_capacity(ix.len());
+        for &(qi, gi) in &ix {
+            rows.push(gallery(gi)?.distances_batch(&matrix(&q_emb, qi)).map_err(GalleryError::from)?);
+        }
+        let pd = PairDistances { pairs, rows, entries: g_labels.len() };
+        let results_of = |rule: &FusionRule, queries: &[usize]| {
+            let w: Vec<f32> = pd.pairs.iter().map(|p| rule.weights.iter().find(|(q, _)| q == p).map_or(0.0, |(_, w)| *w)).collect();
+            fused_results(&pd, &w, rule.aggregate, &labels, queries)
+        };
+        let rule = rule.unwrap_or_else(|| fit_rule(&pd, &labels, &known));
+        let known_r = results_of(&rule, &known);
+        report.scores.insert(c, mean_scores(&known_r));
+        if !unknown_q.is_empty() {
+            report.open_set.insert(c, open_set(&known_r, &results_of(&rule, &unknown_q)));
+        }
+        report.rules.insert(c, rule);
     }
     Ok(report)
 }

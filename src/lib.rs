@@ -8,7 +8,8 @@
 //!   codec), `dataset` (the synthetic generator and the on-disk split
 //!   reader), `hash`;
 //! - `preprocess` (sensor data -> model input tensors) and `bag` (rosbag2);
-//! - `bundle` (model bundles run through tract) and `search`;
+//! - `bundle` (model bundles run through tract), `search` and `evidence`
+//!   (the fused score of every pair of a query sense and an enrolled sense);
 //! - `pipeline` (the query pipeline) and `gallery` (the stored gallery);
 //! - `live` (the live retrieval layer: slots, triggers, engine, services,
 //!   parameters; no DDS), `eval` (the evaluation protocol), `enrol`
@@ -26,6 +27,7 @@ pub mod codec;
 pub mod dataset;
 pub mod enrol;
 pub mod eval;
+pub mod evidence;
 pub mod gallery;
 pub mod hash;
 pub mod live;

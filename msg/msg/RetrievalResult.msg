@@ -12,3 +12,7 @@ bool known
 # The rejection distance applied; 0 when none applies (reject_unknown false, or
 # no calibrated threshold for this configuration): then known is true.
 float32 unknown_threshold
+# Which enrolled senses the query was compared with: "all" (every pair of a
+# query sense and an enrolled sense, fused) or "cross_modal" (the retrieval
+# senses only, the paper's ranking). The senses of the query are `query`.
+string evidence

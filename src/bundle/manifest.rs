@@ -35,6 +35,11 @@ pub struct Manifest {
     /// by `vat-cmr eval --calibrate`; absent = every result counts as known).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub unknown_rejection: BTreeMap<String, UnknownRejection>,
+    /// Per configuration name: the fitted weights of `evidence: all` and the
+    /// unknown-object threshold on its fused score (written by `vat-cmr eval
+    /// --calibrate --evidence all`; absent = equal weights, no threshold).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub evidence: BTreeMap<String, crate::evidence::StoredFusion>,
 }
 
 /// The score a rejection rule compares with its threshold.
@@ -142,6 +147,11 @@ impl Manifest {
             if !(r.threshold.is_finite() && r.threshold >= 0.0) {
                 return Err(Self::invalid(path, format!("unknown_rejection {name}: threshold must be finite and >= 0")));
             }
+        }
+        for (name, f) in &self.evidence {
+            let c = name.parse::<Configuration>().ok().filter(|c| self.configurations.contains(c));
+            let c = c.ok_or_else(|| Self::invalid(path, format!("evidence names {name}, which this bundle does not serve")))?;
+            crate::evidence::FusionRule::from_stored(c, f).map_err(|e| Self::invalid(path, e.to_string()))?;
         }
         for file in self.files() {
             if !self.files_sha256.contains_key(&file) {

@@ -253,6 +253,15 @@ impl BundleSet {
         self.for_configuration(c).ok()?.manifest.unknown_rejection.get(&c.name())
     }
 
+    /// The rule `evidence: all` ranks `c` by: the fitted one in its bundle's
+    /// `bundle.json` with its unknown-object threshold, or (None) none fitted.
+    pub fn fusion_rule(&self, c: Configuration) -> Option<(crate::evidence::FusionRule, Option<f32>)> {
+        let stored = self.for_configuration(c).ok()?.manifest.evidence.get(&c.name())?;
+        // checked at load
+        let rule = crate::evidence::FusionRule::from_stored(c, stored).ok()?;
+        Some((rule, stored.threshold))
+    }
+
     /// Served configurations, in `Configuration::all()` order.
     pub fn configurations(&self) -> Vec<Configuration> {
         Configuration::all().into_iter().filter(|c| self.bundles.iter().any(|b| b.serves(*c))).collect()

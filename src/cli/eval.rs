@@ -11,7 +11,8 @@ use clap::Args;
 
 use vat_cmr::bundle::BundleSet;
 use vat_cmr::bundle::manifest::{RejectionScore, UnknownRejection};
-use vat_cmr::eval::{evaluate, EvalReport};
+use vat_cmr::eval::{evaluate, EvalReport, Ranking};
+use vat_cmr::evidence::Evidence;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -43,20 +44,62 @@ pub struct EvalArgs {
     /// (`unknown_rejection`), with where it came from. Needs --unknown-objects.
     #[arg(long)]
     calibrate: bool,
+    /// Which enrolled senses a query is compared with: `cross_modal` (the
+    /// paper's ranking: the retrieval side only; the paper's tables), `all`
+    /// (every pair of a query sense and an enrolled sense, fused by the
+    /// bundles' fitted weights, equal weights where none; the node's default),
+    /// or `both`. With --calibrate, `all` fits each configuration's weights and
+    /// aggregation on these data (validation objects only) and its threshold.
+    #[arg(long, default_value = "cross_modal", value_parser = ["cross_modal", "all", "both"])]
+    evidence: String,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.k > 0, "--k must be positive");
+    anyhow::ensure!(!a.calibrate || a.unknown_objects > 0, "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
     let bundles = BundleSet::load(&a.models).with_context(|| format!("loading bundles from {}", a.models.display()))?;
-    let report = evaluate(&bundles, &a.data, &a.gallery_split, &a.query_split, a.k, a.unknown_objects, &|split, done, total| {
-        eprint!("\rencoding {split}: {done}/{total}   ");
-        if done == total {
-            eprintln!();
+    let evidences = match a.evidence.as_str() {
+        "both" => vec![Evidence::CrossModal, Evidence::All],
+        one => vec![one.parse::<Evidence>()?],
+    };
+    let mut by_evidence = serde_json::Map::new();
+    for evidence in evidences.iter().copied() {
+        if evidence == Evidence::All && !a.calibrate {
+            let unfitted: Vec<String> = bundles.configurations().into_iter().filter(|c| bundles.fusion_rule(*c).is_none()).map(|c| c.name()).collect();
+            if !unfitted.is_empty() {
+                eprintln!("evidence all: no fitted weights for {} (equal weights)", unfitted.join(", "));
+            }
         }
-    })
-    .with_context(|| format!("evaluating on {}", a.data.display()))?;
-    let k = a.k;
+        let ranking = Ranking { evidence, fit: a.calibrate && evidence == Evidence::All };
+        let report = evaluate(&bundles, &a.data, (&a.gallery_split, &a.query_split), a.k, a.unknown_objects, ranking, &|split, done, total| {
+            eprint!("\rencoding {split}: {done}/{total}   ");
+            if done == total {
+                eprintln!();
+            }
+        })
+        .with_context(|| format!("evaluating on {}", a.data.display()))?;
+        by_evidence.insert(evidence.name().into(), print_report(&report, a.k));
+        if a.calibrate {
+            write_calibration(&bundles, &report, &a)?;
+        }
+    }
+    if let Some(out) = &a.out {
+        // one evidence: keyed by configuration, as before; both: by evidence, then configuration
+        let json = match by_evidence.len() {
+            1 => by_evidence.into_iter().next().map(|(_, v)| v).unwrap_or_default(),
+            _ => serde_json::Value::Object(by_evidence),
+        };
+        let text = serde_json::to_string_pretty(&json)?;
+        std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(())
+}
+
+/// Prints one evidence's table (and the open set's) and returns its JSON,
+/// keyed by configuration; every entry names its evidence.
+fn print_report(report: &EvalReport, k: usize) -> serde_json::Value {
     let mut json = serde_json::Map::new();
+    println!("evidence: {}", report.evidence);
     println!("{:<24} {:>9} {:>9} {:>9} {:>9}", "configuration", format!("MAP@{k}"), format!("ref@{k}"), "R@1", "mAP");
     for (c, s) in &report.scores {
         println!("{:<24} {:>9.4} {:>9.4} {:>9.4} {:>9.4}", c.name(), s.map_at_k, s.map_at_k_ref, s.recall_at_1, s.map);
@@ -65,6 +108,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             format!("map_at_{k}_ref"): s.map_at_k_ref,
             "recall_at_1": s.recall_at_1,
             "map": s.map,
+            "evidence": report.evidence.name(),
         });
         if let Some(o) = report.open_set.get(c) {
             entry["open_set"] = serde_json::json!({
@@ -77,8 +121,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 "unknown_queries": o.unknown_queries,
             });
         }
+        if let Some(r) = report.rules.get(c) {
+            entry["fusion"] = serde_json::to_value(r.to_stored()).unwrap_or_default();
+        }
         json.insert(c.name(), entry);
     }
+    let n = report.scores.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&vat_cmr::eval::Scores) -> f64| report.scores.values().map(f).sum::<f64>() / n;
+    println!("{:<24} {:>9.4} {:>9.4} {:>9.4} {:>9.4}", "mean", mean(&|s| s.map_at_k), mean(&|s| s.map_at_k_ref), mean(&|s| s.recall_at_1), mean(&|s| s.map));
     if !report.open_set.is_empty() {
         println!("unknown objects ({}): {}", report.unknown_objects.len(), report.unknown_objects.join(", "));
         println!("{:<24} {:>14} {:>14} {:>14} {:>14}", "configuration", "AUROC (dist)", "FPR95 (dist)", "AUROC (margin)", "FPR95 (margin)");
@@ -86,16 +136,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
             let (d, m) = (o.nearest_distance, o.margin);
             println!("{:<24} {:>14.4} {:>14.4} {:>14.4} {:>14.4}", c.name(), d.auroc, d.fpr_at_95_tpr, m.auroc, m.fpr_at_95_tpr);
         }
+        let au = report.open_set.values().map(|o| o.nearest_distance.auroc).sum::<f64>() / report.open_set.len() as f64;
+        println!("{:<24} {:>14.4}", "mean", au);
     }
-    if let Some(out) = &a.out {
-        let text = serde_json::to_string_pretty(&serde_json::Value::Object(json))?;
-        std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
-    }
-    if a.calibrate {
-        anyhow::ensure!(!report.open_set.is_empty(), "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
-        write_calibration(&bundles, &report, &a)?;
-    }
-    Ok(())
+    serde_json::Value::Object(json)
 }
 
 /// Writes each configuration's rejection rule into the bundle.json of the
@@ -114,25 +158,39 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         "known_queries": open.known_queries,
         "unknown_queries": open.unknown_queries,
     });
+    let (rules_key, provenance_key) = match report.evidence {
+        Evidence::CrossModal => ("unknown_rejection", "unknown_rejection_calibration"),
+        Evidence::All => ("evidence", "evidence_calibration"),
+    };
     for b in &bundles.bundles {
         let mut rules = serde_json::Map::new();
         for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {
-            let rule = UnknownRejection {
-                score: RejectionScore::NearestDistance,
-                threshold: o.distance_at_95_tpr,
-                tpr: 0.95,
-                fpr: Some(o.nearest_distance.fpr_at_95_tpr),
-                auroc: Some(o.nearest_distance.auroc),
+            let value = match report.rules.get(c) {
+                Some(fusion) => {
+                    let mut stored = fusion.to_stored();
+                    stored.threshold = Some(o.distance_at_95_tpr);
+                    println!("{}: {} (evidence all, {:?}) unknown above fused score {:.4}", b.name(), c.name(), fusion.aggregate, o.distance_at_95_tpr);
+                    serde_json::to_value(stored)?
+                }
+                None => {
+                    println!("{}: {} unknown above distance {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
+                    serde_json::to_value(UnknownRejection {
+                        score: RejectionScore::NearestDistance,
+                        threshold: o.distance_at_95_tpr,
+                        tpr: 0.95,
+                        fpr: Some(o.nearest_distance.fpr_at_95_tpr),
+                        auroc: Some(o.nearest_distance.auroc),
+                    })?
+                }
             };
-            rules.insert(c.name(), serde_json::to_value(rule)?);
-            println!("{}: {} unknown above distance {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
+            rules.insert(c.name(), value);
         }
         if rules.is_empty() {
             continue;
         }
         let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let set = [("unknown_rejection", serde_json::Value::Object(rules)), ("unknown_rejection_calibration", provenance.clone())];
+        let set = [(rules_key, serde_json::Value::Object(rules)), (provenance_key, provenance.clone())];
         let out = with_keys(&text, &set).with_context(|| format!("{} is not a JSON object", path.display()))?;
         std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());

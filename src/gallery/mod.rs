@@ -437,6 +437,11 @@ impl Gallery {
             .ok_or(GalleryError::Unserved { path: self.path.clone(), configuration: c })
     }
 
+    /// The embeddings of one side, if the gallery holds it.
+    pub fn side_matrix(&self, key: &SideKey) -> Option<&EmbeddingMatrix> {
+        self.sides.iter().find(|s| s.key == *key).map(|s| &s.matrix)
+    }
+
     /// The `k` nearest entries to a query embedding.
     pub fn search(&self, c: Configuration, query: &[f32], k: usize) -> Result<Vec<Hit>, GalleryError> {
         let hits = self.side(c)?.search(query, k)?;

@@ -23,12 +23,13 @@ use crate::wire::{Header, Match, RetrievalResult};
 use crate::bundle::{BundleError, BundleSet};
 use crate::codec::{encode_png, encode_wav, CodecError, SampleBytes};
 use crate::enrol::{self, EnrolError};
-use crate::gallery::{default, Gallery, GalleryError};
+use crate::evidence::{self, Evidence, FusionRule, Pair};
+use crate::gallery::{default, EntryMeta, Gallery, GalleryError};
 pub use crate::gallery::ObjectEntries;
 use crate::preprocess::audio::WindowStart;
 use crate::preprocess::PreprocessError;
 pub use crate::pipeline::SensorData;
-use crate::pipeline::{embed_query_timed, embed_sides, ms_since, PipelineError};
+use crate::pipeline::{embed_query_timed, embed_sides, ms_since, PipelineError, SideKey};
 pub use crate::pipeline::StageMs;
 use crate::modality::ModalityError;
 
@@ -54,6 +55,13 @@ pub struct RetrievedMatch {
     pub samples: SensorData,
 }
 
+/// The ranked entries of one retrieval with their scores, and the best
+/// object's score (what the unknown-object rule compares).
+struct Ranked {
+    hits: Vec<(EntryMeta, f32)>,
+    best: Option<f32>,
+}
+
 /// The one result of a retrieval, wherever it runs (the node's worker,
 /// /retrieve, `bag eval`); `to_msg` is its one wire form.
 #[derive(Clone, Debug)]
@@ -62,6 +70,8 @@ pub struct RetrievalOutput {
     /// clock for a /retrieve call (empty until the caller sets it).
     pub header: Header,
     pub config: Configuration,
+    /// Which enrolled senses the query was compared with.
+    pub evidence: Evidence,
     /// How long each stage took (the node's /diagnostics percentiles).
     pub stage_ms: StageMs,
     /// Nearest first.
@@ -99,6 +109,7 @@ impl RetrievalOutput {
             inference_ms: self.inference_ms,
             known: self.known,
             unknown_threshold: self.threshold.unwrap_or(0.0),
+            evidence: self.evidence.name().to_string(),
         }
     }
 }
@@ -122,6 +133,25 @@ impl UnknownRule {
     /// `unknown_threshold_scale` and `unknown_threshold` (0 = calibrated).
     pub fn from_params(p: &super::params::NodeParams) -> UnknownRule {
         UnknownRule { enabled: p.reject_unknown, scale: p.unknown_threshold_scale, distance: (p.unknown_threshold > 0.0).then_some(p.unknown_threshold) }
+    }
+}
+
+/// How a retrieval ranks and answers: how many matches, whether with their
+/// stored samples, the unknown-object rule, and which evidence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QueryOptions {
+    pub k: usize,
+    pub include_samples: bool,
+    pub rule: UnknownRule,
+    pub evidence: Evidence,
+}
+
+impl QueryOptions {
+    /// The node's parameters' options (`reject_unknown`, ..., `evidence`)
+    /// for `k` matches; a bad `evidence` value is refused when parameters
+    /// are set, so it cannot reach here (the default applies).
+    pub fn from_params(p: &super::params::NodeParams, k: usize, include_samples: bool) -> QueryOptions {
+        QueryOptions { k, include_samples, rule: UnknownRule::from_params(p), evidence: p.evidence.parse().unwrap_or_default() }
     }
 }
 
@@ -339,47 +369,110 @@ impl Engine {
 
     /// The rejection distance `rule` gives `config` (None: rejection off, or
     /// no calibrated threshold and no override).
-    pub fn threshold(&self, config: Configuration, rule: &UnknownRule) -> Option<f32> {
+    pub fn threshold(&self, config: Configuration, rule: &UnknownRule, evidence: Evidence) -> Option<f32> {
         if !rule.enabled {
             return None;
         }
-        let base = rule.distance.or_else(|| self.bundles.unknown_rejection(config).map(|r| r.threshold as f64))?;
+        let calibrated = match evidence {
+            Evidence::CrossModal => self.bundles.unknown_rejection(config).map(|r| r.threshold),
+            Evidence::All => self.bundles.fusion_rule(config).and_then(|(_, t)| t),
+        };
+        let base = rule.distance.or(calibrated.map(f64::from))?;
         Some((base * rule.scale) as f32)
     }
 
-    /// Ranks the gallery for `config` from the query modalities of `inputs`,
-    /// and judges the best match known or unknown by `rule`.
-    pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, k: usize, include_samples: bool, rule: &UnknownRule) -> Result<RetrievalOutput, EngineError> {
-        let t0 = Instant::now();
+    /// The rule `evidence: all` ranks `config` by, and whether it was fitted
+    /// (false: equal weights, the bundle has none).
+    pub fn fusion_rule(&self, config: Configuration) -> (FusionRule, bool) {
+        match self.bundles.fusion_rule(config) {
+            Some((rule, _)) => (rule, true),
+            None => (FusionRule::equal(config), false),
+        }
+    }
+
+    /// Ranks the gallery for `config` from the query modalities of `inputs`
+    /// (by `o.evidence`), and judges the best match known or unknown by `o.rule`.
+    pub fn retrieve(&self, inputs: &SensorData, config: &Configuration, o: &QueryOptions) -> Result<RetrievalOutput, EngineError> {
         if let Some(m) = config.query.modalities().into_iter().find(|m| !inputs.has(*m)) {
             return Err(RequestError::MissingInput(m.name()).into());
         }
-        let (q, mut stage_ms) = embed_query_timed(&self.bundles, *config, inputs, WindowStart::Beginning).map_err(|e| match e {
-            PipelineError::Bundle(source) => RequestError::Unserved { config: config.name(), source }.into(),
-            other => EngineError::Pipeline(other),
-        })?;
         let g = self.gallery()?;
         if g.is_empty() {
             return Err(RequestError::EmptyGallery.into());
         }
-        if k > g.len() {
-            return Err(RequestError::KTooLarge { k, gallery: g.len() }.into());
+        if o.k > g.len() {
+            return Err(RequestError::KTooLarge { k: o.k, gallery: g.len() }.into());
         }
-        let t_search = Instant::now();
-        let hits = g.search(*config, &q, k)?;
-        stage_ms.search = ms_since(t_search);
-        let inference_ms = ms_since(t0);
-        let mut matches = Vec::with_capacity(hits.len());
-        for h in hits {
-            let samples = if include_samples { stored_samples(&g.sample(h.entry.id)?, config)? } else { SensorData::default() };
-            matches.push(RetrievedMatch { object_id: h.entry.object_id, gallery_id: h.entry.id as u32, distance: h.distance, samples });
+        let (ranked, stage_ms) = match o.evidence {
+            Evidence::CrossModal => self.rank_cross_modal(&g, inputs, *config, o.k)?,
+            Evidence::All => self.rank_all(&g, inputs, *config, o.k)?,
+        };
+        let inference_ms = stage_ms.preprocess + stage_ms.encode + stage_ms.fuse + stage_ms.search;
+        let mut matches = Vec::with_capacity(ranked.hits.len());
+        for (entry, distance) in &ranked.hits {
+            let samples = if o.include_samples { stored_samples(&g.sample(entry.id)?, config)? } else { SensorData::default() };
+            matches.push(RetrievedMatch { object_id: entry.object_id.clone(), gallery_id: entry.id as u32, distance: *distance, samples });
         }
-        let threshold = self.threshold(*config, rule);
-        let known = match (threshold, matches.first()) {
-            (Some(t), Some(best)) => best.distance <= t,
+        let threshold = self.threshold(*config, &o.rule, o.evidence);
+        let known = match (threshold, ranked.best) {
+            (Some(t), Some(best)) => best <= t,
             _ => true,
         };
-        Ok(RetrievalOutput { header: Header::default(), config: *config, stage_ms, matches, inference_ms, known, threshold })
+        Ok(RetrievalOutput { header: Header::default(), config: *config, evidence: o.evidence, stage_ms, matches, inference_ms, known, threshold })
+    }
+
+    fn embed_err(config: Configuration) -> impl FnOnce(PipelineError) -> EngineError {
+        move |e| match e {
+            PipelineError::Bundle(source) => RequestError::Unserved { config: config.name(), source }.into(),
+            other => EngineError::Pipeline(other),
+        }
+    }
+
+    /// The paper's ranking: the query side against the retrieval side, entry by entry.
+    fn rank_cross_modal(&self, g: &Gallery, inputs: &SensorData, config: Configuration, k: usize) -> Result<(Ranked, StageMs), EngineError> {
+        let (q, mut stage_ms) = embed_query_timed(&self.bundles, config, inputs, WindowStart::Beginning).map_err(Self::embed_err(config))?;
+        let t_search = Instant::now();
+        let hits: Vec<(EntryMeta, f32)> = g.search(config, &q, k)?.into_iter().map(|h| (h.entry, h.distance)).collect();
+        stage_ms.search = ms_since(t_search);
+        let best = hits.first().map(|h| h.1);
+        Ok((Ranked { hits, best }, stage_ms))
+    }
+
+    /// Every pair of a query sense and an enrolled sense the gallery holds,
+    /// fused by the configuration's rule; the best object's fused score
+    /// decides known or unknown.
+    fn rank_all(&self, g: &Gallery, inputs: &SensorData, config: Configuration, k: usize) -> Result<(Ranked, StageMs), EngineError> {
+        let (rule, _) = self.fusion_rule(config);
+        let b = self.bundles.for_configuration(config).map_err(|source| RequestError::Unserved { config: config.name(), source })?;
+        let key = |side| SideKey { bundle: b.name().to_string(), side };
+        let pairs: Vec<(Pair, f32, &crate::search::EmbeddingMatrix)> = rule.active().filter_map(|(p, w)| g.side_matrix(&key(p.enrolled)).map(|m| (*p, *w, m))).collect();
+        if pairs.is_empty() {
+            return self.rank_cross_modal(g, inputs, config, k);
+        }
+        let mut q_keys: Vec<SideKey> = Vec::new();
+        for (p, _, _) in &pairs {
+            if !q_keys.contains(&key(p.query)) {
+                q_keys.push(key(p.query));
+            }
+        }
+        let t0 = Instant::now();
+        let embs = embed_sides(&self.bundles, &q_keys, inputs, WindowStart::Beginning).map_err(Self::embed_err(config))?;
+        let encode = ms_since(t0);
+        let t_search = Instant::now();
+        let mut rows = Vec::with_capacity(pairs.len());
+        for (p, _, m) in &pairs {
+            let qi = q_keys.iter().position(|k| *k == key(p.query)).expect("listed above");
+            rows.push(m.distances_batch(&embs[qi]).map_err(GalleryError::from)?);
+        }
+        let weights: Vec<f32> = pairs.iter().map(|(_, w, _)| *w).collect();
+        let row_refs: Vec<&[f32]> = rows.iter().map(|r| r.as_slice()).collect();
+        let entries = g.entries();
+        let scores = evidence::fuse(&row_refs, &weights, &evidence::object_indices(entries.iter().map(|e| e.object_id.as_str())), rule.aggregate);
+        let order = evidence::rank(&scores);
+        // a match's distance is its object's fused score, what the ranking and the verdict use
+        let hits = order.iter().take(k).map(|&i| (entries[i].clone(), scores[i].0)).collect();
+        let best = order.first().map(|&i| scores[i].0);
+        Ok((Ranked { hits, best }, StageMs { preprocess: 0.0, encode, fuse: 0.0, search: ms_since(t_search) }))
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three

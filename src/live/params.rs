@@ -250,6 +250,7 @@ node_params! {
     vision_configuration: String = "vision->touch+audio", startup, "Retrieved from the camera at vision_rate_hz; empty disables.";
     vision_rate_hz: f64 = 1.0, live, "Cap on continuous vision retrievals per second (0 disables).";
     include_samples: bool = false, live, "Continuous results on ~/retrieval carry the matches' stored samples.";
+    evidence: String = "all", live, "Which enrolled senses a query is compared with: all (every pair of a query sense and an enrolled sense, fused by the bundles' fitted weights) or cross_modal (the retrieval senses only: the paper's ranking).";
     reject_unknown: bool = true, live, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
     unknown_threshold_scale: f64 = 1.0, live, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
     unknown_threshold: f64 = 0.0, live, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
@@ -282,6 +283,9 @@ impl NodeParams {
         }
         if !matches!(p.audio_encoding.as_str(), "S16LE" | "F32LE") {
             return Err(invalid("audio_encoding", "must be S16LE or F32LE"));
+        }
+        if p.evidence.parse::<crate::evidence::Evidence>().is_err() {
+            return Err(invalid("evidence", "must be all or cross_modal"));
         }
         if !matches!(p.rmw.as_str(), "auto" | "fastrtps" | "enhanced" | "cyclonedds" | "cyclone") {
             return Err(invalid("rmw", "must be auto, fastrtps or cyclonedds"));

@@ -6,7 +6,7 @@
 use std::sync::Mutex;
 use std::time::Duration;
 
-use super::engine::{Engine, EngineError, Modality, RequestError, SensorData, StoreError, UnknownRule};
+use super::engine::{Engine, EngineError, Modality, QueryOptions, RequestError, SensorData, StoreError};
 use super::params::NodeParams;
 use super::sample;
 use super::slots::{crop_at_onset, Slots};
@@ -74,7 +74,7 @@ fn retrieve_inner(req: &RetrieveRequest, engine: &Engine, ctx: &CallContext) -> 
         return Err(RequestError::KTooLarge { k, gallery }.into());
     }
     let inputs = gather(&config.query.modalities(), &req.vision, &req.touch, &req.audio, ctx.slots, params, ctx.now)?;
-    let mut out = engine.retrieve(&inputs, &config, k, req.include_samples, &UnknownRule::from_params(params))?;
+    let mut out = engine.retrieve(&inputs, &config, &QueryOptions::from_params(params, k, req.include_samples))?;
     out.header = Header { stamp: ctx.stamp.clone(), frame_id: String::new() };
     Ok(out.to_msg())
 }
@@ -469,8 +469,28 @@ mod tests {
     }
 
     #[test]
+    fn the_result_says_which_evidence_ranked_it() {
+        let (e, s, p) = setup();
+        let q = generator_sample(&catalogue()[4], 3, Split::Test, 5, &RenderOptions::default());
+        let mut r = req("touch", "vision", 3);
+        r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
+        let all = retrieve(&r, e, &ctx(&s, &p));
+        assert!(all.success, "{}", all.message);
+        // the paper bundles have no fitted weights: equal weights, and no fused threshold to judge by
+        assert_eq!((all.result.evidence.as_str(), all.result.unknown_threshold, all.result.known), ("all", 0.0, true));
+        assert!(all.result.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
+        let cross = p.with("evidence", ParamValue::Str("cross_modal".into())).unwrap();
+        let paper = retrieve(&r, e, &ctx(&s, &cross));
+        assert_eq!(paper.result.evidence, "cross_modal");
+        assert!(paper.result.unknown_threshold > 0.0, "the cross-modal threshold is calibrated");
+        assert!(p.with("evidence", ParamValue::Str("some".into())).is_err());
+    }
+
+    #[test]
     fn the_unknown_rule_follows_the_calibrated_threshold_and_the_parameters() {
         let (e, s, p) = setup();
+        // the cross-modal rule (bundle.json unknown_rejection), the paper's ranking
+        let p = p.with("evidence", ParamValue::Str("cross_modal".into())).unwrap();
         let c = crate::live::engine::parse_config("touch+audio", "vision").unwrap();
         let calibrated = crate::bundle::BundleSet::load(&paper_models())
             .unwrap()

@@ -17,7 +17,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::bag::{Bag, BagError, DecodeStats};
-use crate::live::engine::{Engine, RetrievalOutput, UnknownRule};
+use crate::live::engine::{Engine, QueryOptions, RetrievalOutput};
 use crate::live::params::NodeParams;
 use crate::live::session::{self, Arrival, FeedError, Session, Stream};
 use crate::live::triggers::{Job, TriggerMode};
@@ -189,7 +189,7 @@ impl State<'_> {
 
     fn query(&mut self, job: Job, log_ns: u64, sink: Sink) {
         let c = &job.config;
-        let mut out = match self.engine.retrieve(&job.inputs, c, self.k, false, &UnknownRule::from_params(&self.opts.params)) {
+        let mut out = match self.engine.retrieve(&job.inputs, c, &QueryOptions::from_params(&self.opts.params, self.k, false)) {
             Ok(o) => o,
             Err(e) => return self.skip(format!("{}: {e}", c.name())),
         };

@@ -18,7 +18,7 @@ use serde::de::DeserializeOwned;
 use super::qos::{clock_qos, diagnostics_qos, image_qos, info_qos, latched_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
 use crate::live::diagnostics::{self, ReportContext};
-use crate::live::engine::{Engine, RetrievalOutput, SensorData, UnknownRule};
+use crate::live::engine::{Engine, QueryOptions, RetrievalOutput, SensorData, UnknownRule};
 use crate::live::panel::{self, PanelMatch};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::sample::image_to_msg;
@@ -160,22 +160,32 @@ impl Shared {
 /// Says at start-up which rejection distance each configuration uses, and
 /// warns about configurations whose results can never be "unknown".
 fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
+    let evidence: crate::evidence::Evidence = params.evidence.parse().unwrap_or_default();
+    let unfitted: Vec<String> = engine.configurations().into_iter().filter(|c| !engine.fusion_rule(*c).1).map(|c| c.name()).collect();
+    match (evidence, unfitted.is_empty()) {
+        (crate::evidence::Evidence::All, false) => log::warn!(
+            "evidence all: no fitted pair weights for {} in bundle.json: equal weights (fit them with `vat-cmr eval --calibrate --evidence all` on validation objects)",
+            unfitted.join(", ")
+        ),
+        _ => log::info!("evidence {evidence}"),
+    }
     let rule = UnknownRule::from_params(params);
     if !rule.enabled {
         return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
     }
     let (mut listed, mut names) = (Vec::new(), Vec::new());
     for c in engine.configurations() {
-        match engine.threshold(c, &rule) {
+        match engine.threshold(c, &rule, evidence) {
             Some(t) => listed.push(format!("{} {t:.3}", c.name())),
             None => names.push(c.name()),
         }
     }
-    log::info!("unknown objects: best match farther than {}", listed.join(", "));
+    log::info!("unknown objects ({evidence}): best match farther than {}", listed.join(", "));
     if !names.is_empty() {
         log::warn!(
-            "no calibrated unknown-object threshold for {} (bundle.json unknown_rejection): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate`",
-            names.join(", ")
+            "no calibrated unknown-object threshold for {} (evidence {evidence}, bundle.json {}): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate --evidence {evidence}`",
+            names.join(", "),
+            if evidence == crate::evidence::Evidence::All { "evidence" } else { "unknown_rejection" }
         );
     }
 }
@@ -318,7 +328,7 @@ fn spawn_worker(
 fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panels: &SyncSender<PanelJob>) {
     let p = shared.params();
     let k = (p.top_k as usize).min(shared.engine.gallery_len());
-    let mut out = match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples, &UnknownRule::from_params(&p)) {
+    let mut out = match shared.engine.retrieve(&job.inputs, &job.config, &QueryOptions::from_params(&p, k, p.include_samples)) {
         Ok(out) => out,
         Err(e) => {
             log::warn!("{}: {e}", job.config.name());

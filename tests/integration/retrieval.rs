@@ -386,7 +386,7 @@ fn evaluate_covers_every_served_configuration() {
     let data = t.path().join("data");
     crate::util::write_dataset(&data, 4, 3);
     let set = load_all();
-    let scores = eval::evaluate(&set, &data, "train", "test", 5, 0, &|_, _, _| {}).unwrap().scores;
+    let scores = eval::evaluate(&set, &data, ("train", "test"), 5, 0, Default::default(), &|_, _, _| {}).unwrap().scores;
     let mut all = Configuration::all();
     all.sort();
     assert_eq!(scores.keys().copied().collect::<Vec<_>>(), all);
