@@ -38,6 +38,8 @@ pub struct SimOptions {
     pub duration_s: Option<f64>,
     /// How the sensors sense (default: nominal).
     pub conditions: dataset::Conditions,
+    /// The objects `objects` names (empty: the paper's catalogue).
+    pub catalogue: Vec<dataset::Object>,
 }
 
 impl Default for SimOptions {
@@ -55,6 +57,7 @@ impl Default for SimOptions {
             chunk_s: 0.05,
             duration_s: None,
             conditions: dataset::Conditions::default(),
+            catalogue: Vec::new(),
         }
     }
 }
@@ -165,7 +168,7 @@ pub struct SimStream {
 
 impl SimStream {
     pub fn new(o: &SimOptions, start_ns: i64) -> Result<SimStream, SimError> {
-        let catalogue = dataset::catalogue();
+        let catalogue = if o.catalogue.is_empty() { dataset::catalogue() } else { o.catalogue.clone() };
         let objects: Vec<usize> = o
             .objects
             .iter()

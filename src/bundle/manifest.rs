@@ -40,6 +40,10 @@ pub struct Manifest {
     /// --calibrate --evidence all`; absent = equal weights, no threshold).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub evidence: BTreeMap<String, crate::evidence::StoredFusion>,
+    /// The named world (`dataset::world`) the models were trained in; absent
+    /// = the paper's catalogue.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world: Option<String>,
 }
 
 /// The score a rejection rule compares with its threshold.

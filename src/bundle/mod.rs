@@ -262,6 +262,12 @@ impl BundleSet {
         Some((rule, stored.threshold))
     }
 
+    /// The world the bundles were trained in (the first that names one; None:
+    /// the paper's catalogue).
+    pub fn world(&self) -> Option<&str> {
+        self.bundles.iter().find_map(|b| b.manifest.world.as_deref())
+    }
+
     /// Served configurations, in `Configuration::all()` order.
     pub fn configurations(&self) -> Vec<Configuration> {
         Configuration::all().into_iter().filter(|c| self.bundles.iter().any(|b| b.serves(*c))).collect()

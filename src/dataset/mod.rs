@@ -22,6 +22,7 @@ pub mod split;
 pub mod surface;
 pub mod touch;
 pub mod vision;
+pub mod world;
 pub mod writer;
 
 pub use catalogue::{catalogue, Catalogue, Object};

@@ -43,18 +43,31 @@ pub fn build(
 }
 
 /// What `synthetic` renders: `per_object` train-split samples of every
-/// catalogue object, keyed by `seed` exactly as `dataset generate --seed`
-/// keys them (index `i` here is sample `i` of that object there).
+/// object of `objects` (default: the paper's catalogue), keyed by `seed`
+/// exactly as `dataset generate --seed` keys them (index `i` here is sample
+/// `i` of that object there); `catalogue` names them in the gallery's meta.
 #[derive(Clone, Debug)]
 pub struct SyntheticSpec {
     pub seed: u64,
     pub per_object: u32,
     pub render: RenderOptions,
+    pub objects: Vec<dataset::Object>,
+    pub catalogue: String,
 }
 
 impl Default for SyntheticSpec {
     fn default() -> Self {
-        SyntheticSpec { seed: 0, per_object: 5, render: RenderOptions::default() }
+        SyntheticSpec { seed: 0, per_object: 5, render: RenderOptions::default(), objects: dataset::catalogue(), catalogue: "paper (20 objects)".into() }
+    }
+}
+
+impl SyntheticSpec {
+    /// `n` objects of `world` drawn with `object_seed`, rendered under its conditions.
+    pub fn of_world(world: &dataset::world::World, object_seed: u64, n: usize) -> Result<SyntheticSpec, EnrolError> {
+        let objects = world.catalogue(object_seed).objects(n).map_err(|e| EnrolError::World(e.to_string()))?;
+        let render = world.render_options().map_err(|e| EnrolError::World(e.to_string()))?;
+        let catalogue = format!("world {} object seed {object_seed} ({n} objects)", world.name);
+        Ok(SyntheticSpec { objects, render, catalogue, ..Default::default() })
     }
 }
 
@@ -79,10 +92,11 @@ pub fn synthetic(spec: &SyntheticSpec, bundles: &BundleSet, out: &Path, progress
     if out.exists() {
         return Err(GalleryError::Exists { path: out.to_path_buf() }.into());
     }
-    let cat = dataset::catalogue();
+    let cat = &spec.objects;
     let per = spec.per_object as usize;
     let mut meta = BTreeMap::new();
     meta.insert("split".to_string(), "train".to_string());
+    meta.insert("catalogue".to_string(), spec.catalogue.clone());
     meta.insert("source".to_string(), format!("generator {} seed {} ({} per object)", dataset::GENERATOR_VERSION, spec.seed, per));
     build_from(bundles, out, meta, cat.len() * per, &|i| synthetic_sample(&cat[i / per], spec.seed, Split::Train, (i % per) as u32, &spec.render), progress)
 }

@@ -19,4 +19,6 @@ pub enum EnrolError {
     Split(#[from] SplitError),
     #[error("rendering a synthetic sample: {0}")]
     Sample(#[source] CodecError),
+    #[error("the world's objects: {0}")]
+    World(String),
 }

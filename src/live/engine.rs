@@ -351,6 +351,11 @@ impl Engine {
         stored_samples(&s, config)
     }
 
+    /// The loaded bundles.
+    pub fn bundles(&self) -> &BundleSet {
+        &self.bundles
+    }
+
     /// Configurations the engine serves.
     pub fn configurations(&self) -> Vec<Configuration> {
         self.bundles.configurations()

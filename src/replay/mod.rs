@@ -90,7 +90,7 @@ pub struct ReplayOptions {
 /// (`bag eval --out`) has the fields `stamp_ns` (the triggering sample's
 /// header stamp, or its log time when it has none), `log_time_ns`,
 /// `configuration`, `object_ids`, `gallery_ids`, `distances`,
-/// `inference_ms`, `known` and, when the truth is known, `truth`.
+/// `inference_ms`, `known`, `evidence` and, when the truth is known, `truth`.
 #[derive(Clone, Debug)]
 pub struct ReplayRecord<'a> {
     pub result: &'a RetrievalOutput,
@@ -111,6 +111,7 @@ impl Serialize for ReplayRecord<'_> {
         m.serialize_entry("distances", &r.matches.iter().map(|x| x.distance).collect::<Vec<_>>())?;
         m.serialize_entry("inference_ms", &r.inference_ms)?;
         m.serialize_entry("known", &r.known)?;
+        m.serialize_entry("evidence", r.evidence.name())?;
         if let Some(t) = &self.truth {
             m.serialize_entry("truth", t)?;
         }
