@@ -90,6 +90,13 @@ pub struct GenerateArgs {
     /// the grade is all that tells objects apart (catalogue 1.3.0).
     #[arg(long)]
     graded_size: bool,
+    /// A named world instead of the catalogue flags: `graded` is the default
+    /// models' (`--catalogue procedural --coupling 1 --siblings 0 --graded
+    /// --graded-size --condition touch.contact_elevation_deg=20 --condition
+    /// camera.elevation_deg=20:40`); recorded in the manifest. --object-seed,
+    /// --objects and --condition (over the world's) still apply.
+    #[arg(long, conflicts_with_all = ["catalogue", "coupling", "siblings", "graded", "graded_size"])]
+    world: Option<String>,
     #[command(flatten)]
     sensing: super::SensingArgs,
     /// Overwrite the dataset files in a non-empty output directory.
@@ -124,21 +131,34 @@ pub fn run(cmd: DatasetCommand) -> anyhow::Result<()> {
     }
 }
 
+/// The catalogue, sensing conditions and world name of the arguments.
+fn catalogue_of(args: &GenerateArgs) -> anyhow::Result<(Catalogue, dataset::Conditions, Option<&'static str>)> {
+    let mut conditions = args.sensing.conditions()?;
+    let Some(name) = &args.world else {
+        let rules = RuleArgs { coupling: args.coupling, siblings: args.siblings, graded: args.graded, graded_size: args.graded_size };
+        return Ok((Catalogue::parse_with(&args.catalogue, args.object_seed, &rules)?, conditions, None));
+    };
+    let known = dataset::world::WORLDS.map(|w| w.name).join(", ");
+    let world = dataset::world::World::by_name(name).with_context(|| format!("--world {name}: expected one of {known}"))?;
+    let key = |c: &str| c.split('=').next().unwrap_or_default().to_string();
+    for c in world.conditions.iter().filter(|w| !args.sensing.condition.iter().any(|u| key(u) == key(w))) {
+        conditions.set(c)?;
+    }
+    Ok((world.catalogue(args.object_seed.unwrap_or(0)), conditions, Some(world.name)))
+}
+
 fn generate(args: GenerateArgs) -> anyhow::Result<()> {
-    let conditions = args.sensing.conditions()?;
+    let (catalogue, conditions, world) = catalogue_of(&args)?;
     let opts = GenerateOptions {
         seed: args.seed,
         train: args.train,
         val: args.val,
         test: args.test,
-        catalogue: Catalogue::parse_with(
-            &args.catalogue,
-            args.object_seed,
-            &RuleArgs { coupling: args.coupling, siblings: args.siblings, graded: args.graded, graded_size: args.graded_size },
-        )?,
+        catalogue,
         objects: args.objects,
         render: RenderOptions { image_size: args.image_size, sample_rate_hz: args.sample_rate, duration_s: args.duration, conditions, ..Default::default() },
         force: args.force,
+        world,
     };
     opts.validate()?;
     let total = (opts.train + opts.val + opts.test) as u64;

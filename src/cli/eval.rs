@@ -58,6 +58,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.k > 0, "--k must be positive");
     anyhow::ensure!(!a.calibrate || a.unknown_objects > 0, "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
     let bundles = BundleSet::load(&a.models).with_context(|| format!("loading bundles from {}", a.models.display()))?;
+    warn_world(&bundles, &a.data);
     let evidences = match a.evidence.as_str() {
         "both" => vec![Evidence::CrossModal, Evidence::All],
         one => vec![one.parse::<Evidence>()?],
@@ -93,6 +94,18 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
     }
     Ok(())
+}
+
+/// Says when the dataset comes from another world than the bundles were trained in.
+fn warn_world(bundles: &BundleSet, data: &std::path::Path) {
+    let dataset: Option<serde_json::Value> = std::fs::read(data.join("manifest.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let data_world = dataset.as_ref().and_then(|d| d.get("world")).and_then(|w| w.as_str()).map(str::to_string);
+    let paper = dataset.as_ref().is_some_and(|d| d.get("catalogue").is_none());
+    let models = bundles.world();
+    let named = |w: Option<&str>, paper: bool| w.map(|w| format!("world {w}")).unwrap_or_else(|| if paper { "the paper's catalogue".into() } else { "no named world".into() });
+    if data_world.as_deref() != models && !(models.is_none() && paper) {
+        eprintln!("warning: {} comes from {}, the bundles were trained in {}", data.display(), named(data_world.as_deref(), paper), named(models, true));
+    }
 }
 
 /// Prints one evidence's table (and the open set's) and returns its JSON,

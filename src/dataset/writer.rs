@@ -54,11 +54,13 @@ pub struct GenerateOptions {
     pub objects: usize,
     pub render: RenderOptions,
     pub force: bool,
+    /// The named world the catalogue and conditions come from (`dataset::world`), recorded in the manifest.
+    pub world: Option<&'static str>,
 }
 
 impl Default for GenerateOptions {
     fn default() -> Self {
-        Self { seed: 0, train: 25_500, val: 4_500, test: 4_500, catalogue: Catalogue::Paper, objects: 20, render: RenderOptions::default(), force: false }
+        Self { seed: 0, train: 25_500, val: 4_500, test: 4_500, catalogue: Catalogue::Paper, objects: 20, render: RenderOptions::default(), force: false, world: None }
     }
 }
 
@@ -258,6 +260,9 @@ struct Manifest<'a> {
     catalogue: Option<ManifestCatalogue>,
     #[serde(skip_serializing_if = "Option::is_none")]
     conditions: Option<ManifestConditions<'a>>,
+    /// The named world (`--world`); absent when the flags were given one by one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    world: Option<&'static str>,
 }
 
 #[derive(Serialize)]
@@ -366,6 +371,7 @@ impl<'a> Manifest<'a> {
                 knobs: &opts.render.conditions,
                 csv_columns: SampleConditions::CSV_COLUMNS,
             }),
+            world: opts.world,
         }
     }
 }
