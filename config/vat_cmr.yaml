@@ -3,7 +3,7 @@
 # Command-line -p name:=value overrides these. This block is the node /vat_cmr; under
 # a namespace name it /ns/vat_cmr or /**/vat_cmr (see docs/ros2.md, parameter files).
 # models, gallery, rmw, audio_sample_rate_hz, audio_channels, audio_encoding,
-# audio_buffer_s, the three *_configuration and use_sim_time are read only at start-up.
+# audio_buffer_s, the three *_configuration, tactile_topics and use_sim_time are read only at start-up.
 vat_cmr:
   ros__parameters:
     # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.
@@ -56,7 +56,11 @@ vat_cmr:
     audio_onset_ratio: 6.0
     # Impact onset: minimum short-term RMS (full scale 1.0).
     audio_onset_min_rms: 0.01
-    # Minimum time between two onsets of the same modality.
+    # Minimum time between two onsets of the same modality (of the same tactile topic).
     onset_refractory_s: 1.0
+    # Tactile topics (sensor_msgs/Image), one per finger or pad: a contact onset on any of them triggers touch_configuration.
+    tactile_topics: ["tactile/image_raw"]
+    # A touch query also uses the frames of the other tactile topics in contact whose latest frame is at most this old (their query embeddings are averaged); 0 = only the topic that fired.
+    touch_query_window_s: 0.2
     # Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.
     use_sim_time: false

@@ -54,6 +54,10 @@ pub fn side_keys(bundles: &BundleSet, c: Configuration) -> Result<(SideKey, Side
 pub struct SensorData {
     pub vision: Option<RgbImage>,
     pub touch: Option<RgbImage>,
+    /// Further touch frames of the same query (the other fingers or pads in
+    /// contact): the query embedding is then the mean of the embeddings with
+    /// each touch frame (`embed_query`). Stored samples and requests have none.
+    pub touch_more: Vec<RgbImage>,
     /// Mono audio (a live query's starts at the impact onset).
     pub audio: Option<AudioSamples>,
 }
@@ -71,6 +75,7 @@ impl SensorData {
     pub fn from_bytes(s: &SampleBytes) -> Result<SensorData, PipelineError> {
         let img = |m, b: &[u8]| preprocess::image::decode_compressed(b).map_err(|source| PipelineError::Preprocess { modality: m, source });
         Ok(SensorData {
+            touch_more: Vec::new(),
             vision: Some(img(Modality::Vision, &s.vision_png)?),
             touch: Some(img(Modality::Touch, &s.touch_png)?),
             audio: Some(
@@ -144,7 +149,66 @@ pub fn embed_query(bundles: &BundleSet, c: Configuration, data: &SensorData, sta
 }
 
 /// [`embed_query`], with the time each stage took (`search` left at 0).
+/// With several touch frames (`touch_more`) the query is the mean of the
+/// embeddings with each one.
 pub fn embed_query_timed(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<(Vec<f32>, StageMs), PipelineError> {
+    if data.touch_more.is_empty() || !c.query.contains(Modality::Touch) {
+        return embed_one_timed(bundles, c, data, start);
+    }
+    embed_touches_timed(bundles, c, data, start)
+}
+
+/// The query with each of several touch frames, averaged: the other query
+/// modality is encoded once, the touch encoder once per frame.
+fn embed_touches_timed(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<(Vec<f32>, StageMs), PipelineError> {
+    let b = bundles.for_configuration(c)?;
+    let spec = |m| b.input_spec(m).ok_or_else(|| BundleError::CannotEmbed { bundle: b.name().into(), side: c.query });
+    let mut ms = StageMs::default();
+    let mut features = BTreeMap::new();
+    for m in c.query.modalities().into_iter().filter(|m| *m != Modality::Touch) {
+        let t0 = Instant::now();
+        let x = data.tensor(m, spec(m)?, start)?;
+        ms.preprocess += ms_since(t0);
+        let t0 = Instant::now();
+        features.insert(m, b.encode(m, &x)?);
+        ms.encode += ms_since(t0);
+    }
+    let InputSpec::Image(touch_spec) = spec(Modality::Touch)? else { return Err(PipelineError::MissingInput(Modality::Touch)) };
+    let mut embeddings = Vec::new();
+    for frame in data.touch.iter().chain(&data.touch_more) {
+        let t0 = Instant::now();
+        let x = preprocess::image::to_tensor(frame, touch_spec);
+        ms.preprocess += ms_since(t0);
+        let t0 = Instant::now();
+        features.insert(Modality::Touch, b.encode(Modality::Touch, &x)?);
+        ms.encode += ms_since(t0);
+        let t0 = Instant::now();
+        embeddings.push(b.embed_from_features(c.query, &features)?);
+        ms.fuse += ms_since(t0);
+    }
+    Ok((mean_embedding(&embeddings), ms))
+}
+
+/// The mean of several embeddings, scaled to their mean length (the
+/// projectors' outputs are unit vectors: the mean goes back on the sphere).
+pub fn mean_embedding(es: &[Vec<f32>]) -> Vec<f32> {
+    let Some(first) = es.first() else { return Vec::new() };
+    let norm = |v: &[f32]| v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let mut mean = vec![0f32; first.len()];
+    for e in es {
+        for (m, x) in mean.iter_mut().zip(e) {
+            *m += x / es.len() as f32;
+        }
+    }
+    let (want, got) = (es.iter().map(|e| norm(e)).sum::<f32>() / es.len() as f32, norm(&mean));
+    if got > 0.0 {
+        mean.iter_mut().for_each(|m| *m *= want / got);
+    }
+    mean
+}
+
+/// The query of one set of samples (one touch frame at most).
+fn embed_one_timed(bundles: &BundleSet, c: Configuration, data: &SensorData, start: WindowStart) -> Result<(Vec<f32>, StageMs), PipelineError> {
     let b = bundles.for_configuration(c)?;
     let t0 = Instant::now();
     let mut inputs = BTreeMap::new();
@@ -172,4 +236,18 @@ pub fn query(
 ) -> Result<Vec<Neighbour>, PipelineError> {
     let q = embed_query(bundles, c, data, start)?;
     Ok(gallery_side.search(&q, k)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mean_of_unit_embeddings_is_a_unit_vector_between_them() {
+        let m = mean_embedding(&[vec![1.0, 0.0], vec![0.0, 1.0]]);
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        assert!((m[0] - h).abs() < 1e-6 && (m[1] - h).abs() < 1e-6, "{m:?}");
+        assert_eq!(mean_embedding(&[vec![0.6, 0.8]]), vec![0.6, 0.8]);
+        assert!(mean_embedding(&[]).is_empty());
+    }
 }

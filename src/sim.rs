@@ -91,6 +91,7 @@ pub fn generator_sample(object: &dataset::Object, seed: u64, split: Split, index
         vision: Some(s.vision),
         touch: Some(s.touch),
         audio: Some(AudioSamples { sample_rate_hz: options.sample_rate_hz, samples: s.audio }),
+        touch_more: Vec::new(),
     }
 }
 

@@ -873,6 +873,47 @@ fn logs_reach_rosout() {
     assert!(seen(&got, 30, "tactile frame dropped"), "no warning (WARN) on /rosout: {summary:?}");
 }
 
+/// Resting gel and contact frames of one catalogue object's tactile sample.
+fn gel_frames(object: usize) -> (Image, Image) {
+    let contact = generator_sample(&catalogue()[object], 2026, Split::Test, 0, &RenderOptions::default()).touch.unwrap();
+    let rest = image::RgbImage::from_pixel(contact.width(), contact.height(), *contact.get_pixel(0, 0));
+    (image_to_msg(&rest, Default::default()), image_to_msg(&contact, Default::default()))
+}
+
+/// Two tactile topics (issue 31, a two-finger gripper): a contact on either
+/// one answers and the result names that topic; a second finger closing while
+/// the first is still in contact answers with both.
+fn two_tactile_topics() {
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=0.0", "-p", "tactile_topics:=[finger/left/tactile, finger/right/tactile]"]);
+    let mut p = Peer::new("fingers_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let left: ros2_client::Publisher<Image> = p.publisher("finger/left/tactile", topics::image_type(), sensor_qos()).unwrap();
+    let right: ros2_client::Publisher<Image> = p.publisher("finger/right/tactile", topics::image_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&left, Duration::from_secs(20)) && p.wait_for_reader(&right, Duration::from_secs(20)), "node did not subscribe to both");
+    assert!(p.wait_for_writer(&results, Duration::from_secs(20)), "no ~/retrieval");
+    let (rest, contact) = gel_frames(3);
+    // (from s, left in contact, right in contact): right alone, left alone, then right and, 0.4 s later, left too.
+    let phases = [(0.0, false, false), (1.0, false, true), (2.0, false, false), (3.5, true, false), (4.5, false, false), (6.0, false, true), (6.4, true, true), (7.5, false, false)];
+    let mut got: Vec<RetrievalResult> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs_f64(8.5) {
+        let t = t0.elapsed().as_secs_f64();
+        let &(_, l, r) = phases.iter().rev().find(|ph| ph.0 <= t).unwrap();
+        left.publish(if l { contact.clone() } else { rest.clone() }).unwrap();
+        right.publish(if r { contact.clone() } else { rest.clone() }).unwrap();
+        while let Some(res) = peer::next(&results, Duration::from_millis(33)) {
+            got.push(res);
+        }
+    }
+    let named: Vec<Vec<String>> = got.iter().filter(|r| r.query == "touch").map(|r| r.touch_topics.clone()).collect();
+    eprintln!("    touch results name {named:?}");
+    let want = |t: &[&str]| t.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+    let expected = [want(&["finger/right/tactile"]), want(&["finger/left/tactile"]), want(&["finger/right/tactile"]), want(&["finger/left/tactile", "finger/right/tactile"])];
+    assert_eq!(named, expected, "one result per contact onset, naming its finger (and the finger already in contact)");
+    assert!(got.iter().all(|r| !r.matches.is_empty()), "every touch result has matches");
+}
+
 /// The node's parameters through the rcl_interfaces services `ros2 param
 /// list/get/set` call: listed, read, set (taking effect on the next request)
 /// and validated (a bad value is refused and changes nothing).
@@ -1374,8 +1415,9 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 19] = [
+    let tests: [(&str, fn()); 20] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
+        ("two_tactile_topics", two_tactile_topics),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),

@@ -12,3 +12,7 @@ bool known
 # The rejection distance applied; 0 when none applies (reject_unknown false, or
 # no calibrated threshold for this configuration): then known is true.
 float32 unknown_threshold
+# The tactile topics whose frames were the touch query (as named in the
+# tactile_topics parameter; several when more than one finger was in contact);
+# empty when the query has no touch, or when a /retrieve request gave the frame.
+string[] touch_topics

@@ -190,7 +190,8 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
 fn replay_options(a: &EvalArgs) -> anyhow::Result<ReplayOptions> {
     let params = NodeParams::resolve(&RosArgs { params_files: a.params_file.iter().cloned().collect(), ..Default::default() })?;
     let configs = a.configs.iter().map(|c| parse_config_name(c)).collect::<Result<Vec<_>, _>>()?;
-    Ok(ReplayOptions { configs, trigger: a.trigger, k: a.k, params, topics: ReplayTopics { truth: a.truth_topic.clone(), ..Default::default() } })
+    let topics = ReplayTopics { truth: a.truth_topic.clone(), ..ReplayTopics::of(&params) };
+    Ok(ReplayOptions { configs, trigger: a.trigger, k: a.k, params, topics })
 }
 
 /// Where `bag eval` writes each result: JSON lines (`--out`) and a results bag (`--record`).

@@ -72,6 +72,9 @@ pub struct RetrievalOutput {
     pub known: bool,
     /// The rejection distance applied (None: rejection off or not calibrated).
     pub threshold: Option<f32>,
+    /// The tactile topics whose frames the touch query used (set by the
+    /// caller from its `Job`; empty when none did).
+    pub touch_topics: Vec<String>,
 }
 
 impl RetrievalOutput {
@@ -99,6 +102,7 @@ impl RetrievalOutput {
             inference_ms: self.inference_ms,
             known: self.known,
             unknown_threshold: self.threshold.unwrap_or(0.0),
+            touch_topics: self.touch_topics.clone(),
         }
     }
 }
@@ -379,7 +383,7 @@ impl Engine {
             (Some(t), Some(best)) => best.distance <= t,
             _ => true,
         };
-        Ok(RetrievalOutput { header: Header::default(), config: *config, stage_ms, matches, inference_ms, known, threshold })
+        Ok(RetrievalOutput { header: Header::default(), config: *config, stage_ms, matches, inference_ms, known, threshold, touch_topics: Vec::new() })
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three
@@ -499,6 +503,7 @@ fn stored_samples(s: &SampleBytes, config: &Configuration) -> Result<SensorData,
         vision: if keep(Modality::Vision) { Some(img(&s.vision_png)?) } else { None },
         touch: if keep(Modality::Touch) { Some(img(&s.touch_png)?) } else { None },
         audio: keep(Modality::Audio).then_some(AudioSamples { sample_rate_hz: rate, samples }),
+        touch_more: Vec::new(),
     })
 }
 

@@ -205,7 +205,7 @@ mod tests {
 
     fn sample(v: u8) -> SensorData {
         let audio = AudioSamples { sample_rate_hz: 16_000, samples: (0..16_000).map(|i| (i as f32 * 0.05).sin() * 0.5).collect() };
-        SensorData { vision: Some(RgbImage::from_pixel(64, 48, Rgb([v, 0, 0]))), touch: Some(RgbImage::from_pixel(32, 32, Rgb([0, v, 0]))), audio: Some(audio) }
+        SensorData { vision: Some(RgbImage::from_pixel(64, 48, Rgb([v, 0, 0]))), touch: Some(RgbImage::from_pixel(32, 32, Rgb([0, v, 0]))), audio: Some(audio), touch_more: Vec::new() }
     }
 
     fn config() -> Configuration {

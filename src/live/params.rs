@@ -18,12 +18,20 @@ pub enum ParamValue {
     Int(i64),
     Double(f64),
     Str(String),
+    /// A string array (`string[]`): `[a, b]` in YAML and in `-p name:=[a, b]`.
+    StrArray(Vec<String>),
 }
 
 impl ParamValue {
-    /// Parses a `-p name:=value` value the way `rcl` does (YAML scalar).
+    /// Parses a `-p name:=value` value the way `rcl` does (a YAML scalar, or
+    /// a flow sequence `[a, "b"]` of strings: a string array).
     pub fn parse_scalar(s: &str) -> ParamValue {
         let t = s.trim();
+        if t.starts_with('[') {
+            if let Some(v) = serde_yaml::from_str::<serde_yaml::Value>(t).ok().as_ref().and_then(ParamValue::from_yaml) {
+                return v;
+            }
+        }
         match t {
             "true" | "True" | "TRUE" => return ParamValue::Bool(true),
             "false" | "False" | "FALSE" => return ParamValue::Bool(false),
@@ -44,6 +52,8 @@ impl ParamValue {
             serde_yaml::Value::Bool(b) => Some(ParamValue::Bool(*b)),
             serde_yaml::Value::Number(n) => n.as_i64().map(ParamValue::Int).or_else(|| n.as_f64().map(ParamValue::Double)),
             serde_yaml::Value::String(s) => Some(ParamValue::Str(s.clone())),
+            // rcl: a sequence of strings is a string array (other arrays are not used here)
+            serde_yaml::Value::Sequence(items) => items.iter().map(|i| i.as_str().map(str::to_string)).collect::<Option<Vec<String>>>().map(ParamValue::StrArray),
             _ => None,
         }
     }
@@ -54,6 +64,7 @@ impl ParamValue {
             ParamValue::Int(_) => "integer",
             ParamValue::Double(_) => "double",
             ParamValue::Str(_) => "string",
+            ParamValue::StrArray(_) => "string array",
         }
     }
 }
@@ -65,6 +76,7 @@ impl std::fmt::Display for ParamValue {
             ParamValue::Int(i) => write!(f, "{i}"),
             ParamValue::Double(d) => write!(f, "{d}"),
             ParamValue::Str(s) => write!(f, "{s:?}"),
+            ParamValue::StrArray(a) => write!(f, "{a:?}"),
         }
     }
 }
@@ -142,6 +154,19 @@ impl Param for String {
     }
     fn encode(&self) -> ParamValue {
         ParamValue::Str(self.clone())
+    }
+}
+
+impl Param for Vec<String> {
+    fn decode(v: Option<&ParamValue>, name: &str, _max: u64) -> Result<Self, ParamsError> {
+        match v {
+            Some(ParamValue::StrArray(a)) => Ok(a.clone()),
+            Some(o) => Err(type_error(name, "a string array", o)),
+            None => Err(ParamsError::Unknown(name.into())),
+        }
+    }
+    fn encode(&self) -> ParamValue {
+        ParamValue::StrArray(self.clone())
     }
 }
 
@@ -258,7 +283,9 @@ node_params! {
     touch_background_alpha: f64 = 0.05, live, "Adaptation rate of the tactile resting background while not in contact.";
     audio_onset_ratio: f64 = 6.0, live, "Impact onset: short-term energy over the background energy.";
     audio_onset_min_rms: f64 = 0.01, live, "Impact onset: minimum short-term RMS (full scale 1.0).";
-    onset_refractory_s: f64 = 1.0, live, "Minimum time between two onsets of the same modality.";
+    onset_refractory_s: f64 = 1.0, live, "Minimum time between two onsets of the same modality (of the same tactile topic).";
+    tactile_topics: Vec<String> = vec!["tactile/image_raw".to_string()], startup, "Tactile topics (sensor_msgs/Image), one per finger or pad: a contact onset on any of them triggers touch_configuration.";
+    touch_query_window_s: f64 = 0.2, live, "A touch query also uses the frames of the other tactile topics in contact whose latest frame is at most this old (their query embeddings are averaged); 0 = only the topic that fired.";
     use_sim_time: bool = false, startup, "Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.";
 }
 
@@ -292,6 +319,7 @@ impl NodeParams {
         if p.touch_background_alpha > 1.0 {
             return Err(invalid("touch_background_alpha", "must be in 0..1"));
         }
+        check_tactile_topics(&p.tactile_topics).map_err(|m| invalid("tactile_topics", &m))?;
         Ok(p)
     }
 
@@ -350,6 +378,20 @@ impl NodeParams {
         }
         NodeParams::from_values(&values)
     }
+}
+
+/// At least one topic, at most 255, each a valid ROS name, none twice.
+fn check_tactile_topics(topics: &[String]) -> Result<(), String> {
+    if topics.is_empty() || topics.len() > 255 {
+        return Err(format!("must name 1 to 255 topics, got {}", topics.len()));
+    }
+    for (i, t) in topics.iter().enumerate() {
+        check_name(t).map_err(|e| e.to_string())?;
+        if topics[..i].contains(t) {
+            return Err(format!("`{t}` is named twice"));
+        }
+    }
+    Ok(())
 }
 
 /// Whether `name` is a declared parameter read only when the node starts.
@@ -823,5 +865,22 @@ mod tests {
         let (_d, f) = params_file("/**:\n  ros__parameters:\n    use_sim_time: true\n    audio_buffer_s: 5\n");
         let (q, _) = resolve_file(&f, &["--ros-args", "-p", "rmw:=cyclonedds"]).unwrap();
         assert!(q.use_sim_time && q.audio_buffer_s == 5.0 && q.rmw == "cyclonedds");
+    }
+
+    #[test]
+    fn string_arrays_as_rcl_reads_them() {
+        assert_eq!(ParamValue::parse_scalar("[a, b]"), ParamValue::StrArray(vec!["a".into(), "b".into()]));
+        assert_eq!(ParamValue::parse_scalar(r#"["tactile/left", 'tactile/right']"#), ParamValue::StrArray(vec!["tactile/left".into(), "tactile/right".into()]));
+        assert_eq!(ParamValue::parse_scalar("[1, 2]"), ParamValue::Str("[1, 2]".into()), "not a string array");
+        let a = RosArgs::parse(&["--ros-args", "-p", "tactile_topics:=[finger/a, finger/b]"]).unwrap();
+        let p = NodeParams::resolve(&a).unwrap();
+        assert_eq!(p.tactile_topics, ["finger/a", "finger/b"]);
+        let (_d, f) = params_file("/**:\n  ros__parameters:\n    tactile_topics:\n      - left/tactile\n      - right/tactile\n");
+        assert_eq!(resolve_file(&f, &[]).unwrap().0.tactile_topics, ["left/tactile", "right/tactile"]);
+        for bad in ["tactile_topics:=[a, a]", "tactile_topics:=[]", "tactile_topics:=[bad name]", "tactile_topics:=one"] {
+            let a = RosArgs::parse(&["--ros-args", "-p", bad]).unwrap();
+            assert!(NodeParams::resolve(&a).is_err(), "{bad}");
+        }
+        assert!(is_startup_only("tactile_topics") && !is_startup_only("touch_query_window_s"));
     }
 }

@@ -24,7 +24,8 @@ use crate::wire::{Header, SensorMessage, Time};
 pub enum Stream {
     Camera,
     CameraCompressed,
-    Tactile,
+    /// The tactile topic of this index in `tactile_topics`.
+    Tactile(u8),
     Audio,
     AudioStamped,
     AudioInfo,
@@ -32,20 +33,38 @@ pub enum Stream {
 }
 
 impl Stream {
-    pub const ALL: [Stream; 7] = [Stream::Camera, Stream::CameraCompressed, Stream::Tactile, Stream::Audio, Stream::AudioStamped, Stream::AudioInfo, Stream::AudioClip];
+    /// Every stream of a session with `tactile` tactile topics.
+    pub fn all(tactile: usize) -> Vec<Stream> {
+        let tactile = (0..tactile.min(256)).map(|i| Stream::Tactile(i as u8));
+        [Stream::Camera, Stream::CameraCompressed].into_iter().chain(tactile).chain([Stream::Audio, Stream::AudioStamped, Stream::AudioInfo, Stream::AudioClip]).collect()
+    }
 
-    /// The stream's relative topic name (before namespace and remaps).
-    pub fn topic(self) -> &'static str {
+    /// The stream's relative topic name (before namespace and remaps); a
+    /// tactile stream's is its entry of `tactile_topics` in `p`.
+    pub fn topic(self, p: &NodeParams) -> &'static str {
         match self {
             Stream::Camera => topics::CAMERA,
             Stream::CameraCompressed => topics::CAMERA_COMPRESSED,
-            Stream::Tactile => topics::TACTILE,
+            Stream::Tactile(i) => p.tactile_topics.get(i as usize).map_or(topics::TACTILE, |t| intern(t)),
             Stream::Audio => topics::AUDIO,
             Stream::AudioStamped => topics::AUDIO_STAMPED,
             Stream::AudioInfo => topics::AUDIO_INFO,
             Stream::AudioClip => topics::AUDIO_CLIP,
         }
     }
+}
+
+/// A topic name as `&'static str` (the statistics' keys), leaked once per
+/// distinct name: `tactile_topics` is read at start-up, so they are few.
+fn intern(name: &str) -> &'static str {
+    static NAMES: Mutex<Vec<&'static str>> = Mutex::new(Vec::new());
+    let mut names = NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(n) = names.iter().find(|n| **n == name) {
+        return n;
+    }
+    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
+    names.push(n);
+    n
 }
 
 /// When a message arrived: on the session's clock (time since the stream
@@ -153,7 +172,7 @@ impl Session {
         let due = match (stream, msg) {
             (Stream::Camera, SensorMessage::Image(i)) => t.on_vision(s, VisionMsg::Raw(i), now, p),
             (Stream::CameraCompressed, SensorMessage::CompressedImage(c)) => t.on_vision(s, VisionMsg::Compressed(c), now, p),
-            (Stream::Tactile, SensorMessage::Image(i)) => t.on_touch(s, i, now, p),
+            (Stream::Tactile(k), SensorMessage::Image(i)) => t.on_touch(s, k as usize, i, now, p),
             // /audio carries no header: its chunks are stamped on arrival.
             (Stream::Audio, SensorMessage::AudioData(a)) => t.on_pcm(s, &a.data, Header { stamp: at.stamp.clone(), frame_id: String::new() }, now, p),
             (Stream::AudioStamped, SensorMessage::AudioDataStamped(a)) => t.on_pcm(s, &a.audio.data, a.header, now, p),
@@ -205,7 +224,7 @@ mod tests {
         let jobs: Vec<String> = fed.due.iter().map(|j| j.as_ref().unwrap().config.name()).collect();
         assert_eq!(jobs, ["vision->touch"]);
         // A tactile frame triggers the pair query, completed with the camera frame.
-        let fed = session.feed(Stream::Tactile, SensorMessage::Image(frame(4)), at(0.1), &p).unwrap();
+        let fed = session.feed(Stream::Tactile(0), SensorMessage::Image(frame(4)), at(0.1), &p).unwrap();
         let jobs: Vec<String> = fed.due.iter().map(|j| j.as_ref().unwrap().config.name()).collect();
         assert_eq!(jobs, ["vision+touch->audio"]);
     }
@@ -225,6 +244,59 @@ mod tests {
         let session = Session::new(TriggerMode::Every, continuous_configs(&p, &all_served()).unwrap(), &p, None);
         let e = session.feed(Stream::AudioClip, SensorMessage::Image(frame(1)), Arrival::default(), &p).unwrap_err();
         assert!(matches!(e, FeedError::WrongType { stream: Stream::AudioClip, .. }), "{e}");
-        assert!(session.slots().lock().unwrap().touch.is_none() && session.slots().lock().unwrap().vision.is_none());
+        assert!(session.slots().lock().unwrap().touch_of(0).is_none() && session.slots().lock().unwrap().vision.is_none());
+    }
+
+    fn two_fingers(window_s: f64) -> (Session, NodeParams) {
+        let p = NodeParams { tactile_topics: vec!["finger/left".into(), "finger/right".into()], touch_query_window_s: window_s, ..Default::default() };
+        let configs = vec![(Modality::Touch, "touch->vision".parse().unwrap())];
+        (Session::new(TriggerMode::Onset, configs, &p, None), p)
+    }
+
+    /// Feeds tactile frame `v` on finger `k` at `s` seconds: the touch topics of the jobs due, and how many extra touch frames each has.
+    fn touch(session: &Session, p: &NodeParams, k: u8, v: u8, s: f64) -> Vec<(Vec<String>, usize)> {
+        let gel = Image { width: 32, height: 32, encoding: "rgb8".into(), step: 96, data: vec![v; 32 * 96], ..Default::default() };
+        let fed = session.feed(Stream::Tactile(k), SensorMessage::Image(gel), Arrival { now: Duration::from_secs_f64(s), stamp: Time::default() }, p).unwrap();
+        fed.due.into_iter().map(|j| j.unwrap()).map(|j| (j.touch_topics, j.inputs.touch_more.len())).collect()
+    }
+
+    #[test]
+    fn a_contact_on_any_tactile_topic_triggers_and_names_it() {
+        let (session, p) = two_fingers(0.2);
+        assert_eq!(Stream::all(2), [Stream::Camera, Stream::CameraCompressed, Stream::Tactile(0), Stream::Tactile(1), Stream::Audio, Stream::AudioStamped, Stream::AudioInfo, Stream::AudioClip]);
+        assert_eq!((Stream::Tactile(1).topic(&p), Stream::Tactile(0).topic(&p)), ("finger/right", "finger/left"));
+        // Resting gels on both, then a contact on the right finger only.
+        assert!(touch(&session, &p, 0, 100, 0.0).is_empty() && touch(&session, &p, 1, 100, 0.0).is_empty());
+        assert!(touch(&session, &p, 0, 100, 0.05).is_empty());
+        assert_eq!(touch(&session, &p, 1, 200, 0.1), [(vec!["finger/right".to_string()], 0)]);
+        // The left finger closes 50 ms later: its onset triggers too, with the right finger (in contact, 50 ms old) as more evidence.
+        assert_eq!(touch(&session, &p, 0, 200, 0.15), [(vec!["finger/left".to_string(), "finger/right".to_string()], 1)]);
+        // Still in contact: no new onset on either.
+        assert!(touch(&session, &p, 1, 200, 0.2).is_empty() && touch(&session, &p, 0, 200, 0.2).is_empty());
+    }
+
+    #[test]
+    fn other_fingers_count_only_in_contact_and_within_the_query_window() {
+        let (session, p) = two_fingers(0.2);
+        for k in [0, 1] {
+            touch(&session, &p, k, 100, 0.0);
+        }
+        // The right finger's last frame (in contact) is 0.5 s old when the left one closes: not evidence.
+        assert_eq!(touch(&session, &p, 1, 200, 0.1).len(), 1);
+        assert_eq!(touch(&session, &p, 0, 200, 0.6), [(vec!["finger/left".to_string()], 0)]);
+        // With the window at 0, only the topic that fired counts.
+        let (session, p) = two_fingers(0.0);
+        for k in [0, 1] {
+            touch(&session, &p, k, 100, 0.0);
+        }
+        touch(&session, &p, 1, 200, 0.1);
+        assert_eq!(touch(&session, &p, 0, 200, 0.12), [(vec!["finger/left".to_string()], 0)]);
+        // A resting finger is never evidence, however recent its frame.
+        let (session, p) = two_fingers(0.2);
+        for k in [0, 1] {
+            touch(&session, &p, k, 100, 0.0);
+        }
+        touch(&session, &p, 1, 100, 0.1);
+        assert_eq!(touch(&session, &p, 0, 200, 0.11), [(vec!["finger/left".to_string()], 0)]);
     }
 }

@@ -120,7 +120,9 @@ pub struct Slots {
     /// The vision encoders' input size (`Engine::vision_input`): camera
     /// frames are decoded straight to it. None: decoded at full size.
     pub vision_input: Option<(u32, u32)>,
-    pub touch: Option<Stamped<Image>>,
+    /// The newest frame of each tactile topic (`tactile_topics` order; grown
+    /// as topics first send).
+    pub tactile: Vec<Option<Stamped<Image>>>,
     /// The newest complete clip from /audio_clip.
     pub clip: Option<Stamped<AudioSamples>>,
     pub audio: AudioRing,
@@ -130,7 +132,7 @@ pub struct Slots {
 
 impl Slots {
     pub fn new(sample_rate_hz: u32, buffer_s: f64) -> Self {
-        Slots { vision: None, vision_input: None, touch: None, clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
+        Slots { vision: None, vision_input: None, tactile: Vec::new(), clip: None, audio: AudioRing::new(sample_rate_hz, buffer_s), last_audio_onset: None }
     }
 
     fn fresh(at: Duration, now: Duration, max_age: Duration) -> bool {
@@ -148,8 +150,29 @@ impl Slots {
         s.value.decode_at(size).map_err(|source| RequestError::Sample { what: "latest vision frame", source })
     }
 
+    /// Keeps `frame` as the newest of tactile topic `topic`.
+    pub fn set_touch(&mut self, topic: usize, frame: Stamped<Image>) {
+        if self.tactile.len() <= topic {
+            self.tactile.resize(topic + 1, None);
+        }
+        self.tactile[topic] = Some(frame);
+    }
+
+    /// The newest frame of tactile topic `topic`, if it has sent one.
+    pub fn touch_of(&self, topic: usize) -> Option<&Stamped<Image>> {
+        self.tactile.get(topic).and_then(Option::as_ref)
+    }
+
+    /// The tactile topic whose latest frame is the newest of all, if not older than `max_age`.
+    pub fn latest_touch_topic(&self, now: Duration, max_age: Duration) -> Option<usize> {
+        let fresh = self.tactile.iter().enumerate().filter_map(|(i, s)| s.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).map(|s| (s.at, i)));
+        // the newest; of equally new ones the first topic
+        fresh.max_by(|a, b| a.0.cmp(&b.0).then(b.1.cmp(&a.1))).map(|(_, i)| i)
+    }
+
+    /// The newest tactile frame of any topic, if not older than `max_age`.
     pub fn latest_touch(&self, now: Duration, max_age: Duration) -> Result<RgbImage, RequestError> {
-        let s = self.touch.as_ref().filter(|s| Self::fresh(s.at, now, max_age)).ok_or(RequestError::MissingInput(Modality::Touch.name()))?;
+        let s = self.latest_touch_topic(now, max_age).and_then(|i| self.touch_of(i)).ok_or(RequestError::MissingInput(Modality::Touch.name()))?;
         sample::image_from_msg(&s.value).map_err(|source| RequestError::Sample { what: "latest tactile frame", source })
     }
 
@@ -227,10 +250,15 @@ mod tests {
         assert!(matches!(s.latest_audio(now, Duration::from_secs(1), 1.0), Err(RequestError::MissingInput("audio"))));
         let mut s = s;
         let img = Image { width: 1, height: 1, encoding: "rgb8".into(), step: 3, data: vec![1, 2, 3], ..Default::default() };
-        s.touch = Some(Stamped { at: now, value: img });
+        s.set_touch(1, Stamped { at: now, value: img.clone() });
         assert!(s.latest_touch(now, Duration::from_secs(1)).is_ok());
         let later = now + Duration::from_secs(3);
         assert!(matches!(s.latest_touch(later, Duration::from_secs(1)), Err(RequestError::MissingInput("touch"))));
+        // Of several tactile topics, the newest frame is the latest touch sample.
+        s.set_touch(0, Stamped { at: now + Duration::from_millis(10), value: img.clone() });
+        assert_eq!(s.latest_touch_topic(now + Duration::from_millis(20), Duration::from_secs(1)), Some(0));
+        s.set_touch(1, Stamped { at: now + Duration::from_millis(30), value: img });
+        assert_eq!(s.latest_touch_topic(now + Duration::from_millis(40), Duration::from_secs(1)), Some(1));
     }
 
     #[test]

@@ -54,6 +54,9 @@ pub struct Job {
     pub header: Header,
     /// When the triggering sample arrived (an impact's: the chunk holding its onset).
     pub at: Duration,
+    /// The tactile topics whose frames are the touch query (`tactile_topics`
+    /// names; the one that fired first); empty when the query has no touch.
+    pub touch_topics: Vec<String>,
 }
 
 /// A sensor message that could not be used (nothing is triggered by it).
@@ -176,7 +179,9 @@ pub struct Triggers {
     mode: TriggerMode,
     /// (triggering modality, configuration), in the order they are queried.
     configs: Vec<(Modality, Configuration)>,
-    touch: TouchOnset,
+    /// The tactile topics (`tactile_topics`), each with its own contact detector.
+    tactile_topics: Vec<String>,
+    touch: Vec<TouchOnset>,
     audio: AudioOnset,
     pending_audio_onset: Option<PendingOnset>,
     vision_cap: RateCap,
@@ -194,7 +199,8 @@ impl Triggers {
         Triggers {
             mode,
             configs,
-            touch: TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s),
+            tactile_topics: p.tactile_topics.clone(),
+            touch: p.tactile_topics.iter().map(|_| TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s)).collect(),
             audio: AudioOnset::new(p.audio_sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s),
             pending_audio_onset: None,
             vision_cap: RateCap::default(),
@@ -213,17 +219,27 @@ impl Triggers {
         out
     }
 
-    /// Jobs of every configuration that `m` triggers, completed from `slots`.
-    fn jobs(&self, m: Modality, slots: &Slots, inputs: SensorData, header: &Header, at: Duration, now: Duration, p: &NodeParams) -> Due {
+    /// Jobs of every configuration that `m` triggers, completed from
+    /// `slots`; `touch_topics`: the tactile topics of a touch trigger.
+    #[allow(clippy::too_many_arguments)]
+    fn jobs(&self, m: Modality, slots: &Slots, inputs: SensorData, touch_topics: &[usize], header: &Header, at: Duration, now: Duration, p: &NodeParams) -> Due {
         let max_age = Duration::from_secs_f64(p.max_sample_age_s);
+        let named = |topics: &[usize]| topics.iter().filter_map(|i| self.tactile_topics.get(*i).cloned()).collect::<Vec<String>>();
+        // A touch query completed from the slots takes the newest tactile frame.
+        let completed = named(&slots.latest_touch_topic(now, max_age).into_iter().collect::<Vec<_>>());
         let configs: Vec<&Configuration> = self.configs.iter().filter(|(t, _)| *t == m).map(|(_, c)| c).collect();
         let mut inputs = Some(inputs);
         let mut due = Vec::with_capacity(configs.len());
         for (i, c) in configs.iter().enumerate() {
             // The triggering sample is moved into the last job, cloned for the others.
             let mine = if i + 1 == configs.len() { inputs.take().unwrap_or_default() } else { inputs.clone().unwrap_or_default() };
+            let topics = match (c.query.contains(Modality::Touch), m) {
+                (false, _) => Vec::new(),
+                (true, Modality::Touch) => named(touch_topics),
+                (true, _) => completed.clone(),
+            };
             due.push(match slots.complete(c.query, mine, now, max_age, p.audio_window_s) {
-                Ok(inputs) => Ok(Job { config: **c, inputs, header: header.clone(), at }),
+                Ok(inputs) => Ok(Job { config: **c, inputs, header: header.clone(), at, touch_topics: topics }),
                 Err(source) => Err(Incomplete { config: **c, source }),
             });
         }
@@ -250,28 +266,54 @@ impl Triggers {
         let header = msg.header().clone();
         slots.vision = Some(Stamped { at: now, value: msg });
         match (due, frame) {
-            (true, Some(f)) => Ok(self.jobs(Modality::Vision, slots, SensorData { vision: Some(f), ..Default::default() }, &header, now, now, p)),
+            (true, Some(f)) => Ok(self.jobs(Modality::Vision, slots, SensorData { vision: Some(f), ..Default::default() }, &[], &header, now, now, p)),
             _ => Ok(Vec::new()),
         }
     }
 
-    /// A tactile frame: a query on a contact onset (or on every frame).
-    pub fn on_touch(&mut self, slots: &mut Slots, img: Image, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
+    /// A frame of tactile topic `topic` (an index into `tactile_topics`): a
+    /// query on its contact onset (or on every frame). The frames of the
+    /// other topics in contact, at most `touch_query_window_s` old, are
+    /// touch evidence of the same query.
+    pub fn on_touch(&mut self, slots: &mut Slots, topic: usize, img: Image, now: Duration, p: &NodeParams) -> Result<Due, Dropped> {
         let frame = self.decoded(timed(|| sample::image_from_msg(&img))).map_err(drop_as("tactile frame"))?;
         let header = img.header.clone();
-        slots.touch = Some(Stamped { at: now, value: img });
-        self.touch.threshold = p.touch_onset_threshold as f32;
-        self.touch.alpha = p.touch_background_alpha as f32;
-        self.touch.refractory_s = p.onset_refractory_s;
-        let onset = self.touch.update(&frame, now.as_nanos() as f64 / 1e9);
+        slots.set_touch(topic, Stamped { at: now, value: img });
+        if self.touch.len() <= topic {
+            self.touch.resize_with(topic + 1, || TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s));
+        }
+        let detector = &mut self.touch[topic];
+        detector.threshold = p.touch_onset_threshold as f32;
+        detector.alpha = p.touch_background_alpha as f32;
+        detector.refractory_s = p.onset_refractory_s;
+        let onset = detector.update(&frame, now.as_nanos() as f64 / 1e9);
         if onset {
-            log::debug!("contact onset");
+            log::debug!("contact onset on {}", self.tactile_topics.get(topic).map_or("?", |t| t.as_str()));
             self.events.touch_contacts = self.events.touch_contacts.saturating_add(1);
         }
         if !(onset || self.mode == TriggerMode::Every) {
             return Ok(Vec::new());
         }
-        Ok(self.jobs(Modality::Touch, slots, SensorData { touch: Some(frame), ..Default::default() }, &header, now, now, p))
+        let (more, mut topics) = self.touching_others(slots, topic, now, p);
+        topics.insert(0, topic);
+        let inputs = SensorData { touch: Some(frame), touch_more: more, ..Default::default() };
+        Ok(self.jobs(Modality::Touch, slots, inputs, &topics, &header, now, now, p))
+    }
+
+    /// The latest frames of the tactile topics other than `topic` that are
+    /// in contact and at most `touch_query_window_s` old, with their topics.
+    fn touching_others(&self, slots: &Slots, topic: usize, now: Duration, p: &NodeParams) -> (Vec<image::RgbImage>, Vec<usize>) {
+        let window = Duration::from_secs_f64(p.touch_query_window_s);
+        let (mut frames, mut topics) = (Vec::new(), Vec::new());
+        for (j, d) in self.touch.iter().enumerate() {
+            let Some(s) = slots.touch_of(j).filter(|s| j != topic && d.in_contact() && now.saturating_sub(s.at) <= window && !window.is_zero()) else { continue };
+            // kept frames were decoded once already: this cannot fail, but a frame that did is left out
+            if let Ok(f) = sample::image_from_msg(&s.value) {
+                frames.push(f);
+                topics.push(j);
+            }
+        }
+        (frames, topics)
     }
 
     /// A PCM chunk of /audio or /audio_stamped in the current audio format:
@@ -306,7 +348,7 @@ impl Triggers {
         }
         let o = self.pending_audio_onset.take().expect("checked above");
         let Some(clip) = slots.audio.window(o.position, window) else { return Ok(Vec::new()) };
-        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(clip), ..Default::default() }, &o.header, o.at, now, p))
+        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(clip), ..Default::default() }, &[], &o.header, o.at, now, p))
     }
 
     /// A complete clip on /audio_clip: always an audio query (from its onset).
@@ -315,7 +357,7 @@ impl Triggers {
         let window = (p.audio_window_s * a.sample_rate_hz as f64) as usize;
         let query = crop_at_onset(&a, window);
         slots.clip = Some(Stamped { at: now, value: a });
-        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(query), ..Default::default() }, &clip.header, now, now, p))
+        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(query), ..Default::default() }, &[], &clip.header, now, now, p))
     }
 
     /// An /audio_info: the format of the PCM streams from now on (None: one the
@@ -465,8 +507,8 @@ mod tests {
         assert!(s.vision.is_none());
         let mut short = frame(1);
         short.data.truncate(5);
-        assert_eq!(t.on_touch(&mut s, short, secs(0.1), &p).unwrap_err().what, "tactile frame");
-        assert!(s.touch.is_none());
+        assert_eq!(t.on_touch(&mut s, 0, short, secs(0.1), &p).unwrap_err().what, "tactile frame");
+        assert!(s.touch_of(0).is_none());
     }
 
     #[test]
@@ -476,9 +518,9 @@ mod tests {
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.0), &p).unwrap();
         assert!(matches!(&due[..], [Err(Incomplete { source: RequestError::MissingInput("touch"), .. })]), "{due:?}");
-        t.on_touch(&mut s, frame(4), secs(0.1), &p).unwrap();
+        t.on_touch(&mut s, 0, frame(4), secs(0.1), &p).unwrap();
         let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.2), &p).unwrap();
-        assert!(matches!(&due[..], [Ok(Job { inputs: SensorData { vision: Some(_), touch: Some(_), audio: None }, .. })]), "{due:?}");
+        assert!(matches!(&due[..], [Ok(Job { inputs: SensorData { vision: Some(_), touch: Some(_), audio: None, .. }, .. })]), "{due:?}");
     }
 
     #[test]

@@ -30,7 +30,8 @@ use crate::wire::{SensorMessage, Time};
 pub struct ReplayTopics {
     pub camera: String,
     pub camera_compressed: String,
-    pub tactile: String,
+    /// One per `tactile_topics` entry, in order.
+    pub tactile: Vec<String>,
     pub audio: String,
     pub audio_stamped: String,
     pub audio_info: String,
@@ -40,11 +41,18 @@ pub struct ReplayTopics {
 
 impl Default for ReplayTopics {
     fn default() -> Self {
+        ReplayTopics::of(&NodeParams::default())
+    }
+}
+
+impl ReplayTopics {
+    /// The topics the node reads with parameters `p` (its `tactile_topics`), absolute.
+    pub fn of(p: &NodeParams) -> Self {
         use crate::live::topics::{self, absolute};
         ReplayTopics {
             camera: absolute(topics::CAMERA),
             camera_compressed: absolute(topics::CAMERA_COMPRESSED),
-            tactile: absolute(topics::TACTILE),
+            tactile: p.tactile_topics.iter().map(|t| absolute(t)).collect(),
             audio: absolute(topics::AUDIO),
             audio_stamped: absolute(topics::AUDIO_STAMPED),
             audio_info: absolute(topics::AUDIO_INFO),
@@ -52,15 +60,15 @@ impl Default for ReplayTopics {
             truth: topics::TRUTH.into(),
         }
     }
-}
 
-impl ReplayTopics {
     /// The stream `topic` carries (None: not a sensor topic of the node).
     fn stream(&self, topic: &str) -> Option<Stream> {
+        if let Some(i) = self.tactile.iter().position(|t| t == topic) {
+            return Some(Stream::Tactile(i as u8));
+        }
         [
             (&self.camera, Stream::Camera),
             (&self.camera_compressed, Stream::CameraCompressed),
-            (&self.tactile, Stream::Tactile),
             (&self.audio, Stream::Audio),
             (&self.audio_stamped, Stream::AudioStamped),
             (&self.audio_info, Stream::AudioInfo),
@@ -90,7 +98,8 @@ pub struct ReplayOptions {
 /// (`bag eval --out`) has the fields `stamp_ns` (the triggering sample's
 /// header stamp, or its log time when it has none), `log_time_ns`,
 /// `configuration`, `object_ids`, `gallery_ids`, `distances`,
-/// `inference_ms`, `known` and, when the truth is known, `truth`.
+/// `inference_ms`, `known`, `touch_topics` (when the query had touch) and,
+/// when the truth is known, `truth`.
 #[derive(Clone, Debug)]
 pub struct ReplayRecord<'a> {
     pub result: &'a RetrievalOutput,
@@ -111,6 +120,9 @@ impl Serialize for ReplayRecord<'_> {
         m.serialize_entry("distances", &r.matches.iter().map(|x| x.distance).collect::<Vec<_>>())?;
         m.serialize_entry("inference_ms", &r.inference_ms)?;
         m.serialize_entry("known", &r.known)?;
+        if !r.touch_topics.is_empty() {
+            m.serialize_entry("touch_topics", &r.touch_topics)?;
+        }
         if let Some(t) = &self.truth {
             m.serialize_entry("truth", t)?;
         }
@@ -195,6 +207,7 @@ impl State<'_> {
         };
         let first = self.first_log_ns.unwrap_or(log_ns);
         out.header = job.header;
+        out.touch_topics = job.touch_topics;
         if out.header.stamp.as_nanos() <= 0 {
             out.header.stamp = Time::from_nanos((first + job.at.as_nanos() as u64) as i64);
         }

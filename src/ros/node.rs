@@ -56,6 +56,7 @@ fn to_ros(v: &ParamValue) -> ParameterValue {
         ParamValue::Int(i) => ParameterValue::Integer(*i),
         ParamValue::Double(d) => ParameterValue::Double(*d),
         ParamValue::Str(s) => ParameterValue::String(s.clone()),
+        ParamValue::StrArray(a) => ParameterValue::StringArray(a.clone()),
     }
 }
 
@@ -65,6 +66,7 @@ fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
         ParameterValue::Integer(i) => ParamValue::Int(*i),
         ParameterValue::Double(d) => ParamValue::Double(*d),
         ParameterValue::String(s) => ParamValue::Str(s.clone()),
+        ParameterValue::StringArray(a) => ParamValue::StrArray(a.clone()),
         _ => return None,
     })
 }
@@ -116,7 +118,7 @@ impl Shared {
     fn feed(&self, stream: Stream, msg: SensorMessage) {
         let p = self.params();
         let now = self.started.elapsed();
-        let topic = stream.topic();
+        let topic = stream.topic(&p);
         let fed = match self.session.feed(stream, msg, Arrival { now, stamp: self.stamp(&p) }, &p) {
             Ok(fed) => fed,
             Err(e) => {
@@ -240,7 +242,8 @@ fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, topic: &'
 struct Sensors {
     camera: Subscription<Image>,
     camera_compressed: Subscription<CompressedImage>,
-    tactile: Subscription<Image>,
+    /// One per entry of `tactile_topics`, in order.
+    tactile: Vec<Subscription<Image>>,
     audio: Subscription<AudioData>,
     audio_stamped: Subscription<AudioDataStamped>,
     audio_info: Subscription<AudioInfo>,
@@ -250,11 +253,12 @@ struct Sensors {
 }
 
 impl Sensors {
-    fn new(node: &mut Node, args: &RosArgs) -> Result<Sensors, NodeError> {
+    fn new(node: &mut Node, args: &RosArgs, params: &NodeParams) -> Result<Sensors, NodeError> {
+        let tactile = params.tactile_topics.iter().map(|t| subscribe(node, args, t, topics::image_type(), sensor_qos())).collect::<Result<Vec<_>, _>>()?;
         Ok(Sensors {
+            tactile,
             camera: subscribe(node, args, topics::CAMERA, topics::image_type(), sensor_qos())?,
             camera_compressed: subscribe(node, args, topics::CAMERA_COMPRESSED, topics::compressed_type(), sensor_qos())?,
-            tactile: subscribe(node, args, topics::TACTILE, topics::image_type(), sensor_qos())?,
             audio: subscribe(node, args, topics::AUDIO, topics::audio_type(), sensor_qos())?,
             audio_stamped: subscribe(node, args, topics::AUDIO_STAMPED, topics::audio_stamped_type(), sensor_qos())?,
             audio_info: subscribe(node, args, topics::AUDIO_INFO, topics::audio_info_type(), info_qos())?,
@@ -265,11 +269,16 @@ impl Sensors {
 
     /// Runs until the subscriptions end.
     async fn listen(&self, s: &Shared) {
-        use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, TACTILE};
+        use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED};
+        let p = s.params();
+        let tactile = self.tactile.iter().enumerate().map(|(i, sub)| {
+            let stream = Stream::Tactile(i as u8);
+            listen(sub, stream.topic(&p), s, move |m| s.feed(stream, SensorMessage::Image(m)))
+        });
         futures::future::join5(
             listen(&self.camera, CAMERA, s, |m| s.feed(Stream::Camera, SensorMessage::Image(m))),
             listen(&self.camera_compressed, CAMERA_COMPRESSED, s, |m| s.feed(Stream::CameraCompressed, SensorMessage::CompressedImage(m))),
-            listen(&self.tactile, TACTILE, s, |m| s.feed(Stream::Tactile, SensorMessage::Image(m))),
+            futures::future::join_all(tactile),
             futures::future::join(
                 listen(&self.audio, AUDIO, s, |m| s.feed(Stream::Audio, SensorMessage::AudioData(m))),
                 listen(&self.audio_stamped, AUDIO_STAMPED, s, |m| s.feed(Stream::AudioStamped, SensorMessage::AudioDataStamped(m))),
@@ -327,6 +336,7 @@ fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panel
     };
     shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms, out.known));
     out.header = job.header;
+    out.touch_topics = job.touch_topics;
     let msg = out.to_msg();
     if let Some(m) = msg.matches.first() {
         let verdict = if msg.known { "" } else { ", unknown object" };
@@ -532,7 +542,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     super::rosout::attach(&node, &args.fully_qualified_node_name());
-    let sensors = Sensors::new(&mut node, args)?;
+    let sensors = Sensors::new(&mut node, args, &params)?;
     let clock: Subscription<Clock> = subscribe(&mut node, args, topics::CLOCK, topics::clock_type(), clock_qos())?;
     let Endpoints { results, images, diagnostics, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
     let (panels_tx, panels_rx) = mpsc::sync_channel::<PanelJob>(1);

@@ -47,6 +47,7 @@ wire_message! {
         pub inference_ms: f32,
         pub known: bool,
         pub unknown_threshold: f32,
+        pub touch_topics: Vec<String>,
     }
 }
 

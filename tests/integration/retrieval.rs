@@ -24,6 +24,7 @@ fn sensor(object: usize, seed: u64) -> SensorData {
         vision: Some(crate::util::image(object, seed, 48)),
         touch: Some(crate::util::image(object + 7, seed + 1, 48)),
         audio: Some(AudioSamples { samples: crate::util::audio(object, seed + 2, 22050, 0.3), sample_rate_hz: 22050 }),
+        touch_more: Vec::new(),
     }
 }
 
@@ -55,6 +56,29 @@ fn embeddings_are_unit_length_and_depend_on_the_input() {
         // the same input twice gives the same embedding (plans are reused)
         let again = embed_query(&set, c, &sensor(1, 1), WindowStart::Beginning).unwrap();
         assert_eq!(a, again);
+    }
+}
+
+/// Several fingers' frames (issue 31): the query is the mean of the
+/// queries with each frame alone, back at unit length; a query without touch
+/// ignores them.
+#[test]
+fn a_query_with_several_touch_frames_is_the_mean_of_each_frames_query() {
+    let set = load_all();
+    let (one, other) = (sensor(1, 1), sensor(3, 9));
+    let both = SensorData { touch_more: vec![other.touch.clone().unwrap()], ..one.clone() };
+    for c in Configuration::all() {
+        let got = embed_query(&set, c, &both, WindowStart::Beginning).unwrap();
+        if !c.query.contains(vat_cmr::modality::Modality::Touch) {
+            assert_eq!(got, embed_query(&set, c, &one, WindowStart::Beginning).unwrap(), "{c}");
+            continue;
+        }
+        let a = embed_query(&set, c, &one, WindowStart::Beginning).unwrap();
+        let b = embed_query(&set, c, &SensorData { touch: other.touch.clone(), ..one.clone() }, WindowStart::Beginning).unwrap();
+        let mean: Vec<f32> = a.iter().zip(&b).map(|(x, y)| (x + y) / 2.0).collect();
+        let n = mean.iter().map(|v| v * v).sum::<f32>().sqrt();
+        let diff = got.iter().zip(&mean).map(|(g, m)| (g - m / n).abs()).fold(0f32, f32::max);
+        assert!(diff < 1e-5, "{c}: {diff}");
     }
 }
 

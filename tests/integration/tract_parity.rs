@@ -26,7 +26,7 @@ fn samples() -> Vec<SensorData> {
         .iter()
         .map(|&i| {
             let s = vat_cmr::dataset::render_sample(&objects[i], 0, vat_cmr::dataset::Split::Test, i as u64, &opts);
-            SensorData { vision: Some(s.vision), touch: Some(s.touch), audio: Some(AudioSamples { samples: s.audio, sample_rate_hz: opts.sample_rate_hz }) }
+            SensorData { vision: Some(s.vision), touch: Some(s.touch), audio: Some(AudioSamples { samples: s.audio, sample_rate_hz: opts.sample_rate_hz }), touch_more: Vec::new() }
         })
         .collect()
 }

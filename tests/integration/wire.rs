@@ -102,7 +102,7 @@ fn the_wire_contract_is_what_the_msg_files_say() {
     let names = |f: Vec<Field>| f.iter().map(|f| f.name).collect::<Vec<_>>().join(",");
     assert_eq!(names(AudioClip::fields()), "header,sample_rate,channels,encoding,data");
     assert_eq!(names(Match::fields()), "object_id,gallery_id,distance,vision,touch,audio");
-    assert_eq!(names(RetrievalResult::fields()), "header,query,retrieval,matches,inference_ms,known,unknown_threshold");
+    assert_eq!(names(RetrievalResult::fields()), "header,query,retrieval,matches,inference_ms,known,unknown_threshold,touch_topics");
     assert_eq!(names(RetrieveRequest::fields()), "query,retrieval,k,include_samples,vision,touch,audio");
     assert_eq!(names(RetrieveResponse::fields()), "success,message,result");
     // Enroll grew at the end only (issue 16): the first four request fields are unchanged.

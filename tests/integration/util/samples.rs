@@ -44,6 +44,7 @@ pub fn result() -> RetrievalResult {
         inference_ms: 12.5,
         known: false,
         unknown_threshold: 1.25,
+        touch_topics: vec!["tactile/left".into(), "tactile/right".into()],
     }
 }
 
