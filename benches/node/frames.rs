@@ -3,6 +3,10 @@
 //! `vat-cmr node`, inside this process's private network namespace. The
 //! results are received here (ros2-client), so the latency is result
 //! received - the frame's stamp, both on this machine's wall clock.
+//!
+//! `VAT_CMR_BENCH_NODES=before=PATH,after=PATH` runs each case with each
+//! node binary in turn (a before/after comparison in one run); by default
+//! the one this bench was built with.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -64,12 +68,19 @@ fn write_frame(dir: &Path, c: &Case) -> (PathBuf, usize) {
     (path, bytes.len())
 }
 
-fn start_node(log: &Path) -> std::process::Child {
+/// The node binaries to compare (label, path): `VAT_CMR_BENCH_NODES`, or this build's.
+fn nodes() -> Vec<(String, PathBuf)> {
+    let own = || vec![(String::new(), PathBuf::from(env!("CARGO_BIN_EXE_vat-cmr")))];
+    let Ok(list) = std::env::var("VAT_CMR_BENCH_NODES") else { return own() };
+    list.split(',').filter_map(|e| e.split_once('=')).map(|(l, p)| (l.to_string(), PathBuf::from(p))).collect()
+}
+
+fn start_node(log: &Path, bin: &Path) -> std::process::Child {
     let ready = std::env::temp_dir().join(format!("vat-cmr-bench-frames-ready-{}", std::process::id()));
     let _ = std::fs::remove_file(&ready);
     // VAT_CMR_BENCH_VISION_RATE_HZ overrides the cap (e.g. 1000: to tell cap drops from transport losses).
     let rate = std::env::var("VAT_CMR_BENCH_VISION_RATE_HZ").unwrap_or_else(|_| "30.0".into());
-    let child = Command::new(env!("CARGO_BIN_EXE_vat-cmr"))
+    let child = Command::new(bin)
         .args(["node", "--ros-args", "-p", &format!("vision_rate_hz:={rate}")])
         .env("RUST_LOG", "warn")
         .env("VAT_CMR_READY_FILE", &ready)
@@ -127,11 +138,11 @@ struct Measured {
     node_max_rss_mib: f64,
 }
 
-fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::wire::RetrievalResult>, c: &Case, seconds: f64) -> Measured {
+fn measure(env: &Path, dir: &Path, results: &ros2_client::Subscription<vat_cmr::wire::RetrievalResult>, c: &Case, seconds: f64, bin: &Path) -> Measured {
     let (path, _) = write_frame(dir, c);
     let log = dir.join("node.log");
     let udp_before = udp_errors();
-    let mut node = start_node(&log);
+    let mut node = start_node(&log, bin);
     let mut publ = publisher(env, &path, c, seconds);
     let mut got = Vec::new();
     let mut done_at = None;
@@ -192,22 +203,24 @@ pub fn run(argv: &[String]) {
     println!("| frames | payload | rate | sent | results | p50 ms | p99 ms | max ms | node max RSS | node warnings |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|");
     for c in CASES.iter().filter(|c| c.name.contains(filter.as_str())) {
-        let (_, bytes) = write_frame(dir.path(), c);
-        let m = measure(&env, dir.path(), &results, c, seconds);
-        let (lat, w) = (&m.latency_ms, &m.warnings);
-        let first = w.first().map(|w| w.chars().take(160).collect::<String>()).unwrap_or_default();
-        println!(
-            "| {} | {:.1} MB | {:.0} Hz | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} MiB | {} {first} |",
-            c.name,
-            bytes as f64 / 1e6,
-            c.rate_hz,
-            m.sent,
-            lat.len(),
-            pct(lat, 0.5),
-            pct(lat, 0.99),
-            pct(lat, 1.0),
-            m.node_max_rss_mib,
-            w.len()
-        );
+        for (label, bin) in nodes() {
+            let (_, bytes) = write_frame(dir.path(), c);
+            let m = measure(&env, dir.path(), &results, c, seconds, &bin);
+            let (lat, w) = (&m.latency_ms, &m.warnings);
+            let first = w.first().map(|w| w.chars().take(160).collect::<String>()).unwrap_or_default();
+            let name = if label.is_empty() { c.name.to_string() } else { format!("{} ({label})", c.name) };
+            println!(
+                "| {name} | {:.1} MB | {:.0} Hz | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} MiB | {} {first} |",
+                bytes as f64 / 1e6,
+                c.rate_hz,
+                m.sent,
+                lat.len(),
+                pct(lat, 0.5),
+                pct(lat, 0.99),
+                pct(lat, 1.0),
+                m.node_max_rss_mib,
+                w.len()
+            );
+        }
     }
 }
