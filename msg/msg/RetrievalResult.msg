@@ -16,3 +16,7 @@ float32 unknown_threshold
 # query sense and an enrolled sense, fused) or "cross_modal" (the retrieval
 # senses only, the paper's ranking). The senses of the query are `query`.
 string evidence
+# The tactile topics whose frames were the touch query (as named in the
+# tactile_topics parameter; several when more than one finger was in contact);
+# empty when the query has no touch, or when a /retrieve request gave the frame.
+string[] touch_topics

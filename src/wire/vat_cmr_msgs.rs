@@ -48,6 +48,7 @@ wire_message! {
         pub known: bool,
         pub unknown_threshold: f32,
         pub evidence: String,
+        pub touch_topics: Vec<String>,
     }
 }
 

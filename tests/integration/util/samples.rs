@@ -45,6 +45,7 @@ pub fn result() -> RetrievalResult {
         known: false,
         unknown_threshold: 1.25,
         evidence: "all".into(),
+        touch_topics: vec!["tactile/left".into(), "tactile/right".into()],
     }
 }
 
