@@ -476,8 +476,11 @@ mod tests {
         r.touch = image_to_msg(q.touch.as_ref().unwrap(), Header::default());
         let all = retrieve(&r, e, &ctx(&s, &p));
         assert!(all.success, "{}", all.message);
-        // the paper bundles have no fitted weights: equal weights, and no fused threshold to judge by
-        assert_eq!((all.result.evidence.as_str(), all.result.unknown_threshold, all.result.known), ("all", 0.0, true));
+        // judged by the fused threshold fitted on the bundles' calibration objects
+        let c = crate::live::engine::parse_config("touch", "vision").unwrap();
+        let fused = crate::bundle::BundleSet::load(&paper_models()).unwrap().fusion_rule(c).and_then(|(_, t)| t).expect("fitted");
+        assert_eq!((all.result.evidence.as_str(), all.result.unknown_threshold), ("all", fused));
+        assert_eq!(all.result.known, all.result.matches[0].distance <= fused);
         assert!(all.result.matches.windows(2).all(|w| w[0].distance <= w[1].distance));
         let cross = p.with("evidence", ParamValue::Str("cross_modal".into())).unwrap();
         let paper = retrieve(&r, e, &ctx(&s, &cross));
