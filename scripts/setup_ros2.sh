@@ -2,7 +2,8 @@
 # Creates or updates a ROS 2 environment from PyPI's ros-jazzy-* (or
 # ros-kilted-*) wheels, rclpy on Fast DDS (rmw_fastrtps_cpp), with vat_cmr_msgs
 # built from msg/ by rosidl, for driving the node from rclpy and for the rclpy
-# interop test.
+# interop test; the Jazzy list also pins colcon and colcon-ros-cargo (the
+# colcon test).
 #   scripts/setup_ros2.sh [PREFIX]   (default: $VAT_CMR_CACHE/ros2-$DISTRO,
 #                                     VAT_CMR_CACHE defaults to ~/.cache/vat-cmr)
 #   VAT_CMR_ROS2_DISTRO=jazzy (default) or kilted

@@ -1062,23 +1062,6 @@ fn cyclone_dds_peer() {
     assert_eq!((r6["matches"][0].as_str(), &r6["sample_bytes"][0]), (Some("glass_bottle"), &serde_json::json!([0, 128 * 128 * 3, 0])), "{r6}");
 }
 
-/// The ROS 2 environment `scripts/setup_ros2.sh` writes for `distro` (rclpy
-/// on Fast DDS from the ros-<distro>-* wheels, vat_cmr_msgs built from msg/):
-/// `VAT_CMR_ROS2_<DISTRO>_ENV`, or `$VAT_CMR_CACHE/ros2-<distro>/env.sh`.
-fn ros2_env(distro: &str) -> Option<PathBuf> {
-    let var = format!("VAT_CMR_ROS2_{}_ENV", distro.to_uppercase());
-    let env = std::env::var_os(&var).map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join(format!("ros2-{distro}/env.sh")));
-    if env.is_file() {
-        return Some(env);
-    }
-    assert!(
-        std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(),
-        "the ROS 2 {distro} environment {} is missing; create it with VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh (or set {var})",
-        env.display()
-    );
-    None
-}
-
 /// Writes `img` as raw rgb8 into `dir/name` and returns its spec.json entry.
 fn raw_image(dir: &Path, name: &str, img: &Image) -> serde_json::Value {
     assert_eq!((img.encoding.as_str(), img.step), ("rgb8", img.width * 3));
@@ -1173,7 +1156,7 @@ fn assert_rclpy_diagnostics(d: &serde_json::Value) {
 /// results and `/retrieve` answers naming it, sends 1920x1080 frames, and
 /// enrols a new object through `/enroll` that `/retrieve` then finds.
 fn rclpy_peer(distro: &str) {
-    let Some(env) = ros2_env(distro) else {
+    let Some(env) = util::ros2_env(distro) else {
         eprintln!("    SKIP: no ROS 2 {distro} environment (VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh makes it)");
         return;
     };
@@ -1276,7 +1259,7 @@ fn run_rclpy_peer(env: &Path, args: &[&std::ffi::OsStr], domain: &str) -> (Strin
 /// ROS_DOMAIN_ID: a node in domain 7 is seen and answers /retrieve for an
 /// rclpy (Fast DDS) peer in domain 7, and is not seen by one in domain 0.
 fn ros_domain_id_separates_nodes() {
-    let Some(env) = ros2_env("jazzy") else {
+    let Some(env) = util::ros2_env("jazzy") else {
         eprintln!("    SKIP: no ROS 2 jazzy environment (scripts/setup_ros2.sh makes it)");
         return;
     };

@@ -3,6 +3,7 @@
 //! built once and reused. A bundle embeds one side of a configuration as
 //! `projector(encoder(x))` or `projector(fusion(enc_a(xa), enc_b(xb)))`.
 
+mod locate;
 pub mod manifest;
 pub mod plan;
 
@@ -12,6 +13,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use crate::preprocess::InputSpec;
 
+pub use locate::resolve_models_dir;
 pub use manifest::Manifest;
 pub use plan::Plan;
 
@@ -187,20 +189,6 @@ impl Bundle {
     pub fn files_sha256(&self) -> &BTreeMap<String, String> {
         &self.manifest.files_sha256
     }
-}
-
-/// A models directory as a user names it: as given, or, for a relative path
-/// that does not exist from here, the same path inside the source tree this
-/// binary was built from (so the shipped `onnx/models` is found from anywhere).
-pub fn resolve_models_dir(name: &str) -> PathBuf {
-    let p = PathBuf::from(name);
-    if p.is_relative() && !p.exists() {
-        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join(&p);
-        if shipped.exists() {
-            return shipped;
-        }
-    }
-    p
 }
 
 /// All bundles of a models directory, in name order.

@@ -9,6 +9,7 @@ mod util;
 mod bag_eval;
 mod bag_reader;
 mod bag_writer;
+mod colcon;
 mod dataset;
 mod eval_parity;
 mod fuzz;

@@ -28,6 +28,23 @@ pub fn venv_python() -> Option<PathBuf> {
     None
 }
 
+/// The ROS 2 environment `scripts/setup_ros2.sh` writes for `distro` (rclpy
+/// on Fast DDS from the ros-<distro>-* wheels, vat_cmr_msgs built from msg/):
+/// `VAT_CMR_ROS2_<DISTRO>_ENV`, or `$VAT_CMR_CACHE/ros2-<distro>/env.sh`.
+pub fn ros2_env(distro: &str) -> Option<PathBuf> {
+    let var = format!("VAT_CMR_ROS2_{}_ENV", distro.to_uppercase());
+    let env = std::env::var_os(&var).map(PathBuf::from).unwrap_or_else(|| vat_cmr::gallery::default::cache_dir().join(format!("ros2-{distro}/env.sh")));
+    if env.is_file() {
+        return Some(env);
+    }
+    assert!(
+        std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(),
+        "the ROS 2 {distro} environment {} is missing; create it with VAT_CMR_ROS2_DISTRO={distro} scripts/setup_ros2.sh (or set {var})",
+        env.display()
+    );
+    None
+}
+
 /// The `vat-cmr` binary under test, with a cache directory of the tests'
 /// own: a test never builds, reads or touches the user's default gallery.
 pub fn vat_cmr() -> Command {
