@@ -18,11 +18,18 @@ use crate::util;
 /// The ROS 2 Jazzy environment with colcon, or `None` (a skip, or a failure
 /// under VAT_CMR_REQUIRE_PYTHON=1) when it is missing.
 fn colcon_env() -> Option<PathBuf> {
-    let env = util::ros2_env("jazzy");
-    if env.is_none() {
-        eprintln!("SKIP: no ROS 2 jazzy environment with colcon (scripts/setup_ros2.sh makes it)");
+    let Some(env) = util::ros2_env("jazzy") else {
+        eprintln!("SKIP: no ROS 2 jazzy environment (scripts/setup_ros2.sh makes it)");
+        return None;
+    };
+    // an environment made before colcon joined its requirements
+    let colcon = env.parent().unwrap().join("venv/bin/colcon");
+    if !colcon.exists() {
+        assert!(std::env::var_os("VAT_CMR_REQUIRE_PYTHON").is_none(), "{} is missing: rerun scripts/setup_ros2.sh", colcon.display());
+        eprintln!("SKIP: {} is missing (rerun scripts/setup_ros2.sh)", colcon.display());
+        return None;
     }
-    env
+    Some(env)
 }
 
 /// A colcon workspace: `src/vat_cmr` -> this source tree, `src/vat_cmr_msgs` -> its msg/.
@@ -92,6 +99,8 @@ fn colcon_build_installs_a_runnable_node_with_config_launch_and_models_in_its_sh
     for f in ["package.xml", "config/vat_cmr.yaml", "launch/vat_cmr.launch.py", "models/robot_vt/bundle.json", "models/paper/robot_vt/bundle.json"] {
         assert!(share.join(f).is_file(), "{} not installed", share.join(f).display());
     }
+    // launch_ros is not installable here: the launch file is only compiled
+    util::run_ok(Command::new("python3").args(["-m", "py_compile"]).arg(share.join("launch/vat_cmr.launch.py")));
     assert!(install.join("vat_cmr/share/ament_index/resource_index/packages/vat_cmr").is_file(), "no ament index marker: ros2 run would not find vat_cmr");
     assert!(install.join("vat_cmr_msgs/share/vat_cmr_msgs/srv/Retrieve.srv").is_file(), "vat_cmr_msgs not installed");
     assert_eq!(models_dir_of_started_node(&exe, ws.path()), share.join("models"));
