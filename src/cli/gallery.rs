@@ -1,6 +1,8 @@
-//! `vat-cmr gallery build|info|list|remove`: encode a dataset split (or
-//! samples straight from the generator) into a gallery file, print what one
-//! holds, list its objects, or remove entries from it (offline, on the file).
+//! `vat-cmr gallery build|info|list|remove|copy`: encode a dataset split (or
+//! samples straight from the generator) into a gallery file, print what a
+//! gallery holds (a file or a `postgresql://` URL), list its objects, remove
+//! entries from it, or copy it to the other store, checking counts and
+//! model fingerprints.
 
 use std::path::PathBuf;
 
@@ -40,7 +42,8 @@ pub enum GalleryCommand {
     },
     /// Print what a gallery file holds.
     Info {
-        gallery: PathBuf,
+        /// A gallery file or a postgresql:// URL.
+        gallery: String,
         /// Check it against these bundles too.
         #[arg(long)]
         models: Option<PathBuf>,
@@ -50,20 +53,33 @@ pub enum GalleryCommand {
     },
     /// List a gallery file's objects and their entry ids (as /gallery/list answers).
     List {
-        gallery: PathBuf,
+        /// A gallery file or a postgresql:// URL.
+        gallery: String,
         /// One object (default: all).
         #[arg(long, default_value = "")]
         object_id: String,
     },
     /// Remove entries from a gallery file (as /gallery/remove does; not while a node has it open).
     Remove {
-        gallery: PathBuf,
+        /// A gallery file or a postgresql:// URL.
+        gallery: String,
         /// Every entry of this object (or, with --gallery-ids, the object they must belong to).
         #[arg(long, default_value = "")]
         object_id: String,
         /// Entry ids, comma-separated.
         #[arg(long, value_delimiter = ',')]
         gallery_ids: Vec<u32>,
+    },
+    /// Copy a gallery to another store (SQLite file <-> postgresql:// URL),
+    /// entry ids kept; checks the entry counts and model fingerprints after.
+    Copy {
+        /// The gallery to copy (a file or a URL).
+        from: String,
+        /// Where to copy it: a file that does not exist, or a database without a gallery.
+        to: String,
+        /// Entries per transaction.
+        #[arg(long, default_value_t = 500)]
+        batch: usize,
     },
 }
 
@@ -95,7 +111,7 @@ pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
             print_info(&g, false);
         }
         GalleryCommand::Info { gallery, models, json } => {
-            let g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            let g = open(&gallery)?;
             if let Some(models) = models {
                 let bundles = BundleSet::load(&models).with_context(|| format!("loading bundles from {}", models.display()))?;
                 g.check_models(&bundles)?;
@@ -103,7 +119,7 @@ pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
             print_info(&g, json);
         }
         GalleryCommand::List { gallery, object_id } => {
-            let g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            let g = open(&gallery)?;
             if !object_id.is_empty() {
                 check_object_id(&object_id)?;
             }
@@ -117,14 +133,46 @@ pub fn run(cmd: GalleryCommand) -> anyhow::Result<()> {
             super::call::print_list(&r);
         }
         GalleryCommand::Remove { gallery, object_id, gallery_ids } => {
-            let mut g = Gallery::open(&gallery).with_context(|| format!("opening gallery {}", gallery.display()))?;
+            let mut g = open(&gallery)?;
             if !object_id.is_empty() {
                 check_object_id(&object_id)?;
             }
             let n = g.remove_selected(&object_id, &gallery_ids)?;
             println!("removed {n} entries; {} left", g.len());
         }
+        GalleryCommand::Copy { from, to, batch } => copy(&from, &to, batch)?,
     }
+    Ok(())
+}
+
+/// Opens a gallery file or URL (the error names it, never a password).
+fn open(location: &str) -> anyhow::Result<Gallery> {
+    let shown = vat_cmr::gallery::location::redact(location);
+    Gallery::open_at(location, false).with_context(|| format!("opening gallery {shown}"))
+}
+
+/// `gallery copy`: the layout, then the entries in batches (each one
+/// transaction), then the copy opened afresh and compared with the source.
+fn copy(from: &str, to: &str, batch: usize) -> anyhow::Result<()> {
+    anyhow::ensure!(batch > 0, "--batch must be at least 1");
+    let src = open(from)?;
+    let shown = vat_cmr::gallery::location::redact(to);
+    let mut dst = Gallery::create_at(to, &src.layout()).with_context(|| format!("creating gallery {shown}"))?;
+    let t0 = std::time::Instant::now();
+    let mut done = 0;
+    while done < src.len() {
+        let end = (done + batch).min(src.len());
+        done += dst.copy_entries(&src, done..end).with_context(|| format!("copying entries to {shown}"))?;
+    }
+    drop(dst);
+    let copy = open(to)?;
+    let (a, b) = (src.info(), copy.info());
+    anyhow::ensure!(a.entries == b.entries && a.objects == b.objects, "{shown}: {} entries of {} objects after the copy, the source has {} of {}", b.entries, b.objects, a.entries, a.objects);
+    anyhow::ensure!(a.bundles == b.bundles, "{shown}: the copy's model fingerprints differ from the source's");
+    anyhow::ensure!(a.configurations == b.configurations, "{shown}: the copy serves other configurations than the source");
+    let ids = |g: &Gallery| g.entries().iter().map(|e| (e.id, e.object_id.clone())).collect::<Vec<_>>();
+    anyhow::ensure!(ids(&src) == ids(&copy), "{shown}: the copy's entries differ from the source's");
+    println!("copied {} entries ({} objects) from {} to {shown} in {:.1} s; counts and model fingerprints match", b.entries, b.objects, src.path().display(), t0.elapsed().as_secs_f64());
     Ok(())
 }
 
@@ -134,7 +182,7 @@ fn print_info(g: &Gallery, json: bool) {
         println!("{}", serde_json::to_string_pretty(&info).expect("plain data"));
         return;
     }
-    println!("gallery {} ({} bytes, schema v{})", info.path.display(), info.file_bytes, info.schema_version);
+    println!("gallery {} ({}, {} bytes, schema v{})", info.path.display(), info.store, info.file_bytes, info.schema_version);
     println!("entries: {} ({} objects, {} labels)", info.entries, info.objects, info.labels);
     for (k, v) in &info.meta {
         println!("{k}: {v}");

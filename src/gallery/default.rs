@@ -1,13 +1,15 @@
 //! Where galleries live: the cache directory (the default gallery's home,
 //! built by `enrol::default`), the fingerprint of the loaded models that
 //! names it, and an empty gallery created for a path that does not exist
-//! yet, ready for enrolment. No ROS here; the node and the CLI share it.
+//! yet, ready for enrolment (or a PostgreSQL database without a gallery
+//! schema yet). No ROS here; the node and the CLI share it.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use sha2::Digest;
 
+use super::location::Location;
 use super::{Gallery, GalleryError};
 use crate::bundle::BundleSet;
 
@@ -48,8 +50,23 @@ pub fn open_or_create(path: &Path, bundles: &BundleSet) -> Result<(Gallery, bool
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| GalleryError::Io { path: dir.to_path_buf(), source })?;
     }
+    Ok((Gallery::create(path, bundles, &bundles.configurations(), &enrolment_meta())?, true))
+}
+
+/// The meta of a gallery created empty for enrolment.
+fn enrolment_meta() -> BTreeMap<String, String> {
     let mut meta = BTreeMap::new();
     meta.insert("source".to_string(), "enrolment".to_string());
     meta.insert("built_by".to_string(), format!("vat-cmr {}", env!("CARGO_PKG_VERSION")));
-    Ok((Gallery::create(path, bundles, &bundles.configurations(), &meta)?, true))
+    meta
+}
+
+/// `open_or_create` for a `gallery` parameter: a path, or a PostgreSQL URL
+/// (its schema created when the database has none; the gallery follows the
+/// other nodes' changes).
+pub fn open_or_create_at(location: &str, bundles: &BundleSet) -> Result<(Gallery, bool), GalleryError> {
+    match Location::parse(location)? {
+        Location::Sqlite(path) => open_or_create(&path, bundles),
+        Location::Postgres(url) => Gallery::open_or_create_shared(&url, bundles, &enrolment_meta()),
+    }
 }

@@ -1,20 +1,26 @@
-//! The stored gallery: an SQLite file (schema in `schema`) with one row per
-//! entry (object id, label, the raw PNG/PNG/WAV samples) and its embedding
-//! on every retrieval side the served configurations use, plus the sha256
-//! of the bundle files and of the dataset manifest it was built from.
+//! The stored gallery: one row per entry (object id, label, the raw
+//! PNG/PNG/WAV samples) and its embedding on every retrieval side the served
+//! configurations use, plus the sha256 of the bundle files and of the
+//! dataset manifest it was built from, in either store (`Store`): an SQLite
+//! file (`sqlite`, the embedded default) or a PostgreSQL database shared by
+//! a fleet (`postgres`, with `sync` following the other nodes' changes).
 //! Opening it loads every side into an in-memory `EmbeddingMatrix` for
 //! exact search; enrolment adds entries and removal deletes them, each in one
 //! transaction, and memory follows only after the commit. Entry ids are never
-//! reused: the highest id ever given is kept in `meta` across removals.
+//! reused: the highest id ever given is kept (SQLite: in `meta`; PostgreSQL:
+//! a sequence) across removals.
 
 pub mod default;
+pub mod location;
+pub mod postgres;
 pub mod schema;
+pub mod sqlite;
+pub mod sync;
 
-use std::collections::BTreeMap;
-use std::io::Read;
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::{Path, PathBuf};
-
-use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
+use std::sync::mpsc::Receiver;
+use std::sync::Arc;
 
 use crate::bundle::BundleSet;
 use crate::preprocess::audio::WindowStart;
@@ -44,6 +50,14 @@ pub enum GalleryError {
     Unserved { path: PathBuf, configuration: Configuration },
     #[error("{}: already exists", path.display())]
     Exists { path: PathBuf },
+    #[error("{url}: not a PostgreSQL URL: {reason}")]
+    BadUrl { url: String, reason: String },
+    #[error("{url}: cannot connect to the gallery database at {host}: {reason}")]
+    Connect { url: String, host: String, reason: String },
+    #[error("{url}: {reason}")]
+    Postgres { url: String, reason: String },
+    #[error("{url}: the database refused the change: {reason}")]
+    Refused { url: String, reason: String },
     #[error("no entry {id} in the gallery")]
     NoEntry { id: i64 },
     #[error("no object `{0}` in the gallery")]
@@ -93,10 +107,13 @@ pub struct Hit {
     pub distance: f32,
 }
 
-/// A summary of what a gallery file holds (`vat-cmr gallery info`).
+/// A summary of what a gallery holds (`vat-cmr gallery info`).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct GalleryInfo {
+    /// The file, or the database URL without its password.
     pub path: PathBuf,
+    /// `sqlite` or `postgresql`.
+    pub store: &'static str,
     pub schema_version: i64,
     pub meta: BTreeMap<String, String>,
     pub bundles: BTreeMap<String, BTreeMap<String, String>>,
@@ -114,9 +131,111 @@ struct SideData {
     matrix: EmbeddingMatrix,
 }
 
+/// Where the rows live.
+enum Store {
+    Sqlite(sqlite::SqliteStore),
+    Postgres(postgres::PgStore),
+}
+
+/// A shared gallery's link to the other nodes: the changes its follower
+/// thread read, and the status /diagnostics shows.
+struct Follow {
+    changes: Receiver<Vec<sync::Change>>,
+    shared: Arc<sync::SyncShared>,
+    /// Every id removed since loading (ids are never reused, so an
+    /// enrolment read before its removal is never applied after it).
+    removed: HashSet<i64>,
+}
+
+/// What a store reads: every table, the embeddings as matrices in entry order.
+pub(crate) struct Raw {
+    pub schema_version: i64,
+    pub meta: BTreeMap<String, String>,
+    pub bundles: Vec<(String, i64, String)>,
+    pub entries: Vec<EntryMeta>,
+    /// (side id, bundle, side name, embeddings)
+    pub sides: Vec<(i64, String, String, EmbeddingMatrix)>,
+    pub configurations: Vec<(String, i64)>,
+    /// The last change sequence number the rows include (PostgreSQL; 0 for SQLite).
+    pub seq: i64,
+}
+
+/// What a new gallery is made of before its entries: meta, bundles (name,
+/// dim, JSON of file hashes), sides (id, key, dim) and configurations.
+#[derive(Debug, Clone, Default)]
+pub struct Layout {
+    pub meta: BTreeMap<String, String>,
+    pub bundles: Vec<(String, usize, String)>,
+    pub sides: Vec<(i64, SideKey, usize)>,
+    pub configurations: Vec<(Configuration, i64)>,
+}
+
+impl Layout {
+    /// The layout serving `configurations`, each by its bundle in `bundles`.
+    pub fn for_bundles(bundles: &BundleSet, configurations: &[Configuration], meta: &BTreeMap<String, String>) -> Result<Layout, GalleryError> {
+        let mut l = Layout { meta: meta.clone(), ..Default::default() };
+        for &c in configurations {
+            let b = bundles.for_configuration(c).map_err(PipelineError::from)?;
+            if !l.bundles.iter().any(|(n, _, _)| n == b.name()) {
+                l.bundles.push((b.name().to_string(), b.embedding_dim(), serde_json::to_string(b.files_sha256()).expect("map of strings")));
+            }
+            let key = SideKey { bundle: b.name().to_string(), side: c.retrieval };
+            let id = match l.sides.iter().find(|(_, k, _)| *k == key) {
+                Some((id, _, _)) => *id,
+                None => {
+                    let id = l.sides.len() as i64 + 1;
+                    l.sides.push((id, key, b.embedding_dim()));
+                    id
+                }
+            };
+            l.configurations.push((c, id));
+        }
+        Ok(l)
+    }
+}
+
+/// Fills one side's matrix from (entry id, little-endian f32 blob) rows in
+/// any order; every entry must get exactly its one row.
+pub(crate) struct MatrixFill<'a> {
+    entries: &'a [EntryMeta],
+    row_of: HashMap<i64, usize>,
+    side: String,
+    dim: usize,
+    data: Vec<f32>,
+    seen: Vec<bool>,
+}
+
+impl<'a> MatrixFill<'a> {
+    pub fn new(entries: &'a [EntryMeta], side: &str, dim: usize) -> MatrixFill<'a> {
+        let row_of = entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
+        MatrixFill { entries, row_of, side: side.to_string(), dim, data: vec![0f32; entries.len() * dim], seen: vec![false; entries.len()] }
+    }
+
+    pub fn put(&mut self, entry: i64, blob: &[u8]) -> Result<(), String> {
+        let (dim, side) = (self.dim, &self.side);
+        let row = *self.row_of.get(&entry).ok_or_else(|| format!("embedding for missing entry {entry}"))?;
+        if blob.len() != dim * 4 {
+            return Err(format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4));
+        }
+        for (dst, b) in self.data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
+            *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        self.seen[row] = true;
+        Ok(())
+    }
+
+    pub fn finish(self) -> Result<EmbeddingMatrix, String> {
+        if let Some(row) = self.seen.iter().position(|s| !s) {
+            return Err(format!("entry {} has no {} embedding", self.entries[row].id, self.side));
+        }
+        EmbeddingMatrix::from_rows(self.dim, self.data).map_err(|e| format!("side {}: {e}", self.side))
+    }
+}
+
 pub struct Gallery {
     path: PathBuf,
-    conn: Connection,
+    store: Store,
+    follow: Option<Follow>,
     schema_version: i64,
     meta: BTreeMap<String, String>,
     bundles: BTreeMap<String, (usize, BTreeMap<String, String>)>,
@@ -138,103 +257,54 @@ pub const ID_HIGH_WATER_KEY: &str = "entry_id_high_water";
 fn f32_blob(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
-
-/// Checks the SQLite header against the file size: a file cut short (a
-/// copy that stopped, a full disk) is reported as truncated rather than
-/// failing later on a page read.
-fn check_header(path: &Path) -> Result<(), GalleryError> {
-    let io = |source| GalleryError::Io { path: path.to_path_buf(), source };
-    let mut f = std::fs::File::open(path).map_err(io)?;
-    let actual = f.metadata().map_err(io)?.len();
-    let mut h = [0u8; 100];
-    if actual < 100 {
-        return Err(GalleryError::NotAGallery { path: path.to_path_buf(), reason: format!("only {actual} bytes") });
-    }
-    f.read_exact(&mut h).map_err(io)?;
-    if &h[..16] != b"SQLite format 3\0" {
-        return Err(GalleryError::NotAGallery { path: path.to_path_buf(), reason: "not an SQLite database".into() });
-    }
-    let raw_page = u16::from_be_bytes([h[16], h[17]]) as u64;
-    let page_size = if raw_page == 1 { 65536 } else { raw_page };
-    let pages = u32::from_be_bytes([h[28], h[29], h[30], h[31]]) as u64;
-    // the in-header size is valid only when these two counters agree
-    let valid = h[24..28] == h[92..96];
-    if valid && pages * page_size > actual {
-        return Err(GalleryError::Truncated { path: path.to_path_buf(), expected_bytes: pages * page_size, actual_bytes: actual });
-    }
-    Ok(())
-}
-
 impl Gallery {
-    fn sql(&self) -> impl Fn(rusqlite::Error) -> GalleryError + '_ {
-        move |source| sql_err(&self.path, source)
-    }
-
-    /// A new, empty gallery for these configurations (each served by its
-    /// bundle in `bundles`).
+    /// A new, empty SQLite gallery for these configurations (each served by
+    /// its bundle in `bundles`).
     pub fn create(
         path: &Path,
         bundles: &BundleSet,
         configurations: &[Configuration],
         meta: &BTreeMap<String, String>,
     ) -> Result<Gallery, GalleryError> {
-        if path.exists() {
-            return Err(GalleryError::Exists { path: path.to_path_buf() });
+        let layout = Layout::for_bundles(bundles, configurations, meta)?;
+        Gallery::from_store(Store::Sqlite(sqlite::SqliteStore::create(path, &layout)?), false)
+    }
+
+    /// A new, empty gallery at `location` (a path or a URL) with `layout`;
+    /// a database that already holds a gallery is refused.
+    pub fn create_at(location: &str, layout: &Layout) -> Result<Gallery, GalleryError> {
+        match location::Location::parse(location)? {
+            location::Location::Sqlite(path) => Gallery::from_store(Store::Sqlite(sqlite::SqliteStore::create(&path, layout)?), false),
+            location::Location::Postgres(url) => match postgres::PgStore::open(&url, Some(layout))? {
+                (store, true) => Gallery::from_store(Store::Postgres(store), false),
+                (_, false) => Err(GalleryError::Exists { path: url.redacted().into() }),
+            },
         }
-        let mut conn = Connection::open(path).map_err(|e| sql_err(path, e))?;
-        let sql = |e| sql_err(path, e);
-        let tx = conn.transaction().map_err(sql)?;
-        tx.execute_batch(schema::CREATE).map_err(sql)?;
-        tx.execute("INSERT INTO schema_version (version) VALUES (?1)", [schema::SCHEMA_VERSION]).map_err(sql)?;
-        for (k, v) in meta {
-            tx.execute("INSERT INTO meta (key, value) VALUES (?1, ?2)", [k, v]).map_err(sql)?;
-        }
-        let mut side_ids: BTreeMap<SideKey, i64> = BTreeMap::new();
-        for &c in configurations {
-            let b = bundles.for_configuration(c).map_err(PipelineError::from)?;
-            tx.execute(
-                "INSERT OR IGNORE INTO bundles (name, embedding_dim, files_sha256) VALUES (?1, ?2, ?3)",
-                params![b.name(), b.embedding_dim() as i64, serde_json::to_string(b.files_sha256()).expect("map of strings")],
-            )
-            .map_err(sql)?;
-            let key = SideKey { bundle: b.name().to_string(), side: c.retrieval };
-            let id = match side_ids.get(&key) {
-                Some(&id) => id,
-                None => {
-                    tx.execute(
-                        "INSERT INTO sides (bundle, side, dim) VALUES (?1, ?2, ?3)",
-                        params![key.bundle, key.side.to_string(), b.embedding_dim() as i64],
-                    )
-                    .map_err(sql)?;
-                    let id = tx.last_insert_rowid();
-                    side_ids.insert(key, id);
-                    id
-                }
-            };
-            tx.execute("INSERT INTO configurations (name, side_id) VALUES (?1, ?2)", params![c.name(), id]).map_err(sql)?;
-        }
-        tx.commit().map_err(sql)?;
-        drop(conn);
-        Gallery::open(path)
     }
 
     /// Opens and loads a gallery file.
     pub fn open(path: &Path) -> Result<Gallery, GalleryError> {
-        check_header(path)?;
-        let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX)
-            .map_err(|e| sql_err(path, e))?;
-        let mut g = Gallery {
-            path: path.to_path_buf(),
-            conn,
-            schema_version: 0,
-            meta: BTreeMap::new(),
-            bundles: BTreeMap::new(),
-            entries: Vec::new(),
-            sides: Vec::new(),
-            configurations: BTreeMap::new(),
-        };
-        g.load()?;
-        Ok(g)
+        Gallery::from_store(Store::Sqlite(sqlite::SqliteStore::open(path)?), false)
+    }
+
+    /// Opens and loads the gallery at `location`: a file path, or a
+    /// PostgreSQL URL (`follow`: keep up with the other nodes' changes).
+    pub fn open_at(location: &str, follow: bool) -> Result<Gallery, GalleryError> {
+        match location::Location::parse(location)? {
+            location::Location::Sqlite(path) => Gallery::open(&path),
+            location::Location::Postgres(url) => Gallery::from_store(Store::Postgres(postgres::PgStore::open(&url, None)?.0), follow),
+        }
+    }
+
+    /// Opens the PostgreSQL gallery at `url` for these models, creating its
+    /// schema (serving every configuration they serve) when the database has
+    /// none, and follows the other nodes' changes. Returns whether it created it.
+    pub fn open_or_create_shared(url: &location::PgUrl, bundles: &BundleSet, meta: &BTreeMap<String, String>) -> Result<(Gallery, bool), GalleryError> {
+        let layout = Layout::for_bundles(bundles, &bundles.configurations(), meta)?;
+        let (store, created) = postgres::PgStore::open(url, Some(&layout))?;
+        let g = Gallery::from_store(Store::Postgres(store), true)?;
+        g.check_models(bundles)?;
+        Ok((g, created))
     }
 
     /// Opens a gallery and refuses it unless it was built with exactly the
@@ -245,137 +315,171 @@ impl Gallery {
         Ok(g)
     }
 
+    fn from_store(store: Store, follow: bool) -> Result<Gallery, GalleryError> {
+        let (path, raw) = match &store {
+            Store::Sqlite(s) => (s.path().to_path_buf(), s.load()?),
+            Store::Postgres(s) => (PathBuf::from(s.url().redacted()), s.load()?),
+        };
+        let follow = match (&store, follow) {
+            (Store::Postgres(s), true) => {
+                let (tx, rx) = std::sync::mpsc::channel();
+                let shared = sync::SyncShared::new(s.url().redacted(), raw.seq);
+                sync::spawn(s.url().clone(), raw.seq, tx, shared.clone());
+                Some(Follow { changes: rx, shared, removed: HashSet::new() })
+            }
+            _ => None,
+        };
+        let mut g = Gallery {
+            path,
+            store,
+            follow,
+            schema_version: 0,
+            meta: BTreeMap::new(),
+            bundles: BTreeMap::new(),
+            entries: Vec::new(),
+            sides: Vec::new(),
+            configurations: BTreeMap::new(),
+        };
+        g.assemble(raw)?;
+        Ok(g)
+    }
+
     fn corrupt(&self, reason: impl Into<String>) -> GalleryError {
         GalleryError::Corrupt { path: self.path.clone(), reason: reason.into() }
     }
 
-    /// Reads the whole gallery: schema version, meta, bundles, entries, the
-    /// embedding matrix of each side, and the configurations.
-    fn load(&mut self) -> Result<(), GalleryError> {
-        self.schema_version = self.read_schema_version()?;
-        let sql = self.sql();
-        self.meta = self
-            .conn
-            .prepare("SELECT key, value FROM meta")
-            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect())
-            .map_err(sql)?;
-        self.load_bundles()?;
-        self.load_entries()?;
-        self.load_sides()?;
-        self.load_configurations()
-    }
-
-    fn read_schema_version(&self) -> Result<i64, GalleryError> {
-        let has_version: Option<String> = self
-            .conn
-            .query_row("SELECT name FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'", [], |r| r.get(0))
-            .optional()
-            .map_err(self.sql())?;
-        if has_version.is_none() {
-            return Err(GalleryError::NotAGallery { path: self.path.clone(), reason: "no schema_version table".into() });
+    /// Checks what a store read and keeps it: the schema version, bundles,
+    /// sides and configurations.
+    fn assemble(&mut self, raw: Raw) -> Result<(), GalleryError> {
+        if raw.schema_version > schema::SCHEMA_VERSION {
+            return Err(GalleryError::NewerSchema { path: self.path.clone(), found: raw.schema_version, supported: schema::SCHEMA_VERSION });
         }
-        let version: i64 = self
-            .conn
-            .query_row("SELECT version FROM schema_version", [], |r| r.get(0))
-            .map_err(self.sql())?;
-        if version > schema::SCHEMA_VERSION {
-            return Err(GalleryError::NewerSchema { path: self.path.clone(), found: version, supported: schema::SCHEMA_VERSION });
+        if raw.schema_version < 1 {
+            return Err(self.corrupt(format!("schema version {}", raw.schema_version)));
         }
-        if version < 1 {
-            return Err(self.corrupt(format!("schema version {version}")));
-        }
-        Ok(version)
-    }
-
-    fn load_bundles(&mut self) -> Result<(), GalleryError> {
-        let rows: Vec<(String, i64, String)> = self
-            .conn
-            .prepare("SELECT name, embedding_dim, files_sha256 FROM bundles")
-            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))?.collect())
-            .map_err(self.sql())?;
-        for (name, dim, files) in rows {
+        self.schema_version = raw.schema_version;
+        self.meta = raw.meta;
+        for (name, dim, files) in raw.bundles {
             let files: BTreeMap<String, String> = serde_json::from_str(&files).map_err(|e| self.corrupt(format!("bundle {name}: {e}")))?;
             self.bundles.insert(name, (dim as usize, files));
         }
-        Ok(())
-    }
-
-    fn load_entries(&mut self) -> Result<(), GalleryError> {
-        self.entries = self
-            .conn
-            .prepare("SELECT id, object_id, label, sample_index FROM entries ORDER BY id")
-            .and_then(|mut s| {
-                s.query_map([], |r| {
-                    Ok(EntryMeta {
-                        id: r.get(0)?,
-                        object_id: r.get(1)?,
-                        label: r.get::<_, i64>(2)? as u32,
-                        sample_index: r.get::<_, Option<i64>>(3)?.map(|v| v as u32),
-                    })
-                })?
-                .collect()
-            })
-            .map_err(self.sql())?;
-        Ok(())
-    }
-
-    fn load_sides(&mut self) -> Result<(), GalleryError> {
-        let sides: Vec<(i64, String, String, i64)> = self
-            .conn
-            .prepare("SELECT id, bundle, side, dim FROM sides ORDER BY id")
-            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?.collect())
-            .map_err(self.sql())?;
-        for (id, bundle, side, dim) in sides {
+        self.entries = raw.entries;
+        for (id, bundle, side, matrix) in raw.sides {
             let side: Side = side.parse().map_err(|e| self.corrupt(format!("side {side:?}: {e}")))?;
-            let matrix = self.read_side_matrix(id, side, dim as usize)?;
             self.sides.push(SideData { id, key: SideKey { bundle, side }, matrix });
         }
-        Ok(())
-    }
-
-    /// The embeddings of side `id`, one row per entry in entry order; every entry must have one.
-    fn read_side_matrix(&self, id: i64, side: Side, dim: usize) -> Result<EmbeddingMatrix, GalleryError> {
-        let sql = self.sql();
-        let row_of: BTreeMap<i64, usize> = self.entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
-        let n = self.entries.len();
-        let mut data = vec![0f32; n * dim];
-        let mut seen = vec![false; n];
-        let mut stmt = self.conn.prepare("SELECT entry_id, vector FROM embeddings WHERE side_id = ?1").map_err(&sql)?;
-        let mut rows = stmt.query([id]).map_err(&sql)?;
-        while let Some(r) = rows.next().map_err(&sql)? {
-            let entry: i64 = r.get(0).map_err(&sql)?;
-            let blob = r.get_ref(1).map_err(&sql)?.as_blob().map_err(|e| sql(e.into()))?;
-            let row = *row_of.get(&entry).ok_or_else(|| self.corrupt(format!("embedding for missing entry {entry}")))?;
-            if blob.len() != dim * 4 {
-                return Err(self.corrupt(format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4)));
-            }
-            for (dst, b) in data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
-                *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-            }
-            seen[row] = true;
-        }
-        if let Some(row) = seen.iter().position(|s| !s) {
-            return Err(self.corrupt(format!("entry {} has no {side} embedding", self.entries[row].id)));
-        }
-        EmbeddingMatrix::from_rows(dim, data).map_err(|e| self.corrupt(format!("side {side}: {e}")))
-    }
-
-    fn load_configurations(&mut self) -> Result<(), GalleryError> {
-        let configs: Vec<(String, i64)> = self
-            .conn
-            .prepare("SELECT name, side_id FROM configurations")
-            .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect())
-            .map_err(self.sql())?;
-        for (name, side_id) in configs {
+        for (name, side_id) in raw.configurations {
             let c: Configuration = name.parse().map_err(|e| self.corrupt(format!("configuration {name:?}: {e}")))?;
-            let ix = self
-                .sides
-                .iter()
-                .position(|s| s.id == side_id)
-                .ok_or_else(|| self.corrupt(format!("{name} names missing side {side_id}")))?;
+            let ix = self.sides.iter().position(|s| s.id == side_id).ok_or_else(|| self.corrupt(format!("{name} names missing side {side_id}")))?;
             self.configurations.insert(c, ix);
         }
         Ok(())
+    }
+
+    /// This gallery's layout (for a copy in another store), its id
+    /// high-water mark in `meta`.
+    pub fn layout(&self) -> Layout {
+        let mut meta = self.meta.clone();
+        meta.insert(ID_HIGH_WATER_KEY.to_string(), self.id_high_water().to_string());
+        Layout {
+            meta,
+            bundles: self.bundles.iter().map(|(n, (d, f))| (n.clone(), *d, serde_json::to_string(f).expect("map of strings"))).collect(),
+            sides: self.sides.iter().map(|s| (s.id, s.key.clone(), s.matrix.dim())).collect(),
+            configurations: self.configurations.iter().map(|(c, &ix)| (*c, self.sides[ix].id)).collect(),
+        }
+    }
+
+    /// The embeddings of entry row `row`, one per side in `side_keys()` order.
+    pub fn embeddings_of(&self, row: usize) -> Vec<Vec<f32>> {
+        self.sides.iter().map(|s| s.matrix.row(row).to_vec()).collect()
+    }
+
+    /// Copies `entries` (rows of `from`, with their stored samples) under
+    /// their own ids, in one transaction.
+    pub fn copy_entries(&mut self, from: &Gallery, rows: std::ops::Range<usize>) -> Result<usize, GalleryError> {
+        let mut items = Vec::with_capacity(rows.len());
+        let mut ids = Vec::with_capacity(rows.len());
+        for row in rows {
+            let e = &from.entries[row];
+            items.push((from.sample(e.id)?, from.embeddings_of(row)));
+            ids.push(e.id);
+        }
+        self.insert_as(&items, Some(&ids))?;
+        Ok(ids.len())
+    }
+
+    /// The store's name: `sqlite` or `postgresql`.
+    pub fn store_kind(&self) -> &'static str {
+        match self.store {
+            Store::Sqlite(_) => "sqlite",
+            Store::Postgres(_) => "postgresql",
+        }
+    }
+
+    /// How a shared gallery keeps up with the other nodes (None: not shared).
+    pub fn sync_status(&self) -> Option<sync::SyncStatus> {
+        self.follow.as_ref().map(|f| f.shared.status())
+    }
+
+    /// Applies the other nodes' changes read so far (a no-op for a gallery
+    /// that is not shared). Callers holding the gallery call it first.
+    pub fn sync(&mut self) {
+        let Some(f) = self.follow.as_mut() else { return };
+        let batches: Vec<Vec<sync::Change>> = f.changes.try_iter().collect();
+        for batch in batches {
+            self.apply(batch);
+        }
+    }
+
+    fn apply(&mut self, batch: Vec<sync::Change>) {
+        let mut present: HashSet<i64> = self.entries.iter().map(|e| e.id).collect();
+        let mut gone: HashSet<i64> = HashSet::new();
+        let side_ids: Vec<i64> = self.sides.iter().map(|s| s.id).collect();
+        let mut applied = Vec::new();
+        for ch in batch {
+            let f = self.follow.as_mut().expect("only a shared gallery syncs");
+            if ch.removal {
+                if present.remove(&ch.entry_id) {
+                    gone.insert(ch.entry_id);
+                    applied.push(ch.age_s * 1e3 + ch.read_at.elapsed().as_secs_f64() * 1e3);
+                }
+                f.removed.insert(ch.entry_id);
+                continue;
+            }
+            let Some((meta, embs)) = ch.added else { continue };
+            if present.contains(&meta.id) || f.removed.contains(&meta.id) {
+                continue;
+            }
+            let Some(rows) = side_ids.iter().map(|id| embs.get(id)).collect::<Option<Vec<_>>>() else {
+                log::warn!("gallery {}: entry {} lacks a side's embedding; skipped", self.path.display(), meta.id);
+                continue;
+            };
+            if rows.iter().zip(&self.sides).any(|(r, s)| r.len() != s.matrix.dim()) {
+                log::warn!("gallery {}: entry {} has an embedding of the wrong size; skipped", self.path.display(), meta.id);
+                continue;
+            }
+            for (r, side) in rows.into_iter().zip(self.sides.iter_mut()) {
+                side.matrix.push(r).expect("dimension checked");
+            }
+            present.insert(meta.id);
+            self.entries.push(meta);
+            applied.push(ch.age_s * 1e3 + ch.read_at.elapsed().as_secs_f64() * 1e3);
+        }
+        if !gone.is_empty() {
+            self.forget(&gone);
+        }
+        if let Some(f) = &self.follow {
+            applied.into_iter().for_each(|ms| f.shared.propagated(ms));
+        }
+    }
+
+    /// Drops entries from memory (after their removal committed).
+    fn forget(&mut self, ids: &HashSet<i64>) {
+        let keep: Vec<bool> = self.entries.iter().map(|e| !ids.contains(&e.id)).collect();
+        for side in &mut self.sides {
+            side.matrix.retain_rows(|i| keep[i]);
+        }
+        self.entries.retain(|e| !ids.contains(&e.id));
     }
 
     /// Refuses the gallery unless every bundle it was built with is loaded
@@ -449,24 +553,11 @@ impl Gallery {
 
     /// The stored samples of one entry (to send back with a result).
     pub fn sample(&self, id: i64) -> Result<SampleBytes, GalleryError> {
-        self.conn
-            .query_row(
-                "SELECT object_id, label, sample_index, vision_png, touch_png, audio_wav FROM entries WHERE id = ?1",
-                [id],
-                |r| {
-                    Ok(SampleBytes {
-                        object_id: r.get(0)?,
-                        label: r.get::<_, i64>(1)? as u32,
-                        index: r.get::<_, Option<i64>>(2)?.map(|v| v as u32),
-                        vision_png: r.get(3)?,
-                        touch_png: r.get(4)?,
-                        audio_wav: r.get(5)?,
-                    })
-                },
-            )
-            .optional()
-            .map_err(self.sql())?
-            .ok_or(GalleryError::NoEntry { id })
+        let s = match &self.store {
+            Store::Sqlite(s) => s.sample(id)?,
+            Store::Postgres(s) => s.sample(id)?,
+        };
+        s.ok_or(GalleryError::NoEntry { id })
     }
 
     /// The sides to embed for each new entry.
@@ -477,6 +568,12 @@ impl Gallery {
     /// Adds already-embedded entries (embeddings in `side_keys()` order) in
     /// one transaction: all of them are stored, or none.
     pub fn insert(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)]) -> Result<Vec<i64>, GalleryError> {
+        self.sync();
+        self.insert_as(items, None)
+    }
+
+    /// `insert` under the ids `given` (a copy), or new ones.
+    fn insert_as(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], given: Option<&[i64]>) -> Result<Vec<i64>, GalleryError> {
         for (_, embs) in items {
             if embs.len() != self.sides.len() {
                 return Err(self.corrupt(format!("{} embeddings given for {} sides", embs.len(), self.sides.len())));
@@ -487,33 +584,15 @@ impl Gallery {
                 }
             }
         }
-        let path = self.path.clone();
-        let sql = |e| sql_err(&path, e);
-        let mut next_id = self.id_high_water() + 1;
-        let tx = self.conn.transaction().map_err(sql)?;
-        let mut ids = Vec::with_capacity(items.len());
-        {
-            let mut ins_entry = tx
-                .prepare_cached(
-                    "INSERT INTO entries (id, object_id, label, sample_index, vision_png, touch_png, audio_wav) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
-                )
-                .map_err(sql)?;
-            let mut ins_emb = tx
-                .prepare_cached("INSERT INTO embeddings (entry_id, side_id, vector) VALUES (?1, ?2, ?3)")
-                .map_err(sql)?;
-            for (s, embs) in items {
-                let id = next_id;
-                next_id += 1;
-                ins_entry
-                    .execute(params![id, s.object_id, s.label as i64, s.index.map(|v| v as i64), s.vision_png, s.touch_png, s.audio_wav])
-                    .map_err(sql)?;
-                for (e, side) in embs.iter().zip(&self.sides) {
-                    ins_emb.execute(params![id, side.id, f32_blob(e)]).map_err(sql)?;
-                }
-                ids.push(id);
-            }
-        }
-        tx.commit().map_err(sql)?;
+        let ids: Vec<i64> = match given {
+            Some(ids) => ids.to_vec(),
+            None => (self.id_high_water() + 1..).take(items.len()).collect(),
+        };
+        let side_ids: Vec<i64> = self.sides.iter().map(|s| s.id).collect();
+        let ids = match &mut self.store {
+            Store::Sqlite(s) => s.insert(items, &ids, &side_ids).map(|_| ids)?,
+            Store::Postgres(s) => s.insert(items, given, &side_ids)?,
+        };
         // only after the commit: memory mirrors what is durable
         for ((s, embs), &id) in items.iter().zip(&ids) {
             for (e, side) in embs.iter().zip(self.sides.iter_mut()) {
@@ -537,8 +616,8 @@ impl Gallery {
     /// in-memory entries and matrices change only after the commit, so a
     /// caller holding the gallery sees all of the removal or none of it.
     pub fn remove(&mut self, ids: &[i64]) -> Result<usize, GalleryError> {
-        let ids: std::collections::BTreeSet<i64> = ids.iter().copied().collect();
-        let present: std::collections::BTreeSet<i64> = self.entries.iter().map(|e| e.id).collect();
+        let ids: BTreeSet<i64> = ids.iter().copied().collect();
+        let present: BTreeSet<i64> = self.entries.iter().map(|e| e.id).collect();
         if let Some(&id) = ids.iter().find(|id| !present.contains(id)) {
             return Err(GalleryError::NoEntry { id });
         }
@@ -546,19 +625,13 @@ impl Gallery {
             return Ok(0);
         }
         let high = self.id_high_water().to_string();
-        let path = self.path.clone();
-        let sql = |e| sql_err(&path, e);
-        let tx = self.conn.transaction().map_err(sql)?;
-        {
-            let mut del_emb = tx.prepare_cached("DELETE FROM embeddings WHERE entry_id = ?1").map_err(sql)?;
-            let mut del_entry = tx.prepare_cached("DELETE FROM entries WHERE id = ?1").map_err(sql)?;
-            for id in &ids {
-                del_emb.execute([id]).map_err(sql)?;
-                del_entry.execute([id]).map_err(sql)?;
-            }
-            tx.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?1, ?2)", params![ID_HIGH_WATER_KEY, high]).map_err(sql)?;
+        match &mut self.store {
+            Store::Sqlite(s) => s.remove(&ids, &high)?,
+            Store::Postgres(s) => s.remove(&ids)?,
         }
-        tx.commit().map_err(sql)?;
+        if let Some(f) = self.follow.as_mut() {
+            f.removed.extend(ids.iter().copied());
+        }
         // only after the commit: memory mirrors what is durable
         let keep: Vec<bool> = self.entries.iter().map(|e| !ids.contains(&e.id)).collect();
         for side in &mut self.sides {
@@ -633,6 +706,7 @@ impl Gallery {
         let labels: std::collections::BTreeSet<u32> = self.entries.iter().map(|e| e.label).collect();
         GalleryInfo {
             path: self.path.clone(),
+            store: self.store_kind(),
             schema_version: self.schema_version,
             meta: self.meta.clone(),
             bundles: self.bundles.iter().map(|(k, (_, f))| (k.clone(), f.clone())).collect(),
@@ -641,17 +715,11 @@ impl Gallery {
             entries: self.entries.len(),
             objects: objects.len(),
             labels: labels.len(),
-            file_bytes: std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0),
+            file_bytes: match &self.store {
+                Store::Sqlite(s) => s.bytes(),
+                Store::Postgres(s) => s.bytes(),
+            },
         }
     }
 }
 
-fn sql_err(path: &Path, source: rusqlite::Error) -> GalleryError {
-    use rusqlite::ffi::ErrorCode;
-    match &source {
-        rusqlite::Error::SqliteFailure(e, msg) if matches!(e.code, ErrorCode::DatabaseCorrupt | ErrorCode::NotADatabase) => {
-            GalleryError::Corrupt { path: path.to_path_buf(), reason: msg.clone().unwrap_or_else(|| e.to_string()) }
-        }
-        _ => GalleryError::Sqlite { path: path.to_path_buf(), source },
-    }
-}

@@ -7,6 +7,7 @@
 use std::time::Duration;
 
 use super::engine::Fingerprints;
+use crate::gallery::sync::SyncStatus;
 use super::stats::{Counts, NodeStats, Percentiles, WINDOW};
 use crate::wire::{Byte, DiagnosticStatus, KeyValue};
 
@@ -18,7 +19,13 @@ pub struct ReportContext<'a> {
     pub hardware_id: &'a str,
     pub gallery_len: usize,
     pub fingerprints: &'a Fingerprints,
+    /// A shared (PostgreSQL) gallery's link to the other nodes; None for a file.
+    pub sync: Option<&'a SyncStatus>,
 }
+
+/// How long without reading the change log makes a shared gallery stale
+/// (the log is read at least every `gallery::sync::POLL`).
+pub const STALE_AFTER_S: f64 = 3.0;
 
 /// The value shown for a percentile with no samples in the window.
 pub const NO_SAMPLES: &str = "n/a";
@@ -98,7 +105,35 @@ fn gallery(ctx: &ReportContext) -> DiagnosticStatus {
         0 => (DiagnosticStatus::WARN, "the gallery is empty: enrol objects with /enroll".to_string()),
         n => (DiagnosticStatus::OK, format!("{n} gallery entries")),
     };
-    status(ctx, "gallery", level, message, values)
+    match ctx.sync {
+        Some(s) => shared_gallery(ctx, s, level, message, values),
+        None => status(ctx, "gallery", level, message, values),
+    }
+}
+
+/// The gallery status of a shared gallery: its store, change sequence,
+/// propagation percentiles, and WARN with the lag while it is stale.
+fn shared_gallery(ctx: &ReportContext, s: &SyncStatus, level: Byte, message: String, mut values: Vec<KeyValue>) -> DiagnosticStatus {
+    let ms = |f: fn(&(f64, f64, f64, usize)) -> f64| s.propagation_ms.as_ref().map_or(NO_SAMPLES.to_string(), |p| format!("{:.1}", f(p)));
+    values.extend([
+        kv("store", &s.store),
+        kv("store_connected", s.connected),
+        kv("change_seq", s.seq),
+        kv("lag_s", format!("{:.1}", s.lag_s)),
+        kv("stale", !s.connected || s.lag_s > STALE_AFTER_S),
+        kv("reconnects", s.reconnects),
+        kv("last_store_error", &s.last_error),
+        kv("propagation_ms_p50", ms(|p| p.0)),
+        kv("propagation_ms_p99", ms(|p| p.1)),
+        kv("propagation_ms_max", ms(|p| p.2)),
+        kv("propagation_samples", s.propagation_ms.map_or(0, |p| p.3)),
+    ]);
+    if !s.connected || s.lag_s > STALE_AFTER_S {
+        let why = if s.connected { String::new() } else { format!(": {}", s.last_error) };
+        let message = format!("stale: no change from the shared gallery for {:.1} s (serving {} entries from memory; last change {}){why}", s.lag_s, ctx.gallery_len, s.seq);
+        return status(ctx, "gallery", DiagnosticStatus::WARN, message, values);
+    }
+    status(ctx, "gallery", level, format!("{message}; shared, change {}", s.seq), values)
 }
 
 #[cfg(test)]
@@ -108,7 +143,7 @@ mod tests {
     use crate::pipeline::StageMs;
 
     fn ctx(f: &Fingerprints, gallery_len: usize) -> ReportContext<'_> {
-        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f }
+        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f, sync: None }
     }
 
     #[test]

@@ -8,7 +8,8 @@
 //! The gallery parameter: empty means the default gallery (the generator's
 //! catalogue encoded with these models, built on first start and cached, see
 //! `enrol::default`); a path that does not exist yet becomes a new, empty
-//! gallery for enrolment.
+//! gallery for enrolment; a `postgresql://` URL is a fleet's shared gallery
+//! (see `gallery::sync`), which every access first brings up to date.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -267,12 +268,20 @@ impl Engine {
     /// refusing one built with other models.
     pub fn open(models: &Path, gallery: &str) -> Result<Engine, EngineError> {
         let bundles = BundleSet::load(models).map_err(|source| LoadError::Models { path: models.into(), source })?;
-        let gallery = if gallery.is_empty() { open_default(&bundles)? } else { open_path(Path::new(gallery), &bundles)? };
+        let gallery = if gallery.is_empty() { open_default(&bundles)? } else { open_path(gallery, &bundles)? };
         Ok(Engine { bundles, gallery: Mutex::new(gallery) })
     }
 
     fn gallery(&self) -> Result<MutexGuard<'_, Gallery>, EngineError> {
-        self.gallery.lock().map_err(|_| StoreError::Poisoned.into())
+        let mut g = self.gallery.lock().map_err(|_| EngineError::from(StoreError::Poisoned))?;
+        // a shared gallery first takes in the other nodes' changes read so far
+        g.sync();
+        Ok(g)
+    }
+
+    /// How a shared (PostgreSQL) gallery keeps up with the other nodes; None for a file.
+    pub fn sync_status(&self) -> Option<crate::gallery::sync::SyncStatus> {
+        self.gallery().ok().and_then(|g| g.sync_status())
     }
 
     /// The gallery file in use.
@@ -473,10 +482,10 @@ fn open_default(bundles: &BundleSet) -> Result<Gallery, LoadError> {
     Ok(g)
 }
 
-fn open_path(path: &Path, bundles: &BundleSet) -> Result<Gallery, LoadError> {
-    let (g, created) = default::open_or_create(path, bundles)?;
+fn open_path(location: &str, bundles: &BundleSet) -> Result<Gallery, LoadError> {
+    let (g, created) = default::open_or_create_at(location, bundles)?;
     if created {
-        log::info!("created an empty gallery {}: enrol objects with /enroll", path.display());
+        log::info!("created an empty gallery {}: enrol objects with /enroll", g.path().display());
     }
     Ok(g)
 }

@@ -386,8 +386,8 @@ async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArra
     loop {
         // off the executor: an enrolment may hold the gallery for a while
         let engine = shared.engine.clone();
-        let (fingerprints, gallery_len) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len())).await;
-        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
+        let (fingerprints, gallery_len, sync) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len(), engine.sync_status())).await;
+        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints, sync: sync.as_ref() };
         let mut status = Vec::new();
         shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
         let header = Header { stamp: shared.stamp(&shared.params()), frame_id: String::new() };

@@ -1,0 +1,183 @@
+//! Where a gallery lives, from the `gallery` parameter: a path is an SQLite
+//! file, a `postgresql://` (or `postgres://`) URL is a PostgreSQL database.
+//! The URL is libpq's (user, password, host or a unix-socket `host=` query
+//! parameter, port, database, options) parsed by the `postgres` crate; its
+//! password is never shown: `Display`, `Debug` and every message built from
+//! a URL go through `PgUrl::redacted` or `PgUrl::scrub`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use super::GalleryError;
+
+/// How long a start-up connection may take before it is reported as
+/// unreachable (a URL's own `connect_timeout` wins).
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The store a `gallery` value names.
+#[derive(Debug, Clone)]
+pub enum Location {
+    Sqlite(PathBuf),
+    Postgres(PgUrl),
+}
+
+impl Location {
+    /// `postgresql://…` and `postgres://…` are PostgreSQL; anything else is a path.
+    pub fn parse(s: &str) -> Result<Location, GalleryError> {
+        if is_postgres_url(s) {
+            return Ok(Location::Postgres(PgUrl::parse(s)?));
+        }
+        Ok(Location::Sqlite(PathBuf::from(s)))
+    }
+}
+
+/// Whether `s` names a PostgreSQL database rather than a file.
+pub fn is_postgres_url(s: &str) -> bool {
+    s.starts_with("postgresql://") || s.starts_with("postgres://")
+}
+
+/// A PostgreSQL URL: the client configuration, and its text with the password
+/// replaced by `***` (the only form shown).
+#[derive(Clone)]
+pub struct PgUrl {
+    config: postgres::Config,
+    redacted: String,
+    password: Option<String>,
+}
+
+impl std::fmt::Display for PgUrl {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.redacted)
+    }
+}
+
+impl std::fmt::Debug for PgUrl {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PgUrl({})", self.redacted)
+    }
+}
+
+impl PgUrl {
+    pub fn parse(s: &str) -> Result<PgUrl, GalleryError> {
+        let redacted = redact(s);
+        let password = password_of(s);
+        let scrub = |m: String| match &password {
+            Some(p) if !p.is_empty() => m.replace(p.as_str(), "***"),
+            _ => m,
+        };
+        let mut config: postgres::Config = s.parse().map_err(|e: postgres::Error| GalleryError::BadUrl { url: redacted.clone(), reason: scrub(e.to_string()) })?;
+        if config.get_connect_timeout().is_none() {
+            config.connect_timeout(CONNECT_TIMEOUT);
+        }
+        if config.get_application_name().is_none() {
+            config.application_name("vat-cmr");
+        }
+        if !matches!(config.get_ssl_mode(), postgres::config::SslMode::Disable | postgres::config::SslMode::Prefer) {
+            return Err(GalleryError::BadUrl { url: redacted, reason: "sslmode=require is not supported by this build (no TLS): use a unix socket, a private network or an SSH/WireGuard tunnel".into() });
+        }
+        Ok(PgUrl { config, redacted, password })
+    }
+
+    pub fn config(&self) -> &postgres::Config {
+        &self.config
+    }
+
+    /// The URL with its password replaced by `***`.
+    pub fn redacted(&self) -> &str {
+        &self.redacted
+    }
+
+    /// Where it connects: `/run/pg (unix socket), port 5432` or `db.lan:5432`.
+    pub fn host(&self) -> String {
+        let ports = self.config.get_ports();
+        let hosts: Vec<String> = self
+            .config
+            .get_hosts()
+            .iter()
+            .enumerate()
+            .map(|(i, h)| {
+                let port = ports.get(i).or(ports.first()).copied().unwrap_or(5432);
+                match h {
+                    postgres::config::Host::Tcp(name) => format!("{name}:{port}"),
+                    postgres::config::Host::Unix(dir) => format!("{} (unix socket), port {port}", dir.display()),
+                }
+            })
+            .collect();
+        match hosts.is_empty() {
+            true => "localhost:5432 (no host given)".to_string(),
+            false => hosts.join(", "),
+        }
+    }
+
+    /// `message` with the password (if it appears) replaced by `***`.
+    pub fn scrub(&self, message: &str) -> String {
+        match &self.password {
+            Some(p) if !p.is_empty() => message.replace(p.as_str(), "***"),
+            _ => message.to_string(),
+        }
+    }
+}
+
+/// The password of a URL: after `user:` in the authority, or a `password=` query parameter.
+fn password_of(url: &str) -> Option<String> {
+    let (_, rest) = url.split_once("://")?;
+    let authority = &rest[..rest.find(['/', '?']).unwrap_or(rest.len())];
+    if let Some((userinfo, _)) = authority.rsplit_once('@') {
+        if let Some((_, p)) = userinfo.split_once(':') {
+            return Some(p.to_string());
+        }
+    }
+    let query = rest.split_once('?')?.1;
+    query.split('&').find_map(|kv| kv.strip_prefix("password=")).map(str::to_string)
+}
+
+/// `url` with the password in the authority and in a `password=` query
+/// parameter replaced by `***`.
+pub fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else { return url.to_string() };
+    let end = rest.find(['/', '?']).unwrap_or(rest.len());
+    let (authority, tail) = rest.split_at(end);
+    let authority = match authority.rsplit_once('@') {
+        Some((userinfo, hosts)) => match userinfo.split_once(':') {
+            Some((user, _)) => format!("{user}:***@{hosts}"),
+            None => authority.to_string(),
+        },
+        None => authority.to_string(),
+    };
+    let tail = match tail.split_once('?') {
+        Some((path, query)) => {
+            let q: Vec<String> = query.split('&').map(|kv| if kv.starts_with("password=") { "password=***".to_string() } else { kv.to_string() }).collect();
+            format!("{path}?{}", q.join("&"))
+        }
+        None => tail.to_string(),
+    };
+    format!("{scheme}://{authority}{tail}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passwords_are_redacted_everywhere() {
+        let u = PgUrl::parse("postgresql://robot:s3cret@/vat?host=/tmp/pgsock&port=5433").unwrap();
+        assert_eq!(u.to_string(), "postgresql://robot:***@/vat?host=/tmp/pgsock&port=5433");
+        assert!(!format!("{u:?}").contains("s3cret"));
+        assert_eq!(u.host(), "/tmp/pgsock (unix socket), port 5433");
+        assert_eq!(u.scrub("bad s3cret here"), "bad *** here");
+        let q = PgUrl::parse("postgres://robot@db.lan:6000/vat?password=hunter2&application_name=x").unwrap();
+        assert_eq!(q.redacted(), "postgres://robot@db.lan:6000/vat?password=***&application_name=x");
+        assert_eq!(q.host(), "db.lan:6000");
+        assert_eq!(q.scrub("hunter2"), "***");
+        assert!(matches!(Location::parse("robot.db").unwrap(), Location::Sqlite(_)));
+        assert!(matches!(Location::parse("postgresql://a@h/db").unwrap(), Location::Postgres(_)));
+    }
+
+    #[test]
+    fn a_bad_url_is_refused_without_its_password() {
+        let e = PgUrl::parse("postgresql://robot:pw123@host:notaport/vat").unwrap_err().to_string();
+        assert!(e.contains("postgresql://robot:***@host:notaport/vat") && !e.contains("pw123"), "{e}");
+        let e = PgUrl::parse("postgresql://robot:pw123@host/vat?sslmode=require").unwrap_err().to_string();
+        assert!(e.contains("no TLS") && !e.contains("pw123"), "{e}");
+    }
+}
