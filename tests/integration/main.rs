@@ -11,6 +11,7 @@ mod bag_reader;
 mod bag_writer;
 mod dataset;
 mod eval_parity;
+mod fleet;
 mod fuzz;
 mod retrieval;
 mod tract_parity;

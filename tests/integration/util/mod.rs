@@ -3,6 +3,7 @@
 //! them to break, a small synthetic dataset in the generator's layout, and
 //! the one builder of the `vat-cmr` command (`vat_cmr`).
 
+pub mod pg;
 pub mod samples;
 
 use std::path::{Path, PathBuf};

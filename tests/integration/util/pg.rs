@@ -1,0 +1,195 @@
+//! A throwaway PostgreSQL server for the tests: `initdb` + `pg_ctl` on a
+//! unix socket in a temp dir (no TCP), password (SCRAM) authentication.
+//! `initdb` and `postgres` refuse to run as root, so under root they run as
+//! the `postgres` user (`runuser`), the directory chowned to it; otherwise
+//! as the current user. The binaries: `$VAT_CMR_PG_BIN`, else the newest
+//! `/usr/lib/postgresql/*/bin`, else `PATH`.
+//!
+//! A test inside the DDS binary's network namespace (`unshare -rn`, where
+//! only root is mapped and `runuser` cannot work) uses a server its outer
+//! process started (`PgServer::from_env`, `VAT_CMR_TEST_PG`) and asks that
+//! process to stop or start it through two files (`serve_control`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The superuser initdb creates, and its password.
+pub const ADMIN: &str = "vat_admin";
+pub const ADMIN_PASSWORD: &str = "admin-pw-0f3c";
+/// Where the outer process tells a namespaced test about its server.
+pub const ENV: &str = "VAT_CMR_TEST_PG";
+const PORT: u16 = 5432;
+
+pub struct PgServer {
+    root: PathBuf,
+    /// Ours to stop when dropped (false: the outer process's).
+    owned: bool,
+    _dir: Option<tempfile::TempDir>,
+}
+
+fn bin(name: &str) -> PathBuf {
+    if let Some(d) = std::env::var_os("VAT_CMR_PG_BIN") {
+        return PathBuf::from(d).join(name);
+    }
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir("/usr/lib/postgresql").into_iter().flatten().flatten().map(|e| e.path().join("bin")).collect();
+    dirs.sort();
+    dirs.into_iter().rev().map(|d| d.join(name)).find(|p| p.exists()).unwrap_or_else(|| PathBuf::from(name))
+}
+
+fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("Uid:")).map(|l| l.split_whitespace().nth(2) == Some("0")))
+        .unwrap_or(false)
+}
+
+/// `program args`, as the postgres user when we are root.
+fn as_server_user(program: &Path) -> Command {
+    if is_root() {
+        let mut c = Command::new("runuser");
+        c.args(["-u", "postgres", "--"]).arg(program);
+        c
+    } else {
+        Command::new(program)
+    }
+}
+
+fn run(c: &mut Command) {
+    let out = c.output().unwrap_or_else(|e| panic!("{c:?}: {e}"));
+    assert!(out.status.success(), "{c:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}
+
+impl PgServer {
+    /// initdb and start a new server.
+    pub fn start() -> PgServer {
+        let dir = tempfile::Builder::new().prefix("vat-cmr-pg").tempdir().unwrap();
+        let root = dir.path().to_path_buf();
+        std::fs::write(root.join("pwfile"), ADMIN_PASSWORD).unwrap();
+        std::fs::create_dir(root.join("ctl")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        // the socket must be reachable by other users (and by a namespace's mapped root)
+        std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o755)).unwrap();
+        if is_root() {
+            run(Command::new("chown").args(["postgres:", "-R"]).arg(&root));
+            run(Command::new("chown").arg("root:").arg(root.join("ctl")));
+        }
+        let data = root.join("data");
+        let mut c = as_server_user(&bin("initdb"));
+        c.arg("-D").arg(&data).args(["-U", ADMIN, "--auth=scram-sha-256", "-E", "UTF8", "--no-sync"]).arg(format!("--pwfile={}", root.join("pwfile").display()));
+        run(&mut c);
+        let s = PgServer { root, owned: true, _dir: Some(dir) };
+        s.pg_ctl_start();
+        s
+    }
+
+    /// The server an outer process started (see `ENV`), if any.
+    pub fn from_env() -> Option<PgServer> {
+        let root = PathBuf::from(std::env::var_os(ENV)?);
+        Some(PgServer { root, owned: false, _dir: None })
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    fn pg_ctl_start(&self) {
+        let opts = format!("-c listen_addresses='' -c unix_socket_directories='{}' -c port={PORT} -c max_connections=200", self.root.display());
+        let mut c = as_server_user(&bin("pg_ctl"));
+        c.arg("-D").arg(self.root.join("data")).arg("-l").arg(self.root.join("server.log")).args(["-w", "-t", "60", "-o", &opts, "start"]);
+        run(&mut c);
+    }
+
+    fn pg_ctl_stop(&self) {
+        let mut c = as_server_user(&bin("pg_ctl"));
+        c.arg("-D").arg(self.root.join("data")).args(["-w", "-m", "fast", "stop"]);
+        run(&mut c);
+    }
+
+    /// Stops the server (fast shutdown: sessions are cut off).
+    pub fn stop(&self) {
+        match self.owned {
+            true => self.pg_ctl_stop(),
+            false => self.ask("stop"),
+        }
+    }
+
+    /// Starts it again on the same data.
+    pub fn start_again(&self) {
+        match self.owned {
+            true => self.pg_ctl_start(),
+            false => self.ask("start"),
+        }
+    }
+
+    /// Asks the outer process to `stop` or `start` the server, and waits.
+    fn ask(&self, what: &str) {
+        let (req, done) = (self.root.join("ctl/request"), self.root.join("ctl/done"));
+        let _ = std::fs::remove_file(&done);
+        std::fs::write(&req, what).unwrap();
+        let t0 = Instant::now();
+        while std::fs::read_to_string(&done).ok().as_deref() != Some(what) {
+            assert!(t0.elapsed() < Duration::from_secs(60), "the outer process did not {what} the server");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// In the outer process: carries out the requests of `ask` until `until` says stop.
+    pub fn serve_control(&self, mut until: impl FnMut() -> bool) {
+        let (req, done) = (self.root.join("ctl/request"), self.root.join("ctl/done"));
+        while !until() {
+            if let Ok(what) = std::fs::read_to_string(&req) {
+                let _ = std::fs::remove_file(&req);
+                match what.as_str() {
+                    "stop" => self.pg_ctl_stop(),
+                    _ => self.pg_ctl_start(),
+                }
+                std::fs::write(&done, &what).unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// A libpq URL for `user` on database `db` through the unix socket.
+    pub fn url(&self, user: &str, password: &str, db: &str) -> String {
+        format!("postgresql://{user}:{password}@/{db}?host={}&port={PORT}", self.root.display())
+    }
+
+    /// A superuser connection.
+    pub fn admin(&self) -> postgres::Client {
+        postgres::Client::connect(&self.url(ADMIN, ADMIN_PASSWORD, "postgres"), postgres::NoTls).expect("connect as the test superuser")
+    }
+
+    /// A new database owned by a new role `name` (password `name-pw`); its URL.
+    pub fn database(&self, name: &str) -> String {
+        let mut c = self.admin();
+        c.batch_execute(&format!("CREATE ROLE {name} LOGIN PASSWORD '{name}-pw'")).unwrap();
+        c.batch_execute(&format!("CREATE DATABASE {name} OWNER {name}")).unwrap();
+        self.url(name, &format!("{name}-pw"), name)
+    }
+
+    /// A role `user` that may only read database `db`'s tables; its URL.
+    pub fn reader(&self, db: &str, user: &str) -> String {
+        self.admin().batch_execute(&format!("CREATE ROLE {user} LOGIN PASSWORD '{user}-pw'")).unwrap();
+        let owner = postgres::Client::connect(&self.url(db, &format!("{db}-pw"), db), postgres::NoTls).unwrap();
+        let mut owner = owner;
+        owner.batch_execute(&format!("GRANT SELECT ON ALL TABLES IN SCHEMA public TO {user}; GRANT SELECT ON ALL SEQUENCES IN SCHEMA public TO {user};")).unwrap();
+        self.url(user, &format!("{user}-pw"), db)
+    }
+
+    /// `SELECT count(*) FROM entries` in database `db`.
+    pub fn entry_count(&self, db: &str) -> i64 {
+        let mut c = postgres::Client::connect(&self.url(ADMIN, ADMIN_PASSWORD, db), postgres::NoTls).unwrap();
+        c.query_one("SELECT count(*) FROM entries", &[]).unwrap().get(0)
+    }
+}
+
+impl Drop for PgServer {
+    fn drop(&mut self) {
+        if self.owned {
+            let mut c = as_server_user(&bin("pg_ctl"));
+            c.arg("-D").arg(self.root.join("data")).args(["-w", "-m", "immediate", "stop"]);
+            let _ = c.output();
+        }
+    }
+}
