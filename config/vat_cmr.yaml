@@ -8,7 +8,7 @@ vat_cmr:
   ros__parameters:
     # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.
     models: "onnx/models"
-    # Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
+    # Gallery searched and enrolled into: an SQLite file path, or a postgresql:// URL (a fleet's shared gallery, see docs/fleet.md; give its password in PGPASSWORD, since parameters are readable by peers); empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
     gallery: ""
     # Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.
     gallery_read_only: false

@@ -11,6 +11,9 @@
 #[allow(dead_code)] // the harness of the integration binary: dds uses a few of its helpers
 mod util;
 
+#[path = "dds/fleet.rs"]
+mod fleet;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::AtomicBool;
@@ -1365,16 +1368,38 @@ fn unknown_rejection_through_the_node() {
     assert!(found_sum / n >= 0.25, "Recall@1 of enrolled novel objects {:.3}, chance {:.3}", found_sum / n, 1.0 / ENROLLED as f64);
 }
 
+/// Outside the namespace, when a fleet test is asked for: starts the
+/// PostgreSQL server (`util::pg`; `runuser` to the postgres user works only
+/// out here), runs this binary in the namespace as a child, stops and
+/// starts the server when a test asks, and exits with the child's status.
+fn run_with_postgres(filter: &[String]) {
+    if netns::inside() || !fleet::wanted(filter) {
+        return;
+    }
+    let server = util::pg::PgServer::start();
+    let exe = std::env::current_exe().expect("current executable");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut child = netns::command(&exe, &args).env(util::pg::ENV, server.root()).spawn().expect("re-execute under unshare -rn");
+    let mut status = None;
+    server.serve_control(|| {
+        status = child.try_wait().expect("wait for the namespaced tests");
+        status.is_some()
+    });
+    drop(server);
+    std::process::exit(status.and_then(|s| s.code()).unwrap_or(1));
+}
+
 fn main() {
+    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    run_with_postgres(&filter);
     if let Err(e) = netns::enter_private_netns() {
         eprintln!("cannot enter a private network namespace: {e}");
         std::process::exit(1);
     }
-    let filter: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 19] = [
+    let tests: [(&str, fn()); 23] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
@@ -1394,6 +1419,10 @@ fn main() {
         ("cyclone_dds_peer", cyclone_dds_peer),
         ("rclpy_fast_dds_peer", rclpy_fast_dds_peer),
         ("rclpy_kilted_fast_dds_peer", rclpy_kilted_fast_dds_peer),
+        ("fleet_two_nodes_share_a_postgres_gallery", fleet::fleet_two_nodes_share_a_postgres_gallery),
+        ("fleet_read_only_role_through_the_node", fleet::fleet_read_only_role_through_the_node),
+        ("fleet_kill_node_mid_enrolment_stream", fleet::fleet_kill_node_mid_enrolment_stream),
+        ("fleet_database_restart_while_nodes_run", fleet::fleet_database_restart_while_nodes_run),
     ];
     let mut failed = 0;
     for (name, f) in tests {

@@ -1,8 +1,8 @@
 //! Where a gallery lives, from the `gallery` parameter: a path is an SQLite
 //! file, a `postgresql://` (or `postgres://`) URL is a PostgreSQL database.
 //! The URL is libpq's (user, password, host or a unix-socket `host=` query
-//! parameter, port, database, options) parsed by the `postgres` crate; its
-//! password is never shown: `Display`, `Debug` and every message built from
+//! parameter, port, database, options) parsed by the `postgres` crate, the
+//! password from `PGPASSWORD` when the URL has none; the password is never shown: `Display`, `Debug` and every message built from
 //! a URL go through `PgUrl::redacted` or `PgUrl::scrub`.
 
 use std::path::PathBuf;
@@ -60,12 +60,19 @@ impl std::fmt::Debug for PgUrl {
 impl PgUrl {
     pub fn parse(s: &str) -> Result<PgUrl, GalleryError> {
         let redacted = redact(s);
-        let password = password_of(s);
+        let mut password = password_of(s);
         let scrub = |m: String| match &password {
             Some(p) if !p.is_empty() => m.replace(p.as_str(), "***"),
             _ => m,
         };
         let mut config: postgres::Config = s.parse().map_err(|e: postgres::Error| GalleryError::BadUrl { url: redacted.clone(), reason: scrub(e.to_string()) })?;
+        // libpq's PGPASSWORD, for a URL without a password (a ROS parameter is readable by peers)
+        if config.get_password().is_none() {
+            if let Some(p) = std::env::var("PGPASSWORD").ok().filter(|p| !p.is_empty()) {
+                config.password(p.as_str());
+                password = Some(p);
+            }
+        }
         if config.get_connect_timeout().is_none() {
             config.connect_timeout(CONNECT_TIMEOUT);
         }

@@ -234,7 +234,7 @@ macro_rules! node_params {
 
 node_params! {
     models: String = "onnx/models", startup, "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.";
-    gallery: String = "", startup, "Gallery database (SQLite) searched and enrolled into; empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
+    gallery: String = "", startup, "Gallery searched and enrolled into: an SQLite file path, or a postgresql:// URL (a fleet's shared gallery, see docs/fleet.md; give its password in PGPASSWORD, since parameters are readable by peers); empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
     gallery_read_only: bool = false, live, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
     max_entries_per_object: u32 [max 1_000_000] = 100u32, live, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";
     top_k: u32 [max 10_000] = 5u32, live, "Default number of matches (a request's k = 0 uses this).";
@@ -614,6 +614,11 @@ fn check_base(s: &str) -> Result<String, ParamsError> {
         return Err(ParamsError::BadName(s.into()));
     }
     Ok(s.to_string())
+}
+
+/// A parameter value as logged: a URL's password (a `postgresql://` gallery) replaced by `***`.
+pub fn shown(value: &str) -> String {
+    crate::gallery::location::redact(value)
 }
 
 #[cfg(test)]

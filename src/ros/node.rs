@@ -204,7 +204,8 @@ fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions 
             if let Ok(mut p) = apply.params.write() {
                 *p = next;
             }
-            log::info!("parameter {name} = {value:?}");
+            // a gallery URL's password never reaches the log
+            log::info!("parameter {name} = {}", crate::live::params::shown(&format!("{value:?}")));
             Ok(())
         }))
 }
