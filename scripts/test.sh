@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: Rust unit and integration tests (with the Python
 # reference implementations: onnxruntime, rosbags, Cyclone DDS, and rclpy on
-# Fast DDS from the ros-jazzy-* and ros-kilted-* wheels), then the Python
+# Fast DDS from the ros-jazzy-* and ros-kilted-* wheels, and a throwaway
+# PostgreSQL server for the shared fleet gallery), then the Python
 # training/export package in onnx/.
 # The virtual environments live in a cache directory outside the clone
 # (VAT_CMR_CACHE, default ~/.cache/vat-cmr), so repeated runs are incremental
@@ -25,6 +26,9 @@ for distro in jazzy kilted; do
   echo "== ROS 2 $distro environment for the rclpy peer"
   VAT_CMR_ROS2_DISTRO=$distro scripts/setup_ros2.sh
 done
+
+echo "== PostgreSQL server binaries for the fleet tests (a throwaway server per run)"
+scripts/setup_postgres.sh
 
 echo "== Structure guards: module layers, function lengths, docs/architecture.md"
 python3 scripts/module_deps.py --check src
