@@ -126,7 +126,7 @@ fn main() {
     let dir = tempfile::tempdir().unwrap();
     let one: Configuration = "audio->vision".parse().unwrap();
     let small = Layout::for_bundles(&bundles, &[one], &BTreeMap::new()).unwrap();
-    let sizes: Vec<usize> = std::env::var("VAT_CMR_FLEET_SIZES").unwrap_or("100000,1000000".into()).split(',').map(|s| s.parse().unwrap()).collect();
+    let sizes: Vec<usize> = std::env::var("VAT_CMR_FLEET_SIZES").unwrap_or("100000,1000000".into()).split(',').filter(|s| !s.is_empty()).map(|s| s.parse().unwrap()).collect();
     for n in sizes {
         let file = dir.path().join(format!("g{n}.db"));
         let url = server.database(&format!("bench_{n}"));

@@ -1,8 +1,8 @@
 //! The PostgreSQL store of a gallery (a fleet's shared gallery): the same
 //! tables as SQLite (`schema::PG_CREATE`) plus the change log every node
 //! follows (`changes`: one row per enrolment and removal, `seq` in commit
-//! order because every write holds one advisory lock from its first
-//! statement to its commit) and the entry id sequence. Each write is one
+//! order because every write takes one advisory lock before it appends to
+//! `changes` and holds it to its commit) and the entry id sequence. Each write is one
 //! transaction ending in `NOTIFY vat_cmr_gallery`; a read-only role's
 //! refusal comes back as `GalleryError::Refused`. A lost connection is
 //! reopened on the next call (reads are retried once; a write is never
@@ -132,7 +132,6 @@ impl PgStore {
         let e = |e| pg_err(&self.url, e);
         self.with(false, |c| {
             let mut tx = c.transaction().map_err(e)?;
-            tx.execute("SELECT pg_advisory_xact_lock($1)", &[&WRITE_LOCK]).map_err(e)?;
             let ins_entry = tx
                 .prepare(
                     "INSERT INTO entries (id, object_id, label, sample_index, vision_png, touch_png, audio_wav) \
@@ -150,8 +149,12 @@ impl PgStore {
                 for (emb, side_id) in embs.iter().zip(side_ids) {
                     tx.execute(&ins_emb, &[&id, side_id, &f32_blob(emb)]).map_err(e)?;
                 }
-                tx.execute(&ins_change, &[&id]).map_err(e)?;
                 out.push(id);
+            }
+            // the rows are in; only the change log and the commit wait for the lock
+            tx.execute("SELECT pg_advisory_xact_lock($1)", &[&WRITE_LOCK]).map_err(e)?;
+            for id in &out {
+                tx.execute(&ins_change, &[id]).map_err(e)?;
             }
             if let Some(&high) = out.iter().max().filter(|_| ids.is_some()) {
                 raise_id_sequence(&mut tx, high).map_err(e)?;

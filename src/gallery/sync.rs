@@ -7,6 +7,7 @@
 //! lock. A lost connection is reopened with backoff (100 ms doubling to
 //! 5 s) and the log read on from the last sequence number, so nothing is
 //! missed; meanwhile `SyncStatus` says how stale the copy in memory is.
+//! The thread ends (closing its connection) once its gallery is dropped.
 //! Propagation time is the database's clock at the read minus its clock at
 //! the write (no clock skew between robots), plus the wait until applied.
 
@@ -148,12 +149,18 @@ pub fn spawn(url: PgUrl, seq: i64, tx: Sender<Vec<Change>>, shared: Arc<SyncShar
     std::thread::Builder::new().name(name).spawn(move || follow(&url, seq, &tx, &shared)).expect("spawn the gallery sync thread");
 }
 
-fn follow(url: &PgUrl, mut seq: i64, tx: &Sender<Vec<Change>>, shared: &SyncShared) {
+/// Whether the gallery that reads these changes is gone (it holds the other `Arc`).
+fn orphaned(shared: &Arc<SyncShared>) -> bool {
+    Arc::strong_count(shared) == 1
+}
+
+fn follow(url: &PgUrl, mut seq: i64, tx: &Sender<Vec<Change>>, shared: &Arc<SyncShared>) {
     let mut backoff = BACKOFF_MIN;
     let mut first = true;
     loop {
         let mut c = match connect(url).and_then(|mut c| c.batch_execute(&format!("LISTEN {CHANNEL}")).map(|_| c).map_err(|e| super::postgres::pg_err(url, e))) {
             Ok(c) => c,
+            Err(_) if orphaned(shared) => return,
             Err(e) => {
                 shared.lost(e.to_string());
                 std::thread::sleep(backoff);
@@ -175,8 +182,11 @@ fn follow(url: &PgUrl, mut seq: i64, tx: &Sender<Vec<Change>>, shared: &SyncShar
 
 /// Reads the log after every wake-up or poll; returns why the connection
 /// was lost, or None when the gallery is gone.
-fn read_until_lost(url: &PgUrl, c: &mut Client, seq: &mut i64, tx: &Sender<Vec<Change>>, shared: &SyncShared) -> Option<String> {
+fn read_until_lost(url: &PgUrl, c: &mut Client, seq: &mut i64, tx: &Sender<Vec<Change>>, shared: &Arc<SyncShared>) -> Option<String> {
     loop {
+        if orphaned(shared) {
+            return None;
+        }
         loop {
             let changes = match read_changes(c, *seq) {
                 Ok(ch) => ch,

@@ -184,4 +184,20 @@ mod tests {
         let s = statuses(&mut st, &ctx(&f, 5), Duration::ZERO);
         assert_eq!(s[0].level, DiagnosticStatus::WARN);
     }
+
+    #[test]
+    fn a_shared_gallery_shows_propagation_and_warns_while_stale() {
+        let f = Fingerprints::default();
+        let mut st = NodeStats::default();
+        let live = SyncStatus { store: "postgresql://robot:***@/vat".into(), connected: true, seq: 17, lag_s: 0.2, propagation_ms: Some((3.0, 9.5, 12.0, 40)), ..Default::default() };
+        let c = ReportContext { sync: Some(&live), ..ctx(&f, 5) };
+        let s = statuses(&mut st, &c, Duration::ZERO);
+        assert_eq!((s[2].level, s[2].value("propagation_ms_p99"), s[2].value("change_seq"), s[2].value("stale")), (DiagnosticStatus::OK, Some("9.5"), Some("17"), Some("false")));
+        assert_eq!(s[2].value("store"), Some("postgresql://robot:***@/vat"));
+        let lost = SyncStatus { connected: false, lag_s: 12.3, last_error: "connection refused".into(), ..live };
+        let c = ReportContext { sync: Some(&lost), ..ctx(&f, 5) };
+        let s = statuses(&mut st, &c, Duration::ZERO);
+        assert_eq!((s[2].level, s[2].value("stale")), (DiagnosticStatus::WARN, Some("true")));
+        assert!(s[2].message.contains("stale") && s[2].message.contains("12.3 s") && s[2].message.contains("connection refused"), "{}", s[2].message);
+    }
 }

@@ -18,7 +18,11 @@ use crate::util::{self, paper_models};
 /// One server for the tests that do not restart it (a database each).
 fn server() -> &'static PgServer {
     static S: OnceLock<PgServer> = OnceLock::new();
-    S.get_or_init(PgServer::start)
+    S.get_or_init(|| {
+        let s = PgServer::start();
+        s.stop_when_this_process_exits();
+        s
+    })
 }
 
 fn sample(object: &str, split: Split, i: u64) -> SensorData {

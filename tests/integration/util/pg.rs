@@ -83,6 +83,15 @@ impl PgServer {
         s
     }
 
+    /// Stops the server and removes its directory once this process has
+    /// exited (for a server in a `static`, which is never dropped).
+    pub fn stop_when_this_process_exits(&self) {
+        let stop = format!("{} -D {} -w -m immediate stop", bin("pg_ctl").display(), self.root.join("data").display());
+        let stop = if is_root() { format!("runuser -u postgres -- {stop}") } else { stop };
+        let script = format!("while kill -0 {} 2>/dev/null; do sleep 1; done; {stop} >/dev/null 2>&1; rm -rf {}", std::process::id(), self.root.display());
+        Command::new("sh").arg("-c").arg(script).stdin(std::process::Stdio::null()).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().expect("spawn the server's watchdog");
+    }
+
     /// The server an outer process started (see `ENV`), if any.
     pub fn from_env() -> Option<PgServer> {
         let root = PathBuf::from(std::env::var_os(ENV)?);
