@@ -876,6 +876,47 @@ fn logs_reach_rosout() {
     assert!(seen(&got, 30, "tactile frame dropped"), "no warning (WARN) on /rosout: {summary:?}");
 }
 
+/// Resting gel and contact frames of one catalogue object's tactile sample.
+fn gel_frames(object: usize) -> (Image, Image) {
+    let contact = generator_sample(&catalogue()[object], 2026, Split::Test, 0, &RenderOptions::default()).touch.unwrap();
+    let rest = image::RgbImage::from_pixel(contact.width(), contact.height(), *contact.get_pixel(0, 0));
+    (image_to_msg(&rest, Default::default()), image_to_msg(&contact, Default::default()))
+}
+
+/// Two tactile topics (issue 31, a two-finger gripper): a contact on either
+/// one answers and the result names that topic; a second finger closing while
+/// the first is still in contact answers with both.
+fn two_tactile_topics() {
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", "vision_rate_hz:=0.0", "-p", "tactile_topics:=[finger/left/tactile, finger/right/tactile]"]);
+    let mut p = Peer::new("fingers_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let left: ros2_client::Publisher<Image> = p.publisher("finger/left/tactile", topics::image_type(), sensor_qos()).unwrap();
+    let right: ros2_client::Publisher<Image> = p.publisher("finger/right/tactile", topics::image_type(), sensor_qos()).unwrap();
+    assert!(p.wait_for_reader(&left, Duration::from_secs(20)) && p.wait_for_reader(&right, Duration::from_secs(20)), "node did not subscribe to both");
+    assert!(p.wait_for_writer(&results, Duration::from_secs(20)), "no ~/retrieval");
+    let (rest, contact) = gel_frames(3);
+    // (from s, left in contact, right in contact): right alone, left alone, then right and, 0.4 s later, left too.
+    let phases = [(0.0, false, false), (1.0, false, true), (2.0, false, false), (3.5, true, false), (4.5, false, false), (6.0, false, true), (6.4, true, true), (7.5, false, false)];
+    let mut got: Vec<RetrievalResult> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs_f64(8.5) {
+        let t = t0.elapsed().as_secs_f64();
+        let &(_, l, r) = phases.iter().rev().find(|ph| ph.0 <= t).unwrap();
+        left.publish(if l { contact.clone() } else { rest.clone() }).unwrap();
+        right.publish(if r { contact.clone() } else { rest.clone() }).unwrap();
+        while let Some(res) = peer::next(&results, Duration::from_millis(33)) {
+            got.push(res);
+        }
+    }
+    let named: Vec<Vec<String>> = got.iter().filter(|r| r.query == "touch").map(|r| r.touch_topics.clone()).collect();
+    eprintln!("    touch results name {named:?}");
+    let want = |t: &[&str]| t.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+    let expected = [want(&["finger/right/tactile"]), want(&["finger/left/tactile"]), want(&["finger/right/tactile"]), want(&["finger/left/tactile", "finger/right/tactile"])];
+    assert_eq!(named, expected, "one result per contact onset, naming its finger (and the finger already in contact)");
+    assert!(got.iter().all(|r| !r.matches.is_empty()), "every touch result has matches");
+}
+
 /// The node's parameters through the rcl_interfaces services `ros2 param
 /// list/get/set` call: listed, read, set (taking effect on the next request)
 /// and validated (a bad value is refused and changes nothing).
@@ -1336,16 +1377,19 @@ fn unknown_rejection_through_the_node() {
         .map(|(enrolled, o, q)| (enrolled, o.id.as_str(), generator_sample(o, 0, Split::Test, q, &opts)))
         .collect();
     let (mut tpr_sum, mut tnr_sum, mut found_sum) = (0.0, 0.0, 0.0);
+    let mut single = Vec::new();
     println!("unknown rejection through the node: {ENROLLED} novel objects enrolled (5 samples each), {UNKNOWN} never enrolled, {QUERIES} queries per object");
     println!("{:<24} {:>9} {:>22} {:>24} {:>10}", "configuration", "threshold", "enrolled: known=true", "not enrolled: known=false", "Recall@1");
     for c in bundles.configurations() {
-        let t = bundles.unknown_rejection(c).expect("calibrated").threshold;
+        // the node's default evidence: all, ranked and judged on the fused score
+        let t = bundles.fusion_rule(c).and_then(|(_, t)| t).expect("calibrated (eval --calibrate --evidence all)");
         let (mut kk, mut uu, mut found) = (0usize, 0usize, 0usize);
         for (enrolled, id, q) in &queries {
             let r = retrieve(&mut p, request_of(q, &c.name()));
             assert!(r.success, "{}", r.message);
             let best = r.result.matches[0].distance;
             assert_eq!(r.result.unknown_threshold, t, "{}", c.name());
+            assert_eq!(r.result.evidence, "all");
             assert_eq!(r.result.known, best <= t, "{}: distance {best}, threshold {t}", c.name());
             match (enrolled, r.result.known) {
                 (true, true) => kk += 1,
@@ -1358,6 +1402,9 @@ fn unknown_rejection_through_the_node() {
         let (tpr, tnr) = (kk as f64 / known_queries, uu as f64 / (UNKNOWN as f64 * QUERIES as f64));
         let r1 = found as f64 / known_queries;
         println!("{:<24} {t:>9.4} {tpr:>22.3} {tnr:>24.3} {r1:>10.3}", c.name());
+        if let vat_cmr::modality::Side::Single(_) = c.query {
+            single.push((c.name(), r1, tpr, tnr));
+        }
         tpr_sum += tpr;
         tnr_sum += tnr;
         found_sum += r1;
@@ -1366,6 +1413,16 @@ fn unknown_rejection_through_the_node() {
     println!("{:<24} {:>9} {:>22.3} {:>24.3} {:>10.3}", "mean", "", tpr_sum / n, tnr_sum / n, found_sum / n);
     // chance is 1 / ENROLLED = 0.05: the default models find objects they never saw
     assert!(found_sum / n >= 0.25, "Recall@1 of enrolled novel objects {:.3}, chance {:.3}", found_sum / n, 1.0 / ENROLLED as f64);
+    // Issue 30's targets for single-sense queries: found top-1 >= 0.85 and
+    // called known >= 0.9 (both met, asserted); never-enrolled objects called
+    // unknown >= 0.8 is missed (0.636 measured at the 95%-TPR threshold
+    // calibrated on validation objects): guarded here only against falling
+    // back to the cross-modal ranking's 0.233.
+    let m = single.len() as f64;
+    let mean = |f: fn(&(String, f64, f64, f64)) -> f64| single.iter().map(f).sum::<f64>() / m;
+    println!("single-sense queries: Recall@1 {:.3}, enrolled known {:.3}, not enrolled unknown {:.3} (target 0.8)", mean(|x| x.1), mean(|x| x.2), mean(|x| x.3));
+    assert!(mean(|x| x.1) >= 0.85 && mean(|x| x.2) >= 0.9, "single-sense queries: {single:?}");
+    assert!(mean(|x| x.3) >= 0.5, "single-sense queries: {single:?}");
 }
 
 /// Outside the namespace, when a fleet test is asked for: starts the
@@ -1399,8 +1456,9 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 23] = [
+    let tests: [(&str, fn()); 24] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
+        ("two_tactile_topics", two_tactile_topics),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),

@@ -18,7 +18,7 @@ use serde::de::DeserializeOwned;
 use super::qos::{clock_qos, diagnostics_qos, image_qos, info_qos, latched_qos, reliable_qos, sensor_qos};
 use super::topics::{self, resolved};
 use crate::live::diagnostics::{self, ReportContext};
-use crate::live::engine::{Engine, RetrievalOutput, SensorData, UnknownRule};
+use crate::live::engine::{Engine, QueryOptions, RetrievalOutput, SensorData, UnknownRule};
 use crate::live::panel::{self, PanelMatch};
 use crate::live::params::{NodeParams, ParamValue, RosArgs};
 use crate::live::sample::image_to_msg;
@@ -56,6 +56,7 @@ fn to_ros(v: &ParamValue) -> ParameterValue {
         ParamValue::Int(i) => ParameterValue::Integer(*i),
         ParamValue::Double(d) => ParameterValue::Double(*d),
         ParamValue::Str(s) => ParameterValue::String(s.clone()),
+        ParamValue::StrArray(a) => ParameterValue::StringArray(a.clone()),
     }
 }
 
@@ -65,6 +66,7 @@ fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
         ParameterValue::Integer(i) => ParamValue::Int(*i),
         ParameterValue::Double(d) => ParamValue::Double(*d),
         ParameterValue::String(s) => ParamValue::Str(s.clone()),
+        ParameterValue::StringArray(a) => ParamValue::StrArray(a.clone()),
         _ => return None,
     })
 }
@@ -116,7 +118,7 @@ impl Shared {
     fn feed(&self, stream: Stream, msg: SensorMessage) {
         let p = self.params();
         let now = self.started.elapsed();
-        let topic = stream.topic();
+        let topic = stream.topic(&p);
         let fed = match self.session.feed(stream, msg, Arrival { now, stamp: self.stamp(&p) }, &p) {
             Ok(fed) => fed,
             Err(e) => {
@@ -160,22 +162,32 @@ impl Shared {
 /// Says at start-up which rejection distance each configuration uses, and
 /// warns about configurations whose results can never be "unknown".
 fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
+    let evidence: crate::evidence::Evidence = params.evidence.parse().unwrap_or_default();
+    let unfitted: Vec<String> = engine.configurations().into_iter().filter(|c| !engine.fusion_rule(*c).1).map(|c| c.name()).collect();
+    match (evidence, unfitted.is_empty()) {
+        (crate::evidence::Evidence::All, false) => log::warn!(
+            "evidence all: no fitted pair weights for {} in bundle.json: equal weights (fit them with `vat-cmr eval --calibrate --evidence all` on validation objects)",
+            unfitted.join(", ")
+        ),
+        _ => log::info!("evidence {evidence}"),
+    }
     let rule = UnknownRule::from_params(params);
     if !rule.enabled {
         return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
     }
     let (mut listed, mut names) = (Vec::new(), Vec::new());
     for c in engine.configurations() {
-        match engine.threshold(c, &rule) {
+        match engine.threshold(c, &rule, evidence) {
             Some(t) => listed.push(format!("{} {t:.3}", c.name())),
             None => names.push(c.name()),
         }
     }
-    log::info!("unknown objects: best match farther than {}", listed.join(", "));
+    log::info!("unknown objects ({evidence}): best match farther than {}", listed.join(", "));
     if !names.is_empty() {
         log::warn!(
-            "no calibrated unknown-object threshold for {} (bundle.json unknown_rejection): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate`",
-            names.join(", ")
+            "no calibrated unknown-object threshold for {} (evidence {evidence}, bundle.json {}): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate --evidence {evidence}`",
+            names.join(", "),
+            if evidence == crate::evidence::Evidence::All { "evidence" } else { "unknown_rejection" }
         );
     }
 }
@@ -241,7 +253,8 @@ fn listen<'a, M: DeserializeOwned + 'static>(sub: &'a Subscription<M>, topic: &'
 struct Sensors {
     camera: Subscription<Image>,
     camera_compressed: Subscription<CompressedImage>,
-    tactile: Subscription<Image>,
+    /// One per entry of `tactile_topics`, in order.
+    tactile: Vec<Subscription<Image>>,
     audio: Subscription<AudioData>,
     audio_stamped: Subscription<AudioDataStamped>,
     audio_info: Subscription<AudioInfo>,
@@ -251,11 +264,12 @@ struct Sensors {
 }
 
 impl Sensors {
-    fn new(node: &mut Node, args: &RosArgs) -> Result<Sensors, NodeError> {
+    fn new(node: &mut Node, args: &RosArgs, params: &NodeParams) -> Result<Sensors, NodeError> {
+        let tactile = params.tactile_topics.iter().map(|t| subscribe(node, args, t, topics::image_type(), sensor_qos())).collect::<Result<Vec<_>, _>>()?;
         Ok(Sensors {
+            tactile,
             camera: subscribe(node, args, topics::CAMERA, topics::image_type(), sensor_qos())?,
             camera_compressed: subscribe(node, args, topics::CAMERA_COMPRESSED, topics::compressed_type(), sensor_qos())?,
-            tactile: subscribe(node, args, topics::TACTILE, topics::image_type(), sensor_qos())?,
             audio: subscribe(node, args, topics::AUDIO, topics::audio_type(), sensor_qos())?,
             audio_stamped: subscribe(node, args, topics::AUDIO_STAMPED, topics::audio_stamped_type(), sensor_qos())?,
             audio_info: subscribe(node, args, topics::AUDIO_INFO, topics::audio_info_type(), info_qos())?,
@@ -266,11 +280,16 @@ impl Sensors {
 
     /// Runs until the subscriptions end.
     async fn listen(&self, s: &Shared) {
-        use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED, TACTILE};
+        use topics::{AUDIO, AUDIO_CLIP, AUDIO_INFO, AUDIO_STAMPED, CAMERA, CAMERA_COMPRESSED};
+        let p = s.params();
+        let tactile = self.tactile.iter().enumerate().map(|(i, sub)| {
+            let stream = Stream::Tactile(i as u8);
+            listen(sub, stream.topic(&p), s, move |m| s.feed(stream, SensorMessage::Image(m)))
+        });
         futures::future::join5(
             listen(&self.camera, CAMERA, s, |m| s.feed(Stream::Camera, SensorMessage::Image(m))),
             listen(&self.camera_compressed, CAMERA_COMPRESSED, s, |m| s.feed(Stream::CameraCompressed, SensorMessage::CompressedImage(m))),
-            listen(&self.tactile, TACTILE, s, |m| s.feed(Stream::Tactile, SensorMessage::Image(m))),
+            futures::future::join_all(tactile),
             futures::future::join(
                 listen(&self.audio, AUDIO, s, |m| s.feed(Stream::Audio, SensorMessage::AudioData(m))),
                 listen(&self.audio_stamped, AUDIO_STAMPED, s, |m| s.feed(Stream::AudioStamped, SensorMessage::AudioDataStamped(m))),
@@ -319,7 +338,7 @@ fn spawn_worker(
 fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panels: &SyncSender<PanelJob>) {
     let p = shared.params();
     let k = (p.top_k as usize).min(shared.engine.gallery_len());
-    let mut out = match shared.engine.retrieve(&job.inputs, &job.config, k, p.include_samples, &UnknownRule::from_params(&p)) {
+    let mut out = match shared.engine.retrieve(&job.inputs, &job.config, &QueryOptions::from_params(&p, k, p.include_samples)) {
         Ok(out) => out,
         Err(e) => {
             log::warn!("{}: {e}", job.config.name());
@@ -328,6 +347,7 @@ fn answer(shared: &Shared, job: Job, results: &Publisher<RetrievalResult>, panel
     };
     shared.stats(|st| st.retrieved(shared.started.elapsed(), &out.stage_ms, out.known));
     out.header = job.header;
+    out.touch_topics = job.touch_topics;
     let msg = out.to_msg();
     if let Some(m) = msg.matches.first() {
         let verdict = if msg.known { "" } else { ", unknown object" };
@@ -533,7 +553,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let node_name = NodeName::new(&args.namespace(), &args.node_name()).map_err(dds("node name"))?;
     let mut node = context.new_node(node_name, declare_parameters(&params, &shared)).map_err(dds("node"))?;
     super::rosout::attach(&node, &args.fully_qualified_node_name());
-    let sensors = Sensors::new(&mut node, args)?;
+    let sensors = Sensors::new(&mut node, args, &params)?;
     let clock: Subscription<Clock> = subscribe(&mut node, args, topics::CLOCK, topics::clock_type(), clock_qos())?;
     let Endpoints { results, images, diagnostics, retrieve, enroll, gallery_list, gallery_remove } = Endpoints::new(&mut node, args, mapping)?;
     let (panels_tx, panels_rx) = mpsc::sync_channel::<PanelJob>(1);

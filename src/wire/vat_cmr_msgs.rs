@@ -47,6 +47,8 @@ wire_message! {
         pub inference_ms: f32,
         pub known: bool,
         pub unknown_threshold: f32,
+        pub evidence: String,
+        pub touch_topics: Vec<String>,
     }
 }
 

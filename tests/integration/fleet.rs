@@ -70,7 +70,8 @@ fn postgres_gallery_is_shared_between_engines() {
     assert!(p99 <= 1000.0, "p99 propagation {p99:.1} ms");
     assert_eq!(b.gallery_len(), 16);
     let q = sample("glass_bottle", Split::Test, 3);
-    let r = b.retrieve(&q, &vat_cmr::live::engine::parse_config("audio", "vision").unwrap(), 1, false, &vat_cmr::live::engine::UnknownRule::CALIBRATED).unwrap();
+    let opts = vat_cmr::live::engine::QueryOptions::from_params(&vat_cmr::live::params::NodeParams::default(), 1, false);
+    let r = b.retrieve(&q, &vat_cmr::live::engine::parse_config("audio", "vision").unwrap(), &opts).unwrap();
     assert!(r.matches[0].object_id.starts_with("glass_bottle"), "{:?}", r.matches[0]);
     let s = b.sync_status().expect("a shared gallery");
     assert!(s.connected && s.propagation_ms.is_some() && !s.store.contains("-pw"), "{s:?}");
