@@ -1456,7 +1456,7 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 24] = [
+    let tests: [(&str, fn()); 25] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("two_tactile_topics", two_tactile_topics),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
@@ -1481,6 +1481,7 @@ fn main() {
         ("fleet_read_only_role_through_the_node", fleet::fleet_read_only_role_through_the_node),
         ("fleet_kill_node_mid_enrolment_stream", fleet::fleet_kill_node_mid_enrolment_stream),
         ("fleet_database_restart_while_nodes_run", fleet::fleet_database_restart_while_nodes_run),
+        ("fleet_bad_gallery_urls_stop_the_node_with_one_clear_error", fleet::fleet_bad_gallery_urls_stop_the_node_with_one_clear_error),
     ];
     let mut failed = 0;
     for (name, f) in tests {

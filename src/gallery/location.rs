@@ -65,7 +65,7 @@ impl PgUrl {
             Some(p) if !p.is_empty() => m.replace(p.as_str(), "***"),
             _ => m,
         };
-        let mut config: postgres::Config = s.parse().map_err(|e: postgres::Error| GalleryError::BadUrl { url: redacted.clone(), reason: scrub(e.to_string()) })?;
+        let mut config: postgres::Config = s.parse().map_err(|e: postgres::Error| GalleryError::BadUrl { url: redacted.clone(), reason: scrub(error_chain(&e)) })?;
         // libpq's PGPASSWORD, for a URL without a password (a ROS parameter is readable by peers)
         if config.get_password().is_none() {
             if let Some(p) = std::env::var("PGPASSWORD").ok().filter(|p| !p.is_empty()) {
@@ -123,6 +123,17 @@ impl PgUrl {
             _ => message.to_string(),
         }
     }
+}
+
+/// An error and its sources, `: `-separated.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut src = e.source();
+    while let Some(c) = src {
+        s = format!("{s}: {c}");
+        src = c.source();
+    }
+    s
 }
 
 /// The password of a URL: after `user:` in the authority, or a `password=` query parameter.

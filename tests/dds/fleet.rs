@@ -4,7 +4,7 @@
 //! a test asks. rclpy on Fast DDS drives two nodes (an enrolment at one is
 //! listed and retrieved at the other, removals both ways, propagation
 //! p50/p99) and a read-only node; ros2-client drives the kill -9 and the
-//! database restart.
+//! database restart; bad URLs stop the node at start with one error.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -23,11 +23,12 @@ use super::{gallery_arg, pcm_s16le, raw_image, ros2_env, run_rclpy_peer, start_n
 
 /// Whether a test of this module is among those asked for (the outer process then starts a server).
 pub fn wanted(filter: &[String]) -> bool {
-    const NAMES: [&str; 4] = [
+    const NAMES: [&str; 5] = [
         "fleet_two_nodes_share_a_postgres_gallery",
         "fleet_read_only_role_through_the_node",
         "fleet_kill_node_mid_enrolment_stream",
         "fleet_database_restart_while_nodes_run",
+        "fleet_bad_gallery_urls_stop_the_node_with_one_clear_error",
     ];
     filter.is_empty() || filter.iter().any(|f| NAMES.iter().any(|n| n.contains(f.as_str())))
 }
@@ -215,4 +216,29 @@ pub fn fleet_database_restart_while_nodes_run() {
     }
     wait(&|| (0..5).all(|i| listed(&format!("after_{i}"))), "robot_b catches up on every enrolment after the restart");
     assert_eq!(s.entry_count("dds_restart"), 6);
+}
+
+/// A bad URL, a wrong password, an unreachable server (a missing socket, a
+/// closed port): `vat-cmr node` stops at start with one error line that
+/// names the host and never the password.
+pub fn fleet_bad_gallery_urls_stop_the_node_with_one_clear_error() {
+    let s = server();
+    let url = s.database("dds_urls");
+    let host = s.root().display().to_string();
+    let cases = [
+        (url.replace("dds_urls-pw", "wrong-pw-1"), "wrong-pw-1", vec![host.as_str(), "password authentication failed"]),
+        ("postgresql://dds_urls:secret-pw-2@/dds_urls?host=/nonexistent/pg".to_string(), "secret-pw-2", vec!["/nonexistent/pg (unix socket)"]),
+        ("postgresql://dds_urls:secret-pw-3@127.0.0.1:1/dds_urls".to_string(), "secret-pw-3", vec!["127.0.0.1:1", "cannot connect"]),
+        ("postgresql://dds_urls:secret-pw-4@host:port/dds_urls".to_string(), "secret-pw-4", vec!["not a PostgreSQL URL"]),
+    ];
+    for (u, secret, wants) in cases {
+        let mut c = super::util::vat_cmr();
+        c.args(["node", "--ros-args", "-p", &gallery_arg(&u), "-p", &format!("models:={}", super::util::paper_models().display())]);
+        let out = c.env("RUST_LOG", "info").output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+        assert!(!out.status.success() && errors.len() == 1, "{u}: {err}");
+        assert!(wants.iter().all(|w| errors[0].contains(w)) && !err.contains(secret), "{}", errors[0]);
+        println!("    {}", errors[0]);
+    }
 }
