@@ -12,6 +12,7 @@ use std::collections::BTreeSet;
 use std::sync::Mutex;
 use std::time::Duration;
 
+use postgres::fallible_iterator::FallibleIterator;
 use postgres::{Client, IsolationLevel, NoTls};
 
 use super::location::PgUrl;
@@ -253,19 +254,20 @@ fn load_snapshot(url: &PgUrl, c: &mut Client) -> Result<Raw, GalleryError> {
     let high: i64 = tx.query_one("SELECT CASE WHEN is_called THEN last_value ELSE 0 END FROM entry_ids", &[]).map_err(e)?.get(0);
     meta.insert(ID_HIGH_WATER_KEY.to_string(), high.to_string());
     let bundles = tx.query("SELECT name, embedding_dim, files_sha256 FROM bundles", &[]).map_err(e)?.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect();
-    let entries: Vec<EntryMeta> = tx
-        .query("SELECT id, object_id, label, sample_index FROM entries ORDER BY id", &[])
-        .map_err(e)?
-        .iter()
-        .map(|r| EntryMeta { id: r.get(0), object_id: r.get(1), label: r.get::<_, i64>(2) as u32, sample_index: r.get::<_, Option<i64>>(3).map(|v| v as u32) })
-        .collect();
+    // streamed, as the embeddings below: a million rows never sit in the client at once
+    let mut entries: Vec<EntryMeta> = Vec::new();
+    let mut rows = tx.query_raw("SELECT id, object_id, label, sample_index FROM entries ORDER BY id", std::iter::empty::<i64>()).map_err(e)?;
+    while let Some(r) = FallibleIterator::next(&mut rows).map_err(e)? {
+        entries.push(EntryMeta { id: r.get(0), object_id: r.get(1), label: r.get::<_, i64>(2) as u32, sample_index: r.get::<_, Option<i64>>(3).map(|v| v as u32) });
+    }
+    drop(rows);
     let side_rows: Vec<(i64, String, String, i64)> =
         tx.query("SELECT id, bundle, side, dim FROM sides ORDER BY id", &[]).map_err(e)?.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect();
     let mut sides = Vec::new();
     for (id, bundle, side, dim) in side_rows {
         let mut fill = MatrixFill::new(&entries, &side, dim as usize);
         let mut rows = tx.query_raw("SELECT entry_id, vector FROM embeddings WHERE side_id = $1", [id]).map_err(e)?;
-        while let Some(r) = postgres::fallible_iterator::FallibleIterator::next(&mut rows).map_err(e)? {
+        while let Some(r) = FallibleIterator::next(&mut rows).map_err(e)? {
             fill.put(r.get(0), r.get(1)).map_err(corrupt)?;
         }
         sides.push((id, bundle, side, fill.finish().map_err(corrupt)?));
