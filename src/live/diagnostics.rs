@@ -7,6 +7,7 @@
 use std::time::Duration;
 
 use super::engine::Fingerprints;
+use crate::gallery::sync::SyncStatus;
 use super::stats::{Counts, NodeStats, Percentiles, WINDOW};
 use crate::wire::{Byte, DiagnosticStatus, KeyValue};
 
@@ -18,7 +19,13 @@ pub struct ReportContext<'a> {
     pub hardware_id: &'a str,
     pub gallery_len: usize,
     pub fingerprints: &'a Fingerprints,
+    /// A shared (PostgreSQL) gallery's link to the other nodes; None for a file.
+    pub sync: Option<&'a SyncStatus>,
 }
+
+/// How long without reading the change log makes a shared gallery stale
+/// (the log is read at least every `gallery::sync::POLL`).
+pub const STALE_AFTER_S: f64 = 3.0;
 
 /// The value shown for a percentile with no samples in the window.
 pub const NO_SAMPLES: &str = "n/a";
@@ -98,7 +105,35 @@ fn gallery(ctx: &ReportContext) -> DiagnosticStatus {
         0 => (DiagnosticStatus::WARN, "the gallery is empty: enrol objects with /enroll".to_string()),
         n => (DiagnosticStatus::OK, format!("{n} gallery entries")),
     };
-    status(ctx, "gallery", level, message, values)
+    match ctx.sync {
+        Some(s) => shared_gallery(ctx, s, level, message, values),
+        None => status(ctx, "gallery", level, message, values),
+    }
+}
+
+/// The gallery status of a shared gallery: its store, change sequence,
+/// propagation percentiles, and WARN with the lag while it is stale.
+fn shared_gallery(ctx: &ReportContext, s: &SyncStatus, level: Byte, message: String, mut values: Vec<KeyValue>) -> DiagnosticStatus {
+    let ms = |f: fn(&(f64, f64, f64, usize)) -> f64| s.propagation_ms.as_ref().map_or(NO_SAMPLES.to_string(), |p| format!("{:.1}", f(p)));
+    values.extend([
+        kv("store", &s.store),
+        kv("store_connected", s.connected),
+        kv("change_seq", s.seq),
+        kv("lag_s", format!("{:.1}", s.lag_s)),
+        kv("stale", !s.connected || s.lag_s > STALE_AFTER_S),
+        kv("reconnects", s.reconnects),
+        kv("last_store_error", &s.last_error),
+        kv("propagation_ms_p50", ms(|p| p.0)),
+        kv("propagation_ms_p99", ms(|p| p.1)),
+        kv("propagation_ms_max", ms(|p| p.2)),
+        kv("propagation_samples", s.propagation_ms.map_or(0, |p| p.3)),
+    ]);
+    if !s.connected || s.lag_s > STALE_AFTER_S {
+        let why = if s.connected { String::new() } else { format!(": {}", s.last_error) };
+        let message = format!("stale: no change from the shared gallery for {:.1} s (serving {} entries from memory; last change {}){why}", s.lag_s, ctx.gallery_len, s.seq);
+        return status(ctx, "gallery", DiagnosticStatus::WARN, message, values);
+    }
+    status(ctx, "gallery", level, format!("{message}; shared, change {}", s.seq), values)
 }
 
 #[cfg(test)]
@@ -108,7 +143,7 @@ mod tests {
     use crate::pipeline::StageMs;
 
     fn ctx(f: &Fingerprints, gallery_len: usize) -> ReportContext<'_> {
-        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f }
+        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f, sync: None }
     }
 
     #[test]
@@ -148,5 +183,21 @@ mod tests {
         st.retrieval_failed("the gallery is empty");
         let s = statuses(&mut st, &ctx(&f, 5), Duration::ZERO);
         assert_eq!(s[0].level, DiagnosticStatus::WARN);
+    }
+
+    #[test]
+    fn a_shared_gallery_shows_propagation_and_warns_while_stale() {
+        let f = Fingerprints::default();
+        let mut st = NodeStats::default();
+        let live = SyncStatus { store: "postgresql://robot:***@/vat".into(), connected: true, seq: 17, lag_s: 0.2, propagation_ms: Some((3.0, 9.5, 12.0, 40)), ..Default::default() };
+        let c = ReportContext { sync: Some(&live), ..ctx(&f, 5) };
+        let s = statuses(&mut st, &c, Duration::ZERO);
+        assert_eq!((s[2].level, s[2].value("propagation_ms_p99"), s[2].value("change_seq"), s[2].value("stale")), (DiagnosticStatus::OK, Some("9.5"), Some("17"), Some("false")));
+        assert_eq!(s[2].value("store"), Some("postgresql://robot:***@/vat"));
+        let lost = SyncStatus { connected: false, lag_s: 12.3, last_error: "connection refused".into(), ..live };
+        let c = ReportContext { sync: Some(&lost), ..ctx(&f, 5) };
+        let s = statuses(&mut st, &c, Duration::ZERO);
+        assert_eq!((s[2].level, s[2].value("stale")), (DiagnosticStatus::WARN, Some("true")));
+        assert!(s[2].message.contains("stale") && s[2].message.contains("12.3 s") && s[2].message.contains("connection refused"), "{}", s[2].message);
     }
 }

@@ -216,7 +216,8 @@ fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions 
             if let Ok(mut p) = apply.params.write() {
                 *p = next;
             }
-            log::info!("parameter {name} = {value:?}");
+            // a gallery URL's password never reaches the log
+            log::info!("parameter {name} = {}", crate::live::params::shown(&format!("{value:?}")));
             Ok(())
         }))
 }
@@ -406,8 +407,8 @@ async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArra
     loop {
         // off the executor: an enrolment may hold the gallery for a while
         let engine = shared.engine.clone();
-        let (fingerprints, gallery_len) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len())).await;
-        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints };
+        let (fingerprints, gallery_len, sync) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len(), engine.sync_status())).await;
+        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints, sync: sync.as_ref() };
         let mut status = Vec::new();
         shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
         let header = Header { stamp: shared.stamp(&shared.params()), frame_id: String::new() };

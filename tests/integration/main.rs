@@ -12,6 +12,7 @@ mod bag_writer;
 mod colcon;
 mod dataset;
 mod eval_parity;
+mod fleet;
 mod fuzz;
 mod retrieval;
 mod tract_parity;
