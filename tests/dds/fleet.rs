@@ -19,7 +19,8 @@ use vat_cmr::sim::{enroll_request, generator_sample};
 use vat_cmr::wire::{DiagnosticArray, GalleryListRequest};
 
 use super::util::pg::PgServer;
-use super::{gallery_arg, pcm_s16le, raw_image, ros2_env, run_rclpy_peer, start_node, NodeProc};
+use super::util::ros2_env;
+use super::{gallery_arg, pcm_s16le, raw_image, run_rclpy_peer, start_node, NodeProc};
 
 /// Whether a test of this module is among those asked for (the outer process then starts a server).
 pub fn wanted(filter: &[String]) -> bool {
