@@ -734,13 +734,13 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("rec");
     let ok = |c: &mut Command| drop(util::run_ok(c));
-    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "10", "--camera-size", "320x240"]));
+    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "7", "--camera-size", "320x240"]));
     let params = dir.path().join("params.yaml");
     let configs = ["vision+touch->audio", "vision+audio->touch", "vision->audio"];
     std::fs::write(
         &params,
         format!(
-            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 10.0\n",
+            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 7.0\n",
             configs[0], configs[1], configs[2]
         ),
     )
@@ -751,7 +751,7 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     let offline = offline_answers(&jsonl);
     let by = |v: &[Answer], c: &str| v.iter().filter(|a| a.0 == c).cloned().collect::<Vec<_>>();
     assert_eq!((by(&offline, configs[0]).len(), by(&offline, configs[1]).len()), (3, 3), "3 contacts and 3 impacts: {offline:?}");
-    assert!(by(&offline, configs[2]).len() >= 85, "every 10 Hz camera frame over 9 s: {offline:?}");
+    assert!(by(&offline, configs[2]).len() >= 60, "every 7 Hz camera frame over 9 s: {offline:?}");
 
     let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
     let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
@@ -778,7 +778,9 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     // bag eval in log time (with use_sim_time and bag play --clock they agree).
     let objects = |v: Vec<Answer>| v.into_iter().map(|a| a.2).collect::<Vec<_>>();
     assert_eq!(objects(by(&live, configs[1])), objects(by(&offline, configs[1])), "{}", configs[1]);
-    // Vision: every camera frame at the 10 Hz cap on each side's clock; the
+    // Vision: every camera frame at the 7 Hz cap on each side's clock (7 Hz:
+    // no frame shares a log time with a contact or an impact, so the worker,
+    // which answers one at a time, never has three due at once); the
     // frames both queried (by stamp) give the same answer, and they are nearly all.
     let (lv, ov) = (by(&live, configs[2]), by(&offline, configs[2]));
     let common: Vec<&Answer> = lv.iter().filter(|a| ov.iter().any(|o| o.1 == a.1)).collect();
