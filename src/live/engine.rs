@@ -61,6 +61,8 @@ pub struct RetrievedMatch {
 struct Ranked {
     hits: Vec<(EntryMeta, f32)>,
     best: Option<f32>,
+    /// The evidence that actually ranked them (what the verdict's threshold must match).
+    evidence: Evidence,
 }
 
 /// The one result of a retrieval, wherever it runs (the node's worker,
@@ -431,12 +433,13 @@ impl Engine {
             let samples = if o.include_samples { stored_samples(&g.sample(entry.id)?, config)? } else { SensorData::default() };
             matches.push(RetrievedMatch { object_id: entry.object_id.clone(), gallery_id: entry.id as u32, distance: *distance, samples });
         }
-        let threshold = self.threshold(*config, &o.rule, o.evidence);
+        // a gallery without the rule's enrolled sides is ranked cross-modally: judged and reported so
+        let threshold = self.threshold(*config, &o.rule, ranked.evidence);
         let known = match (threshold, ranked.best) {
             (Some(t), Some(best)) => best <= t,
             _ => true,
         };
-        Ok(RetrievalOutput { header: Header::default(), config: *config, evidence: o.evidence, stage_ms, matches, inference_ms, known, threshold, touch_topics: Vec::new() })
+        Ok(RetrievalOutput { header: Header::default(), config: *config, evidence: ranked.evidence, stage_ms, matches, inference_ms, known, threshold, touch_topics: Vec::new() })
     }
 
     fn embed_err(config: Configuration) -> impl FnOnce(PipelineError) -> EngineError {
@@ -453,7 +456,7 @@ impl Engine {
         let hits: Vec<(EntryMeta, f32)> = g.search(config, &q, k)?.into_iter().map(|h| (h.entry, h.distance)).collect();
         stage_ms.search = ms_since(t_search);
         let best = hits.first().map(|h| h.1);
-        Ok((Ranked { hits, best }, stage_ms))
+        Ok((Ranked { hits, best, evidence: Evidence::CrossModal }, stage_ms))
     }
 
     /// Every pair of a query sense and an enrolled sense the gallery holds,
@@ -490,7 +493,7 @@ impl Engine {
         // a match's distance is its object's fused score, what the ranking and the verdict use
         let hits = order.iter().take(k).map(|&i| (entries[i].clone(), scores[i].0)).collect();
         let best = order.first().map(|&i| scores[i].0);
-        Ok((Ranked { hits, best }, StageMs { preprocess: 0.0, encode, fuse: 0.0, search: ms_since(t_search) }))
+        Ok((Ranked { hits, best, evidence: Evidence::All }, StageMs { preprocess: 0.0, encode, fuse: 0.0, search: ms_since(t_search) }))
     }
 
     /// Adds one gallery entry per sample of `samples` (each with all three
