@@ -23,6 +23,7 @@ STAGES = {
     "infonce": "the open-world protocol's InfoNCE / supervised contrastive encoders, one space",
     "ow_bench": "the open-world benchmark's stages: features, heads, select, evaluate, report, tsne",
     "ow_report": "onnx/results/open_world_*.{json,md} and figures from the saved open-world results",
+    "v2": "protocol v2 (issue 29): per-query results of every trained method, oracles, the report",
     "encoder_latency": "tract against onnxruntime latency of the image-encoder candidates",
     "bench_train": "cross-entropy training throughput of one encoder per batch size, on random tensors",
 }

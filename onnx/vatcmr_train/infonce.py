@@ -45,10 +45,12 @@ class InfoNCEModel(nn.Module):
     def embed(self, m, x):
         return F.normalize(self.proj[m](self.enc[m](x)), dim=1)
 
-    def loss(self, inp, labels=None):
+    def loss(self, inp, labels=None, heads=None, weight=0.0, attr_labels=None):
         """Symmetric InfoNCE over the three modality pairs; with `labels` (amendment 15) every
-        batch sample of the anchor's object is a positive (supervised_contrastive)."""
+        batch sample of the anchor's object is a positive (supervised_contrastive); with `heads`
+        (protocol v2's supcon_attr) plus `weight` x the attribute heads' loss on `attr_labels`."""
         z = {m: self.embed(m, inp[m]) for m in MODALITIES}
+        extra = weight * heads.loss(z, attr_labels) if heads is not None else 0.0
         scale = self.logit_scale.exp().clamp(max=100.0)
         target = torch.arange(len(z[MODALITIES[0]]))
         total = 0.0
@@ -58,7 +60,39 @@ class InfoNCEModel(nn.Module):
                 total = total + (F.cross_entropy(logits, target) + F.cross_entropy(logits.T, target)) / 2
             else:
                 total = total + (supervised_contrastive(logits, labels) + supervised_contrastive(logits.T, labels)) / 2
-        return total / len(PAIRS)
+        return total / len(PAIRS) + extra
+
+
+class AttributeHeads(nn.Module):
+    """Protocol v2's `supcon_attr` heads: one linear map per attribute on the one space, shared by
+    the senses, each sense asked only what it perceives (attributes.PERCEIVES). Trained, never exported."""
+
+    def __init__(self, targets, seed: int):
+        super().__init__()
+        from .attributes import KINDS, MATERIALS
+        torch.manual_seed(seed + 7)
+        self.targets = targets
+        self.kind = nn.Linear(FEATURE_DIM, len(KINDS))
+        self.material = nn.Linear(FEATURE_DIM, len(MATERIALS))
+        self.grade = nn.Linear(FEATURE_DIM, 1)
+
+    def loss(self, z: dict, labels):
+        """The mean over senses and asked attributes of cross-entropy (kind, material) and squared error (grade)."""
+        lab = labels.numpy()
+        y = {"kind": torch.from_numpy(self.targets.kind[lab]), "material": torch.from_numpy(self.targets.material[lab]),
+             "grade": torch.from_numpy(self.targets.grade[lab])}
+        terms = []
+        for m, zm in z.items():
+            for name, mask in self.targets.masks(m, lab).items():
+                if not mask.any():
+                    continue
+                sel = torch.from_numpy(mask)
+                out = getattr(self, name)(zm[sel])
+                if name == "grade":
+                    terms.append(F.mse_loss(out[:, 0], y[name][sel]))
+                else:
+                    terms.append(F.cross_entropy(out, y[name][sel]))
+        return torch.stack(terms).mean()
 
 
 def supervised_contrastive(logits, labels):
@@ -105,6 +139,20 @@ def make_val_fn(tensors, novel):
     return val_fn
 
 
+def balanced_fn(tensors, a):
+    """The epoch order of --balanced (attributes.balanced_order), or None for train_ce's permutation."""
+    if not a.balanced:
+        return None
+    if a.batch % a.balanced:
+        raise SystemExit(f"--balanced {a.balanced} does not divide --batch {a.batch}")
+    from .attributes import balanced_order
+    labels = tensors["train"].labels
+
+    def order(epoch, rows):
+        return rows[balanced_order(labels[rows], a.batch // a.balanced, a.balanced, a.seed * 100003 + epoch)]
+    return order
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train infonce", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -118,6 +166,11 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--supervised", action="store_true",
                    help="amendment 15: the training objects' labels make positives (supervised_contrastive)")
+    p.add_argument("--attributes", type=float, default=0.0, metavar="WEIGHT",
+                   help="protocol v2's supcon_attr: attribute heads on the training objects' recorded kind, "
+                        "material and grade, their loss x WEIGHT (0: none)")
+    p.add_argument("--balanced", type=int, default=0, metavar="PER_OBJECT",
+                   help="protocol v2's supcon_attr_bal: batches of batch/PER_OBJECT objects x PER_OBJECT samples (0: random)")
     p.add_argument("--max-steps", type=int, default=None, help="steps per epoch cap (smoke tests)")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
@@ -132,13 +185,18 @@ def main(argv=None):
     tensors = load_tensors(a.data, preset, a.workers, log)
     novel = load_tensors(a.select_on, preset, a.workers, log)
     model = InfoNCEModel(preset, a.seed)
+    modules = {"model": model}
+    if a.attributes:
+        from .attributes import Targets, load_manifest
+        modules["heads"] = AttributeHeads(Targets(load_manifest(a.data), tensors.meta["objects"]), a.seed)
     idx = None
     if a.max_steps:
         idx = np.random.default_rng(a.seed).permutation(tensors["train"].n)[:a.max_steps * a.batch]
-    hist = train_ce(tensors, rd / "infonce.pt", {"model": model}, MODALITIES,
-                    lambda mo, inp, y: mo["model"].loss(inp, y if a.supervised else None),
+    hist = train_ce(tensors, rd / "infonce.pt", modules, MODALITIES,
+                    lambda mo, inp, y: mo["model"].loss(inp, y if a.supervised else None, mo.get("heads"),
+                                                     a.attributes, attr_labels=y),
                     a.epochs, a.batch, a.lr, log, a.seed, idx, make_val_fn(tensors, novel),
-                    select_key="val_objects_map5")
+                    select_key="val_objects_map5", order_fn=balanced_fn(tensors, a))
     write_json(rd / "result.json", {"args": vars(a), "history": hist, "seconds": time.time() - t0,
                                     "temperature": float(1.0 / model.logit_scale.detach().exp())})
     log("done")

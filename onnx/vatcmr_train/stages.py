@@ -42,9 +42,10 @@ def _snapshot(module):
 
 
 def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr, log, seed=0,
-             train_idx=None, val_fn=None, ckpt_s=180.0, select_key="val_acc"):
+             train_idx=None, val_fn=None, ckpt_s=180.0, select_key="val_acc", order_fn=None):
     """Generic resumable cross-entropy loop. loss_fn(modules, inputs, labels) -> loss.
-    The epoch kept is the one with the highest val_fn()[select_key]."""
+    The epoch kept is the one with the highest val_fn()[select_key]. order_fn(epoch, rows) gives an
+    epoch's row order (default: a seeded permutation of the rows)."""
     params = [p for m in modules.values() for p in m.parameters()]
     opt = torch.optim.Adam(params, lr=lr)
     state = _load(ckpt_path)
@@ -72,7 +73,8 @@ def train_ce(tensors, ckpt_path, modules: dict, mods, loss_fn, epochs, batch, lr
             st["last"], st["modules"] = st["modules"], best["modules"]
         save_atomic(st, ckpt_path)
     while epoch < epochs:
-        perm = np.random.default_rng(seed * 100003 + epoch).permutation(idx_all)
+        perm = (order_fn(epoch, idx_all) if order_fn is not None
+                else np.random.default_rng(seed * 100003 + epoch).permutation(idx_all))
         nsteps = (len(perm) + batch - 1) // batch
         for m in modules.values():
             m.train()

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Protocol v2 (onnx/PROTOCOL.md, "Protocol v2" and its amendments) end to end, resumable:
+# rerun after an interruption and finished stages are skipped (every run checkpoints
+# under the runs root, every evaluation is a file there).
+#   onnx/protocol_v2.sh [SEEDS]        # data, the methods' encoders at SEEDS (default "0 1 2"), validation results, report
+#   onnx/protocol_v2.sh test           # the test objects: rendered (nominal, robot, harsh), scored once per method, report
+#   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
+# Stage times go to $RUNS/protocol_v2.times.
+set -euo pipefail
+. "$(dirname "$0")/env.sh"
+D="$DATA_ROOT/protocol"
+mkdir -p "$RUNS" "$D"
+TIMES="$RUNS/protocol_v2.times"
+cd "$here"
+V="$PY -m vatcmr_train v2"
+case "${1:-}" in
+  report) $V report; exit ;;
+  test)
+    for c in nominal robot harsh; do
+      name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c
+      gen $name --world graded --object-seed 12 --objects 50 --train 250 --val 0 --test 2250 --conditions $c
+    done
+    stamp "test data done"
+    $V evaluate --split test --threads 2
+    $V report; stamp "test objects evaluated"; exit ;;
+esac
+SEEDS="${1:-0 1 2}"
+gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
+gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+stamp "data done (nproc $(nproc))"
+# the tensor caches once, before the side-by-side runs would each decode them
+for c in graded_train_seed0 graded_val_seed11; do
+  $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/$c"
+done
+# the one budget (protocol v2): supcon_patch3's schedule, 10 passes; each method's extra arguments
+declare -A EXTRA=([supcon_patch3]="" [supcon_attr]="--attributes 0.5" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
+I="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0 \
+   --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads 1"
+for s in $SEEDS; do   # the methods of one seed side by side, single-threaded
+  for m in supcon_patch3 supcon_attr supcon_attr_bal; do
+    $I --run v2_${m}_seed$s --seed $s ${EXTRA[$m]} &
+  done
+  wait
+  stamp "seed $s encoders done"
+done
+$V evaluate --split val --threads 2
+$V report
+stamp "validation evaluated"

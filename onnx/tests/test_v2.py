@@ -1,0 +1,105 @@
+"""Protocol v2's oracles, attribute targets, balanced batches and seed-and-object
+intervals, against direct re-computations."""
+import math
+
+import numpy as np
+import torch
+
+from vatcmr.metrics import per_query_ap
+from vatcmr_train import attributes as A
+from vatcmr_train import oracle as O
+from vatcmr_train import v2
+
+
+def test_expected_ap_matches_random_orders_of_the_cell():
+    rng = np.random.default_rng(0)
+    for cell_objects in (1, 2, 3, 6):
+        n, r = 5 * cell_objects, 5
+        aps = []
+        for _ in range(4000):
+            rel = np.zeros(n)
+            rel[rng.choice(n, r, replace=False)] = 1
+            top = rel[:5]
+            aps.append(np.sum(top * np.cumsum(top) / np.arange(1, 6)) / 5)
+        assert abs(np.mean(aps) - O.expected_ap_at_k(n, r, 5, 5)) < 0.01, cell_objects
+    assert O.expected_ap_at_k(5, 5, 5, 5) == 1.0
+
+
+def test_the_expectation_is_what_the_metric_gives_on_a_cell_of_tied_distances():
+    # two objects in one cell (all ten entries at one distance), ranking by a random tie-break
+    rng = np.random.default_rng(1)
+    gl = np.repeat([0, 1], 5)
+    aps = []
+    for _ in range(2000):
+        g = rng.permutation(10).astype(np.float32)[:, None] * 1e-3   # a random order inside the cell
+        ap, _ = per_query_ap(np.zeros((1, 1), np.float32), np.array([0]), g, gl, k=5, full=False)
+        aps.append(ap[0])
+    assert abs(np.mean(aps) - O.expected_ap_at_k(10, 5, 5, 5)) < 0.01
+
+
+def _attrs(cells):
+    """{id: attributes} with objects in the given (kind, material) cells, ids in order."""
+    return {f"s1_{i:04d}": {"kind": k, "material": m, "grade": 0.5, "smooth": m in ("ceramic", "glass")}
+            for i, (k, m) in enumerate(cells)}
+
+
+def test_cell_oracle_on_a_hand_built_catalogue():
+    # enrolled: cup/wood x2, bowl/wood, box/steel; unknown (last 2 ids): cup/wood (cell full), pan/iron (empty)
+    cells = [("cup", "wood"), ("cup", "wood"), ("bowl", "wood"), ("box", "steel"), ("cup", "wood"), ("pan", "iron")]
+    attrs = _attrs(cells)
+    counts = {o: 1 for o in attrs}
+    o = O.cell_oracle(attrs, counts, {"kind", "material"}, unknown_objects=2)
+    two = O.expected_ap_at_k(10, 5, 5, 5)
+    assert math.isclose(o["map_at_5"], (2 * two + 1 + 1) / 4)
+    assert math.isclose(o["recall_at_1"], (0.5 + 0.5 + 1 + 1) / 4)
+    assert math.isclose(o["auroc"], (1 + 0.5) / 2)   # one unknown query rejected for sure, one tied
+    # on the material alone (what touch and vision share) the wood cell holds three objects
+    m = O.cell_oracle(attrs, counts, {"material"}, unknown_objects=2)
+    assert math.isclose(m["recall_at_1"], (1 / 3 * 3 + 1) / 4)
+
+
+def test_touch_is_asked_no_kind_and_no_grade_of_a_smooth_object():
+    manifest = {"objects": [
+        {"id": "a", "procedural": {"kind": "cup", "material": "ceramic", "relief": {"kind": "smooth", "angle_rad": math.pi / 2}}},
+        {"id": "b", "procedural": {"kind": "box", "material": "steel", "relief": {"kind": "knurl", "angle_rad": math.pi}}}]}
+    t = A.Targets(manifest, {"a": 0, "b": 1})
+    assert list(t.kind) == [A.KINDS.index("cup"), A.KINDS.index("box")]
+    assert np.allclose(t.grade, [0.5, 1.0])
+    touch = t.masks("touch", np.array([0, 1]))
+    assert not touch["kind"].any() and touch["material"].all() and list(touch["grade"]) == [False, True]
+    vision = t.masks("vision", np.array([0, 1]))
+    assert all(v.all() for v in vision.values())
+    assert A.perceived_categories(("touch",)) & A.perceived_categories(("vision", "audio")) == {"material"}
+
+
+def test_attribute_heads_loss_is_finite_and_moves_the_heads():
+    from vatcmr_train.infonce import AttributeHeads
+    manifest = {"objects": [{"id": f"o{i}", "procedural": {"kind": A.KINDS[i % 10], "material": A.MATERIALS[i % 7],
+                                                           "relief": {"kind": "ribs", "angle_rad": i / 10}}} for i in range(12)]}
+    heads = AttributeHeads(A.Targets(manifest, {f"o{i}": i for i in range(12)}), 0)
+    z = {m: torch.nn.functional.normalize(torch.randn(12, 200), dim=1) for m in ("vision", "touch", "audio")}
+    loss = heads.loss(z, torch.arange(12))
+    loss.backward()
+    assert torch.isfinite(loss) and heads.kind.weight.grad.abs().sum() > 0 and heads.grade.weight.grad.abs().sum() > 0
+
+
+def test_balanced_order_is_a_permutation_of_full_object_blocks():
+    labels = np.repeat(np.arange(40), 17)
+    order = A.balanced_order(labels, 8, 4, seed=3)
+    assert sorted(order) == list(range(len(labels)))
+    full = (len(labels) // 32) - 2     # batches before the remainder can run short
+    for b in range(full):
+        batch = labels[order[b * 32:(b + 1) * 32]]
+        _, counts = np.unique(batch, return_counts=True)
+        assert len(counts) == 8 and (counts == 4).all(), b
+
+
+def test_seed_and_object_draws_have_the_mean_as_their_point_and_widen_with_seed_spread():
+    objs = np.repeat(np.arange(20), 3)
+    base = np.random.default_rng(0).random(60)
+    same = np.stack([base, base])
+    spread = np.stack([base - 0.2, base + 0.2])
+    s_same, s_spread = v2.seeds_and_objects(same, objs), v2.seeds_and_objects(spread, objs)
+    assert math.isclose(s_same[0], base.mean()) and math.isclose(s_spread[0], base.mean())
+    width = lambda s: np.subtract(*np.quantile(s[1:], [0.975, 0.025]))
+    assert width(s_spread) > width(s_same) + 0.1

@@ -1,0 +1,301 @@
+"""Protocol v2's stages (onnx/PROTOCOL.md, "Protocol v2"): the per-query results of
+each trained method and seed, and the report onnx/results/protocol_v2.{md,json}
+with the oracles beside every method.
+
+    python -m vatcmr_train v2 evaluate --split val     # every finished run, saved per query
+    python -m vatcmr_train v2 report                   # the tables, from the saved results only
+
+Runs are `v2_<method>_seed<s>` under the runs root (onnx/protocol_v2.sh trains
+them); results go to <runs>/v2/<method>/seed<s>/<job>.npz. Intervals resample
+query objects (clustered) and training seeds together, 2,000 draws, paired
+between methods by sharing the draws.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from vatcmr.constants import CONFIGURATIONS, PRESETS
+
+from .common import set_threads
+from .config import current
+from .open_world import NovelView, ReferenceView, load_results, novel_results, reference_results, save_results
+from .oracle import oracles
+from .protocol import LEVEL, N_RESAMPLES
+
+METHODS = {
+    "supcon_patch3": "Supervised contrastive, patch3 encoders, one space (the incumbent)",
+    "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
+    "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
+}
+INCUMBENT = "supcon_patch3"
+PRESET = "robot-patch3"
+SEEDS = (0, 1, 2)
+CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "test": "graded_test_seed12",
+              "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+K = 5
+
+
+def data(name) -> Path:
+    return current().ow.data / CATALOGUES[name]
+
+
+def results_dir() -> Path:
+    return current().runs / "v2"
+
+
+def finished(method, seed):
+    ckpt = current().runs / f"v2_{method}_seed{seed}" / "infonce.pt"
+    if not ckpt.is_file():
+        return None
+    st = torch.load(ckpt, map_location="cpu", weights_only=False)
+    return st if st.get("done") else None
+
+
+def evaluate(split: str):
+    """Every finished (method, seed): its novel-object results on `split` (val: also new samples of
+    the training objects), skipping what is saved."""
+    from .infonce import InfoNCEModel, embeddings
+    from .tensors import load_tensors
+    preset = PRESETS[PRESET]
+    train = load_tensors(data("train"), preset)
+    jobs = [split] if split == "val" else ["test", "test_robot", "test_harsh"]
+    cats = {j: load_tensors(data(j), preset) for j in jobs if (data(j) / "manifest.json").is_file()}
+    for m in METHODS:
+        for s in SEEDS:
+            st = finished(m, s)
+            if st is None:
+                continue
+            model = InfoNCEModel(preset, s)
+            model.load_state_dict(st["modules"]["model"])
+            for j, t in cats.items():
+                out = results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz"
+                if not out.is_file():
+                    view = NovelView(t, K)
+                    feats = {sp: embeddings(model, train, t[sp]) for sp in ("train", "test")}
+                    save_results(out, novel_results(_Joint, feats, view), view)
+                    print(f"{m} seed {s}: {out.name}")
+            out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
+            if split == "val" and not out.is_file():
+                view = ReferenceView(train, K)
+                save_results(out, reference_results(_Joint, embeddings(model, train, train["test"]), view), view)
+
+
+class _Joint:
+    @staticmethod
+    def embed(feats, side, config=None):
+        from .infonce import JointSpace
+        return JointSpace.embed(feats, side, config)
+
+
+# ----------------------------------------------------------------- statistics
+def _weights(n_resamples, n, rng):
+    """[R+1, n] draw counts, the point (all ones) first."""
+    w = np.zeros((n_resamples + 1, n))
+    w[0] = 1
+    d = rng.integers(0, n, (n_resamples, n))
+    np.add.at(w, (np.repeat(np.arange(1, n_resamples + 1), n), d.ravel()), 1.0)
+    return w
+
+
+def seeds_and_objects(values, objects, n_seeds_draw=None, seed=0):
+    """values [S, Nq] (per-query, one row per training seed): [R+1] statistics of the query-weighted
+    mean under draws of objects (clustered) and seeds, with replacement; the point first."""
+    values = np.asarray(values, np.float64)
+    rng = np.random.default_rng(seed)
+    objs, inv = np.unique(objects, return_inverse=True)
+    wo = _weights(N_RESAMPLES, len(objs), rng)[:, inv]              # [R+1, Nq]
+    ws = _weights(N_RESAMPLES, values.shape[0], rng)               # [R+1, S]
+    num = np.einsum("rs,sq,rq->r", ws, values, wo)
+    return num / (ws.sum(1) * wo.sum(1))
+
+
+def interval(stats) -> dict:
+    lo, hi = np.quantile(stats[1:], [(1 - LEVEL) / 2, (1 + LEVEL) / 2])
+    return {"value": float(stats[0]), "lo": float(lo), "hi": float(hi)}
+
+
+def auroc_stats(runs, seed=0):
+    """[R+1] unknown-object AUROC (nearest distance), mean over configurations, objects (known and
+    unknown apart) and seeds drawn."""
+    from .ow_report import _auroc_resampled
+    _, extra = runs[0]
+    unk, lab = extra["unknown"], extra["query_labels"]
+    rng = np.random.default_rng(seed)
+    nk, nu = len(np.unique(lab[~unk])), len(np.unique(lab[unk]))
+    dk, du = rng.integers(0, nk, (N_RESAMPLES, nk)), rng.integers(0, nu, (N_RESAMPLES, nu))
+    per_seed = np.array([np.mean([_auroc_resampled(-r[c]["nearest"][~unk], -r[c]["nearest"][unk], lab[~unk],
+                                                   lab[unk], dk, du) for c in CONFIGURATIONS], 0) for r, _ in runs])
+    ws = _weights(N_RESAMPLES, len(runs), rng)
+    return (ws * per_seed.T).sum(1) / ws.sum(1)
+
+
+def load_runs(method, job, seeds=SEEDS):
+    out = {}
+    for s in seeds:
+        p = results_dir() / method / f"seed{s}" / f"{job}.npz"
+        if p.is_file():
+            out[s] = load_results(p)
+    return out
+
+
+def known_values(runs, field="ap_k"):
+    """([S, Nq_known] per-query means over configurations, query objects) of the enrolled objects' queries."""
+    _, extra = next(iter(runs.values()))
+    known = ~extra["unknown"] if "unknown" in extra else np.ones(len(extra["query_labels"]), bool)
+    v = np.array([np.mean([r[c][field][known] for c in CONFIGURATIONS], 0) for r, _ in runs.values()])
+    return v, extra["query_labels"][known]
+
+
+def method_summary(method, job):
+    runs = load_runs(method, job)
+    if not runs:
+        return None
+    v, objs = known_values(runs)
+    extra = next(iter(runs.values()))[1]
+    known = ~extra["unknown"] if "unknown" in extra else np.ones(len(extra["query_labels"]), bool)
+    out = {"seeds": sorted(runs), "map_at_5": interval(seeds_and_objects(v, objs)),
+           "recall_at_1": interval(seeds_and_objects(known_values(runs, "hit1")[0], objs)),
+           "per_config": {c: float(np.mean([r[c]["ap_k"][known].mean() for r, _ in runs.values()]))
+                          for c in CONFIGURATIONS}}
+    if "unknown" in next(iter(runs.values()))[1]:
+        out["auroc"] = interval(auroc_stats(list(runs.values())))
+    return out
+
+
+def paired(a, b, job):
+    """a minus b, mean MAP@5 over configurations, on the seeds both have; None until both have one."""
+    ra, rb = load_runs(a, job), load_runs(b, job)
+    common = sorted(set(ra) & set(rb))
+    if not common:
+        return None
+    va, objs = known_values({s: ra[s] for s in common})
+    vb, _ = known_values({s: rb[s] for s in common})
+    iv = interval(seeds_and_objects(va - vb, objs))
+    return dict(iv, seeds=common, excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
+
+
+def build_report() -> dict:
+    rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
+           "oracles": {}, "paired_vs_incumbent": {}}
+    for split in ("val", "test"):
+        if (data(split) / "manifest.json").is_file():
+            rep["oracles"][split] = oracles(data(split), K)
+    for m, label in METHODS.items():
+        rep["methods"][m] = {"label": label}
+        for job in ("val_k5_novel", "train_new_samples", "test_k5_novel", "test_robot_k5_novel", "test_harsh_k5_novel"):
+            s = method_summary(m, job)
+            if s is not None:
+                rep["methods"][m][job] = s
+        if m != INCUMBENT:
+            rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
+    return rep
+
+
+# ----------------------------------------------------------------- the report
+def fmt(iv, d=3):
+    return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
+
+
+SHORT = {"vision": "V", "touch": "T", "audio": "A"}
+
+
+def short(c):
+    q, r = c.split("->")
+    return "->".join("".join(SHORT[m] for m in side.split("+")) for side in (q, r))
+
+
+def oracle_lines(o, split):
+    head = "| observer | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean | Recall@1 | unknown AUROC |"
+    rows = [head, "|" + "---|" * (len(CONFIGURATIONS) + 4)]
+    cat = o["category"]
+    rows.append("| category oracle (kind, material) | " + " | ".join(f"{cat['map_at_5']:.3f}" for _ in CONFIGURATIONS)
+                + f" | {cat['map_at_5']:.3f} | {cat['recall_at_1']:.3f} | {cat['auroc']:.3f} |")
+    ps = o["per_sense"]
+    mean = o["per_sense_mean"]
+    rows.append("| per-sense category observer | " + " | ".join(f"{ps[c]['map_at_5']:.3f}" for c in CONFIGURATIONS)
+                + f" | {mean['map_at_5']:.3f} | {mean['recall_at_1']:.3f} | {mean['auroc']:.3f} |")
+    return [f"Oracles on the {split} objects (exact expectations from the manifest; MAP@5 under both normalisers "
+            "is the same at K = 5):", ""] + rows + [""]
+
+
+def method_lines(rep, job, title):
+    rows = [f"## {title}", "",
+            "| method | seeds | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean MAP@5 [95% CI] | Recall@1 | unknown AUROC |",
+            "|" + "---|" * (len(CONFIGURATIONS) + 5)]
+    for m, r in rep["methods"].items():
+        s = r.get(job)
+        if s is None:
+            rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
+            continue
+        auroc = fmt(s["auroc"]) if "auroc" in s else "-"
+        rows.append(f"| {r['label']} | {', '.join(map(str, s['seeds']))} | "
+                    + " | ".join(f"{s['per_config'][c]:.3f}" for c in CONFIGURATIONS)
+                    + f" | {fmt(s['map_at_5'])} | {fmt(s['recall_at_1'])} | {auroc} |")
+    return rows + [""]
+
+
+def paired_lines(rep, job, where):
+    rows = [f"Each method minus the incumbent ({INCUMBENT}), {where}, mean MAP@5 over configurations, paired, "
+            "objects and seeds resampled:", "", "| method | seeds | difference [95% CI] | above 0 (tie rule) |", "|---|---|---|---|"]
+    for m, d in rep["paired_vs_incumbent"].items():
+        x = d.get(job)
+        if x is None:
+            continue
+        rows.append(f"| {m} | {', '.join(map(str, x['seeds']))} | {x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}] | "
+                    f"{'yes' if x['lo'] > 0 else 'no'} |")
+    return rows + [""]
+
+
+def markdown(rep) -> str:
+    out = ["# Protocol v2: novel objects of world `graded`, oracles beside every method", "",
+           "Generated by `onnx/protocol_v2.sh report` (`python -m vatcmr_train v2 report`) from the per-query results "
+           "that `python -m vatcmr_train v2 evaluate` saved; protocol: onnx/PROTOCOL.md, \"Protocol v2\". "
+           "Catalogues: " + ", ".join(f"{k} `{v}`" for k, v in CATALOGUES.items()) + ". K = 5, the last 10 objects "
+           "by id never enrolled, the paper's cross-modal ranking, nominal sensing unless named. Intervals: 95% "
+           "percentile bootstrap, 2,000 draws of objects (clustered) and training seeds together.", ""]
+    if "val" in rep["oracles"]:
+        out += oracle_lines(rep["oracles"]["val"], "validation")
+    out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
+    out += paired_lines(rep, "val_k5_novel", "validation objects")
+    out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
+                        "issue 29's target 0.85)")
+    if any("test_k5_novel" in r for r in rep["methods"].values()):
+        if "test" in rep["oracles"]:
+            out += oracle_lines(rep["oracles"]["test"], "test")
+        out += method_lines(rep, "test_k5_novel", "Test objects (seed 12), once")
+        out += paired_lines(rep, "test_k5_novel", "test objects")
+        out += method_lines(rep, "test_robot_k5_novel", "Test objects under `robot` sensing")
+        out += method_lines(rep, "test_harsh_k5_novel", "Test objects under `harsh` sensing")
+    else:
+        out += ["The test objects (seed 12) are not rendered yet: they are scored once a choice on validation "
+                "objects is made (`onnx/protocol_v2.sh test`).", ""]
+    out += ["Baselines at the same budget (InfoNCE, the paper-literal VAT-CMR, the ObjectFolder-style model) have not "
+            "run under protocol v2 yet.", ""]
+    return "\n".join(out)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("stage", choices=["evaluate", "report", "oracles"])
+    p.add_argument("--split", choices=["val", "test"], default="val")
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--out", type=Path, default=RESULTS)
+    a = p.parse_args(argv)
+    set_threads(a.threads)
+    if a.stage == "evaluate":
+        evaluate(a.split)
+    elif a.stage == "oracles":
+        print(json.dumps({s: oracles(data(s), K) for s in ("val", "test") if (data(s) / "manifest.json").is_file()},
+                         indent=1))
+    else:
+        rep = build_report()
+        (a.out / "protocol_v2.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
+        (a.out / "protocol_v2.md").write_text(markdown(rep) + "\n")
+        print(f"wrote {a.out / 'protocol_v2.md'}")
