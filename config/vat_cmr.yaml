@@ -62,6 +62,8 @@ vat_cmr:
     onset_refractory_s: 1.0
     # Tactile topics (sensor_msgs/Image), one per finger or pad: a contact onset on any of them triggers touch_configuration.
     tactile_topics: ["tactile/image_raw"]
+    # One event, one query: a contact onset and an impact onset at most this far apart are queried once, with touch and sound together, when the sound is in (a contact is held this long for it); a contact or impact query without the other also takes the latest camera frame (at most max_sample_age_s old). The result's query names the senses used. 0 = each onset queries its configuration's senses alone.
+    query_window_s: 0.0
     # A touch query also uses the frames of the other tactile topics in contact whose latest frame is at most this old (their query embeddings are averaged); 0 = only the topic that fired.
     touch_query_window_s: 0.2
     # Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.

@@ -790,6 +790,47 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
     assert!(common.len() * 10 >= ov.len() * 9, "{} of {} vision queries in common: live {lv:?}", common.len(), ov.len());
 }
 
+/// Everything sensed at once (issue 30): with `query_window_s` the simulated
+/// contact (at 0.75 s of each 3 s cycle) and impact (1.35 s) are one event,
+/// queried once from touch and sound (`touch->vision+audio` widened to
+/// `touch+audio->vision`), with no separate impact query; the node (over
+/// DDS, from `bag play`) and `bag eval` give the same queries, one by one.
+fn one_event_one_query_in_the_node_and_bag_eval() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("rec");
+    let ok = |c: &mut Command| drop(util::run_ok(c));
+    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "7", "--camera-size", "320x240"]));
+    let params = dir.path().join("params.yaml");
+    std::fs::write(&params, "/**:\n  ros__parameters:\n    query_window_s: 1.0\n    touch_configuration: touch->vision+audio\n    audio_configuration: audio->vision+touch\n    vision_configuration: ''\n").unwrap();
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let jsonl = dir.path().join("eval.jsonl");
+    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(util::paper_models()).args(["--gallery", &g, "--trigger", "onset", "--params-file"]).arg(&params).arg("--out").arg(&jsonl).env("VAT_CMR_CACHE", dir.path()));
+    let offline = offline_answers(&jsonl);
+    let configs: Vec<&str> = offline.iter().map(|a| a.0.as_str()).collect();
+    assert_eq!(configs, ["touch+audio->vision"; 3], "one query per tap, from touch and sound: {offline:?}");
+    let truth = ["steel_pan", "glass_bottle", "wood_bowl"];
+    assert_eq!(offline.iter().map(|a| a.2.as_str()).collect::<Vec<_>>(), truth, "the paper models know each object from touch and sound");
+
+    let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
+    let mut p = Peer::new("event_peer", RosArgs::default()).unwrap();
+    let results = p.results("/vat_cmr").unwrap();
+    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
+    let player = std::thread::spawn(move || {
+        let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
+        vat_cmr::ros::bag_play::play(&mut pp, &b, &Default::default(), &AtomicBool::new(false)).unwrap()
+    });
+    let mut live: Vec<Answer> = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(25) && live.len() < offline.len() {
+        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
+            live.push((format!("{}->{}", r.query, r.retrieval), r.header.stamp.as_nanos(), r.matches[0].object_id.clone()));
+        }
+    }
+    player.join().unwrap();
+    // the same events (stamped with their contact frames), the same senses, the same answers
+    assert_eq!(live, offline);
+}
+
 /// Simulated time (issue 31): a node started with a params file whose `/**`
 /// block sets `use_sim_time: true` (and a key meant for other nodes) stamps a
 /// /retrieve result with the time of `/clock` (1000 s here), and a latched
@@ -1441,13 +1482,14 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 25] = [
+    let tests: [(&str, fn()); 26] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("two_tactile_topics", two_tactile_topics),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
         ("enroll_then_restart_keeps_objects", enroll_then_restart_keeps_objects),
         ("bag_play_gives_the_bag_eval_answers", bag_play_gives_the_bag_eval_answers),
         ("node_and_bag_eval_agree_on_every_configuration_parameter", node_and_bag_eval_agree_on_every_configuration_parameter),
+        ("one_event_one_query_in_the_node_and_bag_eval", one_event_one_query_in_the_node_and_bag_eval),
         ("sim_time_stamps_results_from_clock", sim_time_stamps_results_from_clock),
         ("bag_play_clock_gives_bag_time_stamps", bag_play_clock_gives_bag_time_stamps),
         ("logs_reach_rosout", logs_reach_rosout),

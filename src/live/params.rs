@@ -286,6 +286,7 @@ node_params! {
     audio_onset_min_rms: f64 = 0.01, live, "Impact onset: minimum short-term RMS (full scale 1.0).";
     onset_refractory_s: f64 = 1.0, live, "Minimum time between two onsets of the same modality (of the same tactile topic).";
     tactile_topics: Vec<String> = vec!["tactile/image_raw".to_string()], startup, "Tactile topics (sensor_msgs/Image), one per finger or pad: a contact onset on any of them triggers touch_configuration.";
+    query_window_s: f64 = 0.0, live, "One event, one query: a contact onset and an impact onset at most this far apart are queried once, with touch and sound together, when the sound is in (a contact is held this long for it); a contact or impact query without the other also takes the latest camera frame (at most max_sample_age_s old). The result's query names the senses used. 0 = each onset queries its configuration's senses alone.";
     touch_query_window_s: f64 = 0.2, live, "A touch query also uses the frames of the other tactile topics in contact whose latest frame is at most this old (their query embeddings are averaged); 0 = only the topic that fired.";
     use_sim_time: bool = false, startup, "Follow /clock (simulated time, e.g. bag play --clock) instead of the system clock: results, /diagnostics and header-less audio chunks are stamped in that time.";
 }

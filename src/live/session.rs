@@ -149,12 +149,22 @@ pub struct Session {
 
 impl Session {
     /// `configs`: (triggering modality, configuration) in query order;
-    /// `vision_input`: the size camera frames are decoded to (the vision
-    /// encoders' input, `Engine::vision_input`).
-    pub fn new(mode: TriggerMode, configs: Vec<(Modality, Configuration)>, p: &NodeParams, vision_input: Option<(u32, u32)>) -> Session {
+    /// `served`: every configuration the models serve (what `query_window_s`
+    /// may widen a query to); `vision_input`: the size camera frames are
+    /// decoded to (the vision encoders' input, `Engine::vision_input`).
+    pub fn new(mode: TriggerMode, configs: Vec<(Modality, Configuration)>, served: Vec<Configuration>, p: &NodeParams, vision_input: Option<(u32, u32)>) -> Session {
         let mut slots = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         slots.vision_input = vision_input;
-        Session { slots: Mutex::new(slots), triggers: Mutex::new(Triggers::new(mode, configs, p)) }
+        Session { slots: Mutex::new(slots), triggers: Mutex::new(Triggers::new(mode, configs, served, p)) }
+    }
+
+    /// What is due by `now` with no message: a contact held for
+    /// `query_window_s` whose window has passed (the node asks on a timer).
+    /// With `now` None, everything held goes out (the end of a replay).
+    pub fn tick(&self, now: Option<Duration>, p: &NodeParams) -> Due {
+        let mut t = self.triggers.lock().unwrap_or_else(|e| e.into_inner());
+        let s = self.slots.lock().unwrap_or_else(|e| e.into_inner());
+        t.due_by(&s, now, p)
     }
 
     /// The latest samples (for /retrieve and /enroll without samples).
@@ -187,7 +197,12 @@ impl Session {
             (stream, other) => return Err(FeedError::WrongType { stream, type_name: other.type_name() }),
         };
         let events = t.take_events();
-        Ok(Fed { due: due?, events })
+        // a dropped message leaves a held contact held (the next message or tick sends it);
+        // one whose window has passed goes out before this message's jobs
+        let due = due?;
+        let mut held = t.due_by(s, Some(now), p);
+        held.extend(due);
+        Ok(Fed { due: held, events })
     }
 }
 
@@ -217,7 +232,7 @@ mod tests {
         let configs = continuous_configs(&p, &all_served()).unwrap();
         let names: Vec<(Modality, String)> = configs.iter().map(|(m, c)| (*m, c.name())).collect();
         assert_eq!(names, [(Modality::Touch, "vision+touch->audio".to_string()), (Modality::Audio, "audio->vision".into()), (Modality::Vision, "vision->touch".into())]);
-        let session = Session::new(TriggerMode::Every, configs, &p, None);
+        let session = Session::new(TriggerMode::Every, configs, all_served(), &p, None);
         let at = |s: f64| Arrival { now: Duration::from_secs_f64(s), stamp: Time::default() };
         // A camera frame triggers only vision->touch, not the pair query it could complete.
         let fed = session.feed(Stream::Camera, SensorMessage::Image(frame(3)), at(0.0), &p).unwrap();
@@ -241,7 +256,7 @@ mod tests {
     #[test]
     fn a_message_on_the_wrong_stream_is_an_error_and_changes_nothing() {
         let p = NodeParams::default();
-        let session = Session::new(TriggerMode::Every, continuous_configs(&p, &all_served()).unwrap(), &p, None);
+        let session = Session::new(TriggerMode::Every, continuous_configs(&p, &all_served()).unwrap(), all_served(), &p, None);
         let e = session.feed(Stream::AudioClip, SensorMessage::Image(frame(1)), Arrival::default(), &p).unwrap_err();
         assert!(matches!(e, FeedError::WrongType { stream: Stream::AudioClip, .. }), "{e}");
         assert!(session.slots().lock().unwrap().touch_of(0).is_none() && session.slots().lock().unwrap().vision.is_none());
@@ -250,7 +265,7 @@ mod tests {
     fn two_fingers(window_s: f64) -> (Session, NodeParams) {
         let p = NodeParams { tactile_topics: vec!["finger/left".into(), "finger/right".into()], touch_query_window_s: window_s, ..Default::default() };
         let configs = vec![(Modality::Touch, "touch->vision".parse().unwrap())];
-        (Session::new(TriggerMode::Onset, configs, &p, None), p)
+        (Session::new(TriggerMode::Onset, configs, all_served(), &p, None), p)
     }
 
     /// Feeds tactile frame `v` on finger `k` at `s` seconds: the touch topics of the jobs due, and how many extra touch frames each has.

@@ -20,7 +20,7 @@ use super::engine::{RequestError, SensorData};
 use super::params::NodeParams;
 use super::sample::{self, AudioFormat, SampleError};
 use super::slots::{crop_at_onset, Slots, Stamped, VisionMsg};
-use crate::modality::{Configuration, Modality};
+use crate::modality::{Configuration, Modality, Side};
 use crate::preprocess::onset::{AudioOnset, TouchOnset};
 use crate::wire::{AudioClip, AudioInfo, Header, Image};
 
@@ -168,17 +168,56 @@ impl DropReport {
     }
 }
 
-/// An impact onset waiting for `audio_window_s` of sound after it.
+/// An impact onset waiting for `audio_window_s` of sound after it; with
+/// `query_window_s`, the contact of the same event rides along (`touch`), and
+/// `opener` is the sense whose onset came first.
 struct PendingOnset {
     position: u64,
     header: Header,
     at: Duration,
+    touch: Option<HeldContact>,
+    opener: Modality,
+}
+
+/// A contact query held `query_window_s` for an impact of the same event.
+struct HeldContact {
+    inputs: SensorData,
+    topics: Vec<usize>,
+    header: Header,
+    at: Duration,
+}
+
+/// The configuration an event's query runs as (`query_window_s`): `c` with
+/// its query widened by the senses of `senses` it lacks, in that order, up to
+/// two query senses (the models' largest side); its retrieval side what `c`
+/// names less the query's senses, else the one sense left. `c` itself when
+/// that configuration is not served.
+pub fn widened(c: Configuration, senses: &[Modality], served: &[Configuration]) -> Configuration {
+    let mut q = c.query.modalities();
+    for m in senses {
+        if q.len() < 2 && !q.contains(m) {
+            q.push(*m);
+        }
+    }
+    let Ok(query) = Side::new(&q) else { return c };
+    let mut rest: Vec<Modality> = c.retrieval.modalities().into_iter().filter(|m| !query.contains(*m)).collect();
+    if rest.is_empty() {
+        rest = Modality::ALL.into_iter().filter(|m| !query.contains(*m)).collect();
+    }
+    match Side::new(&rest).and_then(|r| Configuration::new(query, r)) {
+        Ok(w) if served.contains(&w) => w,
+        _ => c,
+    }
 }
 
 pub struct Triggers {
     mode: TriggerMode,
     /// (triggering modality, configuration), in the order they are queried.
     configs: Vec<(Modality, Configuration)>,
+    /// The configurations the models serve (what an event's query may widen to).
+    served: Vec<Configuration>,
+    /// A contact query held for an impact of the same event (`query_window_s`).
+    held_contact: Option<HeldContact>,
     /// The tactile topics (`tactile_topics`), each with its own contact detector.
     tactile_topics: Vec<String>,
     touch: Vec<TouchOnset>,
@@ -195,10 +234,13 @@ fn drop_as(what: &'static str) -> impl FnOnce(SampleError) -> Dropped {
 }
 
 impl Triggers {
-    pub fn new(mode: TriggerMode, configs: Vec<(Modality, Configuration)>, p: &NodeParams) -> Self {
+    /// `served`: the configurations the models serve (`Engine::configurations`).
+    pub fn new(mode: TriggerMode, configs: Vec<(Modality, Configuration)>, served: Vec<Configuration>, p: &NodeParams) -> Self {
         Triggers {
             mode,
             configs,
+            served,
+            held_contact: None,
             tactile_topics: p.tactile_topics.clone(),
             touch: p.tactile_topics.iter().map(|_| TouchOnset::new(p.touch_onset_threshold as f32, p.touch_background_alpha as f32, p.onset_refractory_s)).collect(),
             audio: AudioOnset::new(p.audio_sample_rate_hz, p.audio_onset_ratio as f32, p.audio_onset_min_rms as f32, p.onset_refractory_s),
@@ -228,22 +270,56 @@ impl Triggers {
         // A touch query completed from the slots takes the newest tactile frame.
         let completed = named(&slots.latest_touch_topic(now, max_age).into_iter().collect::<Vec<_>>());
         let configs: Vec<&Configuration> = self.configs.iter().filter(|(t, _)| *t == m).map(|(_, c)| c).collect();
+        let senses = self.event_senses(m, slots, &inputs, now, max_age, p);
         let mut inputs = Some(inputs);
         let mut due = Vec::with_capacity(configs.len());
         for (i, c) in configs.iter().enumerate() {
             // The triggering sample is moved into the last job, cloned for the others.
             let mine = if i + 1 == configs.len() { inputs.take().unwrap_or_default() } else { inputs.clone().unwrap_or_default() };
-            let topics = match (c.query.contains(Modality::Touch), m) {
+            let c = widened(**c, &senses, &self.served);
+            let topics = match (c.query.contains(Modality::Touch), touch_topics.is_empty()) {
                 (false, _) => Vec::new(),
-                (true, Modality::Touch) => named(touch_topics),
-                (true, _) => completed.clone(),
+                (true, false) => named(touch_topics),
+                (true, true) => completed.clone(),
             };
             due.push(match slots.complete(c.query, mine, now, max_age, p.audio_window_s) {
-                Ok(inputs) => Ok(Job { config: **c, inputs, header: header.clone(), at, touch_topics: topics }),
-                Err(source) => Err(Incomplete { config: **c, source }),
+                Ok(inputs) => Ok(Job { config: c, inputs, header: header.clone(), at, touch_topics: topics }),
+                Err(source) => Err(Incomplete { config: c, source }),
             });
         }
         due
+    }
+
+    /// The senses an onset's query widens by under `query_window_s` (none when
+    /// it is 0, or in `Every` mode, or for a vision trigger): the other onset
+    /// sense of the same event when `inputs` holds it, then the latest camera
+    /// frame when it is at most `max_age` old.
+    fn event_senses(&self, m: Modality, slots: &Slots, inputs: &SensorData, now: Duration, max_age: Duration, p: &NodeParams) -> Vec<Modality> {
+        if !(p.query_window_s > 0.0) || self.mode == TriggerMode::Every || m == Modality::Vision {
+            return Vec::new();
+        }
+        let mut senses: Vec<Modality> = [Modality::Touch, Modality::Audio].into_iter().filter(|s| *s != m && inputs.has(*s)).collect();
+        if slots.vision.as_ref().is_some_and(|v| now.saturating_sub(v.at) <= max_age) {
+            senses.push(Modality::Vision);
+        }
+        senses
+    }
+
+    /// The held contact's query when `query_window_s` has passed since it by
+    /// `now` (or, with `now` None, at once: the end of a replay), else nothing.
+    pub fn due_by(&mut self, slots: &Slots, now: Option<Duration>, p: &NodeParams) -> Due {
+        let window = Duration::from_secs_f64(p.query_window_s);
+        let ripe = self.held_contact.as_ref().is_some_and(|h| now.is_none_or(|n| n >= h.at + window));
+        match (ripe, self.held_contact.take()) {
+            (true, Some(h)) => {
+                let now = now.unwrap_or(h.at + window);
+                self.jobs(Modality::Touch, slots, h.inputs, &h.topics, &h.header, h.at, now, p)
+            }
+            (_, held) => {
+                self.held_contact = held;
+                Vec::new()
+            }
+        }
     }
 
     fn vision_due(&mut self, now: Duration, p: &NodeParams) -> bool {
@@ -297,7 +373,20 @@ impl Triggers {
         let (more, mut topics) = self.touching_others(slots, topic, now, p);
         topics.insert(0, topic);
         let inputs = SensorData { touch: Some(frame), touch_more: more, ..Default::default() };
-        Ok(self.jobs(Modality::Touch, slots, inputs, &topics, &header, now, now, p))
+        let window = Duration::from_secs_f64(p.query_window_s);
+        if self.mode == TriggerMode::Every || window.is_zero() {
+            return Ok(self.jobs(Modality::Touch, slots, inputs, &topics, &header, now, now, p));
+        }
+        let contact = HeldContact { inputs, topics, header, at: now };
+        // an impact of the same event is waiting for its sound: the contact joins its query
+        if let Some(o) = self.pending_audio_onset.as_mut().filter(|o| o.touch.is_none() && now.saturating_sub(o.at) <= window) {
+            o.touch = Some(contact);
+            return Ok(Vec::new());
+        }
+        // else it is held for an impact to come; a contact held before goes out now
+        let due = self.due_by(slots, None, p);
+        self.held_contact = Some(contact);
+        Ok(due)
     }
 
     /// The latest frames of the tactile topics other than `topic` that are
@@ -340,7 +429,12 @@ impl Triggers {
         if let Some(&position) = onsets.last() {
             log::debug!("impact onset");
             slots.last_audio_onset = Some(position);
-            self.pending_audio_onset = Some(PendingOnset { position, header, at: now });
+            // a contact held within query_window_s before it is the same event
+            let window = Duration::from_secs_f64(p.query_window_s);
+            let touch = self.held_contact.take_if(|h| now.saturating_sub(h.at) <= window);
+            let opener = if touch.is_some() { Modality::Touch } else { Modality::Audio };
+            let (header, at) = touch.as_ref().map_or((header, now), |h| (h.header.clone(), h.at));
+            self.pending_audio_onset = Some(PendingOnset { position, header, at, touch, opener });
         }
         let ready = self.pending_audio_onset.as_ref().is_some_and(|o| slots.audio.end() >= o.position + window as u64);
         if !ready {
@@ -348,7 +442,26 @@ impl Triggers {
         }
         let o = self.pending_audio_onset.take().expect("checked above");
         let Some(clip) = slots.audio.window(o.position, window) else { return Ok(Vec::new()) };
-        Ok(self.jobs(Modality::Audio, slots, SensorData { audio: Some(clip), ..Default::default() }, &[], &o.header, o.at, now, p))
+        let mut inputs = SensorData { audio: Some(clip), ..Default::default() };
+        let topics = match o.touch {
+            Some(h) => {
+                (inputs.touch, inputs.touch_more) = (h.inputs.touch, h.inputs.touch_more);
+                h.topics
+            }
+            None => Vec::new(),
+        };
+        Ok(self.jobs(self.event_trigger(o.opener), slots, inputs, &topics, &o.header, o.at, now, p))
+    }
+
+    /// The configurations a touch-and-sound event queries: those of the sense
+    /// whose onset came first, or the other's when that one triggers none.
+    fn event_trigger(&self, opener: Modality) -> Modality {
+        let other = if opener == Modality::Touch { Modality::Audio } else { Modality::Touch };
+        if self.configs.iter().any(|(t, _)| *t == opener) {
+            opener
+        } else {
+            other
+        }
     }
 
     /// A complete clip on /audio_clip: always an audio query (from its onset).
@@ -391,7 +504,7 @@ mod tests {
     fn vision_is_capped_at_vision_rate_hz_of_the_clock_in_onset_mode_only() {
         let p = NodeParams { vision_rate_hz: 1.0, ..Default::default() };
         for (mode, want) in [(TriggerMode::Onset, 2), (TriggerMode::Every, 4)] {
-            let mut t = Triggers::new(mode, vec![config("vision->touch")], &p);
+            let mut t = Triggers::new(mode, vec![config("vision->touch")], Configuration::all(), &p);
             let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
             let jobs: usize = [0.0, 0.5, 1.0, 1.5].iter().map(|&at| t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap().len()).sum();
             assert_eq!(jobs, want, "{mode:?}");
@@ -482,7 +595,7 @@ mod tests {
     #[test]
     fn events_count_rate_capped_frames_and_decode_time() {
         let p = NodeParams { vision_rate_hz: 1.0, ..Default::default() };
-        let mut t = Triggers::new(TriggerMode::Onset, vec![config("vision->touch")], &p);
+        let mut t = Triggers::new(TriggerMode::Onset, vec![config("vision->touch")], Configuration::all(), &p);
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         for at in [0.0, 0.3, 0.6] {
             t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(at), &p).unwrap();
@@ -498,7 +611,7 @@ mod tests {
     #[test]
     fn a_broken_frame_triggers_nothing_and_is_not_kept() {
         let p = NodeParams::default();
-        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision->touch")], &p);
+        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision->touch")], Configuration::all(), &p);
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         // A compressed frame is checked even when no query is due.
         let junk = CompressedImage { format: "jpeg".into(), data: vec![1, 2, 3], ..Default::default() };
@@ -514,7 +627,7 @@ mod tests {
     #[test]
     fn a_pair_query_without_its_other_modality_is_incomplete() {
         let p = NodeParams::default();
-        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision+touch->audio")], &p);
+        let mut t = Triggers::new(TriggerMode::Every, vec![config("vision+touch->audio")], Configuration::all(), &p);
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
         let due = t.on_vision(&mut s, VisionMsg::Raw(frame(3)), secs(0.0), &p).unwrap();
         assert!(matches!(&due[..], [Err(Incomplete { source: RequestError::MissingInput("touch"), .. })]), "{due:?}");
@@ -526,24 +639,12 @@ mod tests {
     #[test]
     fn an_impact_query_comes_once_the_audio_window_after_the_onset_is_in() {
         let p = NodeParams { audio_sample_rate_hz: 16_000, audio_window_s: 0.5, audio_buffer_s: 2.0, ..Default::default() };
-        let mut t = Triggers::new(TriggerMode::Onset, vec![config("audio->vision")], &p);
+        let mut t = Triggers::new(TriggerMode::Onset, vec![config("audio->vision")], Configuration::all(), &p);
         let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
-        // 0.1 s chunks: quiet, then a decaying 440 Hz ring from the start of chunk 3.
-        let chunk = |k: usize| -> Vec<u8> {
-            let x: Vec<f32> = (0..1600)
-                .map(|i| {
-                    let n = k * 1600 + i;
-                    let t = n.saturating_sub(4800) as f32 / 16_000.0;
-                    let ring = if n >= 4800 { 0.5 * (-t * 4.0).exp() * (2.0 * std::f32::consts::PI * 440.0 * t).sin() } else { 0.0 };
-                    ring + 0.001 * ((n * 7919 % 13) as f32 / 13.0 - 0.5)
-                })
-                .collect();
-            sample::pcm_s16le(&x)
-        };
         let mut due_at = Vec::new();
         for k in 0..12 {
             let header = Header { stamp: crate::wire::Time::from_nanos(k as i64 * 100_000_000), frame_id: String::new() };
-            for job in t.on_pcm(&mut s, &chunk(k), header, secs(k as f64 * 0.1), &p).unwrap() {
+            for job in t.on_pcm(&mut s, &ring_chunk(k), header, secs(k as f64 * 0.1), &p).unwrap() {
                 due_at.push((k, job.unwrap()));
             }
         }
@@ -554,5 +655,98 @@ mod tests {
         assert_eq!(job.at, secs(0.3), "the job is stamped with the onset chunk");
         assert_eq!(job.header.stamp.as_nanos(), 300_000_000);
         assert_eq!(job.inputs.audio.as_ref().unwrap().samples.len(), 8000);
+    }
+
+    /// Chunk `k` of 0.1 s at 16 kHz: quiet, then a decaying 440 Hz ring from the start of chunk 3.
+    fn ring_chunk(k: usize) -> Vec<u8> {
+        let x: Vec<f32> = (0..1600)
+            .map(|i| {
+                let n = k * 1600 + i;
+                let t = n.saturating_sub(4800) as f32 / 16_000.0;
+                let ring = if n >= 4800 { 0.5 * (-t * 4.0).exp() * (2.0 * std::f32::consts::PI * 440.0 * t).sin() } else { 0.0 };
+                ring + 0.001 * ((n * 7919 % 13) as f32 / 13.0 - 0.5)
+            })
+            .collect();
+        sample::pcm_s16le(&x)
+    }
+
+    fn gel(v: u8) -> Image {
+        Image { width: 32, height: 32, encoding: "rgb8".into(), step: 96, data: vec![v; 32 * 96], ..Default::default() }
+    }
+
+    /// A tap: a resting gel, a contact at 0.25 s, and the ring of ring_chunk from 0.3 s,
+    /// with `window_s` as query_window_s; every job due, with the time of the call that made it due.
+    fn tap(window_s: f64, camera: bool) -> (Vec<(f64, Job)>, Triggers, Slots, NodeParams) {
+        let p = NodeParams { audio_sample_rate_hz: 16_000, audio_window_s: 0.5, audio_buffer_s: 2.0, query_window_s: window_s, ..Default::default() };
+        let configs = vec![config("touch->vision+audio"), config("audio->vision+touch")];
+        let mut t = Triggers::new(TriggerMode::Onset, configs, Configuration::all(), &p);
+        let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+        let mut due = Vec::new();
+        let mut keep = |at: f64, d: Due| due.extend(d.into_iter().map(|j| (at, j.unwrap())));
+        if camera {
+            keep(0.0, t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(0.0), &p).unwrap());
+        }
+        keep(0.0, t.on_touch(&mut s, 0, gel(100), secs(0.0), &p).unwrap());
+        for k in 0..3 {
+            keep(k as f64 * 0.1, t.on_pcm(&mut s, &ring_chunk(k), Header::default(), secs(k as f64 * 0.1), &p).unwrap());
+        }
+        keep(0.25, t.on_touch(&mut s, 0, gel(200), secs(0.25), &p).unwrap());
+        for k in 3..9 {
+            keep(k as f64 * 0.1, t.on_pcm(&mut s, &ring_chunk(k), Header::default(), secs(k as f64 * 0.1), &p).unwrap());
+        }
+        (due, t, s, p)
+    }
+
+    #[test]
+    fn a_tap_is_one_event_queried_once_with_touch_and_sound_when_query_window_s_is_set() {
+        let (due, mut t, s, p) = tap(0.2, false);
+        // one query, of the contact's configuration, from touch and sound, once the sound is in (chunk 7)
+        assert_eq!(due.len(), 1, "{:?}", due.iter().map(|(at, j)| (at, j.config.name())).collect::<Vec<_>>());
+        let (at, job) = &due[0];
+        assert_eq!((job.config.name().as_str(), (*at * 10.0).round()), ("touch+audio->vision", 7.0));
+        assert_eq!(job.at, secs(0.25), "the event is stamped with its first onset");
+        assert!(job.inputs.touch.is_some() && job.inputs.audio.as_ref().is_some_and(|a| a.samples.len() == 8000));
+        assert_eq!(job.touch_topics, ["tactile/image_raw"]);
+        assert!(t.due_by(&s, None, &p).is_empty(), "nothing is left held");
+        // with the window at 0, the contact and the impact are queried apart, each as configured
+        let (due, ..) = tap(0.0, false);
+        let got: Vec<(f64, String)> = due.iter().map(|(at, j)| ((*at * 100.0).round(), j.config.name())).collect();
+        assert_eq!(got, [(25.0, "touch->vision+audio".to_string()), (70.0, "audio->vision+touch".to_string())]);
+    }
+
+    #[test]
+    fn a_contact_without_sound_goes_out_when_its_window_has_passed_with_the_camera_frame() {
+        let p = NodeParams { query_window_s: 0.2, ..Default::default() };
+        for camera in [false, true] {
+            let mut t = Triggers::new(TriggerMode::Onset, vec![config("touch->vision+audio")], Configuration::all(), &p);
+            let mut s = Slots::new(p.audio_sample_rate_hz, p.audio_buffer_s);
+            if camera {
+                t.on_vision(&mut s, VisionMsg::Raw(frame(9)), secs(0.0), &p).unwrap();
+            }
+            t.on_touch(&mut s, 0, gel(100), secs(0.0), &p).unwrap();
+            assert!(t.on_touch(&mut s, 0, gel(200), secs(1.0), &p).unwrap().is_empty(), "held for an impact");
+            assert!(t.due_by(&s, Some(secs(1.19)), &p).is_empty());
+            let due = t.due_by(&s, Some(secs(1.2)), &p);
+            let job = due[0].as_ref().unwrap();
+            // a camera frame at most max_sample_age_s old joins the query; the rest is retrieved
+            let want = if camera { "vision+touch->audio" } else { "touch->vision+audio" };
+            assert_eq!((due.len(), job.config.name().as_str(), job.at), (1, want, secs(1.0)));
+            assert_eq!(job.inputs.vision.is_some(), camera);
+            assert!(t.due_by(&s, Some(secs(5.0)), &p).is_empty());
+        }
+    }
+
+    #[test]
+    fn a_widened_query_keeps_what_its_configuration_returns_less_the_senses_it_queries() {
+        let all = Configuration::all();
+        let c = |n: &str| -> Configuration { n.parse().unwrap() };
+        let w = |n: &str, senses: &[Modality]| widened(c(n), senses, &all).name();
+        assert_eq!(w("touch->vision+audio", &[Modality::Audio, Modality::Vision]), "touch+audio->vision");
+        assert_eq!(w("touch->vision+audio", &[Modality::Vision]), "vision+touch->audio");
+        assert_eq!(w("audio->touch", &[Modality::Touch]), "touch+audio->vision", "the sense left when none of the returned ones is");
+        assert_eq!(w("audio->vision", &[]), "audio->vision");
+        assert_eq!(w("vision+touch->audio", &[Modality::Audio]), "vision+touch->audio", "two query senses at most");
+        // a configuration the models do not serve is not widened to
+        assert_eq!(widened(c("touch->vision+audio"), &[Modality::Audio], &[c("touch->vision+audio")]).name(), "touch->vision+audio");
     }
 }

@@ -293,7 +293,7 @@ pub fn run(bag: &Bag, engine: &Engine, opts: &ReplayOptions, truth: Option<Truth
         opts,
         k,
         counts: engine.object_counts(),
-        session: Session::new(opts.trigger, configs, &opts.params, engine.vision_input()),
+        session: Session::new(opts.trigger, configs, engine.configurations(), &opts.params, engine.vision_input()),
         first_log_ns: None,
         truth: truth.unwrap_or_default(),
         summary: ReplaySummary { k, ..Default::default() },
@@ -322,6 +322,16 @@ pub fn run(bag: &Bag, engine: &Engine, opts: &ReplayOptions, truth: Option<Truth
             }
             Ok(None) => *stats.unknown_types.entry(raw.type_name.to_string()).or_default() += 1,
             Err(e) => count_error(&mut stats, &raw.topic, e),
+        }
+    }
+    // a contact still held for query_window_s at the end of the bag goes out, at its own time
+    for job in st.session.tick(None, &opts.params) {
+        match job {
+            Ok(job) => {
+                let log_ns = st.first_log_ns.unwrap_or(0) + job.at.as_nanos() as u64;
+                st.query(job, log_ns, sink)
+            }
+            Err(e) => st.skip(e.to_string()),
         }
     }
     Ok(finish(st.summary, &stats, first.map_or(0.0, |f| (last - f) as f64 / 1e9)))

@@ -26,7 +26,7 @@ use crate::live::clock::NodeClock;
 use crate::live::services::{self, CallContext};
 use crate::live::stats::{DropReason, NodeStats};
 use crate::live::session::{self, Arrival, FeedError, Session, Stream};
-use crate::live::triggers::{DropReport, Job, TriggerMode};
+use crate::live::triggers::{DropReport, Due, Job, TriggerMode};
 use crate::wire::{
     AudioClip, AudioData, AudioDataStamped, AudioInfo, Clock, CompressedImage, DiagnosticArray, EnrollRequest, EnrollResponse, GalleryListRequest, GalleryListResponse,
     GalleryRemoveRequest, GalleryRemoveResponse, Header, Image, RetrievalResult, RetrieveRequest, RetrieveResponse, SensorMessage,
@@ -131,7 +131,21 @@ impl Shared {
             }
         };
         self.stats(|st| st.received(topic, &fed.events, now));
-        for job in fed.due {
+        self.dispatch(topic, fed.due);
+    }
+
+    /// A held contact whose `query_window_s` has passed with no message since (run on a timer).
+    fn tick(&self) {
+        let p = self.params();
+        if p.query_window_s > 0.0 {
+            let due = self.session.tick(Some(self.started.elapsed()), &p);
+            self.dispatch(Stream::Tactile(0).topic(&p), due);
+        }
+    }
+
+    /// Hands the due jobs to the worker; counts what cannot run (`topic`: whose message made them due).
+    fn dispatch(&self, topic: &'static str, due: Due) {
+        for job in due {
             match job {
                 Ok(job) => {
                     if let Err(smol::channel::TrySendError::Full(j)) = self.jobs.try_send(job) {
@@ -419,6 +433,14 @@ async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArra
     }
 }
 
+/// Every 20 ms: a contact held for `query_window_s` goes out once its window has passed. Runs on the executor.
+async fn tick(shared: &Shared) {
+    loop {
+        smol::Timer::after(Duration::from_millis(20)).await;
+        shared.tick();
+    }
+}
+
 /// Keeps `shared.image_subscribed` up to date (every 250 ms) once
 /// ~/retrieval/image has had a subscriber: the node knows a publisher's
 /// readers only from its first match on. Runs on the executor (it needs `node`).
@@ -538,7 +560,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };
     let (jobs_tx, jobs_rx) = smol::channel::bounded::<Job>(1);
     let shared = Arc::new(Shared {
-        session: Session::new(TriggerMode::Onset, configs, &params, engine.vision_input()),
+        session: Session::new(TriggerMode::Onset, configs, engine.configurations(), &params, engine.vision_input()),
         params: RwLock::new(params.clone()),
         engine,
         jobs: jobs_tx,
@@ -593,7 +615,7 @@ pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<At
     log::info!("node {} up: {} gallery entries, service mapping {service}, domain {domain}", args.fully_qualified_node_name(), shared.engine.gallery_len());
     ready();
     let report = smol::future::or(report(args, &shared, &diagnostics), watch_image_subscribers(&node, &shared, &images));
-    let inputs = smol::future::or(sensors.listen(&shared), sim_clock);
+    let inputs = smol::future::or(smol::future::or(sensors.listen(&shared), sim_clock), tick(&shared));
     smol::block_on(ex.run(smol::future::or(smol::future::or(inputs, services), smol::future::or(stopper, report))));
     super::rosout::detach();
     drop(shared);
