@@ -31,7 +31,7 @@ T1_NOTE = (
     "come from the paper's Table II (best dominant modality); its Table I has no such rows. Dataset: "
     'generator 1.1.0 (the default). Last column: VAT-CMR minus ObjectFolder, the mean of the '
     'per-query AP@5 differences with its 95% paired bootstrap interval (10,000 resamples of the 4,500'
-    ' test queries, `python -m vatcmr_train.paired`, results/paired.json); tie = the interval '
+    ' test queries, `python -m vatcmr_train paired`, results/paired.json); tie = the interval '
     'contains 0.'
 )
 T23_NOTE = (
