@@ -45,6 +45,11 @@ pub struct DemoArgs {
     pub camera_hz: f64,
     #[arg(long, default_value_t = 3.0)]
     pub period_s: f64,
+    /// The node's `query_window_s`: a contact and an impact this close are one
+    /// query from touch and sound (the simulator strikes 0.2 x period after the
+    /// press begins, 0.6 s at the default period); 0 queries each onset alone.
+    #[arg(long, default_value_t = 1.0)]
+    pub query_window_s: f64,
     /// Model bundles (default: the open-world `onnx/models`, or
     /// `onnx/models/paper` with --catalogue paper).
     #[arg(long)]
@@ -73,6 +78,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     let args = RosArgs::default();
     let mut params = NodeParams::resolve(&args)?;
     params.vision_rate_hz = 0.5;
+    params.query_window_s = a.query_window_s;
+    anyhow::ensure!(params.query_window_s.is_finite() && params.query_window_s >= 0.0, "--query-window-s must be a number >= 0");
     let paper = a.catalogue == "paper";
     params.models = a.models.clone().unwrap_or_else(|| if paper { "onnx/models/paper".into() } else { params.models.clone() });
     let cache = vat_cmr::gallery::default::cache_dir().join("demo");
