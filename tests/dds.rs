@@ -1,6 +1,7 @@
 //! End-to-end tests through real DDS: the `vat-cmr node` binary (shipped
 //! models, a synthetic gallery) is started as a child process and driven by a
-//! ros2-client peer, and by an Eclipse Cyclone DDS peer (Python).
+//! ros2-client peer, by an Eclipse Cyclone DDS peer (Python) and by rclpy on
+//! Fast DDS (`tests/fixtures/rclpy_peer.py`).
 //!
 //! This test binary has its own `main` (harness = false): it first re-executes
 //! itself inside a private network namespace (`unshare -rn`, loopback with
@@ -1309,83 +1310,130 @@ fn bad_ros_domain_id_is_refused() {
     }
 }
 
-/// A request with every modality of `d` (the node takes the query side's).
-fn request_of(d: &vat_cmr::live::SensorData, config: &str) -> RetrieveRequest {
-    let (q, r) = config.split_once("->").unwrap();
-    RetrieveRequest {
-        vision: image_to_msg(d.vision.as_ref().unwrap(), Default::default()),
-        touch: image_to_msg(d.touch.as_ref().unwrap(), Default::default()),
-        audio: clip_of(d),
-        ..req(q, r, 5)
-    }
+/// Writes sample `s` into `dir` as `name.*` (raw rgb8 images, S16LE audio)
+/// and returns its entry in the rclpy peer's spec.json.
+fn sample_files(dir: &Path, name: &str, s: &vat_cmr::live::SensorData) -> serde_json::Value {
+    let audio = s.audio.as_ref().unwrap();
+    std::fs::write(dir.join(format!("{name}.s16")), pcm_s16le(&audio.samples)).unwrap();
+    let img = |sense: &str, f: &Option<image::RgbImage>| raw_image(dir, &format!("{name}.{sense}.rgb"), &image_to_msg(f.as_ref().unwrap(), Default::default()));
+    serde_json::json!({
+        "vision": img("vision", &s.vision),
+        "touch": img("touch", &s.touch),
+        "audio": { "file": format!("{name}.s16"), "rate": audio.sample_rate_hz },
+    })
 }
 
-/// The open-world default models (`onnx/models`) on novel objects
-/// (procedural object seed 3: in no training, validation or test catalogue;
-/// drawn by the rules of the models' training world, `gc150`: looks, feel
-/// and sound follow the material and one grade), sensed as the models were
-/// trained (a grasp on the side, the camera in a height band), enrolled
-/// through /enroll, 5 samples each; queries of them and of objects never
-/// enrolled through /retrieve, on every served configuration, at the default
-/// (calibrated) threshold. Checks the verdict is the rule (best distance <=
-/// the configuration's calibrated threshold), that enrolled objects are found
-/// far above chance, and prints the shares: the node-level report of
-/// docs/ros2.md.
-fn unknown_rejection_through_the_node() {
-    const ENROLLED: usize = 20;
-    const UNKNOWN: usize = 10;
-    const QUERIES: u64 = 4;
-    let dir = tempfile::tempdir().unwrap();
-    let g = dir.path().join("novel.db").to_str().unwrap().to_string();
+/// The novel objects of [`unknown_rejection_through_the_node`]: `n` objects
+/// of procedural object seed 3 by the rules of the default models' world
+/// (`graded`), and the sensing they were trained on.
+fn novel_objects(n: usize) -> (Vec<vat_cmr::dataset::Object>, RenderOptions) {
     let rules = vat_cmr::dataset::procedural::Rules { coupling_pct: 100, sibling_pct: 0, graded: true, graded_size: true };
-    let objects = vat_cmr::dataset::Catalogue::Procedural { object_seed: 3, rules }.objects(ENROLLED + UNKNOWN).unwrap();
+    let objects = vat_cmr::dataset::Catalogue::Procedural { object_seed: 3, rules }.objects(n).unwrap();
     let mut opts = RenderOptions::default();
     for knob in ["touch.contact_elevation_deg=20", "camera.elevation_deg=20:40"] {
         opts.conditions.set(knob).unwrap();
     }
-    let default_models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
-    let models_arg = format!("models:={}", default_models.display());
-    let _node = start_node(&["--ros-args", "-p", &gallery_arg(&g), "-p", &models_arg]);
-    let mut p = Peer::new("unknown_peer", RosArgs::default()).unwrap();
-    let enroll = p.enroll_client(peer::mapping(false)).unwrap();
-    assert!(p.wait_for_service(&enroll, Duration::from_secs(20)));
-    for o in &objects[..ENROLLED] {
-        let s: Vec<_> = (0..5).map(|i| generator_sample(o, 0, Split::Train, i, &opts)).collect();
-        let e = peer::call(&enroll, enroll_request(&o.id, &s), Duration::from_secs(60)).unwrap();
-        assert!(e.success && e.gallery_ids.len() == 5, "{}", e.message);
-    }
-    let bundles = vat_cmr::bundle::BundleSet::load(&default_models).unwrap();
-    let queries: Vec<(bool, &str, vat_cmr::live::SensorData)> = objects
+    (objects, opts)
+}
+
+/// The rclpy peer's `--novel` inputs in `dir`: the first `enrolled` objects
+/// with 5 train samples each, `queries` test samples of every object, and
+/// `configs`. Returns each query's (enrolled, object id), in spec order.
+fn write_novel_spec(dir: &Path, objects: &[vat_cmr::dataset::Object], enrolled: usize, queries: u64, opts: &RenderOptions, configs: &[vat_cmr::modality::Configuration]) -> Vec<(bool, String)> {
+    let enroll: Vec<_> = objects[..enrolled]
         .iter()
-        .enumerate()
-        .flat_map(|(i, o)| (0..QUERIES).map(move |q| (i < ENROLLED, o, q)))
-        .map(|(enrolled, o, q)| (enrolled, o.id.as_str(), generator_sample(o, 0, Split::Test, q, &opts)))
+        .map(|o| {
+            let samples: Vec<_> = (0..5).map(|i| sample_files(dir, &format!("{}.train{i}", o.id), &generator_sample(o, 0, Split::Train, i, opts))).collect();
+            serde_json::json!({ "object_id": o.id, "samples": samples })
+        })
         .collect();
+    let (mut truth, mut spec_queries) = (Vec::new(), Vec::new());
+    for (i, o) in objects.iter().enumerate() {
+        for q in 0..queries {
+            spec_queries.push(sample_files(dir, &format!("{}.test{q}", o.id), &generator_sample(o, 0, Split::Test, q, opts)));
+            truth.push((i < enrolled, o.id.clone()));
+        }
+    }
+    let configurations: Vec<_> = configs.iter().map(|c| [c.query.to_string(), c.retrieval.to_string()]).collect();
+    let spec = serde_json::json!({ "enroll": enroll, "queries": spec_queries, "configurations": configurations, "k": 5 });
+    std::fs::write(dir.join("spec.json"), spec.to_string()).unwrap();
+    truth
+}
+
+/// One configuration's answers to the rclpy peer (`answers`, in query
+/// order, `truth` their objects), at calibrated threshold `t`: checks each
+/// verdict is the rule (best distance <= t) and returns the shares of
+/// enrolled objects' queries called known, of the others' called unknown,
+/// and Recall@1 of the enrolled objects.
+fn judge_configuration(c: &vat_cmr::modality::Configuration, t: f32, answers: &[&serde_json::Value], truth: &[(bool, String)]) -> (f64, f64, f64) {
+    assert_eq!(answers.len(), truth.len(), "{}: answers", c.name());
+    let (mut kk, mut uu, mut found) = (0usize, 0usize, 0usize);
+    for (j, (a, (enrolled, id))) in answers.iter().zip(truth).enumerate() {
+        assert_eq!(a["query_index"], j, "{a}");
+        assert_eq!((a["success"].as_bool(), a["query"].as_str()), (Some(true), Some(c.query.to_string().as_str())), "{a}");
+        assert_eq!((a["unknown_threshold"].as_f64(), a["evidence"].as_str()), (Some(t as f64), Some("all")), "{}: {a}", c.name());
+        let (best, known) = (a["best_distance"].as_f64().unwrap(), a["known"].as_bool().unwrap());
+        assert_eq!(known, best <= t as f64, "{}: distance {best}, threshold {t}", c.name());
+        match (enrolled, known) {
+            (true, true) => kk += 1,
+            (false, false) => uu += 1,
+            _ => {}
+        }
+        found += usize::from(*enrolled && a["top"] == id.as_str());
+    }
+    let n_known = truth.iter().filter(|(e, _)| *e).count() as f64;
+    (kk as f64 / n_known, uu as f64 / (truth.len() as f64 - n_known), found as f64 / n_known)
+}
+
+/// The open-world default models (`onnx/models`) on novel objects, as a ROS 2
+/// user sees them: rclpy on Fast DDS (`tests/fixtures/rclpy_peer.py --novel`)
+/// enrols 20 of them through /enroll, 5 samples each, then sends 4 queries of
+/// each of them and of 10 objects never enrolled to /retrieve on every
+/// served configuration, at the default (calibrated) threshold. Objects:
+/// procedural object seed 3, in no training, validation or test catalogue,
+/// drawn by the rules of the models' training world (`graded`: looks, feel and
+/// sound follow the material and one grade) and sensed as the models were
+/// trained (a grasp on the side, the camera in a height band). Checks the
+/// verdict is the rule (best distance <= the configuration's calibrated
+/// threshold), that enrolled objects are found far above chance, issue 30's
+/// targets for single-sense queries, and prints the shares: the node-level
+/// report of docs/ros2.md.
+fn unknown_rejection_through_the_node() {
+    const ENROLLED: usize = 20;
+    const UNKNOWN: usize = 10;
+    const QUERIES: u64 = 4;
+    let Some(env) = util::ros2_env("jazzy") else {
+        eprintln!("    SKIP: no ROS 2 jazzy environment (scripts/setup_ros2.sh makes it)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (objects, opts) = novel_objects(ENROLLED + UNKNOWN);
+    let default_models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models");
+    let bundles = vat_cmr::bundle::BundleSet::load(&default_models).unwrap();
+    let configs = bundles.configurations();
+    let truth = write_novel_spec(d, &objects, ENROLLED, QUERIES, &opts, &configs);
+    let g = gallery_arg(d.join("novel.db").to_str().unwrap());
+    let models_arg = format!("models:={}", default_models.display());
+    let _node = start_node(&["--ros-args", "-p", &g, "-p", &models_arg, "-p", "rmw:=fastrtps"]);
+    let (stdout, lines) = run_rclpy_peer(&env, &["--novel".as_ref(), d.as_os_str()], "0");
+    assert!(lines.iter().any(|l| l["event"] == "done"), "the peer did not finish: {stdout}");
+    let enrolments: Vec<_> = lines.iter().filter(|l| l["event"] == "novel_enroll").collect();
+    assert_eq!(enrolments.len(), ENROLLED);
+    for e in enrolments {
+        assert!(e["success"] == true && e["gallery_ids"].as_array().map(Vec::len) == Some(5), "{e}");
+    }
+    let answers: Vec<serde_json::Value> = std::fs::read_to_string(d.join("answers.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(answers.len(), configs.len() * truth.len(), "answers.jsonl");
     let (mut tpr_sum, mut tnr_sum, mut found_sum) = (0.0, 0.0, 0.0);
     let mut single = Vec::new();
-    println!("unknown rejection through the node: {ENROLLED} novel objects enrolled (5 samples each), {UNKNOWN} never enrolled, {QUERIES} queries per object");
+    println!("unknown rejection through the node, from rclpy (Fast DDS): {ENROLLED} novel objects enrolled (5 samples each), {UNKNOWN} never enrolled, {QUERIES} queries per object");
     println!("{:<24} {:>9} {:>22} {:>24} {:>10}", "configuration", "threshold", "enrolled: known=true", "not enrolled: known=false", "Recall@1");
-    for c in bundles.configurations() {
+    for (i, c) in configs.iter().enumerate() {
         // the node's default evidence: all, ranked and judged on the fused score
-        let t = bundles.fusion_rule(c).and_then(|(_, t)| t).expect("calibrated (eval --calibrate --evidence all)");
-        let (mut kk, mut uu, mut found) = (0usize, 0usize, 0usize);
-        for (enrolled, id, q) in &queries {
-            let r = retrieve(&mut p, request_of(q, &c.name()));
-            assert!(r.success, "{}", r.message);
-            let best = r.result.matches[0].distance;
-            assert_eq!(r.result.unknown_threshold, t, "{}", c.name());
-            assert_eq!(r.result.evidence, "all");
-            assert_eq!(r.result.known, best <= t, "{}: distance {best}, threshold {t}", c.name());
-            match (enrolled, r.result.known) {
-                (true, true) => kk += 1,
-                (false, false) => uu += 1,
-                _ => {}
-            }
-            found += usize::from(*enrolled && r.result.matches[0].object_id == *id);
-        }
-        let known_queries = ENROLLED as f64 * QUERIES as f64;
-        let (tpr, tnr) = (kk as f64 / known_queries, uu as f64 / (UNKNOWN as f64 * QUERIES as f64));
-        let r1 = found as f64 / known_queries;
+        let t = bundles.fusion_rule(*c).and_then(|(_, t)| t).expect("calibrated (eval --calibrate --evidence all)");
+        let mine: Vec<_> = answers.iter().filter(|a| a["configuration"] == i).collect();
+        let (tpr, tnr, r1) = judge_configuration(c, t, &mine, &truth);
         println!("{:<24} {t:>9.4} {tpr:>22.3} {tnr:>24.3} {r1:>10.3}", c.name());
         if let vat_cmr::modality::Side::Single(_) = c.query {
             single.push((c.name(), r1, tpr, tnr));
@@ -1394,7 +1442,7 @@ fn unknown_rejection_through_the_node() {
         tnr_sum += tnr;
         found_sum += r1;
     }
-    let n = bundles.configurations().len() as f64;
+    let n = configs.len() as f64;
     println!("{:<24} {:>9} {:>22.3} {:>24.3} {:>10.3}", "mean", "", tpr_sum / n, tnr_sum / n, found_sum / n);
     // chance is 1 / ENROLLED = 0.05: the default models find objects they never saw
     assert!(found_sum / n >= 0.25, "Recall@1 of enrolled novel objects {:.3}, chance {:.3}", found_sum / n, 1.0 / ENROLLED as f64);
