@@ -13,6 +13,13 @@ rounds of the per-round medians of `--iters` runs.
 
 With `--bundle NAME=DIR` (repeatable) it times a bundle's own three encoder
 files instead (vision, touch, audio; their input shapes from bundle.json).
+With `--tract NAME=BINARY` (repeatable) it times those `tract_profile` builds
+(of different tract versions, say) instead of building the current one; they
+alternate with each other and with onnxruntime in the same way, and the first
+is the one `tract_ms` names:
+
+    python -m vatcmr_train encoder_latency --bundle vt=models/robot_vt \
+        --tract 0.21=/tmp/tract021/tract_profile --tract 0.23=/tmp/tract023/tract_profile
 """
 from __future__ import annotations
 
@@ -83,19 +90,26 @@ def ort_ms(onnx: Path, iters: int, shape=(1, 3, 64, 64)) -> float:
     return float(np.median(times)) * 1e3
 
 
-def time_files(files: dict, rounds: int, iters: int) -> dict:
-    """{key: {tract_ms, ort_ms, tract_over_ort, rounds}} for {key: (onnx file, input shape)}:
-    tract and onnxruntime alternate file by file for `rounds` rounds, so both see the same load."""
-    binary = tract_profile_binary()
-    cells = {k: {"tract": [], "ort": []} for k in files}
+def time_files(files: dict, rounds: int, iters: int, binaries: dict | None = None) -> dict:
+    """{key: {tract_ms, ort_ms, tract_over_ort, tract, rounds}} for {key: (onnx file, input shape)}:
+    each tract binary of `binaries` ({name: path}; default: the current build, named "tract")
+    and onnxruntime alternate file by file for `rounds` rounds, so all see the same load.
+    `tract` is {name: {ms, over_ort}}; `tract_ms` and `tract_over_ort` are the first binary's."""
+    binaries = binaries or {"tract": tract_profile_binary()}
+    cells = {k: {**{f"tract {n}": [] for n in binaries}, "ort": []} for k in files}
     for _ in range(rounds):
         for k, (f, shape) in files.items():
-            cells[k]["tract"].append(tract_ms(binary, f, iters, shape))
+            for n, b in binaries.items():
+                cells[k][f"tract {n}"].append(tract_ms(b, f, iters, shape))
             cells[k]["ort"].append(ort_ms(f, iters, shape))
     rows = {}
     for k, c in cells.items():
-        t, o = float(np.median(c["tract"])), float(np.median(c["ort"]))
-        rows[k] = {"tract_ms": t, "ort_ms": o, "tract_over_ort": t / o, "rounds": c}
+        o = float(np.median(c["ort"]))
+        tract = {n: {"ms": float(np.median(c[f"tract {n}"]))} for n in binaries}
+        for t in tract.values():
+            t["over_ort"] = t["ms"] / o
+        first = next(iter(tract.values()))
+        rows[k] = {"tract_ms": first["ms"], "ort_ms": o, "tract_over_ort": first["over_ort"], "tract": tract, "rounds": c}
     return rows
 
 
@@ -103,6 +117,13 @@ def write(out, rounds: int, iters: int, **fields):
     Path(out).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                                      "load_average": os.getloadavg()[0], "iters": iters, "rounds": rounds,
                                      **fields}, indent=1) + "\n")
+
+
+def tract_arg(text: str):
+    name, sep, b = text.partition("=")
+    if not sep or not name or not Path(b).is_file():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=BINARY with BINARY a tract_profile build")
+    return name, Path(b)
 
 
 def bundle_arg(text: str):
@@ -121,10 +142,12 @@ def main(argv=None):
     p.add_argument("--out", default=None)
     p.add_argument("--bundle", action="append", default=[], metavar="NAME=DIR", type=bundle_arg,
                    help="time this bundle's encoder files instead of the random-weight candidates")
+    p.add_argument("--tract", action="append", default=[], metavar="NAME=BINARY", type=tract_arg,
+                   help="time this tract_profile build (repeatable) instead of building the current one")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     if a.bundle:
-        return time_bundles(dict(a.bundle), a.rounds, a.iters, a.out)
+        return time_bundles(dict(a.bundle), a.rounds, a.iters, a.out, dict(a.tract) or None)
     kinds = a.kinds.split(",")
     unknown = [k for k in kinds if k not in IMAGE_BACKBONES]
     if unknown:
@@ -135,7 +158,7 @@ def main(argv=None):
             torch.manual_seed(0)
             files[k] = (Path(tmp) / f"{k}.onnx", (1, 3, 64, 64))
             _export(ResNetEncoder(k).eval(), (torch.zeros(1, 3, 64, 64),), files[k][0], ["input"], ["feature"])
-        rows = {k: {"macs": macs(k), **r} for k, r in time_files(files, a.rounds, a.iters).items()}
+        rows = {k: {"macs": macs(k), **r} for k, r in time_files(files, a.rounds, a.iters, dict(a.tract) or None).items()}
     base = rows.get("small")
     print(f"{'kind':<8} {'M MACs':>7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9} {'tract/small':>11}")
     for k, r in rows.items():
@@ -145,19 +168,28 @@ def main(argv=None):
         write(a.out, a.rounds, a.iters, kinds=rows)
 
 
-def time_bundles(bundles: dict, rounds: int, iters: int, out=None):
-    """tract and onnxruntime on each bundle's vision, touch and audio files, alternating, same run."""
+def time_bundles(bundles: dict, rounds: int, iters: int, out=None, binaries: dict | None = None):
+    """tract (each binary of `binaries`) and onnxruntime on each bundle's vision, touch and
+    audio files, alternating, same run."""
     files = {}
     for n, d in bundles.items():
         enc = json.loads((d / "bundle.json").read_text())["encoders"]
         for m in ("vision", "touch", "audio"):
             files[(n, m)] = (d / enc[m]["file"], tuple(enc[m]["input_shape"]))
     rows = {}
-    print(f"{'bundle':<8} {'encoder':<7} {'tract ms':>9} {'ort ms':>7} {'tract/ort':>9}")
-    for (n, m), r in time_files(files, rounds, iters).items():
+    timed = time_files(files, rounds, iters, binaries)
+    names = list(next(iter(timed.values()))["tract"])
+    head = "".join(f" {'tract ' + t + ' ms':>16} {'/ort':>5}" for t in names)
+    print(f"{'bundle':<8} {'encoder':<7}{head} {'ort ms':>7}")
+    for (n, m), r in timed.items():
         rows.setdefault(n, {})[m] = r
-        print(f"{n:<8} {m:<7} {r['tract_ms']:9.3f} {r['ort_ms']:7.3f} {r['tract_over_ort']:9.2f}")
+        cols = "".join(f" {r['tract'][t]['ms']:16.3f} {r['tract'][t]['over_ort']:5.2f}" for t in names)
+        print(f"{n:<8} {m:<7}{cols} {r['ort_ms']:7.3f}")
     for n, r in rows.items():
-        print(f"{n:<8} {'all 3':<7} {sum(v['tract_ms'] for v in r.values()):9.3f} {sum(v['ort_ms'] for v in r.values()):7.3f}")
+        o = sum(v["ort_ms"] for v in r.values())
+        cols = "".join(f" {sum(v['tract'][t]['ms'] for v in r.values()):16.3f} "
+                       f"{sum(v['tract'][t]['ms'] for v in r.values()) / o:5.2f}" for t in names)
+        print(f"{n:<8} {'all 3':<7}{cols} {o:7.3f}")
     if out:
-        write(out, rounds, iters, bundles={n: str(d) for n, d in bundles.items()}, encoders=rows)
+        write(out, rounds, iters, bundles={n: str(d) for n, d in bundles.items()},
+              tract_binaries={t: str(b) for t, b in (binaries or {}).items()}, encoders=rows)
