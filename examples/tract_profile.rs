@@ -10,7 +10,7 @@ fn main() -> TractResult<()> {
     let model = tract_onnx::onnx().model_for_path(&args[1])?.with_input_fact(0, f32::fact(&shape).into())?;
     let plan = model.into_optimized()?.into_runnable()?;
     let x: Tensor = Tensor::zero::<f32>(&shape)?;
-    let mut state = SimpleState::new(&plan)?;
+    let mut state = TypedSimpleState::new(&plan)?;
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); plan.model().nodes().len()];
     let mut total = Vec::new();
     for _ in 0..n {

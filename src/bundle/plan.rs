@@ -8,12 +8,13 @@ use tract_onnx::tract_hir::infer::Factoid;
 
 use super::BundleError;
 
-type Runnable = TypedSimplePlan<TypedModel>;
+/// The optimised model, ready to run (tract 0.23: shared, `Arc`).
+type Compiled = Arc<TypedSimplePlan>;
 
 /// A loaded model with fixed f32 input shapes and one `[1, dim]` output.
 pub struct Plan {
     file: PathBuf,
-    runnable: Runnable,
+    runnable: Compiled,
     input_shapes: Vec<Vec<usize>>,
     output_dim: usize,
 }
@@ -114,13 +115,11 @@ impl Plan {
             })?;
             tensors.push(t.into());
         }
-        let out = self
-            .runnable
-            .run(tensors)
-            .map_err(|e| BundleError::Run { file: self.file.clone(), reason: format!("{e:#}") })?;
-        let view = out[0]
-            .as_slice::<f32>()
-            .map_err(|e| BundleError::Run { file: self.file.clone(), reason: format!("{e:#}") })?;
+        let run_err = |e: TractError| BundleError::Run { file: self.file.clone(), reason: format!("{e:#}") };
+        let out = self.runnable.run(tensors).map_err(run_err)?;
+        // tract 0.23: a tensor's storage may live elsewhere; read it as plain host memory
+        let plain = out[0].try_as_plain_ram().map_err(run_err)?;
+        let view = plain.as_slice::<f32>().map_err(run_err)?;
         if view.len() != self.output_dim {
             return Err(BundleError::Run {
                 file: self.file.clone(),
