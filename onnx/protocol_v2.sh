@@ -36,8 +36,10 @@ done
 declare -A EXTRA=([supcon_patch3]="" [supcon_attr]="--attributes 0.5" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
 I="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0 \
    --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads 1"
+# the methods run (amendment 1 to v2: supcon_attr deferred)
+METHODS="${VAT_CMR_V2_METHODS:-supcon_patch3 supcon_attr_bal}"
 for s in $SEEDS; do   # the methods of one seed side by side, single-threaded
-  for m in supcon_patch3 supcon_attr supcon_attr_bal; do
+  for m in $METHODS; do
     $I --run v2_${m}_seed$s --seed $s ${EXTRA[$m]} &
   done
   wait
