@@ -6,7 +6,8 @@
 # (a clean CI machine), this installs Debian's `postgresql` package (the
 # package registry is the only network CI has). The tests run the server as
 # the `postgres` user when they run as root (initdb refuses root), and
-# `runuser` (util-linux) switches to it.
+# `runuser` (util-linux) switches to it. The TLS tests need the `openssl`
+# command (installed here when missing).
 set -euo pipefail
 
 found() {
@@ -24,6 +25,19 @@ if ! found; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends postgresql
   else
     echo "no PostgreSQL server binaries: install Debian's postgresql package (or set VAT_CMR_PG_BIN to a directory with initdb and pg_ctl)" >&2
+    exit 1
+  fi
+fi
+# the TLS tests make their certificates with the openssl command (the
+# postgresql package depends on it through ssl-cert; a server installed
+# otherwise may lack it)
+if ! command -v openssl >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "installing the openssl command (apt-get install openssl)"
+    DEBIAN_FRONTEND=noninteractive apt-get update -q
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends openssl
+  else
+    echo "no openssl command: install Debian's openssl package (the TLS tests make certificates with it)" >&2
     exit 1
   fi
 fi

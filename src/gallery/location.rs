@@ -2,7 +2,8 @@
 //! file, a `postgresql://` (or `postgres://`) URL is a PostgreSQL database.
 //! The URL is libpq's (user, password, host or a unix-socket `host=` query
 //! parameter, port, database, options) parsed by the `postgres` crate, the
-//! password from `PGPASSWORD` when the URL has none; the password is never shown: `Display`, `Debug` and every message built from
+//! password from `PGPASSWORD` when the URL has none, libpq's TLS parameters
+//! by `tls`; the password is never shown: `Display`, `Debug` and every message built from
 //! a URL go through `PgUrl::redacted` or `PgUrl::scrub`.
 
 use std::path::PathBuf;
@@ -43,6 +44,7 @@ pub struct PgUrl {
     config: postgres::Config,
     redacted: String,
     password: Option<String>,
+    tls: super::tls::Tls,
 }
 
 impl std::fmt::Display for PgUrl {
@@ -65,7 +67,9 @@ impl PgUrl {
             Some(p) if !p.is_empty() => m.replace(p.as_str(), "***"),
             _ => m,
         };
-        let mut config: postgres::Config = s.parse().map_err(|e: postgres::Error| GalleryError::BadUrl { url: redacted.clone(), reason: scrub(error_chain(&e)) })?;
+        let bad = |reason: String| GalleryError::BadUrl { url: redacted.clone(), reason };
+        let (rest, tls_params) = super::tls::split_url(s, |k| std::env::var(k).ok()).map_err(|r| bad(scrub(r)))?;
+        let mut config: postgres::Config = rest.parse().map_err(|e: postgres::Error| bad(scrub(error_chain(&e))))?;
         // libpq's PGPASSWORD, for a URL without a password (a ROS parameter is readable by peers)
         if config.get_password().is_none() {
             if let Some(p) = std::env::var("PGPASSWORD").ok().filter(|p| !p.is_empty()) {
@@ -79,14 +83,20 @@ impl PgUrl {
         if config.get_application_name().is_none() {
             config.application_name("vat-cmr");
         }
-        if !matches!(config.get_ssl_mode(), postgres::config::SslMode::Disable | postgres::config::SslMode::Prefer) {
-            return Err(GalleryError::BadUrl { url: redacted, reason: "sslmode=require is not supported by this build (no TLS): use a unix socket, a private network or an SSH/WireGuard tunnel".into() });
-        }
-        Ok(PgUrl { config, redacted, password })
+        // a unix socket never uses TLS (libpq ignores sslmode there)
+        let tcp = !config.get_hostaddrs().is_empty() || config.get_hosts().iter().any(|h| matches!(h, postgres::config::Host::Tcp(_)));
+        let tls = super::tls::Tls::new(tls_params, tcp).map_err(|reason| GalleryError::Tls { url: redacted.clone(), reason })?;
+        config.ssl_mode(tls.wire_mode(tcp));
+        Ok(PgUrl { config, redacted, password, tls })
     }
 
     pub fn config(&self) -> &postgres::Config {
         &self.config
+    }
+
+    /// Its TLS set-up (sslmode and the certificates, read at parse).
+    pub fn tls(&self) -> &super::tls::Tls {
+        &self.tls
     }
 
     /// The URL with its password replaced by `***`.
@@ -189,13 +199,21 @@ mod tests {
         assert_eq!(q.scrub("hunter2"), "***");
         assert!(matches!(Location::parse("robot.db").unwrap(), Location::Sqlite(_)));
         assert!(matches!(Location::parse("postgresql://a@h/db").unwrap(), Location::Postgres(_)));
+        let t = PgUrl::parse("postgresql://a@h/db?sslmode=require&application_name=y").unwrap();
+        assert_eq!(t.config().get_ssl_mode(), postgres::config::SslMode::Require);
+        assert_eq!(t.config().get_application_name(), Some("y"));
+        assert_eq!(t.redacted(), "postgresql://a@h/db?sslmode=require&application_name=y");
+        let unix = PgUrl::parse("postgresql://a@/db?host=/tmp/s&sslmode=require").unwrap();
+        assert_eq!(unix.config().get_ssl_mode(), postgres::config::SslMode::Disable, "a unix socket never uses TLS");
     }
 
     #[test]
     fn a_bad_url_is_refused_without_its_password() {
         let e = PgUrl::parse("postgresql://robot:pw123@host:notaport/vat").unwrap_err().to_string();
         assert!(e.contains("postgresql://robot:***@host:notaport/vat") && !e.contains("pw123"), "{e}");
-        let e = PgUrl::parse("postgresql://robot:pw123@host/vat?sslmode=require").unwrap_err().to_string();
-        assert!(e.contains("no TLS") && !e.contains("pw123"), "{e}");
+        let e = PgUrl::parse("postgresql://robot:pw123@host/vat?sslmode=bogus").unwrap_err().to_string();
+        assert!(e.contains("unknown sslmode `bogus`") && !e.contains("pw123"), "{e}");
+        let e = PgUrl::parse("postgresql://robot:pw123@host/vat?sslmode=verify-full&sslrootcert=/nonexistent/pw123.pem").unwrap_err().to_string();
+        assert!(e.contains("sslrootcert") && e.contains("postgresql://robot:***@host") && !e.contains("pw123@"), "{e}");
     }
 }

@@ -16,6 +16,7 @@ pub mod postgres;
 pub mod schema;
 pub mod sqlite;
 pub mod sync;
+pub mod tls;
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -52,12 +53,16 @@ pub enum GalleryError {
     Exists { path: PathBuf },
     #[error("{url}: not a PostgreSQL URL: {reason}")]
     BadUrl { url: String, reason: String },
+    #[error("{url}: TLS: {reason}")]
+    Tls { url: String, reason: String },
     #[error("{url}: cannot connect to the gallery database at {host}: {reason}")]
     Connect { url: String, host: String, reason: String },
     #[error("{url}: {reason}")]
     Postgres { url: String, reason: String },
     #[error("{url}: the database refused the change: {reason}")]
     Refused { url: String, reason: String },
+    #[error("object `{object_id}` has {have} entries; {adding} more would pass the cap of {cap} per object (parameter max_entries_per_object); remove some with /gallery/remove first")]
+    OverCap { object_id: String, have: usize, adding: usize, cap: u32 },
     #[error("no entry {id} in the gallery")]
     NoEntry { id: i64 },
     #[error("no object `{0}` in the gallery")]
@@ -404,7 +409,7 @@ impl Gallery {
             items.push((from.sample(e.id)?, from.embeddings_of(row)));
             ids.push(e.id);
         }
-        self.insert_as(&items, Some(&ids))?;
+        self.insert_as(&items, Some(&ids), 0)?;
         Ok(ids.len())
     }
 
@@ -573,12 +578,34 @@ impl Gallery {
     /// Adds already-embedded entries (embeddings in `side_keys()` order) in
     /// one transaction: all of them are stored, or none.
     pub fn insert(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)]) -> Result<Vec<i64>, GalleryError> {
+        self.insert_capped(items, 0)
+    }
+
+    /// `insert`, refused (`GalleryError::OverCap`) when an object would hold
+    /// more than `cap` entries (0 = no cap). On PostgreSQL the count is the
+    /// database's, taken under a lock on the object inside the transaction,
+    /// so nodes enrolling one object at once cannot pass it together (and an
+    /// object another node enrolled keeps its label); on SQLite, which one
+    /// node writes, it is the gallery's own.
+    pub fn insert_capped(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], cap: u32) -> Result<Vec<i64>, GalleryError> {
         self.sync();
-        self.insert_as(items, None)
+        if cap > 0 && matches!(self.store, Store::Sqlite(_)) {
+            let mut adding: BTreeMap<&str, usize> = BTreeMap::new();
+            for (s, _) in items {
+                *adding.entry(s.object_id.as_str()).or_default() += 1;
+            }
+            for (object_id, n) in adding {
+                let have = self.entries.iter().filter(|e| e.object_id == object_id).count();
+                if have + n > cap as usize {
+                    return Err(GalleryError::OverCap { object_id: object_id.to_string(), have, adding: n, cap });
+                }
+            }
+        }
+        self.insert_as(items, None, cap)
     }
 
     /// `insert` under the ids `given` (a copy), or new ones.
-    fn insert_as(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], given: Option<&[i64]>) -> Result<Vec<i64>, GalleryError> {
+    fn insert_as(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], given: Option<&[i64]>, cap: u32) -> Result<Vec<i64>, GalleryError> {
         for (_, embs) in items {
             if embs.len() != self.sides.len() {
                 return Err(self.corrupt(format!("{} embeddings given for {} sides", embs.len(), self.sides.len())));
@@ -594,18 +621,18 @@ impl Gallery {
             None => (self.id_high_water() + 1..).take(items.len()).collect(),
         };
         let side_ids: Vec<i64> = self.sides.iter().map(|s| s.id).collect();
-        let ids = match &mut self.store {
-            Store::Sqlite(s) => s.insert(items, &ids, &side_ids).map(|_| ids)?,
-            Store::Postgres(s) => s.insert(items, given, &side_ids)?,
+        let stored: Vec<(i64, u32)> = match &mut self.store {
+            Store::Sqlite(s) => s.insert(items, &ids, &side_ids).map(|_| ids.iter().zip(items).map(|(&id, (s, _))| (id, s.label)).collect())?,
+            Store::Postgres(s) => s.insert(items, given, &side_ids, cap)?,
         };
         // only after the commit: memory mirrors what is durable
-        for ((s, embs), &id) in items.iter().zip(&ids) {
+        for ((s, embs), &(id, label)) in items.iter().zip(&stored) {
             for (e, side) in embs.iter().zip(self.sides.iter_mut()) {
                 side.matrix.push(e)?;
             }
-            self.entries.push(EntryMeta { id, object_id: s.object_id.clone(), label: s.label, sample_index: s.index });
+            self.entries.push(EntryMeta { id, object_id: s.object_id.clone(), label, sample_index: s.index });
         }
-        Ok(ids)
+        Ok(stored.into_iter().map(|(id, _)| id).collect())
     }
 
     /// The highest entry id ever given: the largest present, or a larger one

@@ -8,12 +8,12 @@
 //! reopened on the next call (reads are retried once; a write is never
 //! retried, its caller decides).
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Mutex;
 use std::time::Duration;
 
 use postgres::fallible_iterator::FallibleIterator;
-use postgres::{Client, IsolationLevel, NoTls};
+use postgres::{Client, IsolationLevel};
 
 use super::location::PgUrl;
 use super::{f32_blob, schema, EntryMeta, GalleryError, Layout, MatrixFill, Raw, ID_HIGH_WATER_KEY};
@@ -23,6 +23,9 @@ use crate::codec::SampleBytes;
 pub const CHANNEL: &str = "vat_cmr_gallery";
 /// The advisory lock every write takes (so `changes.seq` is in commit order).
 const WRITE_LOCK: i64 = 0x7661_745f_636d_72;
+/// The class of the per-object advisory locks (`pg_advisory_xact_lock(class, hashtext(object_id))`:
+/// the two-key lock space, apart from `WRITE_LOCK`'s).
+const OBJECT_LOCK_CLASS: i32 = 0x7661_7463;
 
 pub struct PgStore {
     url: PgUrl,
@@ -60,7 +63,7 @@ pub fn pg_err(url: &PgUrl, e: postgres::Error) -> GalleryError {
 
 /// Opens a connection, or says which host could not be reached and why.
 pub fn connect(url: &PgUrl) -> Result<Client, GalleryError> {
-    url.config().connect(NoTls).map_err(|e| GalleryError::Connect { url: url.redacted().to_string(), host: url.host(), reason: pg_reason(url, &e) })
+    url.config().connect(url.tls().connector()).map_err(|e| GalleryError::Connect { url: url.redacted().to_string(), host: url.host(), reason: url.tls().explain(&pg_reason(url, &e)) })
 }
 
 impl PgStore {
@@ -127,12 +130,19 @@ impl PgStore {
     }
 
     /// Stores entries in one transaction: ids from the sequence, or `ids`
-    /// (a copy) with the sequence moved past them. Returns the ids and the
-    /// last change sequence number written.
-    pub fn insert(&self, items: &[(SampleBytes, Vec<Vec<f32>>)], ids: Option<&[i64]>, side_ids: &[i64]) -> Result<Vec<i64>, GalleryError> {
+    /// (a copy) with the sequence moved past them. An enrolment (no `ids`)
+    /// first locks each of its objects (`lock_objects`): an object the
+    /// database holds keeps its label, and one that would pass `cap`
+    /// entries (0 = no cap) is refused, whichever node enrolled the others.
+    /// Returns each entry's id and stored label.
+    pub fn insert(&self, items: &[(SampleBytes, Vec<Vec<f32>>)], ids: Option<&[i64]>, side_ids: &[i64], cap: u32) -> Result<Vec<(i64, u32)>, GalleryError> {
         let e = |e| pg_err(&self.url, e);
         self.with(false, |c| {
             let mut tx = c.transaction().map_err(e)?;
+            let labels = match ids {
+                None => lock_objects(&mut tx, items, cap).map_err(|err| err.into_gallery(&self.url))?,
+                Some(_) => BTreeMap::new(),
+            };
             let ins_entry = tx
                 .prepare(
                     "INSERT INTO entries (id, object_id, label, sample_index, vision_png, touch_png, audio_wav) \
@@ -144,20 +154,21 @@ impl PgStore {
             let mut out = Vec::with_capacity(items.len());
             for (i, (s, embs)) in items.iter().enumerate() {
                 let given: Option<i64> = ids.map(|ids| ids[i]);
-                let (label, index) = (s.label as i64, s.index.map(|v| v as i64));
-                let row = tx.query_one(&ins_entry, &[&given, &s.object_id, &label, &index, &s.vision_png, &s.touch_png, &s.audio_wav]).map_err(e)?;
+                let label = labels.get(s.object_id.as_str()).copied().unwrap_or(s.label);
+                let index = s.index.map(|v| v as i64);
+                let row = tx.query_one(&ins_entry, &[&given, &s.object_id, &(label as i64), &index, &s.vision_png, &s.touch_png, &s.audio_wav]).map_err(e)?;
                 let id: i64 = row.get(0);
                 for (emb, side_id) in embs.iter().zip(side_ids) {
                     tx.execute(&ins_emb, &[&id, side_id, &f32_blob(emb)]).map_err(e)?;
                 }
-                out.push(id);
+                out.push((id, label));
             }
             // the rows are in; only the change log and the commit wait for the lock
             tx.execute("SELECT pg_advisory_xact_lock($1)", &[&WRITE_LOCK]).map_err(e)?;
-            for id in &out {
+            for (id, _) in &out {
                 tx.execute(&ins_change, &[id]).map_err(e)?;
             }
-            if let Some(&high) = out.iter().max().filter(|_| ids.is_some()) {
+            if let Some(high) = out.iter().map(|(id, _)| *id).max().filter(|_| ids.is_some()) {
                 raise_id_sequence(&mut tx, high).map_err(e)?;
             }
             tx.execute("SELECT pg_notify($1, '')", &[&CHANNEL]).map_err(e)?;
@@ -193,6 +204,47 @@ impl PgStore {
     }
 }
 
+/// Why `lock_objects` refused: the database's error, or the cap.
+enum LockError {
+    Db(postgres::Error),
+    OverCap { object_id: String, have: usize, adding: usize, cap: u32 },
+}
+
+impl LockError {
+    fn into_gallery(self, url: &PgUrl) -> GalleryError {
+        match self {
+            LockError::Db(e) => pg_err(url, e),
+            LockError::OverCap { object_id, have, adding, cap } => GalleryError::OverCap { object_id, have, adding, cap },
+        }
+    }
+}
+
+/// Locks each object `items` enrol to (a transaction advisory lock on the
+/// id's hash, in id order, so two enrolments of one object are one after the
+/// other on every node), then counts what the database holds of it: more
+/// than `cap` (0 = no cap) after adding is refused. Returns the label of
+/// each object the database already holds.
+fn lock_objects(tx: &mut postgres::Transaction, items: &[(SampleBytes, Vec<Vec<f32>>)], cap: u32) -> Result<BTreeMap<String, u32>, LockError> {
+    let mut adding: BTreeMap<&str, usize> = BTreeMap::new();
+    for (s, _) in items {
+        *adding.entry(s.object_id.as_str()).or_default() += 1;
+    }
+    let mut labels = BTreeMap::new();
+    for (object_id, n) in adding {
+        tx.execute("SELECT pg_advisory_xact_lock($1, hashtext($2))", &[&OBJECT_LOCK_CLASS, &object_id]).map_err(LockError::Db)?;
+        // read committed: this statement sees every enrolment committed before the lock was ours
+        let row = tx.query_one("SELECT count(*), min(label) FROM entries WHERE object_id = $1", &[&object_id]).map_err(LockError::Db)?;
+        let (have, label): (i64, Option<i64>) = (row.get(0), row.get(1));
+        if cap > 0 && have as usize + n > cap as usize {
+            return Err(LockError::OverCap { object_id: object_id.to_string(), have: have as usize, adding: n, cap });
+        }
+        if let Some(l) = label {
+            labels.insert(object_id.to_string(), l as u32);
+        }
+    }
+    Ok(labels)
+}
+
 /// Moves the entry id sequence to at least `high` (after a copy with given ids).
 fn raise_id_sequence(tx: &mut postgres::Transaction, high: i64) -> Result<(), postgres::Error> {
     tx.execute(
@@ -207,6 +259,11 @@ fn raise_id_sequence(tx: &mut postgres::Transaction, high: i64) -> Result<(), po
 fn create_if_missing(url: &PgUrl, c: &mut Client, layout: &Layout) -> Result<bool, GalleryError> {
     let e = |e| pg_err(url, e);
     if has_schema(c).map_err(e)? {
+        // a version-1 database from before the index: the cap's count works
+        // without it, only slower (a role that may not create it goes on)
+        if !c.query_one("SELECT to_regclass('entries_object_id') IS NOT NULL", &[]).map_err(e)?.get::<_, bool>(0) {
+            let _ = c.batch_execute("CREATE INDEX IF NOT EXISTS entries_object_id ON entries (object_id)");
+        }
         return Ok(false);
     }
     let mut tx = c.transaction().map_err(e)?;

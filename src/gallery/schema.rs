@@ -77,6 +77,8 @@ CREATE TABLE entries (
     touch_png BYTEA NOT NULL,
     audio_wav BYTEA NOT NULL
 );
+-- an enrolment counts its object's entries for the per-object cap
+CREATE INDEX entries_object_id ON entries (object_id);
 CREATE TABLE embeddings (
     entry_id BIGINT NOT NULL REFERENCES entries(id),
     side_id BIGINT NOT NULL REFERENCES sides(id),

@@ -545,7 +545,11 @@ impl Engine {
         for (s, _) in &mut items {
             s.label = label;
         }
-        let ids = g.insert(&items).map_err(enrol_err)?;
+        // the store checks the cap again where the fleet's count is (PostgreSQL: inside the transaction)
+        let ids = g.insert_capped(&items, max_per_object).map_err(|e| match e {
+            GalleryError::OverCap { object_id, have, adding, cap } => RequestError::TooManyEntries { object_id, have, adding, cap }.into(),
+            e => enrol_err(e),
+        })?;
         Ok(ids.into_iter().map(|id| id as u32).collect())
     }
 

@@ -206,3 +206,81 @@ fn database_restart_is_caught_up_on() {
     assert!(st.connected && st.reconnects >= 1, "{st:?}");
     assert_eq!((a.gallery_len(), b.gallery_len(), s.entry_count("fleet_restart")), (6, 6, 6));
 }
+
+/// `n` stand-in entries of `object` for a gallery of `layout` (the store
+/// checks neither bytes nor values, only the embeddings' count and sizes).
+fn raw_entries(layout: &vat_cmr::gallery::Layout, object: &str, n: usize) -> Vec<(vat_cmr::codec::SampleBytes, Vec<Vec<f32>>)> {
+    let s = vat_cmr::codec::SampleBytes { object_id: object.into(), label: 7, index: None, vision_png: vec![1], touch_png: vec![2], audio_wav: vec![3] };
+    (0..n).map(|_| (s.clone(), layout.sides.iter().map(|(_, _, dim)| vec![0.5; *dim]).collect())).collect()
+}
+
+/// Eight stores (as eight nodes, none following the others, so no memory
+/// holds the others' entries) enrol one new object at the same instant:
+/// the database's per-object lock lets exactly as many in as the cap allows.
+#[test]
+fn per_object_cap_holds_across_stores_racing_on_one_object() {
+    let url = server().database("fleet_cap_stores");
+    Engine::open(&paper_models(), &url).unwrap();
+    for (object, adding, cap, winners) in [("raced_one", 1, 5, 5), ("raced_two", 2, 5, 2)] {
+        let barrier = std::sync::Barrier::new(8);
+        let results: Vec<Result<Vec<i64>, String>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..8)
+                .map(|_| {
+                    let mut g = vat_cmr::gallery::Gallery::open_at(&url, false).unwrap();
+                    let items = raw_entries(&g.layout(), object, adding);
+                    let barrier = &barrier;
+                    s.spawn(move || {
+                        barrier.wait();
+                        g.insert_capped(&items, cap).map_err(|e| e.to_string())
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let ok = results.iter().filter(|r| r.is_ok()).count();
+        assert_eq!(ok, winners, "{object}: {results:?}");
+        for e in results.iter().filter_map(|r| r.as_ref().err()) {
+            assert!(e.contains(&format!("object `{object}` has")) && e.contains(&format!("{adding} more would pass the cap of {cap} per object")), "{e}");
+        }
+        let mut c = postgres::Client::connect(&url, postgres::NoTls).unwrap();
+        let row = c.query_one("SELECT count(*), count(DISTINCT label) FROM entries WHERE object_id = $1", &[&object]).unwrap();
+        assert_eq!((row.get::<_, i64>(0), row.get::<_, i64>(1)), ((winners * adding) as i64, 1), "{object}: the cap holds exactly, one label");
+    }
+}
+
+/// Two engines enrol one new object as fast as they can, each counting
+/// from its own memory first: the fleet's total stops at the cap exactly,
+/// and the one refused gets the cap's message.
+#[test]
+fn per_object_cap_holds_across_engines_racing_on_one_object() {
+    let url = server().database("fleet_cap_engines");
+    let (a, b) = (Engine::open(&paper_models(), &url).unwrap(), Engine::open(&paper_models(), &url).unwrap());
+    let cap = 6;
+    let samples: Vec<SensorData> = (0..2 * cap as u64).map(|i| sample("steel_pan", Split::Train, i)).collect();
+    let barrier = std::sync::Barrier::new(2);
+    let run = |e: &Engine, mine: &[SensorData]| {
+        barrier.wait();
+        let mut acked = 0;
+        for s in mine {
+            match e.enroll("shared_mug", std::slice::from_ref(s), cap) {
+                Ok(_) => acked += 1,
+                Err(err) => return (acked, Some(err.to_string())),
+            }
+        }
+        (acked, None)
+    };
+    let ((acked_a, err_a), (acked_b, err_b)) = std::thread::scope(|s| {
+        let ha = s.spawn(|| run(&a, &samples[..cap as usize]));
+        let hb = s.spawn(|| run(&b, &samples[cap as usize..]));
+        (ha.join().unwrap(), hb.join().unwrap())
+    });
+    println!("engine a acknowledged {acked_a}, engine b {acked_b} (cap {cap})");
+    assert_eq!(acked_a + acked_b, cap as usize, "{err_a:?} {err_b:?}");
+    assert_eq!(server().entry_count("fleet_cap_engines"), cap as i64);
+    for e in [err_a, err_b].into_iter().flatten() {
+        assert!(e.contains("object `shared_mug` has") && e.contains(&format!("would pass the cap of {cap} per object (parameter max_entries_per_object)")), "{e}");
+    }
+    until(|| a.gallery_len() == cap as usize && b.gallery_len() == cap as usize).expect("both hold the capped object");
+    let err = a.enroll("shared_mug", &samples[..1], cap).unwrap_err().to_string();
+    assert!(err.contains(&format!("has {cap} entries; 1 more would pass the cap of {cap}")), "{err}");
+}

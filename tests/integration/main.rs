@@ -13,6 +13,7 @@ mod colcon;
 mod dataset;
 mod eval_parity;
 mod fleet;
+mod fleet_tls;
 mod fuzz;
 mod retrieval;
 mod tract_parity;

@@ -4,6 +4,7 @@
 //! the one builder of the `vat-cmr` command (`vat_cmr`).
 
 #[allow(dead_code)] // from_env, serve_control and ENV serve tests/dds.rs
+pub mod certs;
 pub mod pg;
 pub mod samples;
 

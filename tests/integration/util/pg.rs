@@ -9,6 +9,11 @@
 //! only root is mapped and `runuser` cannot work) uses a server its outer
 //! process started (`PgServer::from_env`, `VAT_CMR_TEST_PG`) and asks that
 //! process to stop or start it through two files (`serve_control`).
+//!
+//! `PgServer::start_tls` also listens on 127.0.0.1 (a free port) with
+//! `ssl=on` and the test's certificates (`util::certs`, `ServerTls`), and accepts TCP
+//! connections only over TLS (`hostssl`; `hostnossl … reject`), so a TCP
+//! connection that gets in was encrypted.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -21,8 +26,20 @@ pub const ADMIN_PASSWORD: &str = "admin-pw-0f3c";
 pub const ENV: &str = "VAT_CMR_TEST_PG";
 const PORT: u16 = 5432;
 
+/// A TLS server's files: its certificate and key, the CA client
+/// certificates must be signed by, and the role that logs in by certificate.
+pub struct ServerTls<'a> {
+    pub cert: &'a Path,
+    pub key: &'a Path,
+    pub client_ca: &'a Path,
+    pub cert_user: &'a str,
+}
+
 pub struct PgServer {
     root: PathBuf,
+    port: u16,
+    /// `-c` options beyond the unix socket (TCP and TLS).
+    extra_opts: String,
     /// Ours to stop when dropped (false: the outer process's).
     owned: bool,
     _dir: Option<tempfile::TempDir>,
@@ -63,6 +80,17 @@ fn run(c: &mut Command) {
 impl PgServer {
     /// initdb and start a new server.
     pub fn start() -> PgServer {
+        PgServer::init(None)
+    }
+
+    /// A server that also listens on 127.0.0.1 with TLS on (`certs`: the
+    /// server's certificate and key, and the CA that client certificates
+    /// must be signed by); TCP without TLS is refused.
+    pub fn start_tls(tls: &ServerTls) -> PgServer {
+        PgServer::init(Some(tls))
+    }
+
+    fn init(tls: Option<&ServerTls>) -> PgServer {
         let dir = tempfile::Builder::new().prefix("vat-cmr-pg").tempdir().unwrap();
         let root = dir.path().to_path_buf();
         std::fs::write(root.join("pwfile"), ADMIN_PASSWORD).unwrap();
@@ -78,9 +106,23 @@ impl PgServer {
         let mut c = as_server_user(&bin("initdb"));
         c.arg("-D").arg(&data).args(["-U", ADMIN, "--auth=scram-sha-256", "-E", "UTF8", "--no-sync"]).arg(format!("--pwfile={}", root.join("pwfile").display()));
         run(&mut c);
-        let s = PgServer { root, owned: true, _dir: Some(dir) };
+        let (port, extra_opts) = match tls {
+            None => (PORT, String::new()),
+            Some(certs) => (free_port(), tls_setup(&root, certs)),
+        };
+        let s = PgServer { root, port, extra_opts, owned: true, _dir: Some(dir) };
         s.pg_ctl_start();
         s
+    }
+
+    /// The TCP port (a TLS server's), also the unix socket's number.
+    pub fn port(&self) -> u16 {
+        self.port
+    }
+
+    /// A libpq URL for `user` on database `db` over TCP to 127.0.0.1, with `query` (TLS parameters) appended.
+    pub fn tcp_url(&self, user: &str, password: &str, db: &str, query: &str) -> String {
+        format!("postgresql://{user}:{password}@127.0.0.1:{}/{db}?{query}", self.port)
     }
 
     /// Stops the server and removes its directory once this process has
@@ -95,7 +137,7 @@ impl PgServer {
     /// The server an outer process started (see `ENV`), if any.
     pub fn from_env() -> Option<PgServer> {
         let root = PathBuf::from(std::env::var_os(ENV)?);
-        Some(PgServer { root, owned: false, _dir: None })
+        Some(PgServer { root, port: PORT, extra_opts: String::new(), owned: false, _dir: None })
     }
 
     pub fn root(&self) -> &Path {
@@ -103,7 +145,8 @@ impl PgServer {
     }
 
     fn pg_ctl_start(&self) {
-        let opts = format!("-c listen_addresses='' -c unix_socket_directories='{}' -c port={PORT} -c max_connections=200", self.root.display());
+        let listen = if self.extra_opts.is_empty() { "" } else { "127.0.0.1" };
+        let opts = format!("-c listen_addresses='{listen}' -c unix_socket_directories='{}' -c port={} -c max_connections=200{}", self.root.display(), self.port, self.extra_opts);
         let mut c = as_server_user(&bin("pg_ctl"));
         c.arg("-D").arg(self.root.join("data")).arg("-l").arg(self.root.join("server.log")).args(["-w", "-t", "60", "-o", &opts, "start"]);
         run(&mut c);
@@ -161,7 +204,7 @@ impl PgServer {
 
     /// A libpq URL for `user` on database `db` through the unix socket.
     pub fn url(&self, user: &str, password: &str, db: &str) -> String {
-        format!("postgresql://{user}:{password}@/{db}?host={}&port={PORT}", self.root.display())
+        format!("postgresql://{user}:{password}@/{db}?host={}&port={}", self.root.display(), self.port)
     }
 
     /// A superuser connection.
@@ -191,6 +234,34 @@ impl PgServer {
         let mut c = postgres::Client::connect(&self.url(ADMIN, ADMIN_PASSWORD, db), postgres::NoTls).unwrap();
         c.query_one("SELECT count(*) FROM entries", &[]).unwrap().get(0)
     }
+}
+
+/// A TCP port nothing listens on now (the kernel's pick).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).expect("bind 127.0.0.1:0").port()
+}
+
+/// Puts the server's certificate, key and client CA beside the data (the
+/// key the server user's alone: the server refuses a readable key), allows
+/// TCP only over TLS, and returns the `-c` options that turn TLS on.
+fn tls_setup(root: &Path, tls: &ServerTls) -> String {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = root.join("tls");
+    std::fs::create_dir(&dir).unwrap();
+    for (from, to) in [(tls.cert, "server.crt"), (tls.key, "server.key"), (tls.client_ca, "ca.crt")] {
+        std::fs::copy(from, dir.join(to)).unwrap();
+    }
+    std::fs::set_permissions(dir.join("server.key"), std::fs::Permissions::from_mode(0o600)).unwrap();
+    let hba = format!(
+        "local all all scram-sha-256\nhostssl all {cert_user} 127.0.0.1/32 cert\nhostssl all all 127.0.0.1/32 scram-sha-256\nhostnossl all all 127.0.0.1/32 reject\n",
+        cert_user = tls.cert_user
+    );
+    std::fs::write(root.join("data/pg_hba.conf"), hba).unwrap();
+    if is_root() {
+        run(Command::new("chown").args(["postgres:", "-R"]).arg(&dir).arg(root.join("data/pg_hba.conf")));
+    }
+    let f = |name: &str| dir.join(name).display().to_string();
+    format!(" -c ssl=on -c ssl_cert_file='{}' -c ssl_key_file='{}' -c ssl_ca_file='{}'", f("server.crt"), f("server.key"), f("ca.crt"))
 }
 
 impl Drop for PgServer {
