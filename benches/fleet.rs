@@ -11,10 +11,17 @@
 //!   eight galleries, as eight nodes).
 //!
 //!     cargo bench --bench fleet
+//!
+//! `cargo bench --bench fleet -- node` measures a whole node's start-up
+//! instead (`fleet/node.rs`): time to ready and resident memory of
+//! `vat-cmr node` on galleries of every side the default bundles serve.
 
 #[path = "../tests/integration/util/pg.rs"]
 #[allow(dead_code)]
 mod pg;
+
+#[path = "fleet/node.rs"]
+mod node;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -120,9 +127,12 @@ fn main() {
     if let Some(i) = args.iter().position(|a| a == "--load") {
         return load_child(&args[i + 1]);
     }
+    let server = pg::PgServer::start();
+    if args.iter().any(|a| a == "node") {
+        return node::run(&server);
+    }
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models/paper");
     let bundles = BundleSet::load(&models).unwrap();
-    let server = pg::PgServer::start();
     let dir = tempfile::tempdir().unwrap();
     let one: Configuration = "audio->vision".parse().unwrap();
     let small = Layout::for_bundles(&bundles, &[one], &BTreeMap::new()).unwrap();

@@ -199,41 +199,70 @@ impl Layout {
     }
 }
 
-/// Fills one side's matrix from (entry id, little-endian f32 blob) rows in
-/// any order; every entry must get exactly its one row.
-pub(crate) struct MatrixFill<'a> {
+/// Fills every side's matrix from (entry id, side id, little-endian f32
+/// blob) rows in any order, in one pass over the embeddings: a query per
+/// side would read the whole table once per side (its key is entry, side),
+/// 12 times for the default bundles. Every entry must get exactly one row
+/// per side.
+pub(crate) struct SidesFill<'a> {
     entries: &'a [EntryMeta],
     row_of: HashMap<i64, usize>,
+    slot_of: HashMap<i64, usize>,
+    sides: Vec<SideFill>,
+}
+
+struct SideFill {
+    id: i64,
+    bundle: String,
     side: String,
     dim: usize,
     data: Vec<f32>,
     seen: Vec<bool>,
 }
 
-impl<'a> MatrixFill<'a> {
-    pub fn new(entries: &'a [EntryMeta], side: &str, dim: usize) -> MatrixFill<'a> {
+/// A side as a store lists it: id, bundle, side name, dimension.
+pub(crate) type SideRow = (i64, String, String, i64);
+
+impl<'a> SidesFill<'a> {
+    pub fn new(entries: &'a [EntryMeta], sides: Vec<SideRow>) -> Result<SidesFill<'a>, String> {
         let row_of = entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
-        MatrixFill { entries, row_of, side: side.to_string(), dim, data: vec![0f32; entries.len() * dim], seen: vec![false; entries.len()] }
+        let slot_of = sides.iter().enumerate().map(|(i, s)| (s.0, i)).collect();
+        let n = entries.len();
+        let sides = sides
+            .into_iter()
+            .map(|(id, bundle, side, dim)| match usize::try_from(dim) {
+                Ok(dim) if dim > 0 => Ok(SideFill { id, bundle, side, dim, data: vec![0f32; n * dim], seen: vec![false; n] }),
+                _ => Err(format!("side {side}: dimension {dim}")),
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(SidesFill { entries, row_of, slot_of, sides })
     }
 
-    pub fn put(&mut self, entry: i64, blob: &[u8]) -> Result<(), String> {
-        let (dim, side) = (self.dim, &self.side);
+    pub fn put(&mut self, entry: i64, side_id: i64, blob: &[u8]) -> Result<(), String> {
         let row = *self.row_of.get(&entry).ok_or_else(|| format!("embedding for missing entry {entry}"))?;
-        if blob.len() != dim * 4 {
-            return Err(format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4));
+        let slot = *self.slot_of.get(&side_id).ok_or_else(|| format!("entry {entry}: embedding of unknown side {side_id}"))?;
+        let s = &mut self.sides[slot];
+        if blob.len() != s.dim * 4 {
+            return Err(format!("entry {entry} side {}: {} bytes, expected {}", s.side, blob.len(), s.dim * 4));
         }
-        for (dst, b) in self.data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
+        for (dst, b) in s.data[row * s.dim..(row + 1) * s.dim].iter_mut().zip(blob.chunks_exact(4)) {
             *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
-        self.seen[row] = true;
+        s.seen[row] = true;
         Ok(())
     }
 
-    pub fn finish(self) -> Result<EmbeddingMatrix, String> {
-        if let Some(row) = self.seen.iter().position(|s| !s) {
-            return Err(format!("entry {} has no {} embedding", self.entries[row].id, self.side));
+    /// The sides in the order given: (id, bundle, side, matrix).
+    pub fn finish(self) -> Result<Vec<(i64, String, String, EmbeddingMatrix)>, String> {
+        let mut out = Vec::with_capacity(self.sides.len());
+        for s in self.sides {
+            if let Some(row) = s.seen.iter().position(|seen| !seen) {
+                return Err(format!("entry {} has no {} embedding", self.entries[row].id, s.side));
+            }
+            let matrix = EmbeddingMatrix::from_rows(s.dim, s.data).map_err(|e| format!("side {}: {e}", s.side))?;
+            out.push((s.id, s.bundle, s.side, matrix));
         }
-        EmbeddingMatrix::from_rows(self.dim, self.data).map_err(|e| format!("side {}: {e}", self.side))
+        Ok(out)
     }
 }
 
@@ -755,3 +784,39 @@ impl Gallery {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(id: i64) -> EntryMeta {
+        EntryMeta { id, object_id: format!("o{id}"), label: 0, sample_index: None }
+    }
+
+    fn blob(v: &[f32]) -> Vec<u8> {
+        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    #[test]
+    fn every_side_fills_in_one_pass_from_rows_in_any_order() {
+        let entries = [entry(10), entry(3)];
+        let sides = vec![(1, "b".into(), "vision".into(), 2), (7, "b".into(), "touch".into(), 1)];
+        let mut f = SidesFill::new(&entries, sides.clone()).unwrap();
+        for (e, s, v) in [(3, 7, vec![4.0]), (10, 1, vec![1.0, 2.0]), (10, 7, vec![3.0]), (3, 1, vec![5.0, 6.0])] {
+            f.put(e, s, &blob(&v)).unwrap();
+        }
+        let out = f.finish().unwrap();
+        assert_eq!(out.iter().map(|s| (s.0, s.2.as_str())).collect::<Vec<_>>(), [(1, "vision"), (7, "touch")]);
+        // rows follow the entries' order, not the rows'
+        assert_eq!((out[0].3.row(0), out[0].3.row(1)), (&[1.0, 2.0][..], &[5.0, 6.0][..]));
+        assert_eq!((out[1].3.row(0), out[1].3.row(1)), (&[3.0][..], &[4.0][..]));
+        // what is wrong is named
+        let mut f = SidesFill::new(&entries, sides.clone()).unwrap();
+        assert!(f.put(99, 1, &blob(&[0.0, 0.0])).unwrap_err().contains("missing entry 99"));
+        assert!(f.put(3, 5, &blob(&[0.0])).unwrap_err().contains("unknown side 5"));
+        assert!(f.put(3, 1, &blob(&[0.0])).unwrap_err().contains("4 bytes, expected 8"));
+        f.put(3, 1, &blob(&[0.0, 0.0])).unwrap();
+        assert!(f.finish().unwrap_err().contains("entry 10 has no vision embedding"));
+        assert!(SidesFill::new(&entries, vec![(1, "b".into(), "vision".into(), 0)]).err().unwrap().contains("dimension 0"));
+    }
+}

@@ -16,7 +16,7 @@ use postgres::fallible_iterator::FallibleIterator;
 use postgres::{Client, IsolationLevel};
 
 use super::location::PgUrl;
-use super::{f32_blob, schema, EntryMeta, GalleryError, Layout, MatrixFill, Raw, ID_HIGH_WATER_KEY};
+use super::{f32_blob, schema, EntryMeta, GalleryError, Layout, Raw, SidesFill, ID_HIGH_WATER_KEY};
 use crate::codec::SampleBytes;
 
 /// The NOTIFY channel of gallery changes.
@@ -318,17 +318,15 @@ fn load_snapshot(url: &PgUrl, c: &mut Client) -> Result<Raw, GalleryError> {
         entries.push(EntryMeta { id: r.get(0), object_id: r.get(1), label: r.get::<_, i64>(2) as u32, sample_index: r.get::<_, Option<i64>>(3).map(|v| v as u32) });
     }
     drop(rows);
-    let side_rows: Vec<(i64, String, String, i64)> =
+    let side_rows: Vec<super::SideRow> =
         tx.query("SELECT id, bundle, side, dim FROM sides ORDER BY id", &[]).map_err(e)?.iter().map(|r| (r.get(0), r.get(1), r.get(2), r.get(3))).collect();
-    let mut sides = Vec::new();
-    for (id, bundle, side, dim) in side_rows {
-        let mut fill = MatrixFill::new(&entries, &side, dim as usize);
-        let mut rows = tx.query_raw("SELECT entry_id, vector FROM embeddings WHERE side_id = $1", [id]).map_err(e)?;
-        while let Some(r) = FallibleIterator::next(&mut rows).map_err(e)? {
-            fill.put(r.get(0), r.get(1)).map_err(corrupt)?;
-        }
-        sides.push((id, bundle, side, fill.finish().map_err(corrupt)?));
+    let mut fill = SidesFill::new(&entries, side_rows).map_err(corrupt)?;
+    let mut rows = tx.query_raw("SELECT entry_id, side_id, vector FROM embeddings", std::iter::empty::<i64>()).map_err(e)?;
+    while let Some(r) = FallibleIterator::next(&mut rows).map_err(e)? {
+        fill.put(r.get(0), r.get(1), r.get(2)).map_err(corrupt)?;
     }
+    drop(rows);
+    let sides = fill.finish().map_err(corrupt)?;
     let configurations = tx.query("SELECT name, side_id FROM configurations", &[]).map_err(e)?.iter().map(|r| (r.get(0), r.get(1))).collect();
     let seq: i64 = tx.query_one("SELECT COALESCE(max(seq), 0) FROM changes", &[]).map_err(e)?.get(0);
     tx.commit().map_err(e)?;

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 
-use super::{f32_blob, schema, EntryMeta, GalleryError, Layout, MatrixFill, Raw, ID_HIGH_WATER_KEY};
+use super::{f32_blob, schema, EntryMeta, GalleryError, Layout, Raw, SidesFill, ID_HIGH_WATER_KEY};
 use crate::codec::SampleBytes;
 
 pub struct SqliteStore {
@@ -156,25 +156,21 @@ impl SqliteStore {
 
     fn load_sides(&self, entries: &[EntryMeta]) -> Result<Vec<(i64, String, String, crate::search::EmbeddingMatrix)>, GalleryError> {
         let sql = self.sql();
-        let sides: Vec<(i64, String, String, i64)> = self
+        let sides: Vec<super::SideRow> = self
             .conn
             .prepare("SELECT id, bundle, side, dim FROM sides ORDER BY id")
             .and_then(|mut s| s.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?.collect())
             .map_err(&sql)?;
-        let mut out = Vec::new();
-        for (id, bundle, side, dim) in sides {
-            let mut fill = MatrixFill::new(entries, &side, dim as usize);
-            let mut stmt = self.conn.prepare("SELECT entry_id, vector FROM embeddings WHERE side_id = ?1").map_err(&sql)?;
-            let mut rows = stmt.query([id]).map_err(&sql)?;
-            while let Some(r) = rows.next().map_err(&sql)? {
-                let entry: i64 = r.get(0).map_err(&sql)?;
-                let blob = r.get_ref(1).map_err(&sql)?.as_blob().map_err(|e| sql(e.into()))?;
-                fill.put(entry, blob).map_err(|e| self.corrupt(e))?;
-            }
-            let matrix = fill.finish().map_err(|e| self.corrupt(e))?;
-            out.push((id, bundle, side, matrix));
+        let mut fill = SidesFill::new(entries, sides).map_err(|e| self.corrupt(e))?;
+        // the whole table in key order, once
+        let mut stmt = self.conn.prepare("SELECT entry_id, side_id, vector FROM embeddings").map_err(&sql)?;
+        let mut rows = stmt.query([]).map_err(&sql)?;
+        while let Some(r) = rows.next().map_err(&sql)? {
+            let (entry, side_id): (i64, i64) = (r.get(0).map_err(&sql)?, r.get(1).map_err(&sql)?);
+            let blob = r.get_ref(2).map_err(&sql)?.as_blob().map_err(|e| sql(e.into()))?;
+            fill.put(entry, side_id, blob).map_err(|e| self.corrupt(e))?;
         }
-        Ok(out)
+        fill.finish().map_err(|e| self.corrupt(e))
     }
 
     /// The stored samples of one entry.
