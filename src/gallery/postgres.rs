@@ -2,7 +2,9 @@
 //! tables as SQLite (`schema::PG_CREATE`) plus the change log every node
 //! follows (`changes`: one row per enrolment and removal, `seq` in commit
 //! order because every write takes one advisory lock before it appends to
-//! `changes` and holds it to its commit) and the entry id sequence. Each write is one
+//! `changes` and holds it to its commit) and the entry id sequence. An
+//! enrolment also locks each of its objects first and counts them in the
+//! database, so the per-object cap holds across nodes. Each write is one
 //! transaction ending in `NOTIFY vat_cmr_gallery`; a read-only role's
 //! refusal comes back as `GalleryError::Refused`. A lost connection is
 //! reopened on the next call (reads are retried once; a write is never
