@@ -16,6 +16,7 @@ pub mod postgres;
 pub mod schema;
 pub mod sqlite;
 pub mod sync;
+pub mod tls;
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -52,12 +53,16 @@ pub enum GalleryError {
     Exists { path: PathBuf },
     #[error("{url}: not a PostgreSQL URL: {reason}")]
     BadUrl { url: String, reason: String },
+    #[error("{url}: TLS: {reason}")]
+    Tls { url: String, reason: String },
     #[error("{url}: cannot connect to the gallery database at {host}: {reason}")]
     Connect { url: String, host: String, reason: String },
     #[error("{url}: {reason}")]
     Postgres { url: String, reason: String },
     #[error("{url}: the database refused the change: {reason}")]
     Refused { url: String, reason: String },
+    #[error("object `{object_id}` has {have} entries; {adding} more would pass the cap of {cap} per object (parameter max_entries_per_object); remove some with /gallery/remove first")]
+    OverCap { object_id: String, have: usize, adding: usize, cap: u32 },
     #[error("no entry {id} in the gallery")]
     NoEntry { id: i64 },
     #[error("no object `{0}` in the gallery")]
@@ -194,41 +199,70 @@ impl Layout {
     }
 }
 
-/// Fills one side's matrix from (entry id, little-endian f32 blob) rows in
-/// any order; every entry must get exactly its one row.
-pub(crate) struct MatrixFill<'a> {
+/// Fills every side's matrix from (entry id, side id, little-endian f32
+/// blob) rows in any order, in one pass over the embeddings: a query per
+/// side would read the whole table once per side (its key is entry, side),
+/// 12 times for the default bundles. Every entry must get exactly one row
+/// per side.
+pub(crate) struct SidesFill<'a> {
     entries: &'a [EntryMeta],
     row_of: HashMap<i64, usize>,
+    slot_of: HashMap<i64, usize>,
+    sides: Vec<SideFill>,
+}
+
+struct SideFill {
+    id: i64,
+    bundle: String,
     side: String,
     dim: usize,
     data: Vec<f32>,
     seen: Vec<bool>,
 }
 
-impl<'a> MatrixFill<'a> {
-    pub fn new(entries: &'a [EntryMeta], side: &str, dim: usize) -> MatrixFill<'a> {
+/// A side as a store lists it: id, bundle, side name, dimension.
+pub(crate) type SideRow = (i64, String, String, i64);
+
+impl<'a> SidesFill<'a> {
+    pub fn new(entries: &'a [EntryMeta], sides: Vec<SideRow>) -> Result<SidesFill<'a>, String> {
         let row_of = entries.iter().enumerate().map(|(i, e)| (e.id, i)).collect();
-        MatrixFill { entries, row_of, side: side.to_string(), dim, data: vec![0f32; entries.len() * dim], seen: vec![false; entries.len()] }
+        let slot_of = sides.iter().enumerate().map(|(i, s)| (s.0, i)).collect();
+        let n = entries.len();
+        let sides = sides
+            .into_iter()
+            .map(|(id, bundle, side, dim)| match usize::try_from(dim) {
+                Ok(dim) if dim > 0 => Ok(SideFill { id, bundle, side, dim, data: vec![0f32; n * dim], seen: vec![false; n] }),
+                _ => Err(format!("side {side}: dimension {dim}")),
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(SidesFill { entries, row_of, slot_of, sides })
     }
 
-    pub fn put(&mut self, entry: i64, blob: &[u8]) -> Result<(), String> {
-        let (dim, side) = (self.dim, &self.side);
+    pub fn put(&mut self, entry: i64, side_id: i64, blob: &[u8]) -> Result<(), String> {
         let row = *self.row_of.get(&entry).ok_or_else(|| format!("embedding for missing entry {entry}"))?;
-        if blob.len() != dim * 4 {
-            return Err(format!("entry {entry} side {side}: {} bytes, expected {}", blob.len(), dim * 4));
+        let slot = *self.slot_of.get(&side_id).ok_or_else(|| format!("entry {entry}: embedding of unknown side {side_id}"))?;
+        let s = &mut self.sides[slot];
+        if blob.len() != s.dim * 4 {
+            return Err(format!("entry {entry} side {}: {} bytes, expected {}", s.side, blob.len(), s.dim * 4));
         }
-        for (dst, b) in self.data[row * dim..(row + 1) * dim].iter_mut().zip(blob.chunks_exact(4)) {
+        for (dst, b) in s.data[row * s.dim..(row + 1) * s.dim].iter_mut().zip(blob.chunks_exact(4)) {
             *dst = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
-        self.seen[row] = true;
+        s.seen[row] = true;
         Ok(())
     }
 
-    pub fn finish(self) -> Result<EmbeddingMatrix, String> {
-        if let Some(row) = self.seen.iter().position(|s| !s) {
-            return Err(format!("entry {} has no {} embedding", self.entries[row].id, self.side));
+    /// The sides in the order given: (id, bundle, side, matrix).
+    pub fn finish(self) -> Result<Vec<(i64, String, String, EmbeddingMatrix)>, String> {
+        let mut out = Vec::with_capacity(self.sides.len());
+        for s in self.sides {
+            if let Some(row) = s.seen.iter().position(|seen| !seen) {
+                return Err(format!("entry {} has no {} embedding", self.entries[row].id, s.side));
+            }
+            let matrix = EmbeddingMatrix::from_rows(s.dim, s.data).map_err(|e| format!("side {}: {e}", s.side))?;
+            out.push((s.id, s.bundle, s.side, matrix));
         }
-        EmbeddingMatrix::from_rows(self.dim, self.data).map_err(|e| format!("side {}: {e}", self.side))
+        Ok(out)
     }
 }
 
@@ -404,7 +438,7 @@ impl Gallery {
             items.push((from.sample(e.id)?, from.embeddings_of(row)));
             ids.push(e.id);
         }
-        self.insert_as(&items, Some(&ids))?;
+        self.insert_as(&items, Some(&ids), 0)?;
         Ok(ids.len())
     }
 
@@ -573,12 +607,34 @@ impl Gallery {
     /// Adds already-embedded entries (embeddings in `side_keys()` order) in
     /// one transaction: all of them are stored, or none.
     pub fn insert(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)]) -> Result<Vec<i64>, GalleryError> {
+        self.insert_capped(items, 0)
+    }
+
+    /// `insert`, refused (`GalleryError::OverCap`) when an object would hold
+    /// more than `cap` entries (0 = no cap). On PostgreSQL the count is the
+    /// database's, taken under a lock on the object inside the transaction,
+    /// so nodes enrolling one object at once cannot pass it together (and an
+    /// object another node enrolled keeps its label); on SQLite, which one
+    /// node writes, it is the gallery's own.
+    pub fn insert_capped(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], cap: u32) -> Result<Vec<i64>, GalleryError> {
         self.sync();
-        self.insert_as(items, None)
+        if cap > 0 && matches!(self.store, Store::Sqlite(_)) {
+            let mut adding: BTreeMap<&str, usize> = BTreeMap::new();
+            for (s, _) in items {
+                *adding.entry(s.object_id.as_str()).or_default() += 1;
+            }
+            for (object_id, n) in adding {
+                let have = self.entries.iter().filter(|e| e.object_id == object_id).count();
+                if have + n > cap as usize {
+                    return Err(GalleryError::OverCap { object_id: object_id.to_string(), have, adding: n, cap });
+                }
+            }
+        }
+        self.insert_as(items, None, cap)
     }
 
     /// `insert` under the ids `given` (a copy), or new ones.
-    fn insert_as(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], given: Option<&[i64]>) -> Result<Vec<i64>, GalleryError> {
+    fn insert_as(&mut self, items: &[(SampleBytes, Vec<Vec<f32>>)], given: Option<&[i64]>, cap: u32) -> Result<Vec<i64>, GalleryError> {
         for (_, embs) in items {
             if embs.len() != self.sides.len() {
                 return Err(self.corrupt(format!("{} embeddings given for {} sides", embs.len(), self.sides.len())));
@@ -594,18 +650,18 @@ impl Gallery {
             None => (self.id_high_water() + 1..).take(items.len()).collect(),
         };
         let side_ids: Vec<i64> = self.sides.iter().map(|s| s.id).collect();
-        let ids = match &mut self.store {
-            Store::Sqlite(s) => s.insert(items, &ids, &side_ids).map(|_| ids)?,
-            Store::Postgres(s) => s.insert(items, given, &side_ids)?,
+        let stored: Vec<(i64, u32)> = match &mut self.store {
+            Store::Sqlite(s) => s.insert(items, &ids, &side_ids).map(|_| ids.iter().zip(items).map(|(&id, (s, _))| (id, s.label)).collect())?,
+            Store::Postgres(s) => s.insert(items, given, &side_ids, cap)?,
         };
         // only after the commit: memory mirrors what is durable
-        for ((s, embs), &id) in items.iter().zip(&ids) {
+        for ((s, embs), &(id, label)) in items.iter().zip(&stored) {
             for (e, side) in embs.iter().zip(self.sides.iter_mut()) {
                 side.matrix.push(e)?;
             }
-            self.entries.push(EntryMeta { id, object_id: s.object_id.clone(), label: s.label, sample_index: s.index });
+            self.entries.push(EntryMeta { id, object_id: s.object_id.clone(), label, sample_index: s.index });
         }
-        Ok(ids)
+        Ok(stored.into_iter().map(|(id, _)| id).collect())
     }
 
     /// The highest entry id ever given: the largest present, or a larger one
@@ -728,3 +784,39 @@ impl Gallery {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn entry(id: i64) -> EntryMeta {
+        EntryMeta { id, object_id: format!("o{id}"), label: 0, sample_index: None }
+    }
+
+    fn blob(v: &[f32]) -> Vec<u8> {
+        v.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+
+    #[test]
+    fn every_side_fills_in_one_pass_from_rows_in_any_order() {
+        let entries = [entry(10), entry(3)];
+        let sides = vec![(1, "b".into(), "vision".into(), 2), (7, "b".into(), "touch".into(), 1)];
+        let mut f = SidesFill::new(&entries, sides.clone()).unwrap();
+        for (e, s, v) in [(3, 7, vec![4.0]), (10, 1, vec![1.0, 2.0]), (10, 7, vec![3.0]), (3, 1, vec![5.0, 6.0])] {
+            f.put(e, s, &blob(&v)).unwrap();
+        }
+        let out = f.finish().unwrap();
+        assert_eq!(out.iter().map(|s| (s.0, s.2.as_str())).collect::<Vec<_>>(), [(1, "vision"), (7, "touch")]);
+        // rows follow the entries' order, not the rows'
+        assert_eq!((out[0].3.row(0), out[0].3.row(1)), (&[1.0, 2.0][..], &[5.0, 6.0][..]));
+        assert_eq!((out[1].3.row(0), out[1].3.row(1)), (&[3.0][..], &[4.0][..]));
+        // what is wrong is named
+        let mut f = SidesFill::new(&entries, sides.clone()).unwrap();
+        assert!(f.put(99, 1, &blob(&[0.0, 0.0])).unwrap_err().contains("missing entry 99"));
+        assert!(f.put(3, 5, &blob(&[0.0])).unwrap_err().contains("unknown side 5"));
+        assert!(f.put(3, 1, &blob(&[0.0])).unwrap_err().contains("4 bytes, expected 8"));
+        f.put(3, 1, &blob(&[0.0, 0.0])).unwrap();
+        assert!(f.finish().unwrap_err().contains("entry 10 has no vision embedding"));
+        assert!(SidesFill::new(&entries, vec![(1, "b".into(), "vision".into(), 0)]).err().unwrap().contains("dimension 0"));
+    }
+}
