@@ -726,50 +726,63 @@ fn offline_answers(jsonl: &Path) -> Vec<Answer> {
         .collect()
 }
 
-/// Regression (issue 33): with every `*_configuration` parameter set to a
-/// non-default configuration, `bag play` into the node and `bag eval
-/// --trigger onset` on the same bag and params file give the same answers,
-/// one by one. `touch_configuration:=vision+touch->audio` once fired on
-/// tactile frames in the node and on camera frames in `bag eval`.
-fn node_and_bag_eval_agree_on_every_configuration_parameter() {
+/// A 9 s simulated recording of three paper objects (a 7 Hz camera at 320x240,
+/// one contact and one impact every 3 s) and `bag eval --trigger onset` of it
+/// on the paper models and the shared gallery with the params file `yaml`:
+/// (the temporary directory, the bag, the params file, the answers).
+fn recorded_and_evaluated(yaml: &str) -> (tempfile::TempDir, PathBuf, PathBuf, Vec<Answer>) {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("rec");
     let ok = |c: &mut Command| drop(util::run_ok(c));
     ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "7", "--camera-size", "320x240"]));
     let params = dir.path().join("params.yaml");
-    let configs = ["vision+touch->audio", "vision+audio->touch", "vision->audio"];
-    std::fs::write(
-        &params,
-        format!(
-            "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 7.0\n",
-            configs[0], configs[1], configs[2]
-        ),
-    )
-    .unwrap();
+    std::fs::write(&params, yaml).unwrap();
     let g = shared_gallery().to_str().unwrap().to_string();
     let jsonl = dir.path().join("eval.jsonl");
     ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(util::paper_models()).args(["--gallery", &g, "--trigger", "onset", "--params-file"]).arg(&params).arg("--out").arg(&jsonl).env("VAT_CMR_CACHE", dir.path()));
     let offline = offline_answers(&jsonl);
-    let by = |v: &[Answer], c: &str| v.iter().filter(|a| a.0 == c).cloned().collect::<Vec<_>>();
-    assert_eq!((by(&offline, configs[0]).len(), by(&offline, configs[1]).len()), (3, 3), "3 contacts and 3 impacts: {offline:?}");
-    assert!(by(&offline, configs[2]).len() >= 60, "every 7 Hz camera frame over 9 s: {offline:?}");
+    (dir, bag, params, offline)
+}
 
-    let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
+/// The answers of the running node to `bag play` of `bag`, until `n` came or 25 s passed.
+fn played_into_node(bag: &Path, n: usize) -> Vec<Answer> {
     let mut p = Peer::new("play_peer", RosArgs::default()).unwrap();
     let results = p.results("/vat_cmr").unwrap();
-    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
+    let b = vat_cmr::bag::Bag::open(bag).unwrap();
     let player = std::thread::spawn(move || {
         let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
         vat_cmr::ros::bag_play::play(&mut pp, &b, &Default::default(), &AtomicBool::new(false)).unwrap()
     });
     let mut live: Vec<Answer> = Vec::new();
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(25) && live.len() < offline.len() {
+    while t0.elapsed() < Duration::from_secs(25) && live.len() < n {
         if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
             live.push((format!("{}->{}", r.query, r.retrieval), r.header.stamp.as_nanos(), r.matches[0].object_id.clone()));
         }
     }
     player.join().unwrap();
+    live
+}
+
+/// Regression (issue 33): with every `*_configuration` parameter set to a
+/// non-default configuration, `bag play` into the node and `bag eval
+/// --trigger onset` on the same bag and params file give the same answers,
+/// one by one. `touch_configuration:=vision+touch->audio` once fired on
+/// tactile frames in the node and on camera frames in `bag eval`.
+fn node_and_bag_eval_agree_on_every_configuration_parameter() {
+    let configs = ["vision+touch->audio", "vision+audio->touch", "vision->audio"];
+    let yaml = format!(
+        "/**:\n  ros__parameters:\n    touch_configuration: {}\n    audio_configuration: {}\n    vision_configuration: {}\n    vision_rate_hz: 7.0\n",
+        configs[0], configs[1], configs[2]
+    );
+    let (_dir, bag, params, offline) = recorded_and_evaluated(&yaml);
+    let g = shared_gallery().to_str().unwrap().to_string();
+    let by = |v: &[Answer], c: &str| v.iter().filter(|a| a.0 == c).cloned().collect::<Vec<_>>();
+    assert_eq!((by(&offline, configs[0]).len(), by(&offline, configs[1]).len()), (3, 3), "3 contacts and 3 impacts: {offline:?}");
+    assert!(by(&offline, configs[2]).len() >= 60, "every 7 Hz camera frame over 9 s: {offline:?}");
+
+    let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
+    let live = played_into_node(&bag, offline.len());
     let short = |v: &[Answer]| v.iter().filter(|a| a.0 != configs[2]).cloned().collect::<Vec<_>>();
     eprintln!("    offline {:?}\n    live    {:?}", short(&offline), short(&live));
     // Contacts: the same queries (by their tactile frames' stamps), one by one.
@@ -797,37 +810,16 @@ fn node_and_bag_eval_agree_on_every_configuration_parameter() {
 /// `touch+audio->vision`), with no separate impact query; the node (over
 /// DDS, from `bag play`) and `bag eval` give the same queries, one by one.
 fn one_event_one_query_in_the_node_and_bag_eval() {
-    let dir = tempfile::tempdir().unwrap();
-    let bag = dir.path().join("rec");
-    let ok = |c: &mut Command| drop(util::run_ok(c));
-    ok(util::vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--objects", "steel_pan", "glass_bottle", "wood_bowl", "--duration-s", "9", "--camera-hz", "7", "--camera-size", "320x240"]));
-    let params = dir.path().join("params.yaml");
-    std::fs::write(&params, "/**:\n  ros__parameters:\n    query_window_s: 1.0\n    touch_configuration: touch->vision+audio\n    audio_configuration: audio->vision+touch\n    vision_configuration: ''\n").unwrap();
+    let yaml = "/**:\n  ros__parameters:\n    query_window_s: 1.0\n    touch_configuration: touch->vision+audio\n    audio_configuration: audio->vision+touch\n    vision_configuration: ''\n";
+    let (_dir, bag, params, offline) = recorded_and_evaluated(yaml);
     let g = shared_gallery().to_str().unwrap().to_string();
-    let jsonl = dir.path().join("eval.jsonl");
-    ok(util::vat_cmr().args(["bag", "eval"]).arg(&bag).arg("--models").arg(util::paper_models()).args(["--gallery", &g, "--trigger", "onset", "--params-file"]).arg(&params).arg("--out").arg(&jsonl).env("VAT_CMR_CACHE", dir.path()));
-    let offline = offline_answers(&jsonl);
     let configs: Vec<&str> = offline.iter().map(|a| a.0.as_str()).collect();
     assert_eq!(configs, ["touch+audio->vision"; 3], "one query per tap, from touch and sound: {offline:?}");
     let truth = ["steel_pan", "glass_bottle", "wood_bowl"];
     assert_eq!(offline.iter().map(|a| a.2.as_str()).collect::<Vec<_>>(), truth, "the paper models know each object from touch and sound");
 
     let _node = start_node(&["--params-file", params.to_str().unwrap(), "--ros-args", "-p", &gallery_arg(&g)]);
-    let mut p = Peer::new("event_peer", RosArgs::default()).unwrap();
-    let results = p.results("/vat_cmr").unwrap();
-    let b = vat_cmr::bag::Bag::open(&bag).unwrap();
-    let player = std::thread::spawn(move || {
-        let mut pp = Peer::new("bag_player", RosArgs::default()).unwrap();
-        vat_cmr::ros::bag_play::play(&mut pp, &b, &Default::default(), &AtomicBool::new(false)).unwrap()
-    });
-    let mut live: Vec<Answer> = Vec::new();
-    let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(25) && live.len() < offline.len() {
-        if let Some(r) = peer::next(&results, Duration::from_millis(200)) {
-            live.push((format!("{}->{}", r.query, r.retrieval), r.header.stamp.as_nanos(), r.matches[0].object_id.clone()));
-        }
-    }
-    player.join().unwrap();
+    let live = played_into_node(&bag, offline.len());
     // the same events (stamped with their contact frames), the same senses, the same answers
     assert_eq!(live, offline);
 }
