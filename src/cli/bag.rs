@@ -93,9 +93,21 @@ pub struct PlayArgs {
 pub struct RecordSimArgs {
     /// Output bag directory (must not exist).
     pub out: PathBuf,
-    /// Objects shown in turn, one per period.
-    #[arg(long, num_args = 1.., default_value = "steel_pan")]
+    /// Objects shown in turn, one per period (default: steel_pan, or with
+    /// --world the first --world-objects of --object-seed).
+    #[arg(long, num_args = 1..)]
     pub objects: Vec<String>,
+    /// Objects of a named world (`graded`: the default models') instead of the
+    /// paper's, sensed under the world's conditions where no --condition names them.
+    #[arg(long)]
+    pub world: Option<String>,
+    /// With --world: its object seed (9: the demo's and default gallery's).
+    #[arg(long, default_value_t = vat_cmr::dataset::world::SHOWCASE_OBJECT_SEED)]
+    pub object_seed: u64,
+    /// With --world: how many of its first objects are shown (all of them
+    /// unless --objects picks some by id).
+    #[arg(long, default_value_t = 10)]
+    pub world_objects: usize,
     #[arg(long, default_value_t = 20.0)]
     pub duration_s: f64,
     #[arg(long, default_value_t = 3.0)]
@@ -285,6 +297,22 @@ fn play(a: PlayArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The objects a recording shows (ids, and the catalogue they come from:
+/// empty for the paper's) and how they are sensed.
+fn sim_objects(a: &RecordSimArgs) -> anyhow::Result<(Vec<String>, Vec<vat_cmr::dataset::Object>, vat_cmr::dataset::Conditions)> {
+    use vat_cmr::dataset::world::{World, WORLDS};
+    let Some(name) = &a.world else {
+        let objects = if a.objects.is_empty() { vec!["steel_pan".to_string()] } else { a.objects.clone() };
+        return Ok((objects, Vec::new(), a.sensing.conditions()?));
+    };
+    let known = || WORLDS.iter().map(|w| w.name).collect::<Vec<_>>().join(", ");
+    let world = World::by_name(name).ok_or_else(|| anyhow::anyhow!("--world {name}: no such world (known: {})", known()))?;
+    anyhow::ensure!(a.world_objects > 0, "--world-objects must be at least 1");
+    let catalogue = world.catalogue(a.object_seed).objects(a.world_objects)?;
+    let objects = if a.objects.is_empty() { catalogue.iter().map(|o| o.id.to_string()).collect() } else { a.objects.clone() };
+    Ok((objects, catalogue, a.sensing.conditions_in(&world)?))
+}
+
 fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
     let (w, h) = a
         .camera_size
@@ -294,8 +322,10 @@ fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
         .ok_or_else(|| anyhow::anyhow!("--camera-size {}: expected WxH", a.camera_size))?;
     anyhow::ensure!(a.duration_s > 0.0 && a.period_s > 0.0 && a.camera_hz > 0.0 && a.tactile_hz > 0.0, "durations and rates must be positive");
     let split = vat_cmr::dataset::Split::parse(&a.split).ok_or_else(|| anyhow::anyhow!("--split {}: expected train, val or test", a.split))?;
+    let (objects, catalogue, conditions) = sim_objects(&a)?;
     let o = SimOptions {
-        objects: a.objects.clone(),
+        objects,
+        catalogue,
         seed: a.seed,
         split,
         camera_hz: a.camera_hz,
@@ -304,7 +334,7 @@ fn record_sim(a: RecordSimArgs) -> anyhow::Result<()> {
         camera_size: (w, h),
         sample_rate_hz: a.sample_rate_hz,
         duration_s: Some(a.duration_s),
-        conditions: a.sensing.conditions()?,
+        conditions,
         ..Default::default()
     };
     // Log times start at a fixed epoch (2026-01-01), so the same arguments give the same bag.

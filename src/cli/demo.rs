@@ -124,13 +124,8 @@ fn world_show(a: &DemoArgs, p: &mut peer::Peer, world: Option<&str>) -> anyhow::
     let world = world.and_then(World::by_name).context("the models name no world they were trained in (bundle.json `world`): use --catalogue paper")?;
     anyhow::ensure!(a.enrol > 0 && a.observations > 0, "--enrol and --observations must be positive");
     let objects: Vec<Object> = world.catalogue(SHOWCASE_OBJECT_SEED).objects(a.enrol + a.unknown)?;
-    // the preset and knobs asked for, then the world's conditions where no knob names them
     let mut render = world.render_options()?;
-    render.conditions = a.sensing.conditions()?;
-    let key = |c: &str| c.split('=').next().unwrap_or_default().to_string();
-    for c in world.conditions.iter().filter(|w| !a.sensing.condition.iter().any(|u| key(u) == key(w))) {
-        render.conditions.set(c)?;
-    }
+    render.conditions = a.sensing.conditions_in(&world)?;
     let enroll = p.enroll_client(peer::mapping(false))?;
     anyhow::ensure!(p.wait_for_service(&enroll, Duration::from_secs(30)), "the node's /enroll did not come up");
     println!("enrolling {} objects of world `{}` (object seed {SHOWCASE_OBJECT_SEED}), {} observations each, through /enroll:", a.enrol, world.name, a.observations);

@@ -35,6 +35,16 @@ impl SensingArgs {
         }
         Ok(c)
     }
+
+    /// The preset and knobs asked for, then `world`'s conditions where no knob names them.
+    pub fn conditions_in(&self, world: &vat_cmr::dataset::world::World) -> anyhow::Result<vat_cmr::dataset::Conditions> {
+        let mut c = self.conditions()?;
+        let key = |c: &str| c.split('=').next().unwrap_or_default().to_string();
+        for w in world.conditions.iter().filter(|w| !self.condition.iter().any(|u| key(u) == key(w))) {
+            c.set(w)?;
+        }
+        Ok(c)
+    }
 }
 
 #[derive(Debug, Parser)]

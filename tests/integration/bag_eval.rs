@@ -172,3 +172,35 @@ fn simulated_sensors_sense_under_condition_knobs_and_refuse_a_bad_one() {
     }
     assert!(!Path::new(&out).exists(), "nothing is recorded for a bad knob");
 }
+
+/// `bag record-sim --world`: objects of the default models' world, sensed
+/// under its conditions; `bag eval` of it on the default models and their
+/// default gallery (the same world's object seed 9) queries each press and its
+/// sound once with `query_window_s` (issue 30), and apart without it.
+#[test]
+fn a_recording_of_world_objects_is_queried_one_event_at_a_time_with_query_window_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("world_bag");
+    run_ok(vat_cmr().args(["bag", "record-sim"]).arg(&bag).args(["--world", "graded", "--world-objects", "3", "--duration-s", "9", "--camera-hz", "5", "--camera-size", "320x240"]));
+    let count = |window: &str| -> std::collections::BTreeMap<String, Vec<String>> {
+        let params = dir.path().join(format!("window_{window}.yaml"));
+        std::fs::write(&params, format!("/**:\n  ros__parameters:\n    query_window_s: {window}\n    vision_configuration: ''\n")).unwrap();
+        let out = dir.path().join(format!("window_{window}.jsonl"));
+        run_ok(vat_cmr().args(["bag", "eval"]).arg(&bag).args(["--trigger", "onset", "--params-file"]).arg(&params).arg("--out").arg(&out).env("VAT_CMR_CACHE", dir.path()));
+        let mut by: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+        for r in results(&out) {
+            let config = r["configuration"].as_str().unwrap().to_string();
+            by.entry(config).or_default().push(r["truth"].as_str().unwrap_or_default().to_string());
+        }
+        by
+    };
+    let apart = count("0.0");
+    let names: Vec<&String> = apart.keys().collect();
+    assert_eq!(names, ["audio->vision+touch", "touch->vision+audio"], "{apart:?}");
+    assert!(apart.values().all(|t| t.len() == 3), "one contact and one impact per object: {apart:?}");
+    let together = count("1.0");
+    assert_eq!(together.keys().collect::<Vec<_>>(), ["touch+audio->vision"], "{together:?}");
+    let truth = &together["touch+audio->vision"];
+    assert_eq!(truth.len(), 3);
+    assert!(truth.iter().all(|t| t.starts_with("s9_")), "the world's objects of seed 9: {truth:?}");
+}
