@@ -422,7 +422,7 @@ impl Triggers {
         self.events.audio_impacts = self.events.audio_impacts.saturating_add(onsets.len() as u32);
         if slots.audio.sample_rate_hz != a.sample_rate_hz {
             // The onset detector's positions restart with the ring.
-            self.pending_audio_onset = None;
+            self.drop_pending_onset();
             slots.last_audio_onset = None;
         }
         slots.audio.push(&a, now, header.clone());
@@ -431,7 +431,9 @@ impl Triggers {
             slots.last_audio_onset = Some(position);
             // a contact held within query_window_s before it is the same event
             let window = Duration::from_secs_f64(p.query_window_s);
-            let touch = self.held_contact.take_if(|h| now.saturating_sub(h.at) <= window);
+            // (a contact that rode on an impact this one replaces stays with this one)
+            let earlier = self.pending_audio_onset.take().and_then(|o| o.touch);
+            let touch = earlier.or_else(|| self.held_contact.take_if(|h| now.saturating_sub(h.at) <= window));
             let opener = if touch.is_some() { Modality::Touch } else { Modality::Audio };
             let (header, at) = touch.as_ref().map_or((header, now), |h| (h.header.clone(), h.at));
             self.pending_audio_onset = Some(PendingOnset { position, header, at, touch, opener });
@@ -441,7 +443,16 @@ impl Triggers {
             return Ok(Vec::new());
         }
         let o = self.pending_audio_onset.take().expect("checked above");
-        let Some(clip) = slots.audio.window(o.position, window) else { return Ok(Vec::new()) };
+        let Some(clip) = slots.audio.window(o.position, window) else {
+            // the sound is gone from the ring: a contact of the event goes out alone
+            let mut due = Vec::new();
+            if let Some(touch) = o.touch {
+                due = self.due_by(slots, None, p);
+                self.held_contact = Some(touch);
+                due.extend(self.due_by(slots, None, p));
+            }
+            return Ok(due);
+        };
         let mut inputs = SensorData { audio: Some(clip), ..Default::default() };
         let topics = match o.touch {
             Some(h) => {
@@ -451,6 +462,17 @@ impl Triggers {
             None => Vec::new(),
         };
         Ok(self.jobs(self.event_trigger(o.opener), slots, inputs, &topics, &o.header, o.at, now, p))
+    }
+
+    /// Forgets a pending impact; a contact that rode on it is held again (it
+    /// goes out when its window has passed), not lost.
+    fn drop_pending_onset(&mut self) {
+        if let Some(touch) = self.pending_audio_onset.take().and_then(|o| o.touch) {
+            if self.held_contact.is_some() {
+                log::warn!("the audio format changed between a contact and its sound while another contact was held: the earlier contact's query is dropped");
+            }
+            self.held_contact = Some(touch);
+        }
     }
 
     /// The configurations a touch-and-sound event queries: those of the sense
