@@ -18,29 +18,23 @@ found() {
   ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1
 }
 
-if ! found; then
+# apt_install PACKAGE WHAT: install Debian's PACKAGE as root, else say what is missing and stop
+apt_install() {
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "installing PostgreSQL server binaries (apt-get install postgresql)"
+    echo "installing $2 (apt-get install $1)"
     DEBIAN_FRONTEND=noninteractive apt-get update -q
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends postgresql
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "$1"
   else
-    echo "no PostgreSQL server binaries: install Debian's postgresql package (or set VAT_CMR_PG_BIN to a directory with initdb and pg_ctl)" >&2
+    echo "no $2: install Debian's $1 package${3:+ ($3)}" >&2
     exit 1
   fi
-fi
+}
+
+found || apt_install postgresql "PostgreSQL server binaries" "or set VAT_CMR_PG_BIN to a directory with initdb and pg_ctl"
 # the TLS tests make their certificates with the openssl command (the
 # postgresql package depends on it through ssl-cert; a server installed
 # otherwise may lack it)
-if ! command -v openssl >/dev/null; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-    echo "installing the openssl command (apt-get install openssl)"
-    DEBIAN_FRONTEND=noninteractive apt-get update -q
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends openssl
-  else
-    echo "no openssl command: install Debian's openssl package (the TLS tests make certificates with it)" >&2
-    exit 1
-  fi
-fi
+command -v openssl >/dev/null || apt_install openssl "openssl command" "the TLS tests make certificates with it"
 if [ "$(id -u)" = 0 ] && ! id postgres >/dev/null 2>&1; then
   useradd --system --no-create-home --shell /usr/sbin/nologin postgres
 fi

@@ -47,8 +47,9 @@ pub struct DemoArgs {
     pub period_s: f64,
     /// The node's `query_window_s`: a contact and an impact this close are one
     /// query from touch and sound (the simulator strikes 0.2 x period after the
-    /// press begins, 0.6 s at the default period); 0 queries each onset alone.
-    #[arg(long, default_value_t = 1.0)]
+    /// press begins, 0.6 s at the default period: 1 joins them); 0, the
+    /// node's default, queries each onset alone.
+    #[arg(long, default_value_t = 0.0)]
     pub query_window_s: f64,
     /// Model bundles (default: the open-world `onnx/models`, or
     /// `onnx/models/paper` with --catalogue paper).
