@@ -95,6 +95,29 @@ class AttributeHeads(nn.Module):
         return torch.stack(terms).mean()
 
 
+class AgreementEncoder(nn.Module):
+    """Amendment 2 to v2's `supcon_attr_bal_agree`: one sense's embedding z followed by its
+    heads' kind and material predictions, v = normalise([z, sqrt(lam) c sqrt(p_kind), sqrt(lam)
+    sqrt(p_material)]) with c = 0 for a sense that does not perceive the kind (touch). The cosine of
+    two such vectors ranks a single-sense gallery as z.z' + lam x the Bhattacharyya agreement of the
+    categories both sides perceive. What the exported encoder outputs (217-d); reads no label."""
+
+    def __init__(self, model, heads, sense: str, lam: float):
+        super().__init__()
+        from .attributes import PERCEIVES
+        self.model, self.heads, self.sense = model, heads, sense
+        self.kind_scale = math.sqrt(lam) if "kind" in PERCEIVES[sense][0] else 0.0
+        self.material_scale = math.sqrt(lam)
+
+    def forward(self, x):
+        return self.of_embedding(self.model.embed(self.sense, x))
+
+    def of_embedding(self, z):
+        v = torch.cat([z, self.kind_scale * torch.softmax(self.heads.kind(z), dim=1).sqrt(),
+                       self.material_scale * torch.softmax(self.heads.material(z), dim=1).sqrt()], dim=1)
+        return v / torch.sqrt(torch.clamp((v * v).sum(dim=1, keepdim=True), min=1e-24))
+
+
 def supervised_contrastive(logits, labels):
     """SupCon's L_out across modalities: row i's positives are the columns with label i's
     label (its own pair, the diagonal, included); the mean over anchors of the mean negative

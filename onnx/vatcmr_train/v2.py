@@ -31,7 +31,12 @@ METHODS = {
     "supcon_patch3": "Supervised contrastive, patch3 encoders, one space (the incumbent)",
     "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
     "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
+    "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
 }
+# amendment 2 to v2: a method that re-ranks another's runs, no training of its own
+RUN_OF = {"supcon_attr_bal_agree": "supcon_attr_bal"}
+AGREE = "supcon_attr_bal_agree"
+LAMBDAS = (0.25, 0.5, 1.0, 2.0, 4.0)
 INCUMBENT = "supcon_patch3"
 PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
@@ -50,7 +55,7 @@ def results_dir() -> Path:
 
 
 def finished(method, seed):
-    ckpt = current().runs / f"v2_{method}_seed{seed}" / "infonce.pt"
+    ckpt = current().runs / f"v2_{RUN_OF.get(method, method)}_seed{seed}" / "infonce.pt"
     if not ckpt.is_file():
         return None
     st = torch.load(ckpt, map_location="cpu", weights_only=False)
@@ -59,31 +64,128 @@ def finished(method, seed):
 
 def evaluate(split: str):
     """Every finished (method, seed): its novel-object results on `split` (val: also new samples of
-    the training objects), skipping what is saved."""
-    from .infonce import InfoNCEModel, embeddings
+    the training objects), skipping what is saved. On validation objects, amendment 2's lambda grid
+    first, and its choice once (choice.json) before any result of the chosen lambda."""
     from .tensors import load_tensors
     preset = PRESETS[PRESET]
     train = load_tensors(data("train"), preset)
     jobs = [split] if split == "val" else ["test", "test_robot", "test_harsh"]
     cats = {j: load_tensors(data(j), preset) for j in jobs if (data(j) / "manifest.json").is_file()}
+    if split == "val":
+        agree_grid(train, cats["val"])
     for m in METHODS:
         for s in SEEDS:
-            st = finished(m, s)
-            if st is None:
+            embed = _embedder(m, s, preset)
+            if embed is None:
                 continue
-            model = InfoNCEModel(preset, s)
-            model.load_state_dict(st["modules"]["model"])
             for j, t in cats.items():
                 out = results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz"
                 if not out.is_file():
                     view = NovelView(t, K)
-                    feats = {sp: embeddings(model, train, t[sp]) for sp in ("train", "test")}
+                    feats = {sp: embed(train, t[sp]) for sp in ("train", "test")}
                     save_results(out, novel_results(_Joint, feats, view), view)
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
             if split == "val" and not out.is_file():
                 view = ReferenceView(train, K)
-                save_results(out, reference_results(_Joint, embeddings(model, train, train["test"]), view), view)
+                save_results(out, reference_results(_Joint, embed(train, train["test"]), view), view)
+
+
+def _model(method, seed, preset):
+    """(model, heads or None) of a finished run, or None."""
+    from .infonce import AttributeHeads, InfoNCEModel
+    st = finished(method, seed)
+    if st is None:
+        return None
+    model = InfoNCEModel(preset, seed)
+    model.load_state_dict(st["modules"]["model"])
+    model.eval()
+    heads = None
+    if "heads" in st["modules"]:
+        heads = AttributeHeads(None, seed)   # the trained heads; no targets (they only train)
+        heads.load_state_dict(st["modules"]["heads"])
+        heads.eval()
+    return model, heads
+
+
+def agreement(feats, heads, lam):
+    """{sense: [N, 217]} amendment 2's vectors from {sense: [N, 200]} embeddings."""
+    from .infonce import AgreementEncoder
+    with torch.no_grad():
+        return {m: AgreementEncoder(None, heads, m, lam).of_embedding(torch.from_numpy(z)).numpy()
+                for m, z in feats.items()}
+
+
+def _embedder(method, seed, preset):
+    """embed(norm_tensors, split) -> {sense: vectors} of a finished (method, seed), or None; the
+    agreement method needs its lambda chosen first."""
+    from .infonce import embeddings
+    got = _model(method, seed, preset)
+    if got is None:
+        return None
+    model, heads = got
+    if method != AGREE:
+        return lambda norm, split_t: embeddings(model, norm, split_t)
+    choice = load_choice()
+    if choice is None:
+        return None
+    return lambda norm, split_t: agreement(embeddings(model, norm, split_t), heads, choice["lambda"])
+
+
+def choice_path() -> Path:
+    return results_dir() / AGREE / "choice.json"
+
+
+def load_choice():
+    p = choice_path()
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def agree_grid(train, val):
+    """Amendment 2: each finished seed's validation results at every lambda (grid/l<lambda>/), then,
+    once, the choice: the lambda of the highest mean MAP@5 over the seeds finished, ties to the smaller."""
+    from .infonce import embeddings
+    preset = PRESETS[PRESET]
+    view = NovelView(val, K)
+    for s in SEEDS:
+        got = _model(AGREE, s, preset)
+        if got is None:
+            continue
+        model, heads = got
+        feats = None
+        for lam in LAMBDAS:
+            out = results_dir() / AGREE / "grid" / f"l{lam:g}" / f"seed{s}" / "val_k5_novel.npz"
+            if out.is_file():
+                continue
+            if feats is None:
+                feats = {sp: embeddings(model, train, val[sp]) for sp in ("train", "test")}
+            save_results(out, novel_results(_Joint, {sp: agreement(f, heads, lam) for sp, f in feats.items()}, view),
+                         view)
+            print(f"{AGREE} seed {s} lambda {lam:g}: {out.name}")
+    if load_choice() is None:
+        scores = grid_scores()
+        if scores:
+            seeds = sorted(set.intersection(*(set(v["seeds"]) for v in scores.values())))
+            best = max(LAMBDAS, key=lambda lam: (round(scores[f"{lam:g}"]["map_at_5"], 12), -lam))
+            choice_path().parent.mkdir(parents=True, exist_ok=True)
+            choice_path().write_text(json.dumps({"lambda": best, "seeds": seeds, "grid": scores}, indent=1,
+                                                sort_keys=True) + "\n")
+            print(f"{AGREE}: lambda {best:g} chosen on validation objects, seeds {seeds}")
+
+
+def grid_scores() -> dict:
+    """{lambda: {"map_at_5": mean over configurations and seeds, "seeds"}} of the saved grid."""
+    out = {}
+    for lam in LAMBDAS:
+        runs = {}
+        for s in SEEDS:
+            p = results_dir() / AGREE / "grid" / f"l{lam:g}" / f"seed{s}" / "val_k5_novel.npz"
+            if p.is_file():
+                runs[s] = load_results(p)
+        if runs:
+            v, _ = known_values(runs)
+            out[f"{lam:g}"] = {"map_at_5": float(v.mean(1).mean()), "seeds": sorted(runs)}
+    return out
 
 
 class _Joint:
@@ -195,6 +297,7 @@ def build_report() -> dict:
                 rep["methods"][m][job] = s
         if m != INCUMBENT:
             rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
+    rep["agree_choice"] = load_choice()
     return rep
 
 
@@ -253,6 +356,17 @@ def paired_lines(rep, job, where):
     return rows + [""]
 
 
+def grid_lines(choice) -> list:
+    """Amendment 2's lambda grid on validation objects and the choice, once made."""
+    if choice is None:
+        return []
+    rows = [f"Amendment 2's lambda ({AGREE}), mean MAP@5 on the validation objects at the seeds finished when "
+            f"it was chosen ({', '.join(map(str, choice['seeds']))}); chosen: **{choice['lambda']:g}**:", "",
+            "| lambda | " + " | ".join(choice["grid"]) + " |", "|---|" + "---|" * len(choice["grid"]),
+            "| mean MAP@5 | " + " | ".join(f"{v['map_at_5']:.3f}" for v in choice["grid"].values()) + " |"]
+    return rows + [""]
+
+
 def targets(rep, job) -> list:
     """Issue 29's targets for each method with results on `job` (novel objects): rows of
     (target, value, met) with the amount missed."""
@@ -284,6 +398,7 @@ def markdown(rep) -> str:
         out += oracle_lines(rep["oracles"]["val"], "validation")
     out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
     out += paired_lines(rep, "val_k5_novel", "validation objects")
+    out += grid_lines(rep.get("agree_choice"))
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
                         "issue 29's target 0.85)")
