@@ -103,3 +103,44 @@ def test_seed_and_object_draws_have_the_mean_as_their_point_and_widen_with_seed_
     assert math.isclose(s_same[0], base.mean()) and math.isclose(s_spread[0], base.mean())
     width = lambda s: np.subtract(*np.quantile(s[1:], [0.975, 0.025]))
     assert width(s_spread) > width(s_same) + 0.1
+
+
+def test_agreement_vectors_rank_a_gallery_by_embedding_plus_lambda_times_shared_category_agreement():
+    # amendment 2: cos(v_q, v_g) x the constant norms = z.z' + lam (c_q c_g BC_kind + BC_material)
+    from vatcmr_train.infonce import AttributeHeads
+    torch.manual_seed(0)
+    heads = AttributeHeads(None, 3)
+    z = {m: torch.nn.functional.normalize(torch.randn(6, 200), dim=1) for m in ("vision", "touch", "audio")}
+    for lam in (0.5, 2.0):
+        v = v2.agreement({m: x.numpy() for m, x in z.items()}, heads, lam)
+        with torch.no_grad():
+            pk = {m: torch.softmax(heads.kind(x), 1).numpy() for m, x in z.items()}
+            pm = {m: torch.softmax(heads.material(x), 1).numpy() for m, x in z.items()}
+        c = {"vision": 1.0, "audio": 1.0, "touch": 0.0}
+        for q, g in (("vision", "audio"), ("touch", "vision"), ("audio", "touch")):
+            bc = lambda p: np.sqrt(p[q])[:, None, :] * np.sqrt(p[g])[None, :, :]
+            want = z[q].numpy() @ z[g].numpy().T + lam * (c[q] * c[g] * bc(pk).sum(2) + bc(pm).sum(2))
+            norms = math.sqrt((1 + lam * (c[q] + 1)) * (1 + lam * (c[g] + 1)))
+            assert np.allclose(v[q] @ v[g].T * norms, want, atol=1e-5), (q, g, lam)
+            assert v[q].shape == (6, 217)
+
+
+def test_the_shipped_row_embeds_as_the_bundle_evaluator_does(tmp_path, monkeypatch):
+    # amendment 3: the tensor cache's rows through the bundles' encoders = eval_bundles from the files
+    from pathlib import Path
+    from fakedata import make_fake_dataset
+    from vatcmr.constants import PRESETS
+    from vatcmr.data import read_samples
+    from vatcmr_train import eval_bundles, tensors as T
+    monkeypatch.setattr(T, "CACHE_ROOT", tmp_path / "cache")
+    root = tmp_path / "data"
+    make_fake_dataset(root, n=(2, 1, 1), n_objects=3)
+    t = T.load_tensors(root, PRESETS["robot-patch3"], workers=1)
+    got = v2.shipped_embedder()(None, t["test"])
+    models = Path(v2.__file__).resolve().parents[1] / "models"
+    b = eval_bundles.Bundle(models / "robot_vt")
+    test = [s for s in read_samples(root) if s.split == "test"]
+    want = b.features(root, test, ("vision", "touch", "audio"))
+    for m in want:
+        assert got[m].shape == want[m].shape
+        assert np.abs(got[m] - want[m]).max() < 1e-5, m

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vatcmr.constants import CONFIGURATIONS, PRESETS
+from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS
 
 from .common import set_threads
 from .config import current
@@ -32,7 +32,11 @@ METHODS = {
     "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
     "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
     "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
+    "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
+# amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
+SHIPPED = "shipped"
+MODELS = Path(__file__).resolve().parents[1] / "models"
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
 RUN_OF = {"supcon_attr_bal_agree": "supcon_attr_bal"}
 AGREE = "supcon_attr_bal_agree"
@@ -86,7 +90,7 @@ def evaluate(split: str):
                     save_results(out, novel_results(_Joint, feats, view), view)
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
-            if split == "val" and not out.is_file():
+            if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
                 view = ReferenceView(train, K)
                 save_results(out, reference_results(_Joint, embed(train, train["test"]), view), view)
 
@@ -116,10 +120,41 @@ def agreement(feats, heads, lam):
                 for m, z in feats.items()}
 
 
+def shipped_embedder(models_dir=MODELS):
+    """Amendment 3: embed(_, split) -> {sense: [N, 200]} of the bundles' encoders (the three share them)
+    through onnxruntime, the images normalised with the bundle's own statistics."""
+    import onnxruntime as ort
+    dirs = sorted(p for p in Path(models_dir).iterdir() if (p / "bundle.json").is_file())
+    bundles = [json.loads((d / "bundle.json").read_text()) for d in dirs]
+    encs = {m: {(b["files_sha256"][b["encoders"][m]["file"]], json.dumps(b["encoders"][m], sort_keys=True))
+                for b in bundles} for m in MODALITIES}
+    if any(len(v) != 1 for v in encs.values()):
+        raise ValueError(f"the bundles of {models_dir} do not share their encoders: not one space")
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    spec = bundles[0]["encoders"]
+    sess = {m: ort.InferenceSession(str(dirs[0] / spec[m]["file"]), so, providers=["CPUExecutionProvider"])
+            for m in MODALITIES}
+
+    def inputs(split_t, m, i):
+        if m == "audio":
+            return np.asarray(split_t.audio[i], np.float32).reshape(spec[m]["input_shape"])
+        x = (getattr(split_t, m)[i].astype(np.float32) / 255.0 - np.asarray(spec[m]["mean"], np.float32)) \
+            / np.asarray(spec[m]["std"], np.float32)
+        return np.ascontiguousarray(x.transpose(2, 0, 1)[None], np.float32)
+
+    def embed(_norm, split_t):
+        return {m: np.concatenate([sess[m].run(None, {"input": inputs(split_t, m, i)})[0] for i in range(split_t.n)])
+                for m in MODALITIES}
+    return embed
+
+
 def _embedder(method, seed, preset):
     """embed(norm_tensors, split) -> {sense: vectors} of a finished (method, seed), or None; the
-    agreement method needs its lambda chosen first."""
+    agreement method needs its lambda chosen first; `shipped` has seed 0 only."""
     from .infonce import embeddings
+    if method == SHIPPED:
+        return shipped_embedder() if seed == 0 else None
     got = _model(method, seed, preset)
     if got is None:
         return None
@@ -283,6 +318,18 @@ def paired(a, b, job):
     return dict(iv, seeds=common, excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
 
 
+def versus_shipped(method, job):
+    """Amendment 3's shipping rule: `method` (every seed it has) minus `shipped` (one row, paired with each
+    seed), mean MAP@5 over configurations, objects and seeds resampled; None until both have results."""
+    ra, rb = load_runs(method, job), load_runs(SHIPPED, job)
+    if not ra or not rb:
+        return None
+    va, objs = known_values(ra)
+    vb, _ = known_values(rb)
+    iv = interval(seeds_and_objects(va - vb, objs))
+    return dict(iv, seeds=sorted(ra), excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
+
+
 def build_report() -> dict:
     rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
            "oracles": {}, "paired_vs_incumbent": {}}
@@ -298,6 +345,7 @@ def build_report() -> dict:
         if m != INCUMBENT:
             rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED}
     return rep
 
 
@@ -356,6 +404,19 @@ def paired_lines(rep, job, where):
     return rows + [""]
 
 
+def shipped_lines(rep) -> list:
+    """Amendment 3's shipping rule on validation objects: each v2 method minus the shipped bundles."""
+    rows = [(m, d) for m, d in rep.get("versus_shipped", {}).items() if d is not None]
+    if not rows:
+        return []
+    out = ["Amendment 3's shipping rule: each v2 method minus the shipped bundles (`shipped`), validation objects, "
+           "mean MAP@5, objects and seeds resampled; a v2 run replaces `onnx/models` only when this lies above 0:", "",
+           "| method | seeds | difference [95% CI] | replaces onnx/models |", "|---|---|---|---|"]
+    out += [f"| {m} | {', '.join(map(str, d['seeds']))} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
+            f"{'yes' if d['lo'] > 0 else 'no'} |" for m, d in rows]
+    return out + [""]
+
+
 def grid_lines(choice) -> list:
     """Amendment 2's lambda grid on validation objects and the choice, once made."""
     if choice is None:
@@ -399,6 +460,7 @@ def markdown(rep) -> str:
     out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
     out += paired_lines(rep, "val_k5_novel", "validation objects")
     out += grid_lines(rep.get("agree_choice"))
+    out += shipped_lines(rep)
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
                         "issue 29's target 0.85)")
