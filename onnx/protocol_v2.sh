@@ -13,6 +13,12 @@ mkdir -p "$RUNS" "$D"
 TIMES="$RUNS/protocol_v2.times"
 cd "$here"
 V="$PY -m vatcmr_train v2"
+rust_eval() {   # amendment 3's Rust check: vat-cmr eval of the shipped bundles on the v2 catalogue $1
+  local out="$RUNS/v2/shipped/${1}_rust.json"
+  mkdir -p "$RUNS/v2/shipped"
+  [ -f "$out" ] || (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_${1}_seed$([ $1 = val ] && echo 11 || echo 12)" \
+    --models onnx/models --unknown-objects 10 --out "$out" > /dev/null)
+}
 case "${1:-}" in
   report) $V report; exit ;;
   test)
@@ -22,6 +28,7 @@ case "${1:-}" in
     done
     stamp "test data done"
     $V evaluate --split test --threads 2
+    rust_eval test
     $V report; stamp "test objects evaluated"; exit ;;
 esac
 SEEDS="${1:-0 1 2}"
@@ -46,5 +53,6 @@ for s in $SEEDS; do   # the methods of one seed side by side, single-threaded
   stamp "seed $s encoders done"
 done
 $V evaluate --split val --threads 2
+rust_eval val
 $V report
 stamp "validation evaluated"

@@ -144,3 +144,26 @@ def test_the_shipped_row_embeds_as_the_bundle_evaluator_does(tmp_path, monkeypat
     for m in want:
         assert got[m].shape == want[m].shape
         assert np.abs(got[m] - want[m]).max() < 1e-5, m
+
+
+def test_the_grade_observer_puts_the_object_first_where_both_sides_perceive_its_grade():
+    # one wood cell of three objects (grades 0.1, 0.2, 0.2), one smooth glass cell of two; the last id unknown
+    attrs = {"s1_0000": {"kind": "cup", "material": "wood", "grade": 0.1, "smooth": False},
+             "s1_0001": {"kind": "cup", "material": "wood", "grade": 0.2, "smooth": False},
+             "s1_0002": {"kind": "cup", "material": "wood", "grade": 0.2, "smooth": False},
+             "s1_0003": {"kind": "cup", "material": "glass", "grade": 0.3, "smooth": True},
+             "s1_0004": {"kind": "cup", "material": "glass", "grade": 0.4, "smooth": True},
+             "s1_0005": {"kind": "pan", "material": "iron", "grade": 0.5, "smooth": False}}
+    counts = {o: 1 for o in attrs}
+    both = {"kind", "material"}
+    va = O.grade_observer(attrs, counts, both, ("vision",), ("audio",), unknown_objects=1)
+    two = O.expected_ap_at_k(10, 5, 5, 5)
+    assert math.isclose(va["map_at_5"], (1 + two + two + 1 + 1) / 5)          # the two 0.2 objects tie
+    assert math.isclose(va["recall_at_1"], (1 + 0.5 + 0.5 + 1 + 1) / 5)
+    # touch reads no grade of the smooth glass objects: their cell in random order
+    vt = O.grade_observer(attrs, counts, {"material"}, ("vision",), ("touch",), unknown_objects=1)
+    assert math.isclose(vt["map_at_5"], (1 + two + two + two + two) / 5)
+    # above the category observer of the same categories, which cannot order the wood cell
+    cat = O.cell_oracle(attrs, counts, {"material"}, unknown_objects=1)
+    assert vt["map_at_5"] > cat["map_at_5"]
+    assert O.sees_grade(("vision", "touch"), True) and not O.sees_grade(("touch",), True)

@@ -6,7 +6,9 @@ else. For a query of an enrolled object it ranks the K entries of every
 enrolled object of the query object's cell first, in random order; a query of
 an object whose cell holds no enrolled object is called unknown. The per-sense
 category observer does the same on the categories both sides of a
-configuration perceive (attributes.perceived_categories).
+configuration perceive (attributes.perceived_categories). The per-sense observer
+with the grade (grade_observer) also reads the grade where both sides perceive it
+(touch: not on a smooth relief), exactly: a ceiling of what the senses allow.
 
 With N entries in the cell and R = K of them relevant, the top k <= N ranks
 are a uniformly random draw without replacement, so
@@ -22,7 +24,7 @@ import numpy as np
 
 from vatcmr.constants import CONFIGURATIONS, parse_config
 
-from .attributes import CATEGORIES, load_manifest, object_attributes, perceived_categories
+from .attributes import CATEGORIES, PERCEIVES, load_manifest, object_attributes, perceived_categories
 from .open_world import UNKNOWN_OBJECTS
 
 
@@ -70,6 +72,37 @@ def cell_oracle(attrs: dict, counts: dict, categories, k_enrol: int = 5, k: int 
             "unknown_called_unknown": empty / uq if uq else float("nan")}
 
 
+def sees_grade(side, smooth: bool) -> bool:
+    """Whether a side (a tuple of senses) perceives an object's grade (attributes.PERCEIVES)."""
+    return any(PERCEIVES[m][1] == "always" or not smooth for m in side)
+
+
+def grade_observer(attrs: dict, counts: dict, categories, q_side, g_side, k_enrol: int = 5, k: int = 5,
+                   unknown_objects: int = UNKNOWN_OBJECTS) -> dict:
+    """The per-sense observer that also reads the grade: it ranks the enrolled objects of the query
+    object's cell (on `categories`) first and, where both sides perceive the query object's grade, by
+    the grade's distance, so the query object leads (with any object of exactly its grade, in random
+    order); elsewhere the cell in random order. Exact perception: a ceiling, not an estimate.
+    Query-weighted MAP@k (both normalisers) and Recall@1."""
+    ids = sorted(attrs)
+    enrolled = ids[:len(ids) - unknown_objects] if unknown_objects else ids
+    key = {o: tuple(attrs[o][c] for c in CATEGORIES if c in categories) for o in ids}
+    cell = Counter(key[o] for o in enrolled)
+    twin = Counter((key[o], attrs[o]["grade"]) for o in enrolled)
+    gallery = k_enrol * len(enrolled)
+    ap_p = ap_r = r1 = w = 0.0
+    for o in enrolled:
+        smooth = attrs[o]["smooth"]
+        graded = sees_grade(q_side, smooth) and sees_grade(g_side, smooth)
+        n = k_enrol * (twin[(key[o], attrs[o]["grade"])] if graded else cell[key[o]])
+        q = counts[o]
+        ap_p += q * expected_ap_at_k(n, k_enrol, k, min(k, k_enrol))
+        ap_r += q * expected_ap_at_k(n, k_enrol, k, min(k, gallery))
+        r1 += q * k_enrol / n
+        w += q
+    return {"map_at_5": ap_p / w, "map_at_5_reference": ap_r / w, "recall_at_1": r1 / w}
+
+
 def oracles(data_dir, k_enrol: int = 5) -> dict:
     """{"category": cell_oracle on (kind, material), "per_sense": {configuration: cell_oracle on the
     categories both sides perceive}, "per_sense_mean": the mean over configurations}."""
@@ -80,7 +113,10 @@ def oracles(data_dir, k_enrol: int = 5) -> dict:
         qs, rs = parse_config(c)
         shared = perceived_categories(qs) & perceived_categories(rs)
         out["per_sense"][c] = dict(cell_oracle(attrs, counts, shared, k_enrol), categories=sorted(shared))
+        out.setdefault("per_sense_grade", {})[c] = grade_observer(attrs, counts, shared, qs, rs, k_enrol)
     per = list(out["per_sense"].values())
     out["per_sense_mean"] = {m: float(np.mean([p[m] for p in per]))
                              for m in ("map_at_5", "map_at_5_reference", "recall_at_1", "auroc")}
+    out["per_sense_grade_mean"] = {m: float(np.mean([p[m] for p in out["per_sense_grade"].values()]))
+                                   for m in ("map_at_5", "map_at_5_reference", "recall_at_1")}
     return out

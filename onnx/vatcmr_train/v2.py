@@ -330,6 +330,20 @@ def versus_shipped(method, job):
     return dict(iv, seeds=sorted(ra), excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
 
 
+def rust_check(job):
+    """Amendment 3's Rust check: `vat-cmr eval --out <runs>/v2/shipped/<job>_rust.json` against the shipped
+    row, MAP@5 per configuration; None until both exist."""
+    p = results_dir() / SHIPPED / f"{job}_rust.json"
+    s = method_summary(SHIPPED, f"{job}_k5_novel")
+    if not p.is_file() or s is None:
+        return None
+    rust = json.loads(p.read_text())
+    diff = {c: abs(rust[c]["map_at_5"] - s["per_config"][c]) for c in CONFIGURATIONS}
+    return {"max_abs_difference": max(diff.values()), "holds": max(diff.values()) <= 0.005,
+            "rust_mean_map_at_5": float(np.mean([rust[c]["map_at_5"] for c in CONFIGURATIONS])),
+            "rust_mean_auroc": float(np.mean([rust[c]["open_set"]["auroc"] for c in CONFIGURATIONS]))}
+
+
 def build_report() -> dict:
     rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
            "oracles": {}, "paired_vs_incumbent": {}}
@@ -346,6 +360,7 @@ def build_report() -> dict:
             rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
     rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED}
+    rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     return rep
 
 
@@ -372,6 +387,11 @@ def oracle_lines(o, split):
     mean = o["per_sense_mean"]
     rows.append("| per-sense category observer | " + " | ".join(f"{ps[c]['map_at_5']:.3f}" for c in CONFIGURATIONS)
                 + f" | {mean['map_at_5']:.3f} | {mean['recall_at_1']:.3f} | {mean['auroc']:.3f} |")
+    if "per_sense_grade" in o:
+        pg, gm = o["per_sense_grade"], o["per_sense_grade_mean"]
+        rows.append("| per-sense observer, categories and grade (exact: a ceiling) | "
+                    + " | ".join(f"{pg[c]['map_at_5']:.3f}" for c in CONFIGURATIONS)
+                    + f" | {gm['map_at_5']:.3f} | {gm['recall_at_1']:.3f} | - |")
     return [f"Oracles on the {split} objects (exact expectations from the manifest; MAP@5 under both normalisers "
             "is the same at K = 5):", ""] + rows + [""]
 
@@ -409,12 +429,23 @@ def shipped_lines(rep) -> list:
     rows = [(m, d) for m, d in rep.get("versus_shipped", {}).items() if d is not None]
     if not rows:
         return []
-    out = ["Amendment 3's shipping rule: each v2 method minus the shipped bundles (`shipped`), validation objects, "
+    out = rust_lines(rep, "val")
+    out += ["Amendment 3's shipping rule: each v2 method minus the shipped bundles (`shipped`), validation objects, "
            "mean MAP@5, objects and seeds resampled; a v2 run replaces `onnx/models` only when this lies above 0:", "",
            "| method | seeds | difference [95% CI] | replaces onnx/models |", "|---|---|---|---|"]
     out += [f"| {m} | {', '.join(map(str, d['seeds']))} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
             f"{'yes' if d['lo'] > 0 else 'no'} |" for m, d in rows]
     return out + [""]
+
+
+def rust_lines(rep, job) -> list:
+    r = rep.get("rust_check", {}).get(job)
+    if r is None:
+        return []
+    return [f"The Rust check (amendment 3): `vat-cmr eval --unknown-objects 10` on the shipped bundles gives mean "
+            f"MAP@5 {r['rust_mean_map_at_5']:.3f} and unknown AUROC {r['rust_mean_auroc']:.3f}; its largest "
+            f"difference from the `shipped` row is {r['max_abs_difference']:.4f} on one configuration (tolerance "
+            f"0.005: {'holds' if r['holds'] else 'FAILS'}).", ""]
 
 
 def grid_lines(choice) -> list:
@@ -468,6 +499,7 @@ def markdown(rep) -> str:
         if "test" in rep["oracles"]:
             out += oracle_lines(rep["oracles"]["test"], "test")
         out += method_lines(rep, "test_k5_novel", "Test objects (seed 12), once")
+        out += rust_lines(rep, "test")
         out += paired_lines(rep, "test_k5_novel", "test objects")
         out += targets(rep, "test_k5_novel")
         out += method_lines(rep, "test_robot_k5_novel", "Test objects under `robot` sensing")
