@@ -4,6 +4,7 @@
 # under the runs root, every evaluation is a file there).
 #   onnx/protocol_v2.sh [SEEDS]        # data, the methods' encoders at SEEDS (default "0 1 2"), validation results, report
 #   onnx/protocol_v2.sh test           # the test objects: rendered (nominal, robot, harsh), scored once per method, report
+#   onnx/protocol_v2.sh study          # amendment 4's budget study (seed 0 continued to 30 passes), then validation
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -21,6 +22,17 @@ rust_eval() {   # amendment 3's Rust check: vat-cmr eval of the shipped bundles 
 }
 case "${1:-}" in
   report) $V report; exit ;;
+  study)   # amendment 4: seed 0 of both methods continued from their 10-pass state to 30 passes
+    declare -A EXTRA=([supcon_patch3]="" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
+    for m in supcon_patch3 supcon_attr_bal; do
+      [ -d "$RUNS/v2_${m}_e30_seed0" ] || cp -a "$RUNS/v2_${m}_seed0" "$RUNS/v2_${m}_e30_seed0"
+      $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0 \
+        --select-on $D/graded_val_seed11 --epochs 30 --batch 128 --threads 1 --run v2_${m}_e30_seed0 --seed 0 ${EXTRA[$m]} &
+    done
+    wait
+    stamp "amendment 4 study done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
   test)
     for c in nominal robot harsh; do
       name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c

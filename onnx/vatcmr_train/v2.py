@@ -32,11 +32,15 @@ METHODS = {
     "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
     "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
     "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
+    "supcon_patch3_e30": "supcon_patch3 at 30 passes (amendment 4's budget study, seed 0)",
+    "supcon_attr_bal_e30": "supcon_attr_bal at 30 passes (amendment 4's budget study, seed 0)",
     "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
+# amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
+STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30")
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
 RUN_OF = {"supcon_attr_bal_agree": "supcon_attr_bal"}
 AGREE = "supcon_attr_bal_agree"
@@ -78,6 +82,8 @@ def evaluate(split: str):
     if split == "val":
         agree_grid(train, cats["val"])
     for m in METHODS:
+        if split != "val" and m in STUDY:
+            continue
         for s in SEEDS:
             embed = _embedder(m, s, preset)
             if embed is None:
@@ -344,6 +350,12 @@ def rust_check(job):
             "rust_mean_auroc": float(np.mean([rust[c]["open_set"]["auroc"] for c in CONFIGURATIONS]))}
 
 
+def curve(method, seed=0):
+    """Validation mean MAP@5 of every pass of a finished run, or None."""
+    st = finished(method, seed)
+    return None if st is None else [round(h["val_objects_map5"], 6) for h in st["history"]]
+
+
 def build_report() -> dict:
     rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
            "oracles": {}, "paired_vs_incumbent": {}}
@@ -356,10 +368,12 @@ def build_report() -> dict:
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
-        if m != INCUMBENT:
+        if m != INCUMBENT and m not in STUDY:
             rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
-    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED}
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS
+                             if m != SHIPPED and m not in STUDY}
+    rep["study_curves"] = {m: curve(m) for m in STUDY if curve(m) is not None}
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     return rep
 
@@ -448,6 +462,19 @@ def rust_lines(rep, job) -> list:
             f"0.005: {'holds' if r['holds'] else 'FAILS'}).", ""]
 
 
+def curve_lines(curves) -> list:
+    """Amendment 4's validation curves, pass by pass."""
+    if not curves:
+        return []
+    out = ["Amendment 4's budget study: validation mean MAP@5 after each pass (seed 0; the first 10 passes are "
+           "the 10-pass runs'):", "", "| run | " + " | ".join(str(i + 1) for i in range(max(map(len, curves.values()))))
+           + " | kept |", "|---|" + "---|" * (max(map(len, curves.values())) + 1)]
+    for m, c in curves.items():
+        best = int(np.argmax(c))
+        out.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in c) + f" | pass {best + 1}: {c[best]:.3f} |")
+    return out + [""]
+
+
 def grid_lines(choice) -> list:
     """Amendment 2's lambda grid on validation objects and the choice, once made."""
     if choice is None:
@@ -491,6 +518,7 @@ def markdown(rep) -> str:
     out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
     out += paired_lines(rep, "val_k5_novel", "validation objects")
     out += grid_lines(rep.get("agree_choice"))
+    out += curve_lines(rep.get("study_curves", {}))
     out += shipped_lines(rep)
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
