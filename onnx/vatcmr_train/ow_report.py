@@ -1,6 +1,9 @@
 """onnx/results/open_world.{json,md} and its figures, from the per-query results
 that `ow_bench evaluate` saved (nothing is trained or embedded here, so the
-same results give the same files byte for byte).
+same results give the same files byte for byte). `--from-json` writes the .md
+(and the conditions figure) again from the report's committed JSON alone, through
+the same markdown(): the JSON holds every number of the .md, and saved_report()
+restores the key order that its sorted keys lost (onnx/render_tables.sh checks it).
 
 Headline numbers are seed-means of per-query values; intervals are the
 protocol's bootstrap clustered by object (2,000 resamples of the test objects,
@@ -111,10 +114,14 @@ def best_seed(name):
     return max(by_seed, key=by_seed.get), by_seed
 
 
+# the unknown-object scores, in the order the report lists them
+REJECTION_SCORES = ("nearest", "margin")
+
+
 def rejection_choice(name, seed):
     """(score, {score: validation AUROC}): the unknown-object score with the higher
     validation AUROC for one method and seed, "nearest" (distance) or "margin"."""
-    val_open = {sc: open_set(load_seed(name, "val_k5_novel", seed), sc)["auroc"]["value"] for sc in ("nearest", "margin")}
+    val_open = {sc: open_set(load_seed(name, "val_k5_novel", seed), sc)["auroc"]["value"] for sc in REJECTION_SCORES}
     return max(val_open, key=val_open.get), val_open
 
 
@@ -240,6 +247,8 @@ def difference_table(diffs, label_of, head):
 
 # the loss pairs, a minus b: amendment 14 (dominant vs joint loss), amendment 15 (supervised vs label-free contrast)
 LOSS_PAIRS = (("joint", "vatcmr_single"), ("supcon_patch3", "infonce_patch3"))
+# the fusion pairs, a minus b (amendment 3)
+FUSION_PAIRS = (("vatcmr_tokens", "vatcmr_single"), ("vatcmr_single", "concat"), ("vatcmr_tokens", "concat"))
 
 
 def loss_pair_lines(rep, split, ms):
@@ -259,7 +268,41 @@ def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
 
 
+def _test_record(name, t):
+    """A method's record on test objects: `t`, its test_k5_novel results, and its other test jobs."""
+    out = {"k5": {"per_config": per_config(t)}}
+    for k in KS:
+        tk = load(name, f"test_k{k}_novel")
+        mk = load(name, f"test_k{k}_mixed")
+        rk = load(name, f"train_k{k}_reference")
+        row = {}
+        for field, key in (("ap_k", "map_at_5"), ("ap_k_ref", "map_at_5_ref"), ("hit_1", "recall_at_1"),
+                           ("ap", "map")):
+            if tk is not None:
+                row[key] = clustered_mean(*seed_mean_values(tk, field))
+        if mk is not None:
+            row["mixed_map_at_5"] = clustered_mean(*seed_mean_values(mk))
+        if rk is not None:
+            row["reference_map_at_5"] = clustered_mean(*seed_mean_values(rk))
+        out.setdefault(f"k{k}", {}).update(row)
+    out["open_set"] = {s: open_set(t, s) for s in REJECTION_SCORES}
+    r5 = load(name, "train_k5_reference")
+    if r5 is not None:
+        ref = per_config(r5)
+        out["novel_over_reference"] = {
+            c: out["k5"]["per_config"][c]["value"] / max(ref[c]["value"], 1e-12) for c in CONFIGURATIONS}
+        out["reference_per_config"] = ref
+    out["conditions"] = {}
+    for cond, job in (("nominal", "test_k5_novel"), ("robot", "test_robot_k5_novel"),
+                      ("harsh", "test_harsh_k5_novel")):
+        cj = load(name, job)
+        if cj is not None:
+            out["conditions"][cond] = clustered_mean(*seed_mean_values(cj))
+    return out
+
+
 def build_report():
+    """The report (the .json), from the per-query results `ow_bench evaluate` saved under the benchmark's root."""
     sel = json.loads(selection_path().read_text())
     methods = [m for m in METHODS if m in sel["chosen"]]
     rep = {"protocol": f"onnx/PROTOCOL.md, the open-world protocol with amendments {AMENDMENTS.get(current().ow.tag, '1-4')}",
@@ -274,7 +317,7 @@ def build_report():
             e["val"] = {"map_at_5_mean": clustered_mean(x, o), "per_config": per_config(v),
                         "recall_at_1": clustered_mean(*seed_mean_values(v, "hit_1")),
                         "map": clustered_mean(*seed_mean_values(v, "ap")),
-                        "open_set": {sc: open_set(v, sc) for sc in ("nearest", "margin")}}
+                        "open_set": {sc: open_set(v, sc) for sc in REJECTION_SCORES}}
             val_mean[name] = e["val"]["map_at_5_mean"]["value"]
             r5 = load(name, "train_k5_reference")
             if r5 is not None:
@@ -285,34 +328,7 @@ def build_report():
                     for c in CONFIGURATIONS}
         t = load(name, "test_k5_novel")
         if t is not None:
-            e["test"] = {"k5": {"per_config": per_config(t)}}
-            for k in KS:
-                tk = load(name, f"test_k{k}_novel")
-                mk = load(name, f"test_k{k}_mixed")
-                rk = load(name, f"train_k{k}_reference")
-                row = {}
-                for field, key in (("ap_k", "map_at_5"), ("ap_k_ref", "map_at_5_ref"), ("hit_1", "recall_at_1"),
-                                   ("ap", "map")):
-                    if tk is not None:
-                        row[key] = clustered_mean(*seed_mean_values(tk, field))
-                if mk is not None:
-                    row["mixed_map_at_5"] = clustered_mean(*seed_mean_values(mk))
-                if rk is not None:
-                    row["reference_map_at_5"] = clustered_mean(*seed_mean_values(rk))
-                e["test"].setdefault(f"k{k}", {}).update(row)
-            e["test"]["open_set"] = {s: open_set(t, s) for s in ("nearest", "margin")}
-            r5 = load(name, "train_k5_reference")
-            if r5 is not None:
-                ref = per_config(r5)
-                e["test"]["novel_over_reference"] = {
-                    c: e["test"]["k5"]["per_config"][c]["value"] / max(ref[c]["value"], 1e-12) for c in CONFIGURATIONS}
-                e["test"]["reference_per_config"] = ref
-            e["test"]["conditions"] = {}
-            for cond, job in (("nominal", "test_k5_novel"), ("robot", "test_robot_k5_novel"),
-                              ("harsh", "test_harsh_k5_novel")):
-                cj = load(name, job)
-                if cj is not None:
-                    e["test"]["conditions"][cond] = clustered_mean(*seed_mean_values(cj))
+            e["test"] = _test_record(name, t)
         rep["methods"][name] = e
     shipped, rule = shipped_method(val_mean) if val_mean else (None, None)
     rep["shipped"] = shipped
@@ -336,7 +352,7 @@ def build_report():
             b, _ = seed_mean_values(load(name, "test_k5_novel"))
             rep["shipped_vs"][name] = paired_difference(a, b, objs)
     rep["fusion_pairs"] = {}
-    for a_, b_ in (("vatcmr_tokens", "vatcmr_single"), ("vatcmr_single", "concat"), ("vatcmr_tokens", "concat")):
+    for a_, b_ in FUSION_PAIRS:
         d = paired_on(a_, b_, "val_k5_novel")
         if d is not None:
             rep["fusion_pairs"][f"{a_} - {b_}"] = d
@@ -347,6 +363,47 @@ def build_report():
             d = paired_on(a_, b_, job)
             if d is not None:
                 rep["loss_pairs"].setdefault(split, {})[f"{a_} - {b_}"] = d
+    return rep
+
+
+def _in_order(d, keys):
+    """d with the keys in `keys` first, in that order, then the rest as they are."""
+    return {**{k: d[k] for k in keys if k in d}, **{k: v for k, v in d.items() if k not in keys}}
+
+
+def _as_defined(name, setting):
+    """A setting read back from JSON with its keys in METHODS' order (json.dumps of it is in the report)."""
+    return next((dict(s) for s in METHODS.get(name, []) if s == setting), setting)
+
+
+def saved_report(path: Path) -> dict:
+    """The report as build_report() made it, from the JSON main() wrote (sorted keys): the order of every
+    mapping that markdown() and figures() iterate is restored from the benchmark's definition (METHODS,
+    the pair tables, seeds, scores, configurations), and the seeds are ints again."""
+    rep = json.loads(path.read_text())
+    names = list(METHODS)
+    pair_keys = lambda pairs: [f"{a} - {b}" for a, b in pairs]
+    rep["methods"] = _in_order(rep["methods"], names)
+    for name, e in rep["methods"].items():
+        e["setting"] = _as_defined(name, e["setting"])
+    for name, tried in rep["selection"]["scores"].items():
+        for s in tried:
+            s["setting"] = _as_defined(name, s["setting"])
+    for key in ("best_on_validation_vs", "shipped_vs"):
+        if key in rep:
+            rep[key] = _in_order(rep[key], names)
+    rep["fusion_pairs"] = _in_order(rep.get("fusion_pairs", {}), pair_keys(FUSION_PAIRS))
+    rep["loss_pairs"] = {split: _in_order(d, pair_keys(LOSS_PAIRS))
+                         for split, d in _in_order(rep.get("loss_pairs", {}), ["val", "test"]).items()}
+    sm = rep.get("shipped_models")
+    if sm:
+        sm["val_map_at_5_by_seed"] = {int(s): v for s, v in sorted(sm["val_map_at_5_by_seed"].items(), key=lambda x: int(x[0]))}
+        sm["val_auroc_by_score"] = _in_order(sm["val_auroc_by_score"], REJECTION_SCORES)
+        if "test" in sm:
+            t = sm["test"]
+            t["novel_over_reference"] = _in_order(t["novel_over_reference"], CONFIGURATIONS)
+            t["vs_seed_mean_of"] = _in_order(t["vs_seed_mean_of"], names)
+            t["vs_own_parent"] = _in_order(t.get("vs_own_parent", {}), names)
     return rep
 
 
@@ -361,6 +418,22 @@ def paired_on(a, b, job):
 
 
 def markdown(rep) -> str:
+    """The report's Markdown, from build_report()'s dict or from its JSON read back (saved_report)."""
+    L = header_lines(rep) + validation_lines(rep)
+    ms = rep["methods"]
+    tested = [n for n, e in ms.items() if "test" in e]
+    if not tested:
+        L.append("No method has been evaluated on test objects: see the status notes after the protocol (onnx/PROTOCOL.md).")
+        return "\n".join(L) + "\n"
+    L += test_lines(rep, tested) + target_lines(rep.get("shipped_models"))
+    if rep.get("shipped_vs"):
+        L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", ""]
+        L += difference_table(rep["shipped_vs"], lambda n: ms[n]["label"], "other method")
+    return "\n".join(L) + "\n"
+
+
+def header_lines(rep):
+    """The report's head: what it is, the difficulty, the selection on validation objects and the shipped choice."""
     ow = current().ow
     tag = f"VAT_CMR_OW_TAG={ow.tag} "
     n_train, amend = (300 if ow.tag.endswith("300") else 150), AMENDMENTS.get(ow.tag, "1-4")
@@ -401,6 +474,12 @@ def markdown(rep) -> str:
               f"unknown-object score: {sm['rejection_score']} (validation AUROC: "
               + ", ".join(f"{k} {v:.3f}" for k, v in sm["val_auroc_by_score"].items()) + ").", ""]
     L += latency_lines()
+    return L
+
+
+def validation_lines(rep):
+    """The validation objects' section, when any method has validation results."""
+    ms, L = rep["methods"], []
     vald = [n for n, e in ms.items() if "val" in e]
     if vald:
         L += ["## Validation objects, K = 5: MAP@5 per configuration (seed-mean)", "",
@@ -423,10 +502,12 @@ def markdown(rep) -> str:
             L += difference_table(rep["fusion_pairs"], lambda k: k, "fusion pair")
         L += loss_pair_lines(rep, "val", ms)
         L.append("")
-    tested = [n for n, e in ms.items() if "test" in e]
-    if not tested:
-        L.append("No method has been evaluated on test objects: see the status notes after the protocol (onnx/PROTOCOL.md).")
-        return "\n".join(L) + "\n"
+    return L
+
+
+def test_lines(rep, tested):
+    """The test objects' tables of the methods in `tested`: headline, K and gallery, unknown objects, conditions."""
+    ms, L = rep["methods"], []
     L += ["## Headline: test objects, K = 5, nominal, MAP@5 per configuration (seed-mean)", "",
           "| method | " + " | ".join(short(c) for c in CONFIGURATIONS) + " | mean [95% CI] |",
           "|---|" + "---|" * (len(CONFIGURATIONS) + 1)]
@@ -453,30 +534,33 @@ def markdown(rep) -> str:
     L += ["", f"![degradation]({stem()}_conditions.png)", ""]
     L += loss_pair_lines(rep, "test", ms)
     L += tsne_links("test")
-    if sm and "test" in sm:
-        t = sm["test"]
-        worst = min(t["novel_over_reference"], key=t["novel_over_reference"].get)
-        n_ok = sum(v >= 0.85 for v in t["novel_over_reference"].values())
-        yes = lambda b: "met" if b else "**missed**"
-        g = t["targets"]
-        L += [f"## Targets, on the shipped models ({sm['method']} seed {sm['seed']}; test objects, K = 5, nominal)", "",
-              "| target | measured | |", "|---|---|---|",
-              f"| novel-object MAP@5 at least 0.85 x new samples of training objects, every configuration | "
-              f"{n_ok} of 12 at or above 0.85; worst {t['novel_over_reference'][worst]:.2f} ({worst}) | "
-              f"{yes(g['novel_over_reference_at_least_0.85_on_every_configuration'])} |",
-              f"| mean unknown-object AUROC at least 0.9 ({sm['rejection_score']}) | {fmt(t['auroc'])} | {yes(g['mean_auroc_at_least_0.9'])} |",
-              "| above every other method (mean over configurations, clustered interval excluding 0) | "
-              + "; ".join(f"{n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]" for n, d in t["vs_seed_mean_of"].items())
-              + "".join(f" (its own parent, amendment 13, beside the target: {n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}])"
-                        for n, d in t.get("vs_own_parent", {}).items())
-              + f" | {yes(g['above_every_other_method'])} |", "",
-              "Per configuration (novel MAP@5 / new samples of training objects): "
-              + "; ".join(f"{short(c)} {t['novel_per_config'][c]['value']:.3f} / {t['reference_per_config'][c]['value']:.3f}"
-                          f" = {t['novel_over_reference'][c]:.2f}" for c in CONFIGURATIONS) + ".", ""]
-    if rep.get("shipped_vs"):
-        L += [f"## The shipped method ({rep['shipped']}) minus each other method (test, K = 5, mean over configurations)", ""]
-        L += difference_table(rep["shipped_vs"], lambda n: ms[n]["label"], "other method")
-    return "\n".join(L) + "\n"
+    return L
+
+
+def target_lines(sm):
+    """The targets, measured on the shipped models (shipped_models' record), once they are scored on test objects."""
+    if not (sm and "test" in sm):
+        return []
+    t = sm["test"]
+    worst = min(t["novel_over_reference"], key=t["novel_over_reference"].get)
+    n_ok = sum(v >= 0.85 for v in t["novel_over_reference"].values())
+    yes = lambda b: "met" if b else "**missed**"
+    g = t["targets"]
+    L = [f"## Targets, on the shipped models ({sm['method']} seed {sm['seed']}; test objects, K = 5, nominal)", "",
+         "| target | measured | |", "|---|---|---|",
+         f"| novel-object MAP@5 at least 0.85 x new samples of training objects, every configuration | "
+         f"{n_ok} of 12 at or above 0.85; worst {t['novel_over_reference'][worst]:.2f} ({worst}) | "
+         f"{yes(g['novel_over_reference_at_least_0.85_on_every_configuration'])} |",
+         f"| mean unknown-object AUROC at least 0.9 ({sm['rejection_score']}) | {fmt(t['auroc'])} | {yes(g['mean_auroc_at_least_0.9'])} |",
+         "| above every other method (mean over configurations, clustered interval excluding 0) | "
+         + "; ".join(f"{n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]" for n, d in t["vs_seed_mean_of"].items())
+         + "".join(f" (its own parent, amendment 13, beside the target: {n} {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}])"
+                   for n, d in t.get("vs_own_parent", {}).items())
+         + f" | {yes(g['above_every_other_method'])} |", "",
+         "Per configuration (novel MAP@5 / new samples of training objects): "
+         + "; ".join(f"{short(c)} {t['novel_per_config'][c]['value']:.3f} / {t['reference_per_config'][c]['value']:.3f}"
+                     f" = {t['novel_over_reference'][c]:.2f}" for c in CONFIGURATIONS) + ".", ""]
+    return L
 
 
 def latency_lines():
@@ -507,7 +591,7 @@ def tsne_links(split):
             f"![t-SNE of {what} objects]({tsne_path(split).name})", ""]
 
 
-def figures(rep):
+def figures(rep, out=RESULTS):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -524,16 +608,29 @@ def figures(rep):
     ax.set_title("Degradation under robot-like sensing (test time only)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(RESULTS / f"{stem()}_conditions.png", metadata={"Software": None})
+    fig.savefig(Path(out) / f"{stem()}_conditions.png", metadata={"Software": None})
     plt.close(fig)
 
 
 def main(argv=None):
-    argparse.ArgumentParser(prog="python -m vatcmr_train ow_report", description=__doc__,
-                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
-    rep = build_report()
-    (RESULTS / f"{stem()}.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
-    (RESULTS / f"{stem()}.md").write_text(markdown(rep))
+    p = argparse.ArgumentParser(prog="python -m vatcmr_train ow_report", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--from-json", nargs="?", const=True, default=None, metavar="JSON",
+                   help="write only the .md and the conditions figure, from the report's JSON (default: "
+                        "results/<stem>.json of VAT_CMR_OW_TAG; no saved results needed)")
+    p.add_argument("--out", default=str(RESULTS), help="where the files go (default onnx/results)")
+    a = p.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if a.from_json:
+        src = RESULTS / f"{stem()}.json" if a.from_json is True else Path(a.from_json)
+        if src.stem != stem():
+            raise SystemExit(f"--from-json {src}: VAT_CMR_OW_TAG={current().ow.tag} writes {stem()}.*, not {src.stem}.*")
+        rep = saved_report(src)
+    else:
+        rep = build_report()
+        (out / f"{stem()}.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
+    (out / f"{stem()}.md").write_text(markdown(rep))
     if any("test" in e for e in rep["methods"].values()):
-        figures(rep)
-    print(f"wrote {RESULTS / (stem() + '.md')}")
+        figures(rep, out)
+    print(f"wrote {out / (stem() + '.md')}")

@@ -1,7 +1,10 @@
 """Write onnx/results/: Tables I-III (Markdown + JSON) beside the paper's numbers, plots.
 
 Inputs are the result.json files of the runs and the baselines JSON; nothing is
-typed in except the paper's published numbers (PAPER_* below).
+typed in except the paper's published numbers (PAPER_* below). Each table's
+Markdown is rendered from the rows its JSON holds (table*_lines, table*_text), so
+`--from-json DIR` writes the .md files again from the table*.json in DIR alone,
+through the same rendering (onnx/render_tables.sh checks them byte for byte).
 """
 from __future__ import annotations
 
@@ -62,6 +65,7 @@ PAPER_T3 = {(False, False): (0.69, 0.67, 0.75), (False, True): (0.77, 0.96, 0.78
             (True, False): (0.76, 0.68, 0.81), (True, True): (0.81, 0.96, 0.85)}
 T2_ROWS = list(PAPER_T2)
 DOMS = ("audio", "vision", "touch", "joint")
+T3_QUERIES = ("audio", "vision", "touch")   # Table III's columns: the query modality (its fused pair retrieved)
 
 
 def load_result(run):
@@ -100,10 +104,8 @@ def table1(head, base, faithful=None, paired=None):
     ours = config_table(head)
     plain = config_table(faithful) if faithful else {}
     pc = (paired or {}).get("configurations", {})
-    rows, md = [], ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | VAT-CMR, paper's triplet schedule | CCA (ours) | ObjectFolder (ours) | OF mAP (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) | ours - OF, 95% CI |",
-                    "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = []
     for c in CONFIGURATIONS:
-        q, r = c.split("->")
         p = PAPER_T1.get(c)
         if p is None:  # the reverse fused configurations: best dominant of paper Table II
             p = (max(PAPER_T2[c]), None, None)
@@ -116,23 +118,40 @@ def table1(head, base, faithful=None, paired=None):
                "ours_paper_schedule": plain.get(c, {}).get("map_at_5"),
                "ours_paper_schedule_map": plain.get(c, {}).get("map"), "vs_objectfolder": pc.get(c)}
         rows.append(row)
-        md.append(f"| {q} | {r} | {f3(row['ours'])} | {f3(row['ours_map'])} | {f3(row['ours_paper_schedule'])} | {f2(cca)} "
-                  f"| {f3(of)} | {f3(row['objectfolder_map'])} | {f2(p[0])} | {f2(p[1])} | {f2(p[2])} | {paired_cell(pc.get(c))} |")
-    return rows, md
+    return rows, table1_lines(rows)
+
+
+def table1_lines(rows):
+    """Table I's Markdown rows from its JSON rows (table1.json "rows")."""
+    md = ["| Query | Retrieval | VAT-CMR MAP@5 (ours) | mAP (ours) | VAT-CMR, paper's triplet schedule | CCA (ours) | ObjectFolder (ours) | OF mAP (ours) | VAT-CMR (paper) | CCA (paper) | ObjectFolder (paper) | ours - OF, 95% CI |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        q, r = row["config"].split("->")
+        md.append(f"| {q} | {r} | {f3(row['ours'])} | {f3(row['ours_map'])} | {f3(row['ours_paper_schedule'])} | {f2(row['cca'])} "
+                  f"| {f3(row['objectfolder'])} | {f3(row['objectfolder_map'])} | {f2(row['paper_ours'])} | {f2(row['paper_cca'])} "
+                  f"| {f2(row['paper_objectfolder'])} | {paired_cell(row['vs_objectfolder'])} |")
+    return md
 
 
 def table2(t2):
-    rows, md = [], ["| Query | Retrieval | Audio | Vision | Touch | Joint | paper: Audio | Vision | Touch | Joint |",
-                    "|---|---|---|---|---|---|---|---|---|---|"]
+    rows = []
     tabs = {d: (config_table(t2[d]) if t2.get(d) else {}) for d in DOMS}
     for c in T2_ROWS:
-        q, r = c.split("->")
         vals = [tabs[d].get(c, {}).get("map_at_5") for d in DOMS]
         rows.append({"config": c, **{d: v for d, v in zip(DOMS, vals)},
                      **{f"paper_{d}": v for d, v in zip(DOMS, PAPER_T2[c])}})
-        md.append(f"| {q} | {r} | " + " | ".join(f2(v) for v in vals) + " | "
-                  + " | ".join(f2(v) for v in PAPER_T2[c]) + " |")
-    return rows, md
+    return rows, table2_lines(rows)
+
+
+def table2_lines(rows):
+    """Table II's Markdown rows from its JSON rows (table2.json "rows")."""
+    md = ["| Query | Retrieval | Audio | Vision | Touch | Joint | paper: Audio | Vision | Touch | Joint |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        q, r = row["config"].split("->")
+        md.append(f"| {q} | {r} | " + " | ".join(f2(row[d]) for d in DOMS) + " | "
+                  + " | ".join(f2(row[f"paper_{d}"]) for d in DOMS) + " |")
+    return md
 
 
 def table3(t2, t3c):
@@ -140,8 +159,7 @@ def table3(t2, t3c):
     cols = [("audio", "audio->vision+touch"), ("vision", "vision->touch+audio"), ("touch", "touch->vision+audio")]
     tabs2 = {d: (config_table(t2[d]) if t2.get(d) else {}) for d in DOMS}
     tabs3 = {d: (config_table(t3c[d]) if t3c.get(d) else {}) for d in DOMS}
-    rows, md = [], ["| Attention | Dominant modality | Audio query | Vision query | Touch query | paper: Audio | Vision | Touch |",
-                    "|---|---|---|---|---|---|---|---|"]
+    rows = []
     # The dominant modality of the ✓ rows: the best of Table II per query on the validation
     # split; runs trained before train.py recorded validation scores fall back to test, and say so.
     doms = [d for d in ("audio", "vision", "touch") if t2.get(d)]
@@ -161,9 +179,60 @@ def table3(t2, t3c):
                 vals.append(tabs.get(d, {}).get(c, {}).get("map_at_5") if d else None)
             rows.append({"attention": att, "dominant": dom, "values": dict(zip([q for q, _ in cols], vals)),
                          "paper": dict(zip([q for q, _ in cols], PAPER_T3[(att, dom)]))})
-            md.append(f"| {'✓' if att else ''} | {'✓' if dom else ''} | " + " | ".join(f2(v) for v in vals) + " | "
-                      + " | ".join(f2(v) for v in PAPER_T3[(att, dom)]) + " |")
-    return rows, md, best_dom, choose_on, scores
+    return rows, table3_lines(rows), best_dom, choose_on, scores
+
+
+def table3_lines(rows):
+    """Table III's Markdown rows from its JSON rows (table3.json "rows")."""
+    md = ["| Attention | Dominant modality | Audio query | Vision query | Touch query | paper: Audio | Vision | Touch |",
+          "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        md.append(f"| {'✓' if row['attention'] else ''} | {'✓' if row['dominant'] else ''} | "
+                  + " | ".join(f2(row["values"][q]) for q in T3_QUERIES) + " | "
+                  + " | ".join(f2(row["paper"][q]) for q in T3_QUERIES) + " |")
+    return md
+
+
+def table1_text(lines, note=T1_NOTE):
+    """table1.md: the title, the table and the note under it."""
+    return "# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(lines) + "\n\n" + note + "\n"
+
+
+def table2_text(lines, note=T23_NOTE):
+    """table2.md: the title, the table and the note under it."""
+    return "# Table II: dominant modality (MAP@5)\n\n" + "\n".join(lines) + "\n\n" + note + "\n"
+
+
+def table3_text(lines, best, chosen_on, scores, note=T23_NOTE):
+    """table3.md: the table, the dominant modality of its ✓ rows and the split and scores it was chosen on."""
+    return ("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(lines)
+            + f"\n\nDominant modality used in the ✓ rows (best of Table II per query, on the "
+            + ("validation" if chosen_on == "val" else "test (these runs predate validation scores)")
+            + f" split): {best}\n\n"
+            + "The candidates' MAP@5 there (Table II's runs, dominant modality: score): "
+            + "; ".join(f"{q} query " + ", ".join(f"{d} {v:.4f}" for d, v in sc.items())
+                        for q, sc in scores.items()) + "\n\n"
+            + note + "\n")
+
+
+def render_saved(src: Path, out: Path, t1_note=T1_NOTE, t23_note=T23_NOTE) -> list:
+    """Write out/table{1,2,3}.md from src/table{1,2,3}.json alone (those of them that are there), through the
+    rendering a run's tables go through: every number of a table's .md is in its .json. Returns the paths written."""
+    load = lambda n: json.loads((src / f"{n}.json").read_text()) if (src / f"{n}.json").is_file() else None
+    texts = {}
+    if (t1 := load("table1")) is not None:
+        texts["table1.md"] = table1_text(table1_lines(t1["rows"]), t1_note)
+    if (t2 := load("table2")) is not None:
+        texts["table2.md"] = table2_text(table2_lines(t2["rows"]), t23_note)
+    if (t3 := load("table3")) is not None:
+        texts["table3.md"] = table3_text(table3_lines(t3["rows"]), t3["best_dominant_per_query"],
+                                         t3["dominant_chosen_on"], t3["dominant_scores"], t23_note)
+    if not texts:
+        raise SystemExit(f"--from-json {src}: no table1.json, table2.json or table3.json there")
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in texts.items():
+        (out / name).write_text(text)
+    return [out / name for name in texts]
 
 
 def plot_curve(head, out):
@@ -239,8 +308,14 @@ def main(argv=None):
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--t1-note", default=T1_NOTE, help="text under Table I (default: the shipped schedule and dataset)")
     p.add_argument("--t23-note", default=T23_NOTE, help="text under Tables II and III (default: run_ablation.sh's schedule)")
+    p.add_argument("--from-json", default=None, metavar="DIR",
+                   help="write only table{1,2,3}.md, from the table{1,2,3}.json in DIR (no run needed; --out: where)")
     a = p.parse_args(argv)
     out = Path(a.out); out.mkdir(parents=True, exist_ok=True)
+    if a.from_json:
+        for path in render_saved(Path(a.from_json), out, a.t1_note, a.t23_note):
+            print(f"wrote {path}")
+        return
     parse = lambda s: {k: load_result(v) for k, v in (kv.split("=") for kv in s.split(",") if kv)}
     t2, t3c = parse(a.t2), parse(a.t3_concat)
     if not a.head and not t2:
@@ -253,7 +328,7 @@ def main(argv=None):
         write_json(out / "table1.json", {"rows": r1, "metric": "MAP@5 (and full mAP), test queries vs train gallery",
                                          "headline_args": head["args"],
                                          "faithful_args": load_result(a.faithful)["args"] if a.faithful else None, "timings_s": head.get("timings_s")})
-        (out / "table1.md").write_text("# Table I: cross-modal retrieval, MAP@5\n\n" + "\n".join(md1) + "\n\n" + a.t1_note + "\n")
+        (out / "table1.md").write_text(table1_text(md1, a.t1_note))
         print("\n".join(md1))
     else:
         print(f"Table I: no --head run given, {out}/table1.* and the plots left as they are (onnx/train_default.sh writes them)")
@@ -264,15 +339,8 @@ def main(argv=None):
         write_json(out / "table3.json", {"rows": r3, "best_dominant_per_query": best, "dominant_chosen_on": chosen_on,
                                          "dominant_scores": scores,
                                          "schedules_concat": {d: (t3c[d]["args"] if t3c.get(d) else None) for d in DOMS}})
-        (out / "table2.md").write_text("# Table II: dominant modality (MAP@5)\n\n" + "\n".join(md2) + "\n\n" + a.t23_note + "\n")
-        (out / "table3.md").write_text("# Table III: ablation (MAP@5, query -> fused pair)\n\n" + "\n".join(md3)
-                                       + f"\n\nDominant modality used in the ✓ rows (best of Table II per query, on the "
-                                       + ("validation" if chosen_on == "val" else "test (these runs predate validation scores)")
-                                       + f" split): {best}\n\n"
-                                       + "The candidates' MAP@5 there (Table II's runs, dominant modality: score): "
-                                       + "; ".join(f"{q} query " + ", ".join(f"{d} {v:.4f}" for d, v in sc.items())
-                                                   for q, sc in scores.items()) + "\n\n"
-                                       + a.t23_note + "\n")
+        (out / "table2.md").write_text(table2_text(md2, a.t23_note))
+        (out / "table3.md").write_text(table3_text(md3, best, chosen_on, scores, a.t23_note))
         print(); print("\n".join(md2)); print(); print("\n".join(md3))
     else:
         print(f"Tables II and III: no --t2 runs given, {out}/table2.* and table3.* left as they are (onnx/run_ablation.sh writes them)")
