@@ -14,6 +14,7 @@ use serde::Serialize;
 /// Version of the conditions' rendering rules, recorded in manifests.
 pub const CONDITIONS_VERSION: &str = "1.0.0";
 const CONDITIONS_STREAM: u64 = 0xC0_4D17;
+const SHARE_STREAM: u64 = 0x5_4A4E;
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CameraKnobs {
@@ -102,6 +103,15 @@ pub struct Conditions {
     pub touch: TouchKnobs,
     pub audio: AudioKnobs,
     pub missing: MissingKnobs,
+    /// The share of samples drawn under these knobs; the others are nominal
+    /// (training augmentation: `share=0.5` mixes the studio and the robot).
+    /// Not written to manifests at 1, so earlier manifests are unchanged.
+    #[serde(skip_serializing_if = "is_one")]
+    pub share: f32,
+}
+
+fn is_one(x: &f32) -> bool {
+    *x == 1.0
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -196,7 +206,7 @@ impl Conditions {
             ),
             other => return Err(ConditionsError::UnknownPreset(other.to_string())),
         };
-        Ok(Conditions { preset: name.to_string(), camera, touch, audio, missing: MissingKnobs { vision: 0.0, touch: 0.0, audio: 0.0 } })
+        Ok(Conditions { preset: name.to_string(), camera, touch, audio, missing: MissingKnobs { vision: 0.0, touch: 0.0, audio: 0.0 }, share: 1.0 })
     }
 
     /// Whether every knob is the studio's (whatever the preset is called).
@@ -206,13 +216,13 @@ impl Conditions {
     }
 
     /// The knob names `set` accepts.
-    pub const KNOBS: [&'static str; 29] = [
+    pub const KNOBS: [&'static str; 30] = [
         "camera.exposure", "camera.white_balance", "camera.noise_sigma", "camera.roll_deg", "camera.aim_offset",
         "camera.backdrop_level", "camera.backdrop_tint", "camera.motion_blur_px", "camera.occlusion_prob",
         "camera.occlusion_max", "camera.clutter", "camera.elevation_deg", "camera.distance", "touch.edge_prob",
         "touch.edge_max", "touch.shear_mm", "touch.gel_variation", "touch.resolution", "touch.contact_elevation_deg", "touch.depth_mm", "audio.snr_db", "audio.rt60_s",
         "audio.clip_prob", "audio.clip_drive", "audio.onset_jitter_s", "audio.strike_elevation_deg", "missing.vision", "missing.touch",
-        "missing.audio",
+        "missing.audio", "share",
     ];
 
     /// Sets one knob from `KEY=VALUE`: a number, or `LO:HI` for a range
@@ -272,6 +282,10 @@ impl Conditions {
             "missing.vision" => m.vision = num(0.0, 1.0)?,
             "missing.touch" => m.touch = num(0.0, 1.0)?,
             "missing.audio" => m.audio = num(0.0, 1.0)?,
+            "share" => {
+                self.share = num(0.0, 1.0)?;
+                return Ok(()); // the knobs stay the preset's: its name does too
+            }
             other => return Err(ConditionsError::UnknownKnob(other.to_string(), Self::KNOBS.join(", "))),
         }
         self.preset = "custom".to_string();
@@ -279,7 +293,35 @@ impl Conditions {
     }
 
     /// One sample's conditions, drawn from the sample's own conditions stream.
+    /// Under `share` < 1 a coin from a stream of its own first decides which
+    /// knobs the sample is drawn under: these (what `share` 1 gives it) or the
+    /// studio's with these viewpoints (`studio`).
     pub fn draw(&self, sample_key: &[u64]) -> SampleConditions {
+        if self.share < 1.0 {
+            let mut key = sample_key.to_vec();
+            key.push(SHARE_STREAM);
+            if Rng::keyed(&key).unit() >= self.share {
+                return self.studio().draw_all(sample_key);
+            }
+        }
+        self.draw_all(sample_key)
+    }
+
+    /// The nominal knobs with these viewpoints and contact geometry (camera
+    /// elevation and distance, contact and strike elevation, imprint depth):
+    /// the conditions of `share`'s other samples, as a world's nominal
+    /// catalogue renders them.
+    pub fn studio(&self) -> Conditions {
+        let mut c = nominal().clone();
+        c.camera.elevation_deg = self.camera.elevation_deg;
+        c.camera.distance = self.camera.distance;
+        c.touch.contact_elevation_deg = self.touch.contact_elevation_deg;
+        c.touch.depth_mm = self.touch.depth_mm;
+        c.audio.strike_elevation_deg = self.audio.strike_elevation_deg;
+        c
+    }
+
+    fn draw_all(&self, sample_key: &[u64]) -> SampleConditions {
         if self.is_nominal() {
             return SampleConditions::NOMINAL;
         }
@@ -558,6 +600,30 @@ mod tests {
         let mut all_audio = Conditions::default();
         all_audio.set("missing.audio=1").unwrap();
         assert_eq!(all_audio.draw(&[5]).missing, Some(Modality::Audio));
+        // share: a keyed half of the samples as under share 1, the others as the
+        // studio with the same viewpoints draws them
+        let mut half = robot.clone();
+        half.set("share=0.5").unwrap();
+        assert_eq!(half.preset, "robot");
+        let draws: Vec<_> = (0..400u64).map(|i| (half.draw(&[i]), robot.draw(&[i]))).collect();
+        let nominal = draws.iter().filter(|(h, _)| *h == SampleConditions::NOMINAL).count();
+        assert!((160..=240).contains(&nominal), "{nominal} of 400 nominal");
+        assert!(draws.iter().all(|(h, r)| *h == SampleConditions::NOMINAL || h == r));
+        let mut world = robot.clone();
+        world.set("camera.elevation_deg=20:40").unwrap();
+        world.set("share=0.5").unwrap();
+        let mut world_nominal = Conditions::default();
+        world_nominal.set("camera.elevation_deg=20:40").unwrap();
+        let mut full = world.clone();
+        full.share = 1.0;
+        for i in 0..100u64 {
+            let d = world.draw(&[i]);
+            assert!(d == full.draw(&[i]) || d == world_nominal.draw(&[i]), "sample {i}");
+        }
+        assert!((0..100u64).any(|i| world.draw(&[i]) == world_nominal.draw(&[i]) && world_nominal.draw(&[i]) != SampleConditions::NOMINAL));
+        assert!(!serde_json::to_string(&robot).unwrap().contains("share"));
+        assert!(serde_json::to_string(&half).unwrap().contains("\"share\":0.5"));
+        assert!(half.set("share=1.5").unwrap_err().to_string().contains("within 0..=1"));
         let fields = robot.draw(&[9]).csv_fields();
         assert_eq!(fields.split(',').count(), SampleConditions::CSV_COLUMNS.split(',').count());
     }

@@ -449,6 +449,34 @@ fn confusable_groups_are_confused_by_one_modality_and_separated_by_another() {
 }
 
 #[test]
+fn a_share_of_robot_conditions_renders_each_sample_as_the_robot_or_the_worlds_nominal_catalogue_does() {
+    // `--conditions robot --condition share=0.5` in a world with its own viewpoints: every sample
+    // is byte for byte the robot catalogue's or the world's nominal catalogue's, and both occur
+    let object = procedural::object(1, 3);
+    let with = |preset: &str, extra: &[&str]| {
+        let mut c = Conditions::preset(preset).unwrap();
+        for k in ["camera.elevation_deg=20:40", "touch.contact_elevation_deg=20"].iter().chain(extra) {
+            c.set(k).unwrap();
+        }
+        RenderOptions { image_size: 32, duration_s: 0.1, conditions: c, ..Default::default() }
+    };
+    let (nominal, robot, mixed) = (with("nominal", &[]), with("robot", &[]), with("robot", &["share=0.5"]));
+    let (mut as_robot, mut as_nominal) = (0, 0);
+    for i in 0..16 {
+        let [n, r, m] = [&nominal, &robot, &mixed].map(|o| dataset::render_sample(&object, 0, Split::Train, i, o));
+        let same = |a: &dataset::Sample, b: &dataset::Sample| a.vision == b.vision && a.touch == b.touch && a.audio == b.audio;
+        assert!(!same(&n, &r), "sample {i}: robot conditions changed nothing");
+        if same(&m, &r) {
+            as_robot += 1;
+        } else {
+            assert!(same(&m, &n), "sample {i} is neither the robot's nor the nominal world's");
+            as_nominal += 1;
+        }
+    }
+    assert!(as_robot > 2 && as_nominal > 2, "{as_robot} robot, {as_nominal} nominal of 16");
+}
+
+#[test]
 fn conditions_degrade_each_sensor_and_keep_the_sample_parameters() {
     let object = procedural::object(1, 3);
     let nominal = RenderOptions { image_size: 64, ..Default::default() };
