@@ -4,6 +4,7 @@
 # under the runs root, every evaluation is a file there).
 #   onnx/protocol_v2.sh [SEEDS]        # data, the methods' encoders at SEEDS (default "0 1 2"), validation results, report
 #   onnx/protocol_v2.sh test           # the test objects: rendered (nominal, robot, harsh), scored once per method, report
+#   onnx/protocol_v2.sh aug [SEED]     # amendment 5's half-robot catalogue and supcon_patch3_aug (default seed 0), then validation
 #   onnx/protocol_v2.sh study          # amendment 4's budget study (seed 0 continued to 30 passes), then validation
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
@@ -22,6 +23,16 @@ rust_eval() {   # amendment 3's Rust check: vat-cmr eval of the shipped bundles 
 }
 case "${1:-}" in
   report) $V report; exit ;;
+  aug)   # amendment 5: the half-robot training catalogue, the robot view of the validation objects, supcon_patch3_aug at seed ${2:-0}
+    gen graded_val_seed11_robot --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 --conditions robot
+    gen graded_train_seed0_robot50 --world graded --object-seed 0 --objects 150 --train 25500 --val 0 --test 0 \
+      --conditions robot --condition share=0.5
+    stamp "amendment 5 catalogues done"
+    $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_robot50 \
+      --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads ${VAT_CMR_THREADS:-1} --run v2_supcon_patch3_aug_seed${2:-0} --seed ${2:-0}
+    stamp "amendment 5 seed ${2:-0} done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
   study)   # amendment 4: seed 0 of both methods continued from their 10-pass state to 30 passes
     declare -A EXTRA=([supcon_patch3]="" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
     for m in supcon_patch3 supcon_attr_bal; do

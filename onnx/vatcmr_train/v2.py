@@ -34,11 +34,14 @@ METHODS = {
     "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
     "supcon_patch3_e30": "supcon_patch3 at 30 passes (amendment 4's budget study, seed 0)",
     "supcon_attr_bal_e30": "supcon_attr_bal at 30 passes (amendment 4's budget study, seed 0)",
+    "supcon_patch3_aug": "supcon_patch3 trained on half-robot samples (amendment 5)",
     "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
+# amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
+TRAINED_ON = {"supcon_patch3_aug": "train_robot50"}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30")
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
@@ -48,7 +51,8 @@ LAMBDAS = (0.25, 0.5, 1.0, 2.0, 4.0)
 INCUMBENT = "supcon_patch3"
 PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
-CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "test": "graded_test_seed12",
+CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
+              "train_robot50": "graded_train_seed0_robot50", "test": "graded_test_seed12",
               "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 K = 5
@@ -77,7 +81,7 @@ def evaluate(split: str):
     from .tensors import load_tensors
     preset = PRESETS[PRESET]
     train = load_tensors(data("train"), preset)
-    jobs = [split] if split == "val" else ["test", "test_robot", "test_harsh"]
+    jobs = ["val", "val_robot"] if split == "val" else ["test", "test_robot", "test_harsh"]
     cats = {j: load_tensors(data(j), preset) for j in jobs if (data(j) / "manifest.json").is_file()}
     if split == "val":
         agree_grid(train, cats["val"])
@@ -88,17 +92,18 @@ def evaluate(split: str):
             embed = _embedder(m, s, preset)
             if embed is None:
                 continue
+            norm = load_tensors(data(TRAINED_ON[m]), preset) if m in TRAINED_ON else train
             for j, t in cats.items():
                 out = results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz"
                 if not out.is_file():
                     view = NovelView(t, K)
-                    feats = {sp: embed(train, t[sp]) for sp in ("train", "test")}
+                    feats = {sp: embed(norm, t[sp]) for sp in ("train", "test")}
                     save_results(out, novel_results(_Joint, feats, view), view)
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
             if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
                 view = ReferenceView(train, K)
-                save_results(out, reference_results(_Joint, embed(train, train["test"]), view), view)
+                save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
 
 
 def _model(method, seed, preset):
@@ -364,7 +369,7 @@ def build_report() -> dict:
             rep["oracles"][split] = oracles(data(split), K)
     for m, label in METHODS.items():
         rep["methods"][m] = {"label": label}
-        for job in ("val_k5_novel", "train_new_samples", "test_k5_novel", "test_robot_k5_novel", "test_harsh_k5_novel"):
+        for job in ("val_k5_novel", "val_robot_k5_novel", "train_new_samples", "test_k5_novel", "test_robot_k5_novel", "test_harsh_k5_novel"):
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
@@ -491,8 +496,10 @@ def targets(rep, job) -> list:
     (target, value, met) with the amount missed."""
     split = "test" if job.startswith("test") else "val"
     oracle = rep["oracles"].get(split, {}).get("category", {}).get("map_at_5")
+    robot_job = job.replace("_k5_novel", "_robot_k5_novel")
     rows = ["| method | mean MAP@5 >= max(0.70, 0.9 x category oracle) | every configuration >= 0.5 | "
-            "unknown AUROC >= 0.9 | new samples of training objects >= 0.85 |", "|---|---|---|---|---|"]
+            "unknown AUROC >= 0.9 | robot / nominal >= 0.8 | new samples of training objects >= 0.85 |",
+            "|---|---|---|---|---|---|"]
     for m, r in rep["methods"].items():
         s = r.get(job)
         if s is None:
@@ -500,9 +507,12 @@ def targets(rep, job) -> list:
         want = max(0.70, 0.9 * oracle) if oracle is not None else 0.70
         worst = min(s["per_config"].values())
         new = r.get("train_new_samples", {}).get("map_at_5", {}).get("value")
+        robot = r.get(robot_job, {}).get("map_at_5", {}).get("value")
         cell = lambda v, t: f"{v:.3f} ({'met' if v >= t else f'missed by {t - v:.3f}'})"
         rows.append(f"| {m} | {cell(s['map_at_5']['value'], want)} (target {want:.3f}) | {cell(worst, 0.5)} | "
-                    f"{cell(s['auroc']['value'], 0.9) if 'auroc' in s else '-'} | {cell(new, 0.85) if new is not None else '-'} |")
+                    f"{cell(s['auroc']['value'], 0.9) if 'auroc' in s else '-'} | "
+                    f"{cell(robot / s['map_at_5']['value'], 0.8) if robot is not None else '-'} | "
+                    f"{cell(new, 0.85) if new is not None else '-'} |")
     return [f"Issue 29's targets on the {'test' if split == 'test' else 'validation'} objects:", ""] + rows + [""]
 
 
@@ -521,6 +531,7 @@ def markdown(rep) -> str:
     out += curve_lines(rep.get("study_curves", {}))
     out += shipped_lines(rep)
     out += targets(rep, "val_k5_novel")
+    out += method_lines(rep, "val_robot_k5_novel", "Validation objects under `robot` sensing (amendment 5)")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
                         "issue 29's target 0.85)")
     if any("test_k5_novel" in r for r in rep["methods"].values()):
