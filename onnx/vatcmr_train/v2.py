@@ -421,6 +421,8 @@ def method_lines(rep, job, title):
             "|" + "---|" * (len(CONFIGURATIONS) + 5)]
     for m, r in rep["methods"].items():
         s = r.get(job)
+        if s is None and m in STUDY and job.startswith("test"):
+            continue   # amendment 4: no test object for the budget study
         if s is None:
             rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
             continue
