@@ -6,7 +6,7 @@
 # audio_buffer_s, the three *_configuration, tactile_topics and use_sim_time are read only at start-up.
 vat_cmr:
   ros__parameters:
-    # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.
+    # Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects, onnx/models/robust those trained on half-robot samples (onnx/models/robust/README.md).
     models: "onnx/models"
     # Gallery searched and enrolled into: an SQLite file path, or a postgresql:// URL (a fleet's shared gallery, see docs/fleet.md; give its password in PGPASSWORD, since parameters are readable by peers); empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.
     gallery: ""

@@ -207,7 +207,8 @@ def export_joint_space(run, out_root, data_dir, prefix="robot", n_parity=8, log=
     model.load_state_dict(st["modules"]["model"])
     model.eval()
     tensors = load_tensors(data_dir, preset, log=log)
-    te = tensors["test"]
+    world = json.loads((Path(data_dir) / "manifest.json").read_text()).get("world")
+    te = tensors["test"] if tensors["test"].n else tensors["train"]   # a catalogue of train samples only (amendment 5)
     idx = np.linspace(0, te.n - 1, n_parity).astype(int)
     batch = tensors.batch(te, idx)
     H, N = preset.image_size, preset.window_samples
@@ -239,6 +240,7 @@ def export_joint_space(run, out_root, data_dir, prefix="robot", n_parity=8, log=
         configs = bundle_configurations(pair)
         bj = {
             "format_version": 1, "name": d.name, "preset": preset.name,
+            **({"world": world} if world else {}),   # the named world it was trained in (vat-cmr eval warns on another)
             "feature_dim": FEATURE_DIM, "embedding_dim": EMBEDDING_DIM,
             "encoders": encoder_entries(preset, mean, std),
             "fusion": {"file": "fusion.onnx", "pair": list(pair)},

@@ -258,7 +258,7 @@ macro_rules! node_params {
 }
 
 node_params! {
-    models: String = "onnx/models", startup, "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects.";
+    models: String = "onnx/models", startup, "Directory of model bundles (onnx/models/<name>/bundle.json): the open-world default, which finds enrolled objects it never saw; onnx/models/paper holds the bundles trained on the 20 catalogue objects, onnx/models/robust those trained on half-robot samples (onnx/models/robust/README.md).";
     gallery: String = "", startup, "Gallery searched and enrolled into: an SQLite file path, or a postgresql:// URL (a fleet's shared gallery, see docs/fleet.md; give its password in PGPASSWORD, since parameters are readable by peers); empty = the default gallery (the 20 catalogue objects, built on first start in ~/.cache/vat-cmr/galleries); a new path starts an empty gallery.";
     gallery_read_only: bool = false, live, "Refuse /enroll and /gallery/remove (a deployed robot's fixed gallery); /retrieve and /gallery/list still answer.";
     max_entries_per_object: u32 [max 1_000_000] = 100u32, live, "Cap on gallery entries per object: an /enroll that would pass it is refused (remove entries first); 0 = no cap.";

@@ -541,3 +541,21 @@ fn cli_gallery_list_then_remove_offline() {
     assert_eq!(o.status.code(), Some(1));
     assert_eq!(Gallery::open(&db).unwrap().len(), 9);
 }
+
+#[test]
+fn the_shipped_and_robot_sensing_model_sets_are_one_world_and_calibrated_for_every_configuration() {
+    // onnx/models (the default) and onnx/models/robust (trained on half-robot samples): each serves
+    // the twelve configurations from bundles of world `graded`, each configuration with an
+    // unknown-object threshold and a fitted `evidence: all` rule with its threshold
+    for dir in ["onnx/models", "onnx/models/robust"] {
+        let set = BundleSet::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join(dir)).unwrap();
+        assert_eq!(set.world(), Some("graded"), "{dir}");
+        assert_eq!(set.configurations().len(), 12, "{dir}");
+        for c in Configuration::all() {
+            let r = set.unknown_rejection(c).unwrap_or_else(|| panic!("{dir}: {} not calibrated", c.name()));
+            assert!(r.threshold > 0.0 && r.threshold < 2.0, "{dir} {}: threshold {}", c.name(), r.threshold);
+            let (_, t) = set.fusion_rule(c).unwrap_or_else(|| panic!("{dir}: {} has no evidence rule", c.name()));
+            assert!(t.is_some_and(|t| t > 0.0), "{dir} {}: no evidence threshold", c.name());
+        }
+    }
+}

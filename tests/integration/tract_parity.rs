@@ -52,8 +52,8 @@ fn tract_matches_onnxruntime_on_every_model() {
         return;
     };
     let mut sets = vec![BundleSet::load(&crate::util::bundles_dir()).unwrap()];
-    // the open-world default and the paper-catalogue bundles
-    for shipped in ["onnx/models", "onnx/models/paper"].map(|d| Path::new(env!("CARGO_MANIFEST_DIR")).join(d)) {
+    // the open-world default, the paper-catalogue and the robot-sensing bundles
+    for shipped in ["onnx/models", "onnx/models/paper", "onnx/models/robust"].map(|d| Path::new(env!("CARGO_MANIFEST_DIR")).join(d)) {
         let has_bundles = std::fs::read_dir(&shipped).map(|d| d.flatten().any(|e| e.path().join("bundle.json").exists())).unwrap_or(false);
         if has_bundles {
             sets.push(BundleSet::load(&shipped).expect("the shipped models load"));
