@@ -379,6 +379,7 @@ def build_report() -> dict:
     rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS
                              if m != SHIPPED and m not in STUDY}
     rep["study_curves"] = {m: curve(m) for m in STUDY if curve(m) is not None}
+    rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     return rep
 
@@ -469,8 +470,8 @@ def rust_lines(rep, job) -> list:
             f"0.005: {'holds' if r['holds'] else 'FAILS'}).", ""]
 
 
-def curve_lines(curves) -> list:
-    """Amendment 4's validation curves, pass by pass."""
+def curve_lines(curves, versus=None) -> list:
+    """Amendment 4's validation curves, pass by pass, and each run minus its 10-pass state (paired)."""
     if not curves:
         return []
     out = ["Amendment 4's budget study: validation mean MAP@5 after each pass (seed 0; the first 10 passes are "
@@ -479,6 +480,11 @@ def curve_lines(curves) -> list:
     for m, c in curves.items():
         best = int(np.argmax(c))
         out.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in c) + f" | pass {best + 1}: {c[best]:.3f} |")
+    rows = [(m, d) for m, d in (versus or {}).items() if d is not None]
+    if rows:
+        out += ["", "Each 30-pass run minus its 10-pass state (the kept pass of each), validation objects, paired, "
+                "objects resampled (one seed):", "", "| run | difference [95% CI] |", "|---|---|"]
+        out += [f"| {m} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] |" for m, d in rows]
     return out + [""]
 
 
@@ -530,7 +536,7 @@ def markdown(rep) -> str:
     out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
     out += paired_lines(rep, "val_k5_novel", "validation objects")
     out += grid_lines(rep.get("agree_choice"))
-    out += curve_lines(rep.get("study_curves", {}))
+    out += curve_lines(rep.get("study_curves", {}), rep.get("study_vs_10_passes", {}))
     out += shipped_lines(rep)
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "val_robot_k5_novel", "Validation objects under `robot` sensing (amendment 5)")
