@@ -5,7 +5,7 @@
 #   onnx/protocol_v2.sh [SEEDS]        # data, the methods' encoders at SEEDS (default "0 1 2"), validation results, report
 #   onnx/protocol_v2.sh test           # the test objects: rendered (nominal, robot, harsh), scored once per method, report
 #   onnx/protocol_v2.sh aug [SEED]     # amendment 5's half-robot catalogue and supcon_patch3_aug (default seed 0), then validation
-#   onnx/protocol_v2.sh study          # amendment 4's budget study (seed 0 continued to 30 passes), then validation
+#   onnx/protocol_v2.sh study [SEED]   # amendments 4, 6: both methods at SEED (default 0) continued to 30 passes, then validation
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -33,15 +33,16 @@ case "${1:-}" in
     stamp "amendment 5 seed ${2:-0} done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
-  study)   # amendment 4: seed 0 of both methods continued from their 10-pass state to 30 passes
+  study)   # amendments 4 and 6: both methods at seed ${2:-0} continued from their 10-pass state to 30 passes
+    s=${2:-0}
     declare -A EXTRA=([supcon_patch3]="" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
     for m in supcon_patch3 supcon_attr_bal; do
-      [ -d "$RUNS/v2_${m}_e30_seed0" ] || cp -a "$RUNS/v2_${m}_seed0" "$RUNS/v2_${m}_e30_seed0"
+      [ -d "$RUNS/v2_${m}_e30_seed$s" ] || cp -a "$RUNS/v2_${m}_seed$s" "$RUNS/v2_${m}_e30_seed$s"
       $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0 \
-        --select-on $D/graded_val_seed11 --epochs 30 --batch 128 --threads 1 --run v2_${m}_e30_seed0 --seed 0 ${EXTRA[$m]} &
+        --select-on $D/graded_val_seed11 --epochs 30 --batch 128 --threads 1 --run v2_${m}_e30_seed$s --seed $s ${EXTRA[$m]} &
     done
     wait
-    stamp "amendment 4 study done"
+    stamp "30 passes at seed $s done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   test)
