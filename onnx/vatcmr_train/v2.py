@@ -9,6 +9,12 @@ Runs are `v2_<method>_seed<s>` under the runs root (onnx/protocol_v2.sh trains
 them); results go to <runs>/v2/<method>/seed<s>/<job>.npz. Intervals resample
 query objects (clustered) and training seeds together, 2,000 draws, paired
 between methods by sharing the draws.
+
+Beside the trained methods (amendments to v2): `supcon_attr_bal_agree` re-ranks
+`supcon_attr_bal`'s runs by attribute agreement, its lambda chosen once on
+validation objects (amendment 2); `shipped` scores onnx/models through
+onnxruntime (amendment 3); `supcon_patch3_aug` trains on the half-robot
+catalogue (amendment 5); the `_e30` runs are 30 passes (amendments 4, 6).
 """
 from __future__ import annotations
 
