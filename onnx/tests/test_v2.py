@@ -167,3 +167,15 @@ def test_the_grade_observer_puts_the_object_first_where_both_sides_perceive_its_
     cat = O.cell_oracle(attrs, counts, {"material"}, unknown_objects=1)
     assert vt["map_at_5"] > cat["map_at_5"]
     assert O.sees_grade(("vision", "touch"), True) and not O.sees_grade(("touch",), True)
+
+
+def test_thirty_pass_runs_join_the_rules_at_two_finished_seeds(monkeypatch):
+    # amendment 6: the tie and shipping rules (and the test objects) apply to a 30-pass method from its second seed
+    done = {("supcon_patch3_e30", 0)}
+    monkeypatch.setattr(v2, "finished", lambda m, s: {"done": True} if (m, s) in done else None)
+    assert v2.ruled("supcon_patch3") and v2.ruled("shipped")
+    assert not v2.ruled("supcon_patch3_e30")
+    done.add(("supcon_patch3_e30", 1))
+    assert v2.ruled("supcon_patch3_e30") and not v2.ruled("supcon_attr_bal_e30")
+    assert v2._against({"value": 0.1}, v2.INCUMBENT_30)["against"] == "supcon_patch3_e30"
+    assert "against" not in v2._against({"value": 0.1}, v2.INCUMBENT)

@@ -50,6 +50,8 @@ MODELS = Path(__file__).resolve().parents[1] / "models"
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50"}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30")
+# amendment 6: at 30 passes the rules apply (against this incumbent) once a method has two seeds there
+INCUMBENT_30 = "supcon_patch3_e30"
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
 RUN_OF = {"supcon_attr_bal_agree": "supcon_attr_bal"}
 AGREE = "supcon_attr_bal_agree"
@@ -92,7 +94,7 @@ def evaluate(split: str):
     if split == "val":
         agree_grid(train, cats["val"])
     for m in METHODS:
-        if split != "val" and m in STUDY:
+        if split != "val" and m in STUDY and not ruled(m):
             continue
         for s in SEEDS:
             embed = _embedder(m, s, preset)
@@ -110,6 +112,12 @@ def evaluate(split: str):
             if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
                 view = ReferenceView(train, K)
                 save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
+
+
+def ruled(method) -> bool:
+    """Whether the tie and shipping rules (and so the test objects) apply to a method: every method but
+    the 30-pass runs, which join at two finished seeds (amendment 6)."""
+    return method not in STUDY or sum(finished(method, s) is not None for s in SEEDS) >= 2
 
 
 def _model(method, seed, preset):
@@ -367,6 +375,11 @@ def curve(method, seed=0):
     return None if st is None else [round(h["val_objects_map5"], 6) for h in st["history"]]
 
 
+def _against(d, incumbent):
+    """A paired difference, naming its incumbent where it is not v2's first (amendment 6)."""
+    return d if d is None or incumbent == INCUMBENT else dict(d, against=incumbent)
+
+
 def build_report() -> dict:
     rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
            "oracles": {}, "paired_vs_incumbent": {}}
@@ -379,11 +392,12 @@ def build_report() -> dict:
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
-        if m != INCUMBENT and m not in STUDY:
-            rep["paired_vs_incumbent"][m] = {j: paired(m, INCUMBENT, j) for j in ("val_k5_novel", "test_k5_novel")}
+        against = INCUMBENT_30 if m in STUDY else INCUMBENT
+        if m != against and ruled(m):
+            rep["paired_vs_incumbent"][m] = {j: _against(paired(m, against, j), against)
+                                             for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
-    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS
-                             if m != SHIPPED and m not in STUDY}
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED and ruled(m)}
     rep["study_curves"] = {m: curve(m) for m in STUDY if curve(m) is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
@@ -447,7 +461,8 @@ def paired_lines(rep, job, where):
         x = d.get(job)
         if x is None:
             continue
-        rows.append(f"| {m} | {', '.join(map(str, x['seeds']))} | {x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}] | "
+        name = f"{m} (minus {x['against']})" if "against" in x else m
+        rows.append(f"| {name} | {', '.join(map(str, x['seeds']))} | {x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}] | "
                     f"{'yes' if x['lo'] > 0 else 'no'} |")
     return rows + [""]
 
