@@ -383,6 +383,7 @@ def _against(d, incumbent):
 def build_report() -> dict:
     rep = {"protocol": "onnx/PROTOCOL.md, Protocol v2", "catalogues": CATALOGUES, "k": K, "methods": {},
            "oracles": {}, "paired_vs_incumbent": {}}
+    rules = {m: ruled(m) for m in METHODS}   # each 30-pass method reads its checkpoints once
     for split in ("val", "test"):
         if (data(split) / "manifest.json").is_file():
             rep["oracles"][split] = oracles(data(split), K)
@@ -393,12 +394,13 @@ def build_report() -> dict:
             if s is not None:
                 rep["methods"][m][job] = s
         against = INCUMBENT_30 if m in STUDY else INCUMBENT
-        if m != against and ruled(m):
+        if m != against and rules[m]:
             rep["paired_vs_incumbent"][m] = {j: _against(paired(m, against, j), against)
                                              for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
-    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED and ruled(m)}
-    rep["study_curves"] = {m: curve(m) for m in STUDY if curve(m) is not None}
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED and rules[m]}
+    curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
+    rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     return rep
