@@ -6,6 +6,7 @@
 #   onnx/protocol_v2.sh test           # the test objects: rendered (nominal, robot, harsh), scored once per method, report
 #   onnx/protocol_v2.sh aug [SEED]     # amendment 5's half-robot catalogue and supcon_patch3_aug (default seed 0), then validation
 #   onnx/protocol_v2.sh study [SEED]   # amendments 4, 6: both methods at SEED (default 0) continued to 30 passes, then validation
+#   onnx/protocol_v2.sh wide ["SEEDS"]  # amendment 7: the 510-object catalogue, supcon_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -43,6 +44,24 @@ case "${1:-}" in
     done
     wait
     stamp "30 passes at seed $s done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  wide)   # amendment 7: the 510-object training catalogue; supcon_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30
+    gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4500 --test 4500
+    $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/graded_train_seed0_wide"
+    stamp "amendment 7 catalogue done"
+    W="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wide \
+       --select-on $D/graded_val_seed11 --batch 128 --threads 1"
+    for s in ${2:-0 1}; do $W --epochs 10 --run v2_supcon_patch3_wide_seed$s --seed $s & done
+    wait
+    stamp "amendment 7 at 10 passes done"
+    $V evaluate --split val --threads 2
+    for s in ${2:-0 1}; do
+      [ -d "$RUNS/v2_supcon_patch3_wide_e30_seed$s" ] || cp -a "$RUNS/v2_supcon_patch3_wide_seed$s" "$RUNS/v2_supcon_patch3_wide_e30_seed$s"
+      $W --epochs 30 --run v2_supcon_patch3_wide_e30_seed$s --seed $s &
+    done
+    wait
+    stamp "amendment 7 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   test)

@@ -179,3 +179,23 @@ def test_thirty_pass_runs_join_the_rules_at_two_finished_seeds(monkeypatch):
     assert v2.ruled("supcon_patch3_e30") and not v2.ruled("supcon_attr_bal_e30")
     assert v2._against({"value": 0.1}, v2.INCUMBENT_30)["against"] == "supcon_patch3_e30"
     assert "against" not in v2._against({"value": 0.1}, v2.INCUMBENT)
+
+
+def test_a_copied_ten_pass_state_is_no_finished_thirty_pass_run_and_the_screen_never_joins_the_rules(tmp_path, monkeypatch):
+    # amendments 6 and 7: a 30-pass run dir starts as a copy of the finished 10-pass state; until its 30th
+    # pass it is not finished, and the 10-pass screen is read on validation objects only
+    import torch
+    from types import SimpleNamespace
+    monkeypatch.setattr(v2, "current", lambda: SimpleNamespace(runs=tmp_path))
+    for run, epoch in (("v2_supcon_patch3_wide_seed0", 10), ("v2_supcon_patch3_wide_e30_seed0", 10),
+                       ("v2_supcon_patch3_wide_e30_seed1", 30)):
+        (tmp_path / run).mkdir()
+        torch.save({"done": True, "epoch": epoch}, tmp_path / run / "infonce.pt")
+    assert v2.finished("supcon_patch3_wide", 0) is not None
+    assert v2.finished("supcon_patch3_wide_e30", 0) is None
+    assert v2.finished("supcon_patch3_wide_e30", 1) is not None
+    assert not v2.ruled("supcon_patch3_wide_e30")
+    torch.save({"done": True, "epoch": 30}, tmp_path / "v2_supcon_patch3_wide_e30_seed0" / "infonce.pt")
+    assert v2.ruled("supcon_patch3_wide_e30")
+    assert not v2.ruled("supcon_patch3_wide")
+    assert v2.TRAINED_ON["supcon_patch3_wide_e30"] == v2.NEW_SAMPLES_OF["supcon_patch3_wide_e30"] == "train_wide"

@@ -14,7 +14,8 @@ Beside the trained methods (amendments to v2): `supcon_attr_bal_agree` re-ranks
 `supcon_attr_bal`'s runs by attribute agreement, its lambda chosen once on
 validation objects (amendment 2); `shipped` scores onnx/models through
 onnxruntime (amendment 3); `supcon_patch3_aug` trains on the half-robot
-catalogue (amendment 5); the `_e30` runs are 30 passes (amendments 4, 6).
+catalogue (amendment 5); the `_e30` runs are 30 passes (amendments 4, 6);
+`supcon_patch3_wide` trains on 510 objects x 50 samples (amendment 7).
 """
 from __future__ import annotations
 
@@ -38,18 +39,27 @@ METHODS = {
     "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
     "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
     "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
-    "supcon_patch3_e30": "supcon_patch3 at 30 passes (amendment 4's budget study, seed 0)",
-    "supcon_attr_bal_e30": "supcon_attr_bal at 30 passes (amendment 4's budget study, seed 0)",
+    "supcon_patch3_e30": "supcon_patch3 at 30 passes (amendments 4, 6)",
+    "supcon_attr_bal_e30": "supcon_attr_bal at 30 passes (amendments 4, 6)",
     "supcon_patch3_aug": "supcon_patch3 trained on half-robot samples (amendment 5)",
+    "supcon_patch3_wide": "supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
+    "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
     "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
-TRAINED_ON = {"supcon_patch3_aug": "train_robot50"}
+TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
+              "supcon_patch3_wide_e30": "train_wide"}
+# amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's
+NEW_SAMPLES_OF = {"supcon_patch3_wide": "train_wide", "supcon_patch3_wide_e30": "train_wide"}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
-STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30")
+# amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
+STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30")
+PASSES_30 = 30
+# amendment 7: a 10-pass screen, paired against the incumbent on validation objects only (no rule, no test)
+SCREEN = ("supcon_patch3_wide",)
 # amendment 6: at 30 passes the rules apply (against this incumbent) once a method has two seeds there
 INCUMBENT_30 = "supcon_patch3_e30"
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
@@ -60,7 +70,7 @@ INCUMBENT = "supcon_patch3"
 PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
 CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
-              "train_robot50": "graded_train_seed0_robot50", "test": "graded_test_seed12",
+              "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide", "test": "graded_test_seed12",
               "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 K = 5
@@ -79,6 +89,8 @@ def finished(method, seed):
     if not ckpt.is_file():
         return None
     st = torch.load(ckpt, map_location="cpu", weights_only=False)
+    if method in STUDY and st.get("epoch", 0) < PASSES_30:
+        return None
     return st if st.get("done") else None
 
 
@@ -94,7 +106,7 @@ def evaluate(split: str):
     if split == "val":
         agree_grid(train, cats["val"])
     for m in METHODS:
-        if split != "val" and m in STUDY and not ruled(m):
+        if split != "val" and not ruled(m):
             continue
         for s in SEEDS:
             embed = _embedder(m, s, preset)
@@ -110,13 +122,16 @@ def evaluate(split: str):
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
             if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
-                view = ReferenceView(train, K)
-                save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
+                own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
+                view = ReferenceView(own, K)
+                save_results(out, reference_results(_Joint, embed(norm, own["test"]), view), view)
 
 
 def ruled(method) -> bool:
     """Whether the tie and shipping rules (and so the test objects) apply to a method: every method but
-    the 30-pass runs, which join at two finished seeds (amendment 6)."""
+    amendment 7's screen and the 30-pass runs, which join at two finished seeds (amendment 6)."""
+    if method in SCREEN:
+        return False
     return method not in STUDY or sum(finished(method, s) is not None for s in SEEDS) >= 2
 
 
@@ -394,7 +409,7 @@ def build_report() -> dict:
             if s is not None:
                 rep["methods"][m][job] = s
         against = INCUMBENT_30 if m in STUDY else INCUMBENT
-        if m != against and rules[m]:
+        if m != against and (rules[m] or m in SCREEN):
             rep["paired_vs_incumbent"][m] = {j: _against(paired(m, against, j), against)
                                              for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
@@ -444,8 +459,8 @@ def method_lines(rep, job, title):
             "|" + "---|" * (len(CONFIGURATIONS) + 5)]
     for m, r in rep["methods"].items():
         s = r.get(job)
-        if s is None and m in STUDY and job.startswith("test"):
-            continue   # amendment 4: no test object for the budget study
+        if s is None and (m in STUDY or m in SCREEN) and job.startswith("test"):
+            continue   # amendments 4, 7: no test object for the budget study or the screen
         if s is None:
             rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
             continue
@@ -464,6 +479,7 @@ def paired_lines(rep, job, where):
         if x is None:
             continue
         name = f"{m} (minus {x['against']})" if "against" in x else m
+        name += " (a screen: no rule)" if m in SCREEN else ""
         rows.append(f"| {name} | {', '.join(map(str, x['seeds']))} | {x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}] | "
                     f"{'yes' if x['lo'] > 0 else 'no'} |")
     return rows + [""]
@@ -564,7 +580,8 @@ def markdown(rep) -> str:
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "val_robot_k5_novel", "Validation objects under `robot` sensing (amendment 5)")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
-                        "issue 29's target 0.85)")
+                        "issue 29's target 0.85; the `wide` rows: their own 510 objects', a 3.4 times larger "
+                        "gallery, not comparable, amendment 7)")
     if any("test_k5_novel" in r for r in rep["methods"].values()):
         if "test" in rep["oracles"]:
             out += oracle_lines(rep["oracles"]["test"], "test")
