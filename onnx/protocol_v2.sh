@@ -47,7 +47,7 @@ case "${1:-}" in
     $V evaluate --split val --threads 2
     $V report; exit ;;
   wide)   # amendment 7: the 510-object training catalogue; supcon_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30
-    gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4500 --test 4500
+    gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4590 --test 4590
     $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/graded_train_seed0_wide"
     stamp "amendment 7 catalogue done"
     W="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wide \
