@@ -250,6 +250,12 @@ impl BundleSet {
         Some((rule, stored.threshold))
     }
 
+    /// The unknown-object threshold of `c`'s fitted `evidence: all` rule, without parsing the rule
+    /// (None: none fitted, or none calibrated).
+    pub fn fusion_threshold(&self, c: Configuration) -> Option<f32> {
+        self.for_configuration(c).ok()?.manifest.evidence.get(&c.name())?.threshold
+    }
+
     /// The world the bundles were trained in (the first that names one; None:
     /// the paper's catalogue).
     pub fn world(&self) -> Option<&str> {

@@ -395,7 +395,7 @@ impl Engine {
         }
         let calibrated = match evidence {
             Evidence::CrossModal => self.bundles.unknown_rejection(config).map(|r| r.threshold),
-            Evidence::All => self.bundles.fusion_rule(config).and_then(|(_, t)| t),
+            Evidence::All => self.bundles.fusion_threshold(config),
         };
         let base = rule.distance.or(calibrated.map(f64::from))?;
         Some((base * rule.scale) as f32)

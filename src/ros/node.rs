@@ -136,8 +136,9 @@ impl Shared {
 
     /// A held contact whose `query_window_s` has passed with no message since (run on a timer).
     fn tick(&self) {
-        let p = self.params();
-        if p.query_window_s > 0.0 {
+        // 50 times a second: read the one field before cloning the parameters
+        if self.params.read().map_or(false, |p| p.query_window_s > 0.0) {
+            let p = self.params();
             let due = self.session.tick(Some(self.started.elapsed()), &p);
             self.dispatch(Stream::Tactile(0).topic(&p), due);
         }
