@@ -7,6 +7,7 @@
 #   onnx/protocol_v2.sh aug [SEED]     # amendment 5's half-robot catalogue and supcon_patch3_aug (default seed 0), then validation
 #   onnx/protocol_v2.sh study [SEED]   # amendments 4, 6: both methods at SEED (default 0) continued to 30 passes, then validation
 #   onnx/protocol_v2.sh wide ["SEEDS"]  # amendment 7: the 510-object catalogue, supcon_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh ship           # amendment 3's shipping rule: the passing run to onnx/models, calibrated on validation objects
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -64,6 +65,12 @@ case "${1:-}" in
     stamp "amendment 7 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
+  ship)   # amendment 3's shipping rule: the passing v2 method's best validation seed becomes onnx/models, calibrated on the validation objects
+    read -r M S RUN CAT <<<"$($V ship-choice)"
+    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models" --prefix robot --bench
+    (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11" --models onnx/models \
+      --unknown-objects 10 --evidence both --calibrate > /dev/null)
+    stamp "shipped $M seed $S ($RUN) to $here/models"; exit ;;
   test)
     for c in nominal robot harsh; do
       name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c

@@ -199,3 +199,22 @@ def test_a_copied_ten_pass_state_is_no_finished_thirty_pass_run_and_the_screen_n
     assert v2.ruled("supcon_patch3_wide_e30")
     assert not v2.ruled("supcon_patch3_wide")
     assert v2.TRAINED_ON["supcon_patch3_wide_e30"] == v2.NEW_SAMPLES_OF["supcon_patch3_wide_e30"] == "train_wide"
+
+
+def test_the_shipping_rule_exports_the_one_passing_method_at_its_best_validation_seed(monkeypatch):
+    # amendment 3: a method replaces onnx/models only where its interval against `shipped` lies above 0
+    import pytest
+    iv = lambda lo: {"value": lo + 0.02, "lo": lo, "hi": lo + 0.04}
+    rep = {"versus_shipped": {"supcon_patch3_e30": iv(-0.01), "supcon_patch3_wide_e30": None}}
+    with pytest.raises(SystemExit, match="they stay"):
+        v2.ship_choice(rep)
+    rep["versus_shipped"]["supcon_patch3_wide_e30"] = iv(0.01)
+    # per-query values of seeds 0 and 1: seed 1 is the better on validation objects
+    runs = {0: None, 1: None}
+    monkeypatch.setattr(v2, "load_runs", lambda m, job: runs)
+    monkeypatch.setattr(v2, "known_values", lambda r: (np.array([[0.4, 0.5], [0.6, 0.5]]), np.array([3, 4])))
+    m, seed, run, cat = v2.ship_choice(rep)
+    assert (m, seed, run, cat.name) == ("supcon_patch3_wide_e30", 1, "v2_supcon_patch3_wide_e30_seed1", "graded_train_seed0_wide")
+    rep["versus_shipped"]["supcon_patch3_e30"] = iv(0.001)
+    with pytest.raises(SystemExit, match="several"):
+        v2.ship_choice(rep)

@@ -4,6 +4,7 @@ with the oracles beside every method.
 
     python -m vatcmr_train v2 evaluate --split val     # every finished run, saved per query
     python -m vatcmr_train v2 report                   # the tables, from the saved results only
+    python -m vatcmr_train v2 ship-choice              # amendment 3's shipping rule: the run that replaces onnx/models
 
 Runs are `v2_<method>_seed<s>` under the runs root (onnx/protocol_v2.sh trains
 them); results go to <runs>/v2/<method>/seed<s>/<job>.npz. Intervals resample
@@ -421,6 +422,24 @@ def build_report() -> dict:
     return rep
 
 
+def ship_choice(rep) -> tuple:
+    """Amendment 3's shipping rule: (method, seed, run, training catalogue) of the v2 method whose paired
+    validation difference against `shipped` lies above 0, at its finished seed with the highest validation
+    mean MAP@5. Raises SystemExit where none does, or where several do (the protocol names no order)."""
+    passing = [m for m, d in rep["versus_shipped"].items() if d is not None and d["lo"] > 0]
+    if not passing:
+        raise SystemExit("no v2 method's validation difference against the shipped bundles lies above 0: they stay")
+    if len(passing) > 1:
+        raise SystemExit(f"several v2 methods pass the shipping rule ({', '.join(passing)}); the protocol orders none")
+    m = passing[0]
+    if m in RUN_OF:
+        raise SystemExit(f"{m} re-ranks another method's runs; only one-space encoders export")
+    runs = load_runs(m, "val_k5_novel")
+    v, _ = known_values(runs)
+    seed = sorted(runs)[int(np.argmax(v.mean(1)))]
+    return m, seed, f"v2_{m}_seed{seed}", data(TRAINED_ON.get(m, "train"))
+
+
 # ----------------------------------------------------------------- the report
 def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
@@ -602,7 +621,7 @@ def markdown(rep) -> str:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["evaluate", "report", "oracles"])
+    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice"])
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", type=Path, default=RESULTS)
@@ -613,6 +632,8 @@ def main(argv=None):
     elif a.stage == "oracles":
         print(json.dumps({s: oracles(data(s), K) for s in ("val", "test") if (data(s) / "manifest.json").is_file()},
                          indent=1))
+    elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
+        print(*ship_choice(build_report()))
     else:
         rep = build_report()
         (a.out / "protocol_v2.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
