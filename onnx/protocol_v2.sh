@@ -7,6 +7,7 @@
 #   onnx/protocol_v2.sh aug [SEED]     # amendment 5's half-robot catalogue and supcon_patch3_aug (default seed 0), then validation
 #   onnx/protocol_v2.sh study [SEED]   # amendments 4, 6: both methods at SEED (default 0) continued to 30 passes, then validation
 #   onnx/protocol_v2.sh wide ["SEEDS"]  # amendment 7: the 510-object catalogue, supcon_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh wider ["SEEDS"] # amendment 8: the 1,020-object catalogue, supcon_patch3_wider at SEEDS (default 0), 10 passes
 #   onnx/protocol_v2.sh ship           # amendment 3's shipping rule: the passing run to onnx/models, calibrated on validation objects
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
@@ -63,6 +64,17 @@ case "${1:-}" in
     done
     wait
     stamp "amendment 7 at 30 passes done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  wider)   # amendment 8: the 1,020-object training catalogue; supcon_patch3_wider at SEEDS (default 0), a 10-pass screen
+    gen graded_train_seed0_wider --world graded --object-seed 0 --objects 1020 --train 25500 --val 5100 --test 5100
+    $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/graded_train_seed0_wider"
+    for s in ${2:-0}; do
+      $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wider \
+        --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads 1 --run v2_supcon_patch3_wider_seed$s --seed $s &
+    done
+    wait
+    stamp "amendment 8 at 10 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   ship)   # amendment 3's shipping rule: the passing v2 method's best validation seed becomes onnx/models, calibrated on the validation objects

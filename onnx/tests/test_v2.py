@@ -197,7 +197,8 @@ def test_a_copied_ten_pass_state_is_no_finished_thirty_pass_run_and_the_screen_n
     assert not v2.ruled("supcon_patch3_wide_e30")
     torch.save({"done": True, "epoch": 30}, tmp_path / "v2_supcon_patch3_wide_e30_seed0" / "infonce.pt")
     assert v2.ruled("supcon_patch3_wide_e30")
-    assert not v2.ruled("supcon_patch3_wide")
+    assert not v2.ruled("supcon_patch3_wide") and not v2.ruled("supcon_patch3_wider")
+    assert v2.SCREEN["supcon_patch3_wider"] == "supcon_patch3_wide"
     assert v2.TRAINED_ON["supcon_patch3_wide_e30"] == v2.NEW_SAMPLES_OF["supcon_patch3_wide_e30"] == "train_wide"
 
 

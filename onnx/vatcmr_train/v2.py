@@ -45,6 +45,7 @@ METHODS = {
     "supcon_patch3_aug": "supcon_patch3 trained on half-robot samples (amendment 5)",
     "supcon_patch3_wide": "supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
     "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
+    "supcon_patch3_wider": "supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
     "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
@@ -52,15 +53,15 @@ SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
-              "supcon_patch3_wide_e30": "train_wide"}
+              "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider"}
 # amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's
-NEW_SAMPLES_OF = {"supcon_patch3_wide": "train_wide", "supcon_patch3_wide_e30": "train_wide"}
+NEW_SAMPLES_OF = {m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider")}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 # amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
 STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30")
 PASSES_30 = 30
-# amendment 7: a 10-pass screen, paired against the incumbent on validation objects only (no rule, no test)
-SCREEN = ("supcon_patch3_wide",)
+# amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
+SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
 # amendment 6: at 30 passes the rules apply (against this incumbent) once a method has two seeds there
 INCUMBENT_30 = "supcon_patch3_e30"
 # amendment 2 to v2: a method that re-ranks another's runs, no training of its own
@@ -71,7 +72,8 @@ INCUMBENT = "supcon_patch3"
 PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
 CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
-              "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide", "test": "graded_test_seed12",
+              "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide",
+              "train_wider": "graded_train_seed0_wider", "test": "graded_test_seed12",
               "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 K = 5
@@ -409,7 +411,7 @@ def build_report() -> dict:
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
-        against = INCUMBENT_30 if m in STUDY else INCUMBENT
+        against = INCUMBENT_30 if m in STUDY else SCREEN.get(m, INCUMBENT)
         if m != against and (rules[m] or m in SCREEN):
             rep["paired_vs_incumbent"][m] = {j: _against(paired(m, against, j), against)
                                              for j in ("val_k5_novel", "test_k5_novel")}
@@ -599,8 +601,8 @@ def markdown(rep) -> str:
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "val_robot_k5_novel", "Validation objects under `robot` sensing (amendment 5)")
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
-                        "issue 29's target 0.85; the `wide` rows: their own 510 objects', a 3.4 times larger "
-                        "gallery, not comparable, amendment 7)")
+                        "issue 29's target 0.85; the `wide` and `wider` rows: their own 510 or 1,020 objects', "
+                        "larger galleries, not comparable, amendments 7 and 8)")
     if any("test_k5_novel" in r for r in rep["methods"].values()):
         if "test" in rep["oracles"]:
             out += oracle_lines(rep["oracles"]["test"], "test")
