@@ -128,6 +128,10 @@ def evaluate(split: str):
                 own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
                 view = ReferenceView(own, K)
                 save_results(out, reference_results(_Joint, embed(norm, own["test"]), view), view)
+            out = results_dir() / m / f"seed{s}" / "train150_new_samples.npz"
+            if split == "val" and m in NEW_SAMPLES_OF and not out.is_file():   # the addendum: the 150 shared objects
+                view = ReferenceView(train, K)
+                save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
 
 
 def ruled(method) -> bool:
@@ -407,7 +411,7 @@ def build_report() -> dict:
             rep["oracles"][split] = oracles(data(split), K)
     for m, label in METHODS.items():
         rep["methods"][m] = {"label": label}
-        for job in ("val_k5_novel", "val_robot_k5_novel", "train_new_samples", "test_k5_novel", "test_robot_k5_novel", "test_harsh_k5_novel"):
+        for job in ("val_k5_novel", "val_robot_k5_novel", "train_new_samples", "train150_new_samples", "test_k5_novel", "test_robot_k5_novel", "test_harsh_k5_novel"):
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
@@ -482,6 +486,8 @@ def method_lines(rep, job, title):
         s = r.get(job)
         if s is None and (m in STUDY or m in SCREEN) and job.startswith("test"):
             continue   # amendments 4, 7: no test object for the budget study or the screen
+        if s is None and job == "train150_new_samples" and m not in NEW_SAMPLES_OF:
+            continue   # the others' row is the table above
         if s is None:
             rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
             continue
@@ -574,7 +580,8 @@ def targets(rep, job) -> list:
             continue
         want = max(0.70, 0.9 * oracle) if oracle is not None else 0.70
         worst = min(s["per_config"].values())
-        new = r.get("train_new_samples", {}).get("map_at_5", {}).get("value")
+        # the addendum to amendments 7, 8: the 150-object gallery the target was set on, where a method has both
+        new = r.get("train150_new_samples", r.get("train_new_samples", {})).get("map_at_5", {}).get("value")
         robot = r.get(robot_job, {}).get("map_at_5", {}).get("value")
         cell = lambda v, t: f"{v:.3f} ({'met' if v >= t else f'missed by {t - v:.3f}'})"
         rows.append(f"| {m} | {cell(s['map_at_5']['value'], want)} (target {want:.3f}) | {cell(worst, 0.5)} | "
@@ -603,6 +610,9 @@ def markdown(rep) -> str:
     out += method_lines(rep, "train_new_samples", "New samples of the training objects (seed 0's test split; "
                         "issue 29's target 0.85; the `wide` and `wider` rows: their own 510 or 1,020 objects', "
                         "larger galleries, not comparable, amendments 7 and 8)")
+    out += method_lines(rep, "train150_new_samples", "New samples of `graded_train_seed0`'s 150 objects, which the "
+                        "`wide` and `wider` catalogues contain (the addendum to amendments 7 and 8; the gallery of "
+                        "the rows above)")
     if any("test_k5_novel" in r for r in rep["methods"].values()):
         if "test" in rep["oracles"]:
             out += oracle_lines(rep["oracles"]["test"], "test")
