@@ -127,7 +127,8 @@ def evaluate(split: str):
             if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
                 own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
                 view = ReferenceView(own, K)
-                save_results(out, reference_results(_Joint, embed(norm, own["test"]), view), view)
+                if len(view.query_rows):   # amendment 8's catalogue: K test samples per object, no query left
+                    save_results(out, reference_results(_Joint, embed(norm, own["test"]), view), view)
             out = results_dir() / m / f"seed{s}" / "train150_new_samples.npz"
             if split == "val" and m in NEW_SAMPLES_OF and not out.is_file():   # the addendum: the 150 shared objects
                 view = ReferenceView(train, K)
