@@ -1,5 +1,6 @@
 """Protocol v2's oracles, attribute targets, balanced batches and seed-and-object
 intervals, against direct re-computations."""
+import json
 import math
 
 import numpy as np
@@ -219,3 +220,11 @@ def test_the_shipping_rule_exports_the_one_passing_method_at_its_best_validation
     rep["versus_shipped"]["supcon_patch3_e30"] = iv(0.001)
     with pytest.raises(SystemExit, match="several"):
         v2.ship_choice(rep)
+
+
+def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path):
+    # once a v2 run replaces onnx/models, the `shipped` row is not recomputed from the new bundles
+    (tmp_path / "robot_vt").mkdir()
+    for sha in (v2.SHIPPED_TRAINED_ON, "0" * 64):
+        (tmp_path / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": sha}))
+        assert v2.amendment_3_bundles(tmp_path) is (sha == v2.SHIPPED_TRAINED_ON)

@@ -51,6 +51,8 @@ METHODS = {
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
+# the row is of the bundles onnx/models held when amendment 3 was written: their training catalogue's manifest
+SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fdd6fe93"
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
               "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider"}
@@ -197,12 +199,22 @@ def shipped_embedder(models_dir=MODELS):
     return embed
 
 
+def amendment_3_bundles(models_dir=MODELS) -> bool:
+    """Whether onnx/models still holds the bundles amendment 3 scores; once a v2 run replaced them, the
+    `shipped` row stays theirs, from its saved results (git history restores the bundles)."""
+    b = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text())
+    if b.get("dataset_manifest_sha256") == SHIPPED_TRAINED_ON:
+        return True
+    print(f"{models_dir} no longer holds amendment 3's bundles: the `shipped` row is theirs, from saved results")
+    return False
+
+
 def _embedder(method, seed, preset):
     """embed(norm_tensors, split) -> {sense: vectors} of a finished (method, seed), or None; the
     agreement method needs its lambda chosen first; `shipped` has seed 0 only."""
     from .infonce import embeddings
     if method == SHIPPED:
-        return shipped_embedder() if seed == 0 else None
+        return shipped_embedder() if seed == 0 and amendment_3_bundles() else None
     got = _model(method, seed, preset)
     if got is None:
         return None
