@@ -46,7 +46,7 @@ METHODS = {
     "supcon_patch3_wide": "supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
     "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
     "supcon_patch3_wider": "supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
-    "shipped": "the shipped bundles (onnx/models: v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
+    "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
