@@ -1404,7 +1404,8 @@ fn judge_configuration(c: &vat_cmr::modality::Configuration, t: f32, answers: &[
     for (j, (a, (enrolled, id))) in answers.iter().zip(truth).enumerate() {
         assert_eq!(a["query_index"], j, "{a}");
         assert_eq!((a["success"].as_bool(), a["query"].as_str()), (Some(true), Some(c.query.to_string().as_str())), "{a}");
-        assert_eq!((a["unknown_threshold"].as_f64(), a["evidence"].as_str()), (Some(t as f64), Some("all")), "{}: {a}", c.name());
+        // a float32 field: compared as one (serde_json's default float parsing can be 1 ulp off in f64)
+        assert_eq!((a["unknown_threshold"].as_f64().map(|x| x as f32), a["evidence"].as_str()), (Some(t), Some("all")), "{}: {a}", c.name());
         let (best, known) = (a["best_distance"].as_f64().unwrap(), a["known"].as_bool().unwrap());
         assert_eq!(known, best <= t as f64, "{}: distance {best}, threshold {t}", c.name());
         match (enrolled, known) {
