@@ -8,6 +8,7 @@
 #   onnx/protocol_v2.sh study [SEED]   # amendments 4, 6: both methods at SEED (default 0) continued to 30 passes, then validation
 #   onnx/protocol_v2.sh wide ["SEEDS"]  # amendment 7: the 510-object catalogue, supcon_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wider ["SEEDS"] # amendment 8: the 1,020-object catalogue, supcon_patch3_wider at SEEDS (default 0), 10 passes
+#   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh ship           # amendment 3's shipping rule: the passing run to onnx/models, calibrated on validation objects
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
@@ -75,6 +76,26 @@ case "${1:-}" in
     done
     wait
     stamp "amendment 8 at 10 passes done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  wider30)   # amendment 9: amendment 8's catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 passes, then 30
+    gen graded_train_seed0_wider --world graded --object-seed 0 --objects 1020 --train 25500 --val 5100 --test 5100
+    gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+    for c in graded_train_seed0_wider graded_val_seed11; do
+      $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/$c"
+    done
+    stamp "amendment 9 catalogues done"
+    W="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wider \
+       --select-on $D/graded_val_seed11 --batch 128 --threads 1"
+    for s in ${2:-0 1}; do $W --epochs 10 --run v2_supcon_patch3_wider_seed$s --seed $s & done
+    wait
+    stamp "amendment 9 at 10 passes done"
+    for s in ${2:-0 1}; do
+      [ -d "$RUNS/v2_supcon_patch3_wider_e30_seed$s" ] || cp -a "$RUNS/v2_supcon_patch3_wider_seed$s" "$RUNS/v2_supcon_patch3_wider_e30_seed$s"
+      $W --epochs 30 --run v2_supcon_patch3_wider_e30_seed$s --seed $s &
+    done
+    wait
+    stamp "amendment 9 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   ship)   # amendment 3's shipping rule: the passing v2 method's best validation seed becomes onnx/models, calibrated on the validation objects

@@ -208,6 +208,7 @@ def test_the_shipping_rule_exports_the_one_passing_method_at_its_best_validation
     import pytest
     iv = lambda lo: {"value": lo + 0.02, "lo": lo, "hi": lo + 0.04}
     rep = {"versus_shipped": {"supcon_patch3_e30": iv(-0.01), "supcon_patch3_wide_e30": None}}
+    monkeypatch.setattr(v2, "holds", lambda row, models_dir=None: row == v2.SHIPPED)   # amendment 3's bundles there
     with pytest.raises(SystemExit, match="they stay"):
         v2.ship_choice(rep)
     rep["versus_shipped"]["supcon_patch3_wide_e30"] = iv(0.01)
@@ -220,11 +221,35 @@ def test_the_shipping_rule_exports_the_one_passing_method_at_its_best_validation
     rep["versus_shipped"]["supcon_patch3_e30"] = iv(0.001)
     with pytest.raises(SystemExit, match="several"):
         v2.ship_choice(rep)
+    # amendment 9: once onnx/models holds other bundles, a difference against the old ones ships nothing,
+    # and one against the bundles there now does
+    monkeypatch.setattr(v2, "holds", lambda row, models_dir=None: row == "shipped_wide_e30")
+    with pytest.raises(SystemExit, match="they stay"):
+        v2.ship_choice(rep)
+    rep["versus_shipped"]["supcon_patch3_wider_e30"] = dict(iv(0.01), against="shipped_wide_e30")
+    m, seed, run, cat = v2.ship_choice(rep)
+    assert (m, run, cat.name) == ("supcon_patch3_wider_e30", "v2_supcon_patch3_wider_e30_seed1", "graded_train_seed0_wider")
+
+
+def test_the_report_keeps_committed_rows_whose_saved_results_were_lost():
+    # amendment 9: a row computed now replaces the committed one; a lost one (None or absent) keeps it
+    committed = {"methods": {"a": {"label": "A", "val": {"map_at_5": 0.7}}, "b": {"label": "B", "val": 0.5}},
+                 "rust_check": {"val": {"holds": True}, "test": None}, "gone": 1}
+    now = {"methods": {"b": {"label": "B2", "val": 0.6}, "a": {"label": "A"}, "c": {"label": "C"}},
+           "rust_check": {"val": None, "test": {"holds": False}}}
+    got = v2.merged(committed, now)
+    assert got["methods"]["a"] == {"label": "A", "val": {"map_at_5": 0.7}}
+    assert got["methods"]["b"] == {"label": "B2", "val": 0.6} and got["methods"]["c"] == {"label": "C"}
+    assert list(got["methods"]) == ["b", "a", "c"]   # this run's order (the markdown's)
+    assert got["rust_check"] == {"val": {"holds": True}, "test": {"holds": False}} and got["gone"] == 1
 
 
 def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path):
     # once a v2 run replaces onnx/models, the `shipped` row is not recomputed from the new bundles
     (tmp_path / "robot_vt").mkdir()
-    for sha in (v2.SHIPPED_TRAINED_ON, "0" * 64):
+    for sha in (v2.SHIPPED_TRAINED_ON, "0" * 64, v2.BUNDLE_ROWS["shipped_wide_e30"]):
         (tmp_path / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": sha}))
         assert v2.amendment_3_bundles(tmp_path) is (sha == v2.SHIPPED_TRAINED_ON)
+        assert v2.holds("shipped_wide_e30", tmp_path) is (sha == v2.BUNDLE_ROWS["shipped_wide_e30"])
+    # amendment 9's reference is the bundles onnx/models holds at this commit
+    assert v2.holds("shipped_wide_e30") or not v2.holds(v2.SHIPPED)

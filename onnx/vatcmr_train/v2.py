@@ -46,21 +46,30 @@ METHODS = {
     "supcon_patch3_wide": "supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
     "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
     "supcon_patch3_wider": "supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
+    "supcon_patch3_wider_e30": "supcon_patch3_wider at 30 passes (amendment 9)",
     "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
+    "shipped_wide_e30": "the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)",
 }
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
 # the row is of the bundles onnx/models held when amendment 3 was written: their training catalogue's manifest
 SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fdd6fe93"
+# amendment 9: rows of bundles onnx/models held, each by its training catalogue's manifest (scored while it holds them)
+BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
+               "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
+# amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
+AGAINST = {"supcon_patch3_wider_e30": "shipped_wide_e30"}
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
-              "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider"}
+              "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
+              "supcon_patch3_wider_e30": "train_wider"}
 # amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's
-NEW_SAMPLES_OF = {m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider")}
+NEW_SAMPLES_OF = {m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider",
+                                              "supcon_patch3_wider_e30")}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 # amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
-STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30")
+STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30", "supcon_patch3_wider_e30")
 PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
@@ -126,7 +135,7 @@ def evaluate(split: str):
                     save_results(out, novel_results(_Joint, feats, view), view)
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
-            if split == "val" and m != SHIPPED and not out.is_file():   # amendment 3: not its training objects
+            if split == "val" and m not in BUNDLE_ROWS and not out.is_file():   # amendment 3: not its training objects
                 own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
                 view = ReferenceView(own, K)
                 if len(view.query_rows):   # amendment 8's catalogue: K test samples per object, no query left
@@ -199,22 +208,27 @@ def shipped_embedder(models_dir=MODELS):
     return embed
 
 
-def amendment_3_bundles(models_dir=MODELS) -> bool:
-    """Whether onnx/models still holds the bundles amendment 3 scores; once a v2 run replaced them, the
-    `shipped` row stays theirs, from its saved results (git history restores the bundles)."""
+def holds(row, models_dir=MODELS) -> bool:
+    """Whether onnx/models holds the bundles of a row of BUNDLE_ROWS (amendments 3, 9); once a v2 run
+    replaced them, the row stays theirs, from its saved results (git history restores the bundles)."""
     b = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text())
-    if b.get("dataset_manifest_sha256") == SHIPPED_TRAINED_ON:
+    if b.get("dataset_manifest_sha256") == BUNDLE_ROWS[row]:
         return True
-    print(f"{models_dir} no longer holds amendment 3's bundles: the `shipped` row is theirs, from saved results")
+    print(f"{models_dir} does not hold the bundles of the `{row}` row: it is theirs, from saved results")
     return False
+
+
+def amendment_3_bundles(models_dir=MODELS) -> bool:
+    """Whether onnx/models still holds the bundles amendment 3 scores."""
+    return holds(SHIPPED, models_dir)
 
 
 def _embedder(method, seed, preset):
     """embed(norm_tensors, split) -> {sense: vectors} of a finished (method, seed), or None; the
     agreement method needs its lambda chosen first; `shipped` has seed 0 only."""
     from .infonce import embeddings
-    if method == SHIPPED:
-        return shipped_embedder() if seed == 0 and amendment_3_bundles() else None
+    if method in BUNDLE_ROWS:
+        return shipped_embedder() if seed == 0 and holds(method) else None
     got = _model(method, seed, preset)
     if got is None:
         return None
@@ -379,15 +393,17 @@ def paired(a, b, job):
 
 
 def versus_shipped(method, job):
-    """Amendment 3's shipping rule: `method` (every seed it has) minus `shipped` (one row, paired with each
-    seed), mean MAP@5 over configurations, objects and seeds resampled; None until both have results."""
-    ra, rb = load_runs(method, job), load_runs(SHIPPED, job)
+    """Amendment 3's shipping rule: `method` (every seed it has) minus its bundle row (`shipped`, or
+    amendment 9's AGAINST; one row, paired with each seed), mean MAP@5 over configurations, objects and
+    seeds resampled; None until both have results."""
+    row = AGAINST.get(method, SHIPPED)
+    ra, rb = load_runs(method, job), load_runs(row, job)
     if not ra or not rb:
         return None
     va, objs = known_values(ra)
     vb, _ = known_values(rb)
     iv = interval(seeds_and_objects(va - vb, objs))
-    return dict(iv, seeds=sorted(ra), excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
+    return dict(iv, seeds=sorted(ra), against=row, excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
 
 
 def rust_check(job):
@@ -428,12 +444,12 @@ def build_report() -> dict:
             s = method_summary(m, job)
             if s is not None:
                 rep["methods"][m][job] = s
-        against = INCUMBENT_30 if m in STUDY else SCREEN.get(m, INCUMBENT)
-        if m != against and (rules[m] or m in SCREEN):
-            rep["paired_vs_incumbent"][m] = {j: _against(paired(m, against, j), against)
-                                             for j in ("val_k5_novel", "test_k5_novel")}
+        against = AGAINST.get(m) or (INCUMBENT_30 if m in STUDY else SCREEN.get(m, INCUMBENT))
+        pair = versus_shipped if m in AGAINST else lambda a, j: paired(a, against, j)
+        if m != against and m not in BUNDLE_ROWS and (rules[m] or m in SCREEN):
+            rep["paired_vs_incumbent"][m] = {j: _against(pair(m, j), against) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
-    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m != SHIPPED and rules[m]}
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m not in BUNDLE_ROWS and rules[m]}
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
@@ -441,11 +457,22 @@ def build_report() -> dict:
     return rep
 
 
+def merged(committed, now):
+    """Amendment 9: the report from this run's results, each entry the run could not compute (None or
+    absent: its saved results were lost) taken from the committed report; this run's order first."""
+    if isinstance(committed, dict) and isinstance(now, dict):
+        keys = list(now) + [k for k in committed if k not in now]
+        return {k: merged(committed.get(k), now.get(k)) for k in keys}
+    return committed if now is None else now
+
+
 def ship_choice(rep) -> tuple:
     """Amendment 3's shipping rule: (method, seed, run, training catalogue) of the v2 method whose paired
     validation difference against `shipped` lies above 0, at its finished seed with the highest validation
     mean MAP@5. Raises SystemExit where none does, or where several do (the protocol names no order)."""
-    passing = [m for m, d in rep["versus_shipped"].items() if d is not None and d["lo"] > 0]
+    now = [r for r in BUNDLE_ROWS if holds(r)]   # amendment 9: only a difference against the bundles there now
+    passing = [m for m, d in rep["versus_shipped"].items()
+               if d is not None and d["lo"] > 0 and d.get("against", SHIPPED) in now]
     if not passing:
         raise SystemExit("no v2 method's validation difference against the shipped bundles lies above 0: they stay")
     if len(passing) > 1:
@@ -531,10 +558,11 @@ def shipped_lines(rep) -> list:
     if not rows:
         return []
     out = rust_lines(rep, "val")
-    out += ["Amendment 3's shipping rule: each v2 method minus the shipped bundles (`shipped`), validation objects, "
-           "mean MAP@5, objects and seeds resampled; a v2 run replaces `onnx/models` only when this lies above 0:", "",
-           "| method | seeds | difference [95% CI] | replaces onnx/models |", "|---|---|---|---|"]
-    out += [f"| {m} | {', '.join(map(str, d['seeds']))} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
+    out += ["Amendment 3's shipping rule: each v2 method minus the shipped bundles (`shipped`, or the row named), "
+            "validation objects, mean MAP@5, objects and seeds resampled; a v2 run replaces `onnx/models` only when "
+            "this lies above 0:", "", "| method | seeds | difference [95% CI] | replaces onnx/models |", "|---|---|---|---|"]
+    name = lambda m, d: f"{m} (minus {d['against']})" if "against" in d else m
+    out += [f"| {name(m, d)} | {', '.join(map(str, d['seeds']))} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
             f"{'yes' if d['lo'] > 0 else 'no'} |" for m, d in rows]
     return out + [""]
 
@@ -660,7 +688,8 @@ def main(argv=None):
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
     else:
-        rep = build_report()
+        old = a.out / "protocol_v2.json"
+        rep = merged(json.loads(old.read_text()) if old.is_file() else {}, build_report())
         (a.out / "protocol_v2.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
         (a.out / "protocol_v2.md").write_text(markdown(rep) + "\n")
         print(f"wrote {a.out / 'protocol_v2.md'}")
