@@ -242,6 +242,9 @@ def test_the_report_keeps_committed_rows_whose_saved_results_were_lost():
     assert got["methods"]["b"] == {"label": "B2", "val": 0.6} and got["methods"]["c"] == {"label": "C"}
     assert list(got["methods"]) == ["b", "a", "c"]   # this run's order (the markdown's)
     assert got["rust_check"] == {"val": {"holds": True}, "test": {"holds": False}} and got["gone"] == 1
+    # rows of methods keep the methods' order wherever they come from
+    got = v2.merged({"supcon_patch3_e30": 1, "supcon_attr_bal": 2}, {"supcon_patch3_wide": 3, "supcon_patch3": None})
+    assert list(got) == ["supcon_patch3", "supcon_attr_bal", "supcon_patch3_e30", "supcon_patch3_wide"]
 
 
 def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path):

@@ -459,9 +459,12 @@ def build_report() -> dict:
 
 def merged(committed, now):
     """Amendment 9: the report from this run's results, each entry the run could not compute (None or
-    absent: its saved results were lost) taken from the committed report; this run's order first."""
+    absent: its saved results were lost) taken from the committed report; keys of methods in METHODS'
+    order, others in this run's order first."""
     if isinstance(committed, dict) and isinstance(now, dict):
         keys = list(now) + [k for k in committed if k not in now]
+        if all(k in METHODS for k in keys):
+            keys.sort(key=list(METHODS).index)
         return {k: merged(committed.get(k), now.get(k)) for k in keys}
     return committed if now is None else now
 
