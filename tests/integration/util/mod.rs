@@ -3,8 +3,8 @@
 //! them to break, a small synthetic dataset in the generator's layout, and
 //! the one builder of the `vat-cmr` command (`vat_cmr`).
 
-#[allow(dead_code)] // from_env, serve_control and ENV serve tests/dds.rs
 pub mod certs;
+#[allow(dead_code)] // from_env, serve_control and ENV serve tests/dds.rs
 pub mod pg;
 pub mod samples;
 
