@@ -247,12 +247,14 @@ def test_the_report_keeps_committed_rows_whose_saved_results_were_lost():
     assert list(got) == ["supcon_patch3", "supcon_attr_bal", "supcon_patch3_e30", "supcon_patch3_wide"]
 
 
-def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path):
+def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path, capsys):
     # once a v2 run replaces onnx/models, the `shipped` row is not recomputed from the new bundles
     (tmp_path / "robot_vt").mkdir()
     for sha in (v2.SHIPPED_TRAINED_ON, "0" * 64, v2.BUNDLE_ROWS["shipped_wide_e30"]):
         (tmp_path / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": sha}))
         assert v2.amendment_3_bundles(tmp_path) is (sha == v2.SHIPPED_TRAINED_ON)
         assert v2.holds("shipped_wide_e30", tmp_path) is (sha == v2.BUNDLE_ROWS["shipped_wide_e30"])
+    # the note goes to stderr: stdout is ship-choice's answer, read by onnx/protocol_v2.sh ship
+    assert capsys.readouterr().out == ""
     # amendment 9's reference is the bundles onnx/models holds at this commit
     assert v2.holds("shipped_wide_e30") or not v2.holds(v2.SHIPPED)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -214,7 +215,8 @@ def holds(row, models_dir=MODELS) -> bool:
     b = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text())
     if b.get("dataset_manifest_sha256") == BUNDLE_ROWS[row]:
         return True
-    print(f"{models_dir} does not hold the bundles of the `{row}` row: it is theirs, from saved results")
+    print(f"{models_dir} does not hold the bundles of the `{row}` row: it is theirs, from saved results",
+          file=sys.stderr)   # stdout is ship-choice's answer to onnx/protocol_v2.sh ship
     return False
 
 
