@@ -227,8 +227,13 @@ def test_the_shipping_rule_exports_the_one_passing_method_at_its_best_validation
     with pytest.raises(SystemExit, match="they stay"):
         v2.ship_choice(rep)
     rep["versus_shipped"]["supcon_patch3_wider_e30"] = dict(iv(0.01), against="shipped_wide_e30")
+    monkeypatch.setattr(v2, "NOT_SHIPPED", ())
     m, seed, run, cat = v2.ship_choice(rep)
     assert (m, run, cat.name) == ("supcon_patch3_wider_e30", "v2_supcon_patch3_wider_e30_seed1", "graded_train_seed0_wider")
+    # session 21's decision: it passed the rule and is not shipped
+    monkeypatch.setattr(v2, "NOT_SHIPPED", ("supcon_patch3_wider_e30",))
+    with pytest.raises(SystemExit, match="they stay"):
+        v2.ship_choice(rep)
 
 
 def test_the_report_keeps_committed_rows_whose_saved_results_were_lost():

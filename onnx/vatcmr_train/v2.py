@@ -61,6 +61,9 @@ BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
 # amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
 AGAINST = {"supcon_patch3_wider_e30": "shipped_wide_e30"}
+# the decision after amendment 9's status: methods that passed the rule and are not shipped (the node's
+# every-sense ranking and the demo fell with them)
+NOT_SHIPPED = ("supcon_patch3_wider_e30",)
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
               "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
@@ -477,9 +480,10 @@ def ship_choice(rep) -> tuple:
     mean MAP@5. Raises SystemExit where none does, or where several do (the protocol names no order)."""
     now = [r for r in BUNDLE_ROWS if holds(r)]   # amendment 9: only a difference against the bundles there now
     passing = [m for m, d in rep["versus_shipped"].items()
-               if d is not None and d["lo"] > 0 and d.get("against", SHIPPED) in now]
+               if d is not None and d["lo"] > 0 and d.get("against", SHIPPED) in now and m not in NOT_SHIPPED]
     if not passing:
-        raise SystemExit("no v2 method's validation difference against the shipped bundles lies above 0: they stay")
+        raise SystemExit("no v2 method to ship (none lies above 0 against the bundles onnx/models holds, "
+                         "outside NOT_SHIPPED): they stay")
     if len(passing) > 1:
         raise SystemExit(f"several v2 methods pass the shipping rule ({', '.join(passing)}); the protocol orders none")
     m = passing[0]
