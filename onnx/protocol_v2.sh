@@ -25,6 +25,21 @@ rust_eval() {   # amendment 3's Rust check: vat-cmr eval of the shipped bundles 
   [ -f "$out" ] || (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_${1}_seed$([ $1 = val ] && echo 11 || echo 12)" \
     --models onnx/models --unknown-objects 10 --out "$out" > /dev/null)
 }
+cache_tensors() {   # cache_tensors CATALOGUE...: their tensor caches, once, before side-by-side runs would each decode them
+  for c in "$@"; do
+    $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/$c"
+  done
+}
+passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEEDS side by side; N = 30 continues v2_RUN_seedS's 10-pass state as v2_RUN_e30_seedS
+  local n=$1 cat=$2 run=v2_$3; shift 3
+  for s in "$@"; do
+    local r=${run}_seed$s
+    if [ "$n" = 30 ]; then r=${run}_e30_seed$s; [ -d "$RUNS/$r" ] || cp -a "$RUNS/${run}_seed$s" "$RUNS/$r"; fi
+    $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/$cat --select-on $D/graded_val_seed11 \
+      --batch 128 --threads 1 --epochs $n --run $r --seed $s &
+  done
+  wait
+}
 case "${1:-}" in
   report) $V report; exit ;;
   aug)   # amendment 5: the half-robot training catalogue, the robot view of the validation objects, supcon_patch3_aug at seed ${2:-0}
@@ -51,50 +66,30 @@ case "${1:-}" in
     $V report; exit ;;
   wide)   # amendment 7: the 510-object training catalogue; supcon_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4590 --test 4590
-    $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/graded_train_seed0_wide"
+    cache_tensors graded_train_seed0_wide
     stamp "amendment 7 catalogue done"
-    W="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wide \
-       --select-on $D/graded_val_seed11 --batch 128 --threads 1"
-    for s in ${2:-0 1}; do $W --epochs 10 --run v2_supcon_patch3_wide_seed$s --seed $s & done
-    wait
+    passes 10 graded_train_seed0_wide supcon_patch3_wide ${2:-0 1}
     stamp "amendment 7 at 10 passes done"
     $V evaluate --split val --threads 2
-    for s in ${2:-0 1}; do
-      [ -d "$RUNS/v2_supcon_patch3_wide_e30_seed$s" ] || cp -a "$RUNS/v2_supcon_patch3_wide_seed$s" "$RUNS/v2_supcon_patch3_wide_e30_seed$s"
-      $W --epochs 30 --run v2_supcon_patch3_wide_e30_seed$s --seed $s &
-    done
-    wait
+    passes 30 graded_train_seed0_wide supcon_patch3_wide ${2:-0 1}
     stamp "amendment 7 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   wider)   # amendment 8: the 1,020-object training catalogue; supcon_patch3_wider at SEEDS (default 0), a 10-pass screen
     gen graded_train_seed0_wider --world graded --object-seed 0 --objects 1020 --train 25500 --val 5100 --test 5100
-    $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/graded_train_seed0_wider"
-    for s in ${2:-0}; do
-      $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wider \
-        --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads 1 --run v2_supcon_patch3_wider_seed$s --seed $s &
-    done
-    wait
+    cache_tensors graded_train_seed0_wider
+    passes 10 graded_train_seed0_wider supcon_patch3_wider ${2:-0}
     stamp "amendment 8 at 10 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
   wider30)   # amendment 9: amendment 8's catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_wider --world graded --object-seed 0 --objects 1020 --train 25500 --val 5100 --test 5100
     gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
-    for c in graded_train_seed0_wider graded_val_seed11; do
-      $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/$c"
-    done
+    cache_tensors graded_train_seed0_wider graded_val_seed11
     stamp "amendment 9 catalogues done"
-    W="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0_wider \
-       --select-on $D/graded_val_seed11 --batch 128 --threads 1"
-    for s in ${2:-0 1}; do $W --epochs 10 --run v2_supcon_patch3_wider_seed$s --seed $s & done
-    wait
+    passes 10 graded_train_seed0_wider supcon_patch3_wider ${2:-0 1}
     stamp "amendment 9 at 10 passes done"
-    for s in ${2:-0 1}; do
-      [ -d "$RUNS/v2_supcon_patch3_wider_e30_seed$s" ] || cp -a "$RUNS/v2_supcon_patch3_wider_seed$s" "$RUNS/v2_supcon_patch3_wider_e30_seed$s"
-      $W --epochs 30 --run v2_supcon_patch3_wider_e30_seed$s --seed $s &
-    done
-    wait
+    passes 30 graded_train_seed0_wider supcon_patch3_wider ${2:-0 1}
     stamp "amendment 9 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
