@@ -9,7 +9,8 @@
 #   onnx/protocol_v2.sh wide ["SEEDS"]  # amendment 7: the 510-object catalogue, supcon_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wider ["SEEDS"] # amendment 8: the 1,020-object catalogue, supcon_patch3_wider at SEEDS (default 0), 10 passes
 #   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
-#   onnx/protocol_v2.sh ship           # amendment 3's shipping rule: the passing run to onnx/models, calibrated on validation objects
+#   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -93,12 +94,43 @@ case "${1:-}" in
     stamp "amendment 9 at 30 passes done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
-  ship)   # amendment 3's shipping rule: the passing v2 method's best validation seed becomes onnx/models, calibrated on the validation objects
+  wideraug)   # amendment 10: amendment 9's objects and keys, half under robot; supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 passes, then 30
+    gen graded_train_seed0_wider_robot50 --world graded --object-seed 0 --objects 1020 --train 25500 --val 0 --test 0 \
+      --conditions robot --condition share=0.5
+    gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+    cache_tensors graded_train_seed0_wider_robot50 graded_val_seed11
+    stamp "amendment 10 catalogues done"
+    passes 10 graded_train_seed0_wider_robot50 supcon_patch3_wider_aug ${2:-0 1}
+    stamp "amendment 10 at 10 passes done"
+    passes 30 graded_train_seed0_wider_robot50 supcon_patch3_wider_aug ${2:-0 1}
+    stamp "amendment 10 at 30 passes done"
+    # what evaluate reads beside them: the 150 objects' new samples, the robot view of the validation objects
+    gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
+    gen graded_val_seed11_robot --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 --conditions robot
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  ship)   # amendment 3's shipping rule, amendment 10's gates: the passing v2 method's best validation seed, calibrated
+          # on the validation objects in a staging directory, replaces onnx/models only if it passes the gates
     read -r M S RUN CAT <<<"$($V ship-choice)"
-    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models" --prefix robot --bench
-    (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11" --models onnx/models \
-      --unknown-objects 10 --evidence both --calibrate > /dev/null)
-    stamp "shipped $M seed $S ($RUN) to $here/models"; exit ;;
+    stage="$RUNS/v2/candidate/$M"; gates="$RUNS/v2/gates/$M"
+    rm -rf "$stage"; mkdir -p "$stage" "$gates"
+    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$stage" --prefix robot --bench
+    score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval, both rankings
+      (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
+        --evidence both --out "$3" ${4:-} > /dev/null)
+    }
+    score "$stage" graded_val_seed11 "$gates/calibrate.json" --calibrate
+    for c in graded_val_seed11 graded_val_seed11_robot; do
+      score "$stage" $c "$gates/candidate_$c.json"
+      score "$here/models" $c "$gates/shipped_$c.json"
+    done
+    if $V gates --dir "$gates"; then
+      rm -rf "$here"/models/robot_*; cp -a "$stage"/robot_* "$here/models/"
+      stamp "shipped $M seed $S ($RUN) to $here/models"
+    else
+      stamp "$M seed $S ($RUN) passed the cross-modal rule, not amendment 10's gates: onnx/models stays (staged in $stage)"
+    fi
+    exit ;;
   test)
     for c in nominal robot harsh; do
       name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c

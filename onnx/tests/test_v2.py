@@ -263,3 +263,37 @@ def test_the_shipped_row_stays_the_bundles_amendment_3_scored(tmp_path, capsys):
     assert capsys.readouterr().out == ""
     # amendment 9's reference is the bundles onnx/models holds at this commit
     assert v2.holds("shipped_wide_e30") or not v2.holds(v2.SHIPPED)
+
+
+def _eval_file(path, means):
+    """A `vat-cmr eval --evidence both --out` file whose rankings have these per-configuration MAP@5."""
+    path.write_text(json.dumps({r: {c: {"map_at_5": v, "evidence": r} for c in v2.CONFIGURATIONS}
+                                for r, v in means.items()}))
+
+
+def test_amendment_10_gates_pass_only_where_the_candidate_falls_below_the_shipped_bundles_on_none(tmp_path):
+    nominal, robot = "graded_val_seed11", "graded_val_seed11_robot"
+    _eval_file(tmp_path / f"shipped_{nominal}.json", {"all": 0.929, "cross_modal": 0.722})
+    _eval_file(tmp_path / f"shipped_{robot}.json", {"all": 0.55, "cross_modal": 0.24})
+    # the cross-modal ranking on nominal objects is the v2 rule's, not a gate: it may fall here
+    _eval_file(tmp_path / f"candidate_{nominal}.json", {"all": 0.929, "cross_modal": 0.5})
+    _eval_file(tmp_path / f"candidate_{robot}.json", {"all": 0.70, "cross_modal": 0.40})
+    g = v2.gates(tmp_path)
+    assert g["pass"] and [r["holds"] for r in g["gates"]] == [True, True, True]
+    assert abs(g["gates"][0]["shipped"] - 0.929) < 1e-12
+    # one configuration lower on the every-sense ranking of nominal objects lowers the mean: it fails
+    table = json.loads((tmp_path / f"candidate_{nominal}.json").read_text())
+    table["all"][v2.CONFIGURATIONS[3]]["map_at_5"] = 0.9
+    (tmp_path / f"candidate_{nominal}.json").write_text(json.dumps(table))
+    g = v2.gates(tmp_path)
+    assert not g["pass"] and [r["holds"] for r in g["gates"]] == [False, True, True]
+    with np.testing.assert_raises(SystemExit):
+        v2.main(["gates", "--dir", str(tmp_path)])
+    assert json.loads((tmp_path / "gates.json").read_text())["pass"] is False
+
+
+def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_only_the_150_objects_row():
+    m = "supcon_patch3_wider_aug_e30"
+    assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30"
+    assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_wider_robot50"
+    assert m in v2.NEW_SAMPLES_OF and v2.NEW_SAMPLES_OF[m] is None

@@ -48,6 +48,7 @@ METHODS = {
     "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
     "supcon_patch3_wider": "supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
     "supcon_patch3_wider_e30": "supcon_patch3_wider at 30 passes (amendment 9)",
+    "supcon_patch3_wider_aug_e30": "supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
     "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
     "shipped_wide_e30": "the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)",
 }
@@ -60,20 +61,22 @@ SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fd
 BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
 # amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
-AGAINST = {"supcon_patch3_wider_e30": "shipped_wide_e30"}
+AGAINST = {"supcon_patch3_wider_e30": "shipped_wide_e30", "supcon_patch3_wider_aug_e30": "shipped_wide_e30"}
 # the decision after amendment 9's status: methods that passed the rule and are not shipped (the node's
 # every-sense ranking and the demo fell with them)
 NOT_SHIPPED = ("supcon_patch3_wider_e30",)
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
               "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
-              "supcon_patch3_wider_e30": "train_wider"}
-# amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's
+              "supcon_patch3_wider_e30": "train_wider", "supcon_patch3_wider_aug_e30": "train_wider_robot50"}
+# amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's;
+# None (amendment 10): a catalogue without test samples, so only the 150 shared objects' row
 NEW_SAMPLES_OF = {m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider",
-                                              "supcon_patch3_wider_e30")}
+                                              "supcon_patch3_wider_e30")} | {"supcon_patch3_wider_aug_e30": None}
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 # amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
-STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30", "supcon_patch3_wider_e30")
+STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30", "supcon_patch3_wider_e30",
+         "supcon_patch3_wider_aug_e30")
 PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
@@ -88,7 +91,8 @@ PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
 CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
               "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide",
-              "train_wider": "graded_train_seed0_wider", "test": "graded_test_seed12",
+              "train_wider": "graded_train_seed0_wider", "train_wider_robot50": "graded_train_seed0_wider_robot50",
+              "test": "graded_test_seed12",
               "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 K = 5
@@ -139,7 +143,8 @@ def evaluate(split: str):
                     save_results(out, novel_results(_Joint, feats, view), view)
                     print(f"{m} seed {s}: {out.name}")
             out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
-            if split == "val" and m not in BUNDLE_ROWS and not out.is_file():   # amendment 3: not its training objects
+            # amendment 3: not the bundles' training objects; amendment 10: no test samples of its own objects
+            if split == "val" and m not in BUNDLE_ROWS and NEW_SAMPLES_OF.get(m, "train") and not out.is_file():
                 own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
                 view = ReferenceView(own, K)
                 if len(view.query_rows):   # amendment 8's catalogue: K test samples per object, no query left
@@ -495,6 +500,26 @@ def ship_choice(rep) -> tuple:
     return m, seed, f"v2_{m}_seed{seed}", data(TRAINED_ON.get(m, "train"))
 
 
+# amendment 10's gates: (ranking, catalogue) pairs on which the candidate may not fall below the shipped bundles
+GATES = (("all", "graded_val_seed11"), ("cross_modal", "graded_val_seed11_robot"), ("all", "graded_val_seed11_robot"))
+
+
+def rust_mean(path, ranking) -> float:
+    """Mean MAP@5 over the configurations of one ranking in a `vat-cmr eval --evidence both --out` file."""
+    table = json.loads(Path(path).read_text())[ranking]
+    return float(np.mean([table[c]["map_at_5"] for c in CONFIGURATIONS]))
+
+
+def gates(folder) -> dict:
+    """Amendment 10: the candidate's and the shipped bundles' means on each gate, from
+    `<folder>/{candidate,shipped}_<catalogue>.json`, and whether the candidate falls below on none."""
+    rows = []
+    for ranking, cat in GATES:
+        cand, ship = (rust_mean(Path(folder) / f"{who}_{cat}.json", ranking) for who in ("candidate", "shipped"))
+        rows.append({"ranking": ranking, "catalogue": cat, "candidate": cand, "shipped": ship, "holds": cand >= ship})
+    return {"gates": rows, "pass": all(r["holds"] for r in rows)}
+
+
 # ----------------------------------------------------------------- the report
 def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
@@ -683,7 +708,8 @@ def markdown(rep) -> str:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice"])
+    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates"])
+    p.add_argument("--dir", type=Path, help="gates: the folder of onnx/protocol_v2.sh ship's eval files")
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", type=Path, default=RESULTS)
@@ -694,6 +720,14 @@ def main(argv=None):
     elif a.stage == "oracles":
         print(json.dumps({s: oracles(data(s), K) for s in ("val", "test") if (data(s) / "manifest.json").is_file()},
                          indent=1))
+    elif a.stage == "gates":   # onnx/protocol_v2.sh ship: exit 0 where the candidate passes amendment 10's gates
+        g = gates(a.dir)
+        (a.dir / "gates.json").write_text(json.dumps(g, indent=1) + "\n")
+        for r in g["gates"]:
+            print(f"{r['ranking']} on {r['catalogue']}: candidate {r['candidate']:.4f}, shipped {r['shipped']:.4f}: "
+                  f"{'holds' if r['holds'] else 'falls'}")
+        if not g["pass"]:
+            raise SystemExit(f"amendment 10: the candidate falls below the shipped bundles on a gate ({a.dir / 'gates.json'})")
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
     else:
