@@ -11,6 +11,7 @@
 #   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
+#   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
@@ -131,6 +132,13 @@ case "${1:-}" in
       stamp "$M seed $S ($RUN) passed the cross-modal rule, not amendment 10's gates: onnx/models stays (staged in $stage)"
     fi
     exit ;;
+  robust)   # amendment 10's robust set: the candidate that did not ship, where it beats amendment 5's bundles on both
+            # validation views, to onnx/models/robust, calibrated on the robot view of the validation objects
+    read -r M S RUN CAT <<<"$($V robust-choice)"
+    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models/robust" --prefix robust --bench
+    (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11_robot" --models onnx/models/robust \
+      --unknown-objects 10 --evidence both --calibrate > /dev/null)
+    stamp "$M seed $S ($RUN) to $here/models/robust"; exit ;;
   test)
     for c in nominal robot harsh; do
       name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c

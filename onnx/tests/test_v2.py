@@ -297,3 +297,34 @@ def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_
     assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30"
     assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_wider_robot50"
     assert m in v2.NEW_SAMPLES_OF and v2.NEW_SAMPLES_OF[m] is None
+
+
+def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats_amendment_5_on_both_views(tmp_path, monkeypatch):
+    import pytest
+    cat = tmp_path / "graded_train_seed0_wider_robot50"
+    cat.mkdir()
+    (cat / "manifest.json").write_text('{"world": "graded"}')
+    models = tmp_path / "models"
+    (models / "robot_vt").mkdir(parents=True)
+    (models / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": "f" * 64}))
+    monkeypatch.setattr(v2, "data", lambda name: tmp_path / v2.CATALOGUES[name])
+    monkeypatch.setattr(v2, "load_runs", lambda m, job: {0: None, 1: None})
+    monkeypatch.setattr(v2, "known_values", lambda r: (np.array([[0.7, 0.7], [0.6, 0.6]]), np.array([3, 4])))
+    mean = lambda v: {"map_at_5": {"value": v}}
+    rep = {"methods": {v2.ROBUST: {"val_k5_novel": mean(0.70), "val_robot_k5_novel": mean(0.60)},
+                       v2.ROBUST_NOW: {"val_k5_novel": mean(0.470), "val_robot_k5_novel": mean(0.392)}}}
+    m, seed, run, c = v2.robust_choice(rep, models)
+    assert (m, seed, run, c) == (v2.ROBUST, 0, f"v2_{v2.ROBUST}_seed0", cat)
+    rep["methods"][v2.ROBUST]["val_robot_k5_novel"] = mean(0.392)   # equal is not above
+    with pytest.raises(SystemExit, match="not above"):
+        v2.robust_choice(rep, models)
+    rep["methods"][v2.ROBUST]["val_robot_k5_novel"] = mean(0.60)
+    # once the candidate is onnx/models (its training catalogue's manifest there), the robust set stays
+    from vatcmr.data import manifest_sha256
+    (models / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": manifest_sha256(cat)}))
+    with pytest.raises(SystemExit, match="is onnx/models now"):
+        v2.robust_choice(rep, models)
+    del rep["methods"][v2.ROBUST_NOW]
+    (models / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": "f" * 64}))
+    with pytest.raises(SystemExit, match="no val_k5_novel mean of supcon_patch3_aug"):
+        v2.robust_choice(rep, models)

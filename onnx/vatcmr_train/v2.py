@@ -479,6 +479,12 @@ def merged(committed, now):
     return committed if now is None else now
 
 
+def current_report(folder=RESULTS) -> dict:
+    """This run's report over the committed one in `folder` (merged: rows whose results were lost stay)."""
+    old = Path(folder) / "protocol_v2.json"
+    return merged(json.loads(old.read_text()) if old.is_file() else {}, build_report())
+
+
 def ship_choice(rep) -> tuple:
     """Amendment 3's shipping rule: (method, seed, run, training catalogue) of the v2 method whose paired
     validation difference against `shipped` lies above 0, at its finished seed with the highest validation
@@ -494,10 +500,35 @@ def ship_choice(rep) -> tuple:
     m = passing[0]
     if m in RUN_OF:
         raise SystemExit(f"{m} re-ranks another method's runs; only one-space encoders export")
+    return best_seed(m)
+
+
+def best_seed(m) -> tuple:
+    """(method, seed, run, training catalogue) of a method's finished seed with the highest validation mean MAP@5."""
     runs = load_runs(m, "val_k5_novel")
     v, _ = known_values(runs)
     seed = sorted(runs)[int(np.argmax(v.mean(1)))]
     return m, seed, f"v2_{m}_seed{seed}", data(TRAINED_ON.get(m, "train"))
+
+
+# amendment 10: the candidate for onnx/models/robust, and the method those bundles hold (amendment 5's)
+ROBUST, ROBUST_NOW = "supcon_patch3_wider_aug_e30", "supcon_patch3_aug"
+
+
+def robust_choice(rep, models_dir=MODELS) -> tuple:
+    """Amendment 10's robust set: ROBUST's best validation seed replaces onnx/models/robust where it did not
+    ship and its nominal and robot validation means both lie above ROBUST_NOW's; SystemExit otherwise."""
+    from vatcmr.data import manifest_sha256
+    shipped = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text()).get("dataset_manifest_sha256")
+    if shipped == manifest_sha256(data(TRAINED_ON[ROBUST])):
+        raise SystemExit(f"{ROBUST} is onnx/models now: the robust set stays")
+    for job in ("val_k5_novel", "val_robot_k5_novel"):
+        new, now = (rep["methods"].get(m, {}).get(job, {}).get("map_at_5", {}).get("value") for m in (ROBUST, ROBUST_NOW))
+        if new is None or now is None:
+            raise SystemExit(f"no {job} mean of {ROBUST if new is None else ROBUST_NOW}: the robust set stays")
+        if not new > now:
+            raise SystemExit(f"{ROBUST} {new:.3f} is not above {ROBUST_NOW} {now:.3f} on {job}: the robust set stays")
+    return best_seed(ROBUST)
 
 
 # amendment 10's gates: (ranking, catalogue) pairs on which the candidate may not fall below the shipped bundles
@@ -708,7 +739,7 @@ def markdown(rep) -> str:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates"])
+    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice"])
     p.add_argument("--dir", type=Path, help="gates: the folder of onnx/protocol_v2.sh ship's eval files")
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
@@ -730,9 +761,10 @@ def main(argv=None):
             raise SystemExit(f"amendment 10: the candidate falls below the shipped bundles on a gate ({a.dir / 'gates.json'})")
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
+    elif a.stage == "robust-choice":   # onnx/protocol_v2.sh robust: the same answer, for onnx/models/robust
+        print(*robust_choice(current_report(a.out)))
     else:
-        old = a.out / "protocol_v2.json"
-        rep = merged(json.loads(old.read_text()) if old.is_file() else {}, build_report())
+        rep = current_report(a.out)
         (a.out / "protocol_v2.json").write_text(json.dumps(rep, indent=1, sort_keys=True) + "\n")
         (a.out / "protocol_v2.md").write_text(markdown(rep) + "\n")
         print(f"wrote {a.out / 'protocol_v2.md'}")
