@@ -593,6 +593,8 @@ def method_lines(rep, job, title):
             continue   # amendments 4, 7: no test object for the budget study or the screen
         if s is None and job == "train150_new_samples" and m not in NEW_SAMPLES_OF:
             continue   # the others' row is the table above
+        if s is None and job == "train_new_samples" and m in NEW_SAMPLES_OF and NEW_SAMPLES_OF[m] is None:
+            continue   # amendment 10: no test samples of its own objects; its row is the next table's
         if s is None:
             rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
             continue
