@@ -112,7 +112,8 @@ case "${1:-}" in
     $V report; exit ;;
   ship)   # amendment 3's shipping rule, amendment 10's gates: the passing v2 method's best validation seed, calibrated
           # on the validation objects in a staging directory, replaces onnx/models only if it passes the gates
-    read -r M S RUN CAT <<<"$($V ship-choice)"
+    choice="$($V ship-choice)"   # an assignment, so that set -e stops here where none passes (read would not)
+    read -r M S RUN CAT <<<"$choice"
     stage="$RUNS/v2/candidate/$M"; gates="$RUNS/v2/gates/$M"
     rm -rf "$stage"; mkdir -p "$stage" "$gates"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$stage" --prefix robot --bench
@@ -134,7 +135,8 @@ case "${1:-}" in
     exit ;;
   robust)   # amendment 10's robust set: the candidate that did not ship, where it beats amendment 5's bundles on both
             # validation views, to onnx/models/robust, calibrated on the robot view of the validation objects
-    read -r M S RUN CAT <<<"$($V robust-choice)"
+    choice="$($V robust-choice)"
+    read -r M S RUN CAT <<<"$choice"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models/robust" --prefix robust --bench
     (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11_robot" --models onnx/models/robust \
       --unknown-objects 10 --evidence both --calibrate > /dev/null)
