@@ -42,10 +42,28 @@ passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEED
   done
   wait
 }
+ten_then_thirty() {   # ten_then_thirty CATALOGUE RUN NAME SEEDS...: amendment 7's schedule, 10 passes then continued to 30, stamped as NAME
+  local cat=$1 run=$2 name=$3; shift 3
+  passes 10 $cat $run "$@"
+  stamp "$name at 10 passes done"
+  passes 30 $cat $run "$@"
+  stamp "$name at 30 passes done"
+}
+score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval of MODELS on the v2 catalogue, both rankings, to OUT
+  (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
+    --evidence both --out "$3" ${4:-} > /dev/null)
+}
+# the catalogues several stages render, each from one argument list
+gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
+  gen "$1" --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 "${@:2}"
+}
+gen_train150() {   # v2's first training catalogue: 150 objects, whose test split is the 150 objects' new samples
+  gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
+}
 case "${1:-}" in
   report) $V report; exit ;;
   aug)   # amendment 5: the half-robot training catalogue, the robot view of the validation objects, supcon_patch3_aug at seed ${2:-0}
-    gen graded_val_seed11_robot --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 --conditions robot
+    gen_val graded_val_seed11_robot --conditions robot
     gen graded_train_seed0_robot50 --world graded --object-seed 0 --objects 150 --train 25500 --val 0 --test 0 \
       --conditions robot --condition share=0.5
     stamp "amendment 5 catalogues done"
@@ -86,28 +104,22 @@ case "${1:-}" in
     $V report; exit ;;
   wider30)   # amendment 9: amendment 8's catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_wider --world graded --object-seed 0 --objects 1020 --train 25500 --val 5100 --test 5100
-    gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+    gen_val graded_val_seed11
     cache_tensors graded_train_seed0_wider graded_val_seed11
     stamp "amendment 9 catalogues done"
-    passes 10 graded_train_seed0_wider supcon_patch3_wider ${2:-0 1}
-    stamp "amendment 9 at 10 passes done"
-    passes 30 graded_train_seed0_wider supcon_patch3_wider ${2:-0 1}
-    stamp "amendment 9 at 30 passes done"
+    ten_then_thirty graded_train_seed0_wider supcon_patch3_wider "amendment 9" ${2:-0 1}
     $V evaluate --split val --threads 2
     $V report; exit ;;
   wideraug)   # amendment 10: amendment 9's objects and keys, half under robot; supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_wider_robot50 --world graded --object-seed 0 --objects 1020 --train 25500 --val 0 --test 0 \
       --conditions robot --condition share=0.5
-    gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+    gen_val graded_val_seed11
     cache_tensors graded_train_seed0_wider_robot50 graded_val_seed11
     stamp "amendment 10 catalogues done"
-    passes 10 graded_train_seed0_wider_robot50 supcon_patch3_wider_aug ${2:-0 1}
-    stamp "amendment 10 at 10 passes done"
-    passes 30 graded_train_seed0_wider_robot50 supcon_patch3_wider_aug ${2:-0 1}
-    stamp "amendment 10 at 30 passes done"
+    ten_then_thirty graded_train_seed0_wider_robot50 supcon_patch3_wider_aug "amendment 10" ${2:-0 1}
     # what evaluate reads beside them: the 150 objects' new samples, the robot view of the validation objects
-    gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
-    gen graded_val_seed11_robot --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 --conditions robot
+    gen_train150
+    gen_val graded_val_seed11_robot --conditions robot
     $V evaluate --split val --threads 2
     $V report; exit ;;
   ship)   # amendment 3's shipping rule, amendment 10's gates: the passing v2 method's best validation seed, calibrated
@@ -117,10 +129,6 @@ case "${1:-}" in
     stage="$RUNS/v2/candidate/$M"; gates="$RUNS/v2/gates/$M"
     rm -rf "$stage"; mkdir -p "$stage" "$gates"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$stage" --prefix robot --bench
-    score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval, both rankings
-      (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
-        --evidence both --out "$3" ${4:-} > /dev/null)
-    }
     score "$stage" graded_val_seed11 "$gates/calibrate.json" --calibrate
     for c in graded_val_seed11 graded_val_seed11_robot; do
       score "$stage" $c "$gates/candidate_$c.json"
@@ -138,8 +146,8 @@ case "${1:-}" in
     choice="$($V robust-choice)"
     read -r M S RUN CAT <<<"$choice"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models/robust" --prefix robust --bench
-    (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11_robot" --models onnx/models/robust \
-      --unknown-objects 10 --evidence both --calibrate > /dev/null)
+    mkdir -p "$RUNS/v2/robust"
+    score "$here/models/robust" graded_val_seed11_robot "$RUNS/v2/robust/calibrate.json" --calibrate
     stamp "$M seed $S ($RUN) to $here/models/robust"; exit ;;
   test)
     for c in nominal robot harsh; do
@@ -152,8 +160,8 @@ case "${1:-}" in
     $V report; stamp "test objects evaluated"; exit ;;
 esac
 SEEDS="${1:-0 1 2}"
-gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
-gen graded_val_seed11 --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250
+gen_train150
+gen_val graded_val_seed11
 stamp "data done (nproc $(nproc))"
 # the tensor caches once, before the side-by-side runs would each decode them
 for c in graded_train_seed0 graded_val_seed11; do

@@ -220,12 +220,16 @@ def shipped_embedder(models_dir=MODELS):
 def holds(row, models_dir=MODELS) -> bool:
     """Whether onnx/models holds the bundles of a row of BUNDLE_ROWS (amendments 3, 9); once a v2 run
     replaced them, the row stays theirs, from its saved results (git history restores the bundles)."""
-    b = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text())
-    if b.get("dataset_manifest_sha256") == BUNDLE_ROWS[row]:
+    if trained_on(models_dir) == BUNDLE_ROWS[row]:
         return True
     print(f"{models_dir} does not hold the bundles of the `{row}` row: it is theirs, from saved results",
           file=sys.stderr)   # stdout is ship-choice's answer to onnx/protocol_v2.sh ship
     return False
+
+
+def trained_on(models_dir=MODELS):
+    """The training catalogue's manifest sha256 that the bundles of `models_dir` record."""
+    return json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text()).get("dataset_manifest_sha256")
 
 
 def amendment_3_bundles(models_dir=MODELS) -> bool:
@@ -519,8 +523,7 @@ def robust_choice(rep, models_dir=MODELS) -> tuple:
     """Amendment 10's robust set: ROBUST's best validation seed replaces onnx/models/robust where it did not
     ship and its nominal and robot validation means both lie above ROBUST_NOW's; SystemExit otherwise."""
     from vatcmr.data import manifest_sha256
-    shipped = json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text()).get("dataset_manifest_sha256")
-    if shipped == manifest_sha256(data(TRAINED_ON[ROBUST])):
+    if trained_on(models_dir) == manifest_sha256(data(TRAINED_ON[ROBUST])):
         raise SystemExit(f"{ROBUST} is onnx/models now: the robust set stays")
     for job in ("val_k5_novel", "val_robot_k5_novel"):
         new, now = (rep["methods"].get(m, {}).get(job, {}).get("map_at_5", {}).get("value") for m in (ROBUST, ROBUST_NOW))
@@ -593,7 +596,7 @@ def method_lines(rep, job, title):
             continue   # amendments 4, 7: no test object for the budget study or the screen
         if s is None and job == "train150_new_samples" and m not in NEW_SAMPLES_OF:
             continue   # the others' row is the table above
-        if s is None and job == "train_new_samples" and m in NEW_SAMPLES_OF and NEW_SAMPLES_OF[m] is None:
+        if s is None and job == "train_new_samples" and NEW_SAMPLES_OF.get(m, "train") is None:
             continue   # amendment 10: no test samples of its own objects; its row is the next table's
         if s is None:
             rows.append(f"| {r['label']} | not run | " + " | ".join("" for _ in CONFIGURATIONS) + " | | | |")
