@@ -10,6 +10,7 @@
 #   onnx/protocol_v2.sh wider ["SEEDS"] # amendment 8: the 1,020-object catalogue, supcon_patch3_wider at SEEDS (default 0), 10 passes
 #   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
@@ -41,6 +42,11 @@ passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEED
       --batch 128 --threads 1 --epochs $n --run $r --seed $s &
   done
   wait
+}
+budget10() {   # budget10 METHOD SEED [ARGS...]: v2's one budget (supcon_patch3's schedule, 10 passes on the 150 objects) as v2_METHOD_seedSEED
+  local m=$1 s=$2; shift 2
+  $PY -m vatcmr_train infonce --preset robot-patch3 --data $D/graded_train_seed0 --select-on $D/graded_val_seed11 \
+    --epochs 10 --batch 128 --threads 1 --run v2_${m}_seed$s --seed $s "$@"
 }
 ten_then_thirty() {   # ten_then_thirty CATALOGUE RUN NAME SEEDS...: amendment 7's schedule, 10 passes then continued to 30, stamped as NAME
   local cat=$1 run=$2 name=$3; shift 3
@@ -122,6 +128,31 @@ case "${1:-}" in
     gen_val graded_val_seed11_robot --conditions robot
     $V evaluate --split val --threads 2
     $V report; exit ;;
+  baselines)   # amendment 11: the incumbent retrained and the baselines (InfoNCE; v1's benchmark on v2's catalogues for the
+               # paper-literal VAT-CMR and the ObjectFolder-style model) at v2's one budget, seeds ${2:-0 1}, then validation
+    gen_train150
+    gen_val graded_val_seed11
+    gen_val graded_val_seed11_robot --conditions robot
+    cache_tensors graded_train_seed0 graded_val_seed11 graded_val_seed11_robot
+    OW="env VAT_CMR_OW_TAG=graded VAT_CMR_OW_PRESET=robot-patch3"
+    B="$OW $PY -m vatcmr_train ow_bench"
+    SEP="$($OW $PY -c 'from vatcmr_train import config; print(config.load().ow.run_prefix)')ow_sep"
+    for s in ${2:-0 1}; do
+      budget10 supcon_patch3 $s --supervised & budget10 infonce_patch3 $s & wait
+      # v1's sep set: each sense's cross-entropy encoder, 10 passes, three single-threaded processes
+      T="$PY -m vatcmr_train train --data $D/graded_train_seed0 --run ${SEP}_seed$s --preset robot-patch3 --dominant audio \
+         --batch 32 --pre-epochs 10 --ce-epochs 10 --select-on $D/graded_val_seed11 --threads 1 --seed $s"
+      $T --only pre_vision & $T --only pre_touch & $T --only ce_audio & wait
+      stamp "amendment 11 seed $s encoders done"
+    done
+    $B features --seeds "$(echo ${2:-0 1} | tr ' ' ,)" --threads 2   # once, before the side-by-side heads read them
+    # the heads: every setting at seed 0, the choice on its validation objects, then the chosen one at the other seeds
+    $B heads --seeds 0 --methods vatcmr_single --threads 1 & $B heads --seeds 0 --methods objectfolder_own --threads 1 & wait
+    $B select --methods vatcmr_single,objectfolder_own
+    for s in ${2:-0 1}; do [ $s = 0 ] || $B heads --seeds $s --methods vatcmr_single,objectfolder_own --threads 1; done
+    stamp "amendment 11 heads done"
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
   ship)   # amendment 3's shipping rule, amendment 10's gates: the passing v2 method's best validation seed, calibrated
           # on the validation objects in a staging directory, replaces onnx/models only if it passes the gates
     choice="$($V ship-choice)"   # an assignment, so that set -e stops here where none passes (read would not)
@@ -169,13 +200,11 @@ for c in graded_train_seed0 graded_val_seed11; do
 done
 # the one budget (protocol v2): supcon_patch3's schedule, 10 passes; each method's extra arguments
 declare -A EXTRA=([supcon_patch3]="" [supcon_attr]="--attributes 0.5" [supcon_attr_bal]="--attributes 0.5 --balanced 4")
-I="$PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/graded_train_seed0 \
-   --select-on $D/graded_val_seed11 --epochs 10 --batch 128 --threads 1"
 # the methods run (amendment 1 to v2: supcon_attr deferred)
 METHODS="${VAT_CMR_V2_METHODS:-supcon_patch3 supcon_attr_bal}"
 for s in $SEEDS; do   # the methods of one seed side by side, single-threaded
   for m in $METHODS; do
-    $I --run v2_${m}_seed$s --seed $s ${EXTRA[$m]} &
+    budget10 $m $s --supervised ${EXTRA[$m]} &
   done
   wait
   stamp "seed $s encoders done"

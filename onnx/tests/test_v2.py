@@ -4,6 +4,7 @@ import json
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from vatcmr.metrics import per_query_ap
@@ -328,3 +329,64 @@ def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats
     (models / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": "f" * 64}))
     with pytest.raises(SystemExit, match="no val_k5_novel mean of supcon_patch3_aug"):
         v2.robust_choice(rep, models)
+
+
+def test_the_graded_tag_is_protocol_v2s_catalogues_and_its_runs_carry_its_name(tmp_path, monkeypatch):
+    # amendment 11: v1's benchmark runs the baselines on v2's own catalogues, whatever VAT_CMR_OW_TAG says
+    from vatcmr_train import config
+    monkeypatch.setattr(config, "_current", None)   # restored after the test
+    monkeypatch.setenv("VAT_CMR_RUNS", str(tmp_path))
+    monkeypatch.setenv("VAT_CMR_OW_TAG", "gc150")
+    assert config.load().ow.catalogues["val"] == "gc150_val_seed1"
+    c = config.use_open_world(config.V2_TAG, v2.PRESET)
+    assert config.current() is c and c.runs == tmp_path
+    assert c.ow.catalogues == {r: v2.CATALOGUES[r] for r in ("train", "val", "val_robot", "test", "test_robot", "test_harsh")}
+    assert c.ow.catalogues["test_robot"] == "graded_test_seed12_robot"
+    assert c.ow.run_prefix == "graded_patch3_" and c.ow.root == tmp_path / "ow_graded_patch3"
+
+
+def test_a_sep_run_is_finished_only_with_every_stage_done(tmp_path):
+    for i, stage in enumerate(v2.SEP_STAGES):
+        assert not v2.sep_finished(tmp_path)
+        torch.save({"done": i < len(v2.SEP_STAGES) - 1}, tmp_path / f"{stage}.pt")
+    assert not v2.sep_finished(tmp_path)   # the last stage saved, not finished
+    torch.save({"done": True}, tmp_path / f"{v2.SEP_STAGES[-1]}.pt")
+    assert v2.sep_finished(tmp_path)
+
+
+def test_a_bench_baseline_is_scored_on_v2s_views_once_and_not_built_again(tmp_path, monkeypatch):
+    from test_open_world import FakeTensors, Identity
+    rng = np.random.default_rng(0)
+    train, cats = FakeTensors(6, 1, 10), {"val": FakeTensors(20, 5, 4), "val_robot": FakeTensors(20, 5, 4)}
+    centres = rng.normal(size=(20, 8))
+
+    def inputs(role, split):   # each object's samples near its own centre: a baseline that ranks perfectly
+        t = (train if role == "train" else cats[role])[split]
+        return {m: (centres[t.labels] + 0.05 * rng.normal(size=(t.n, 8))).astype(np.float32) for m in v2.MODALITIES}
+    built = []
+    monkeypatch.setattr(v2, "results_dir", lambda: tmp_path)
+    monkeypatch.setattr(v2, "bench_method", lambda m, s: built.append((m, s)) or (Identity, inputs))
+    v2.evaluate_bench("vatcmr", 1, train, cats, True)
+    assert built == [("vatcmr", 1)]
+    s = v2.method_summary("vatcmr", "val_robot_k5_novel")
+    assert s["seeds"] == [1] and s["map_at_5"]["value"] == pytest.approx(1.0) and s["auroc"]["value"] > 0.9
+    assert v2.method_summary("vatcmr", "train_new_samples")["map_at_5"]["value"] == pytest.approx(1.0)
+    v2.evaluate_bench("vatcmr", 1, train, cats, True)
+    assert built == [("vatcmr", 1)]   # everything saved: the method is not built again
+    monkeypatch.setattr(v2, "bench_method", lambda m, s: None)   # a seed whose encoders are not finished
+    v2.evaluate_bench("vatcmr", 0, train, cats, True)
+    assert not (tmp_path / "vatcmr" / "seed0").exists()
+
+
+def test_the_baseline_target_is_met_only_where_every_test_interval_lies_above_zero():
+    iv = lambda lo: {"value": lo + 0.02, "lo": lo, "hi": lo + 0.04, "seeds": [0, 1]}
+    rep = {"incumbent_vs_baselines": {b: {"val_k5_novel": iv(0.01), "test_k5_novel": iv(0.01)} for b in v2.BASELINES}}
+    text = lambda: "\n".join(v2.baseline_lines(rep))
+    assert "excludes 0: **met**" in text() and text().count("| yes |") == len(v2.BASELINES)
+    rep["incumbent_vs_baselines"]["vatcmr"]["test_k5_novel"] = iv(-0.01)
+    assert "**not met**: no interval above 0 against vatcmr (vatcmr +0.010 [-0.010, +0.030])" in text()
+    rep["incumbent_vs_baselines"]["objectfolder"]["test_k5_novel"] = None   # not scored on test yet: no verdict
+    assert "Issue 29's target" not in text() and "| objectfolder | 0, 1 | +0.030 [+0.010, +0.050] | - | - |" in text()
+    rep = {"incumbent_vs_baselines": {b: {"val_k5_novel": None, "test_k5_novel": None} for b in v2.BASELINES}}
+    assert "have not run under protocol v2 yet" in text()
+    assert not set(v2.BASELINES) & (set(v2.AGAINST) | set(v2.TRAINED_ON)) and set(v2.BASELINES) <= set(v2.METHODS)

@@ -9,11 +9,22 @@ on its first `current()`.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from vatcmr.constants import PRESETS
 from vatcmr.paths import cache_path
+
+
+# Protocol v2's catalogues (onnx/PROTOCOL.md, "Protocol v2" and its amendments), by role; V2_BENCH_ROLES are
+# also the open-world benchmark's under the tag "graded" (amendment 11 to v2: v1's baselines on v2's objects)
+V2_CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
+                 "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide",
+                 "train_wider": "graded_train_seed0_wider", "train_wider_robot50": "graded_train_seed0_wider_robot50",
+                 "test": "graded_test_seed12",
+                 "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
+V2_TAG = "graded"
+V2_BENCH_ROLES = ("train", "val", "val_robot", "test", "test_robot", "test_harsh")
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,8 @@ class OpenWorld:
 
     @property
     def catalogues(self) -> dict:
+        if self.tag == V2_TAG:   # protocol v2's catalogues, under their own names
+            return {r: V2_CATALOGUES[r] for r in V2_BENCH_ROLES}
         p = f"{self.tag}_" if self.tag else ""
         return {"train": f"{p}train_seed0", "val": f"{p}val_seed1", "test": f"{p}test_seed2",
                 "test_robot": f"{p}test_seed2_robot", "test_harsh": f"{p}test_seed2_harsh"}
@@ -91,6 +104,14 @@ def load() -> Config:
 def current() -> Config:
     """The configuration `load()` read, or, for a caller that did not go through the entry, `load()`'s now."""
     return _current if _current is not None else load()
+
+
+def use_open_world(tag: str, preset_name: str) -> Config:
+    """Make the current configuration's open-world benchmark that of `tag` and `preset_name` (protocol v2 runs
+    v1's baselines on its own catalogues this way, whatever VAT_CMR_OW_TAG says) and return it."""
+    global _current
+    _current = replace(current(), ow=replace(current().ow, tag=tag, preset_name=preset_name))
+    return _current
 
 
 # ----------------------------------------------------------------- the open-world benchmark

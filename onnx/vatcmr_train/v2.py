@@ -31,7 +31,7 @@ import torch
 from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS
 
 from .common import set_threads
-from .config import current
+from .config import V2_CATALOGUES, V2_TAG, current
 from .open_world import NovelView, ReferenceView, load_results, novel_results, reference_results, save_results
 from .oracle import oracles
 from .protocol import LEVEL, N_RESAMPLES
@@ -51,7 +51,15 @@ METHODS = {
     "supcon_patch3_wider_aug_e30": "supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
     "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
     "shipped_wide_e30": "the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)",
+    "infonce_patch3": "Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)",
+    "vatcmr": "Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)",
+    "objectfolder": "Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)",
 }
+# amendment 11 to v2: the baselines at v2's frozen budget, each paired against the incumbent (no rule, never shipped)
+BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
+# those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
+BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
+SEP_STAGES = ("pre_vision", "pre_touch", "ce_audio")
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -89,11 +97,7 @@ LAMBDAS = (0.25, 0.5, 1.0, 2.0, 4.0)
 INCUMBENT = "supcon_patch3"
 PRESET = "robot-patch3"
 SEEDS = (0, 1, 2)
-CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val_robot": "graded_val_seed11_robot",
-              "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide",
-              "train_wider": "graded_train_seed0_wider", "train_wider_robot50": "graded_train_seed0_wider_robot50",
-              "test": "graded_test_seed12",
-              "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
+CATALOGUES = V2_CATALOGUES
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 K = 5
 
@@ -131,6 +135,9 @@ def evaluate(split: str):
         if split != "val" and not ruled(m):
             continue
         for s in SEEDS:
+            if m in BENCH:
+                evaluate_bench(m, s, train, cats, split == "val")
+                continue
             embed = _embedder(m, s, preset)
             if embed is None:
                 continue
@@ -153,6 +160,51 @@ def evaluate(split: str):
             if split == "val" and m in NEW_SAMPLES_OF and not out.is_file():   # the addendum: the 150 shared objects
                 view = ReferenceView(train, K)
                 save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
+
+
+def bench_method(method, seed):
+    """Amendment 11: (method, inputs(role, split)) of a baseline that v1's benchmark trains on v2's catalogues,
+    once its `sep` encoders of `seed` are finished and its setting is chosen on seed 0's validation objects
+    (`ow_bench select`); None until then. Heads the `ow_bench heads` stage has not trained yet are trained here,
+    by the same code."""
+    from . import config, ow_bench
+    from .common import Logger
+    config.use_open_world(V2_TAG, PRESET)
+    sel = config.selection_path()
+    chosen = json.loads(sel.read_text())["chosen"].get(BENCH[method]) if sel.is_file() else None
+    if chosen is None or not sep_finished(ow_bench.encoder_run("sep", seed)):
+        return None
+    name = BENCH[method]
+    return ow_bench.build(ow_bench.Features(), name, config.METHODS[name][chosen], seed,
+                          Logger(config.root() / "bench.log"))
+
+
+def sep_finished(run: Path) -> bool:
+    """Whether a `sep` encoder run has every stage (SEP_STAGES) finished."""
+    def done(p):
+        return p.is_file() and torch.load(p, map_location="cpu", weights_only=False).get("done")
+    return all(done(run / f"{st}.pt") for st in SEP_STAGES)
+
+
+def evaluate_bench(m, s, train, cats, with_train: bool):
+    """A BENCH baseline's results at seed `s` on the catalogues `cats` ({role: tensors}), and with `with_train`
+    on new samples of the training objects, skipping what is saved."""
+    outs = {j: results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz" for j in cats}
+    own = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
+    if all(p.is_file() for p in outs.values()) and (own.is_file() or not with_train):
+        return
+    got = bench_method(m, s)
+    if got is None:
+        return
+    method, inputs = got
+    for j, t in cats.items():
+        if not outs[j].is_file():
+            view = NovelView(t, K)
+            save_results(outs[j], novel_results(method, {sp: inputs(j, sp) for sp in ("train", "test")}, view), view)
+            print(f"{m} seed {s}: {outs[j].name}")
+    if with_train and not own.is_file():
+        view = ReferenceView(train, K)
+        save_results(own, reference_results(method, inputs("train", "test"), view), view)
 
 
 def ruled(method) -> bool:
@@ -460,10 +512,14 @@ def build_report() -> dict:
                 rep["methods"][m][job] = s
         against = AGAINST.get(m) or (INCUMBENT_30 if m in STUDY else SCREEN.get(m, INCUMBENT))
         pair = versus_shipped if m in AGAINST else lambda a, j: paired(a, against, j)
-        if m != against and m not in BUNDLE_ROWS and (rules[m] or m in SCREEN):
+        if m != against and m not in BUNDLE_ROWS and m not in BASELINES and (rules[m] or m in SCREEN):
             rep["paired_vs_incumbent"][m] = {j: _against(pair(m, j), against) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
-    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS if m not in BUNDLE_ROWS and rules[m]}
+    rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS
+                             if m not in BUNDLE_ROWS and m not in BASELINES and rules[m]}
+    # amendment 11: the incumbent minus each baseline at the frozen budget
+    rep["incumbent_vs_baselines"] = {b: {j: paired(INCUMBENT, b, j) for j in ("val_k5_novel", "test_k5_novel")}
+                                     for b in BASELINES}
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
@@ -736,9 +792,34 @@ def markdown(rep) -> str:
     else:
         out += ["The test objects (seed 12) are not rendered yet: they are scored once a choice on validation "
                 "objects is made (`onnx/protocol_v2.sh test`).", ""]
-    out += ["Baselines at the same budget (InfoNCE, the paper-literal VAT-CMR, the ObjectFolder-style model) have not "
-            "run under protocol v2 yet.", ""]
+    out += baseline_lines(rep)
     return "\n".join(out)
+
+
+def baseline_lines(rep) -> list:
+    """Amendment 11: the incumbent minus each baseline, and issue 29's "above every baseline" on the test objects."""
+    rows = {b: d for b, d in rep.get("incumbent_vs_baselines", {}).items() if d and d.get("val_k5_novel")}
+    if not rows:
+        return ["Baselines at the same budget (InfoNCE, the paper-literal VAT-CMR, the ObjectFolder-style model) have "
+                "not run under protocol v2 yet.", ""]
+    cell = lambda x: "-" if x is None else f"{x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}]"
+    out = [f"## Baselines at v2's frozen budget (amendment 11)", "",
+           f"The incumbent method ({INCUMBENT}) minus each baseline, all trained on `{CATALOGUES['train']}` (150 "
+           "objects) for 10 passes with the `robot-patch3` encoders; mean MAP@5 over configurations, paired, objects "
+           "and the seeds both have resampled:", "",
+           "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
+    for b, d in rows.items():
+        t = d.get("test_k5_novel")
+        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {cell(d['val_k5_novel'])} | "
+                   f"{cell(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+    tests = {b: d.get("test_k5_novel") for b, d in rows.items()}
+    if len(tests) == len(BASELINES) and all(tests.values()):
+        below = [b for b, t in tests.items() if t["lo"] <= 0]
+        out += ["", "Issue 29's target, the method above every baseline on the test objects with an interval that "
+                "excludes 0: " + ("**met**." if not below else
+                                  f"**not met**: no interval above 0 against {', '.join(below)} "
+                                  f"({'; '.join(f'{b} {cell(tests[b])}' for b in below)}).")]
+    return out + [""]
 
 
 def main(argv=None):
