@@ -14,6 +14,7 @@
 #   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
+# VAT_CMR_V2_MODELS=DIR puts DIR (a copy of onnx/models) where ship and robust read and replace the bundles.
 # Stage times go to $RUNS/protocol_v2.times.
 set -euo pipefail
 . "$(dirname "$0")/env.sh"
@@ -22,11 +23,14 @@ mkdir -p "$RUNS" "$D"
 TIMES="$RUNS/protocol_v2.times"
 cd "$here"
 V="$PY -m vatcmr_train v2"
+# the bundles the shipped rows score and ship and robust replace: onnx/models, or a copy for a dry run
+export VAT_CMR_V2_MODELS="${VAT_CMR_V2_MODELS:-$here/models}"
+MODELS="$VAT_CMR_V2_MODELS"
 rust_eval() {   # amendment 3's Rust check: vat-cmr eval of the shipped bundles on the v2 catalogue $1
   local out="$RUNS/v2/shipped/${1}_rust.json"
   mkdir -p "$RUNS/v2/shipped"
   [ -f "$out" ] || (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_${1}_seed$([ $1 = val ] && echo 11 || echo 12)" \
-    --models onnx/models --unknown-objects 10 --out "$out" > /dev/null)
+    --models "$MODELS" --unknown-objects 10 --out "$out" > /dev/null)
 }
 cache_tensors() {   # cache_tensors CATALOGUE...: their tensor caches, once, before side-by-side runs would each decode them
   for c in "$@"; do
@@ -163,11 +167,11 @@ case "${1:-}" in
     score "$stage" graded_val_seed11 "$gates/calibrate.json" --calibrate
     for c in graded_val_seed11 graded_val_seed11_robot; do
       score "$stage" $c "$gates/candidate_$c.json"
-      score "$here/models" $c "$gates/shipped_$c.json"
+      score "$MODELS" $c "$gates/shipped_$c.json"
     done
     if $V gates --dir "$gates"; then
-      rm -rf "$here"/models/robot_*; cp -a "$stage"/robot_* "$here/models/"
-      stamp "shipped $M seed $S ($RUN) to $here/models"
+      rm -rf "$MODELS"/robot_*; cp -a "$stage"/robot_* "$MODELS/"
+      stamp "shipped $M seed $S ($RUN) to $MODELS"
     else
       stamp "$M seed $S ($RUN) passed the cross-modal rule, not amendment 10's gates: onnx/models stays (staged in $stage)"
     fi
@@ -176,10 +180,10 @@ case "${1:-}" in
             # validation views, to onnx/models/robust, calibrated on the robot view of the validation objects
     choice="$($V robust-choice)"
     read -r M S RUN CAT <<<"$choice"
-    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$here/models/robust" --prefix robust --bench
+    $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$MODELS/robust" --prefix robust --bench
     mkdir -p "$RUNS/v2/robust"
-    score "$here/models/robust" graded_val_seed11_robot "$RUNS/v2/robust/calibrate.json" --calibrate
-    stamp "$M seed $S ($RUN) to $here/models/robust"; exit ;;
+    score "$MODELS/robust" graded_val_seed11_robot "$RUNS/v2/robust/calibrate.json" --calibrate
+    stamp "$M seed $S ($RUN) to $MODELS/robust"; exit ;;
   test)
     for c in nominal robot harsh; do
       name=graded_test_seed12; [ $c = nominal ] || name=graded_test_seed12_$c

@@ -390,3 +390,16 @@ def test_the_baseline_target_is_met_only_where_every_test_interval_lies_above_ze
     rep = {"incumbent_vs_baselines": {b: {"val_k5_novel": None, "test_k5_novel": None} for b in v2.BASELINES}}
     assert "have not run under protocol v2 yet" in text()
     assert not set(v2.BASELINES) & (set(v2.AGAINST) | set(v2.TRAINED_ON)) and set(v2.BASELINES) <= set(v2.METHODS)
+
+
+def test_the_shipped_rows_read_the_bundles_vat_cmr_v2_models_names(tmp_path, monkeypatch):
+    # a dry run of `onnx/protocol_v2.sh ship` on a copy reads (and replaces) the copy, never onnx/models
+    from vatcmr_train import config
+    monkeypatch.setattr(config, "_current", None)
+    monkeypatch.delenv("VAT_CMR_V2_MODELS", raising=False)
+    assert config.load().v2_models == config.V2_MODELS and config.V2_MODELS.name == "models"
+    (tmp_path / "robot_vt").mkdir()
+    (tmp_path / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": "ab" * 32}))
+    monkeypatch.setenv("VAT_CMR_V2_MODELS", str(tmp_path))
+    config.load()
+    assert v2.models() == tmp_path and v2.trained_on() == "ab" * 32 and not v2.holds(v2.SHIPPED)

@@ -24,6 +24,7 @@ V2_CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val
                  "test": "graded_test_seed12",
                  "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 V2_TAG = "graded"
+V2_MODELS = Path(__file__).resolve().parents[1] / "models"
 V2_BENCH_ROLES = ("train", "val", "val_robot", "test", "test_robot", "test_harsh")
 
 
@@ -78,6 +79,8 @@ class Config:
     tensor_cache: Path    # VAT_CMR_TENSOR_CACHE, else $VAT_CMR_CACHE/tensors
     threads: int          # VAT_CMR_THREADS (default 1): torch threads of a stage run without --threads
     ow: OpenWorld
+    v2_models: Path = V2_MODELS   # VAT_CMR_V2_MODELS, else onnx/models: the bundles protocol v2 scores as its
+    # shipped rows and `onnx/protocol_v2.sh ship` and `robust` replace (a copy keeps a dry run off onnx/models)
 
 
 def from_env() -> Config:
@@ -88,7 +91,8 @@ def from_env() -> Config:
                   threads=int(os.environ.get("VAT_CMR_THREADS", "1")),
                   ow=OpenWorld(tag=os.environ.get("VAT_CMR_OW_TAG", "gc150"),
                                preset_name=os.environ.get("VAT_CMR_OW_PRESET", "robot"),
-                               data=cache_path("VAT_CMR_DATA", "data") / "protocol", runs=runs))
+                               data=cache_path("VAT_CMR_DATA", "data") / "protocol", runs=runs),
+                  v2_models=Path(os.environ.get("VAT_CMR_V2_MODELS") or V2_MODELS))
 
 
 _current: Config | None = None

@@ -62,7 +62,6 @@ BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
 SEP_STAGES = ("pre_vision", "pre_touch", "ce_audio")
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
-MODELS = Path(__file__).resolve().parents[1] / "models"
 # the row is of the bundles onnx/models held when amendment 3 was written: their training catalogue's manifest
 SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fdd6fe93"
 # amendment 9: rows of bundles onnx/models held, each by its training catalogue's manifest (scored while it holds them)
@@ -240,10 +239,16 @@ def agreement(feats, heads, lam):
                 for m, z in feats.items()}
 
 
-def shipped_embedder(models_dir=MODELS):
+def models() -> Path:
+    """The bundles the shipped rows score and `ship` replaces: onnx/models, or VAT_CMR_V2_MODELS (config)."""
+    return current().v2_models
+
+
+def shipped_embedder(models_dir=None):
     """Amendment 3: embed(_, split) -> {sense: [N, 200]} of the bundles' encoders (the three share them)
     through onnxruntime, the images normalised with the bundle's own statistics."""
     import onnxruntime as ort
+    models_dir = models_dir or models()
     dirs = sorted(p for p in Path(models_dir).iterdir() if (p / "bundle.json").is_file())
     bundles = [json.loads((d / "bundle.json").read_text()) for d in dirs]
     encs = {m: {(b["files_sha256"][b["encoders"][m]["file"]], json.dumps(b["encoders"][m], sort_keys=True))
@@ -269,22 +274,22 @@ def shipped_embedder(models_dir=MODELS):
     return embed
 
 
-def holds(row, models_dir=MODELS) -> bool:
+def holds(row, models_dir=None) -> bool:
     """Whether onnx/models holds the bundles of a row of BUNDLE_ROWS (amendments 3, 9); once a v2 run
     replaced them, the row stays theirs, from its saved results (git history restores the bundles)."""
     if trained_on(models_dir) == BUNDLE_ROWS[row]:
         return True
-    print(f"{models_dir} does not hold the bundles of the `{row}` row: it is theirs, from saved results",
+    print(f"{models_dir or models()} does not hold the bundles of the `{row}` row: it is theirs, from saved results",
           file=sys.stderr)   # stdout is ship-choice's answer to onnx/protocol_v2.sh ship
     return False
 
 
-def trained_on(models_dir=MODELS):
-    """The training catalogue's manifest sha256 that the bundles of `models_dir` record."""
-    return json.loads((Path(models_dir) / "robot_vt" / "bundle.json").read_text()).get("dataset_manifest_sha256")
+def trained_on(models_dir=None):
+    """The training catalogue's manifest sha256 that the bundles of `models_dir` (default: models()) record."""
+    return json.loads((Path(models_dir or models()) / "robot_vt" / "bundle.json").read_text()).get("dataset_manifest_sha256")
 
 
-def amendment_3_bundles(models_dir=MODELS) -> bool:
+def amendment_3_bundles(models_dir=None) -> bool:
     """Whether onnx/models still holds the bundles amendment 3 scores."""
     return holds(SHIPPED, models_dir)
 
@@ -575,7 +580,7 @@ def best_seed(m) -> tuple:
 ROBUST, ROBUST_NOW = "supcon_patch3_wider_aug_e30", "supcon_patch3_aug"
 
 
-def robust_choice(rep, models_dir=MODELS) -> tuple:
+def robust_choice(rep, models_dir=None) -> tuple:
     """Amendment 10's robust set: ROBUST's best validation seed replaces onnx/models/robust where it did not
     ship and its nominal and robot validation means both lie above ROBUST_NOW's; SystemExit otherwise."""
     from vatcmr.data import manifest_sha256
