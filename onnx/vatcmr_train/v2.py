@@ -808,10 +808,11 @@ def baseline_lines(rep) -> list:
         return ["Baselines at the same budget (InfoNCE, the paper-literal VAT-CMR, the ObjectFolder-style model) have "
                 "not run under protocol v2 yet.", ""]
     cell = lambda x: "-" if x is None else f"{x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}]"
-    out = [f"## Baselines at v2's frozen budget (amendment 11)", "",
+    out = ["## Baselines at v2's frozen budget (amendment 11)", "",
            f"The incumbent method ({INCUMBENT}) minus each baseline, all trained on `{CATALOGUES['train']}` (150 "
            "objects) for 10 passes with the `robot-patch3` encoders; mean MAP@5 over configurations, paired, objects "
-           "and the seeds both have resampled:", "",
+           f"and the seeds both have resampled. The {INCUMBENT} rows of every table are amendment 11's retrained "
+           "seeds; the earlier methods' differences against it keep the values measured with its lost runs:", "",
            "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
     for b, d in rows.items():
         t = d.get("test_k5_novel")
