@@ -165,7 +165,8 @@ def bench_method(method, seed):
     """Amendment 11: (method, inputs(role, split)) of a baseline that v1's benchmark trains on v2's catalogues,
     once its `sep` encoders of `seed` are finished and its setting is chosen on seed 0's validation objects
     (`ow_bench select`); None until then. Heads the `ow_bench heads` stage has not trained yet are trained here,
-    by the same code."""
+    by the same code. From here on the process's benchmark is v2's (`config.use_open_world`): v2 reads only the
+    data root of it."""
     from . import config, ow_bench
     from .common import Logger
     config.use_open_world(V2_TAG, PRESET)
