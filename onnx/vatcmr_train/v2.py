@@ -170,11 +170,10 @@ def bench_method(method, seed):
     from . import config, ow_bench
     from .common import Logger
     config.use_open_world(V2_TAG, PRESET)
-    sel = config.selection_path()
-    chosen = json.loads(sel.read_text())["chosen"].get(BENCH[method]) if sel.is_file() else None
+    sel, name = config.selection_path(), BENCH[method]
+    chosen = json.loads(sel.read_text())["chosen"].get(name) if sel.is_file() else None
     if chosen is None or not sep_finished(ow_bench.encoder_run("sep", seed)):
         return None
-    name = BENCH[method]
     return ow_bench.build(ow_bench.Features(), name, config.METHODS[name][chosen], seed,
                           Logger(config.root() / "bench.log"))
 
@@ -621,6 +620,11 @@ def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
 
 
+def signed(iv) -> str:
+    """A difference and its interval, signed ("-" where there is none)."""
+    return "-" if iv is None else f"{iv['value']:+.3f} [{iv['lo']:+.3f}, {iv['hi']:+.3f}]"
+
+
 SHORT = {"vision": "V", "touch": "T", "audio": "A"}
 
 
@@ -679,7 +683,7 @@ def paired_lines(rep, job, where):
             continue
         name = f"{m} (minus {x['against']})" if "against" in x else m
         name += " (a screen: no rule)" if m in SCREEN else ""
-        rows.append(f"| {name} | {', '.join(map(str, x['seeds']))} | {x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}] | "
+        rows.append(f"| {name} | {', '.join(map(str, x['seeds']))} | {signed(x)} | "
                     f"{'yes' if x['lo'] > 0 else 'no'} |")
     return rows + [""]
 
@@ -694,7 +698,7 @@ def shipped_lines(rep) -> list:
             "validation objects, mean MAP@5, objects and seeds resampled; a v2 run replaces `onnx/models` only when "
             "this lies above 0:", "", "| method | seeds | difference [95% CI] | replaces onnx/models |", "|---|---|---|---|"]
     name = lambda m, d: f"{m} (minus {d['against']})" if "against" in d else m
-    out += [f"| {name(m, d)} | {', '.join(map(str, d['seeds']))} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] | "
+    out += [f"| {name(m, d)} | {', '.join(map(str, d['seeds']))} | {signed(d)} | "
             f"{'yes' if d['lo'] > 0 else 'no'} |" for m, d in rows]
     return out + [""]
 
@@ -723,7 +727,7 @@ def curve_lines(curves, versus=None) -> list:
     if rows:
         out += ["", "Each 30-pass run minus its 10-pass state (the kept pass of each), validation objects, paired, "
                 "objects resampled (one seed):", "", "| run | difference [95% CI] |", "|---|---|"]
-        out += [f"| {m} | {d['value']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}] |" for m, d in rows]
+        out += [f"| {m} | {signed(d)} |" for m, d in rows]
     return out + [""]
 
 
@@ -808,7 +812,6 @@ def baseline_lines(rep) -> list:
     if not rows:
         return ["Baselines at the same budget (InfoNCE, the paper-literal VAT-CMR, the ObjectFolder-style model) have "
                 "not run under protocol v2 yet.", ""]
-    cell = lambda x: "-" if x is None else f"{x['value']:+.3f} [{x['lo']:+.3f}, {x['hi']:+.3f}]"
     out = ["## Baselines at v2's frozen budget (amendment 11)", "",
            f"The incumbent method ({INCUMBENT}) minus each baseline, all trained on `{CATALOGUES['train']}` (150 "
            "objects) for 10 passes with the `robot-patch3` encoders; mean MAP@5 over configurations, paired, objects "
@@ -817,15 +820,15 @@ def baseline_lines(rep) -> list:
            "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
     for b, d in rows.items():
         t = d.get("test_k5_novel")
-        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {cell(d['val_k5_novel'])} | "
-                   f"{cell(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {signed(d['val_k5_novel'])} | "
+                   f"{signed(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
     tests = {b: d.get("test_k5_novel") for b, d in rows.items()}
     if len(tests) == len(BASELINES) and all(tests.values()):
         below = [b for b, t in tests.items() if t["lo"] <= 0]
         out += ["", "Issue 29's target, the method above every baseline on the test objects with an interval that "
                 "excludes 0: " + ("**met**." if not below else
                                   f"**not met**: no interval above 0 against {', '.join(below)} "
-                                  f"({'; '.join(f'{b} {cell(tests[b])}' for b in below)}).")]
+                                  f"({'; '.join(f'{b} {signed(tests[b])}' for b in below)}).")]
     return out + [""]
 
 
