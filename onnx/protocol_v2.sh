@@ -10,6 +10,7 @@
 #   onnx/protocol_v2.sh wider ["SEEDS"] # amendment 8: the 1,020-object catalogue, supcon_patch3_wider at SEEDS (default 0), 10 passes
 #   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
@@ -128,6 +129,16 @@ case "${1:-}" in
     stamp "amendment 10 catalogues done"
     ten_then_thirty graded_train_seed0_wider_robot50 supcon_patch3_wider_aug "amendment 10" ${2:-0 1}
     # what evaluate reads beside them: the 150 objects' new samples, the robot view of the validation objects
+    gen_train150
+    gen_val graded_val_seed11_robot --conditions robot
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  widest)   # amendment 12: 2,550 objects x 10 samples, nominal; supcon_patch3_widest at SEEDS (default "0 1"), 10 passes, then 30
+    gen graded_train_seed0_widest --world graded --object-seed 0 --objects 2550 --train 25500 --val 0 --test 0
+    gen_val graded_val_seed11
+    cache_tensors graded_train_seed0_widest graded_val_seed11
+    stamp "amendment 12 catalogue done"
+    ten_then_thirty graded_train_seed0_widest supcon_patch3_widest "amendment 12" ${2:-0 1}
     gen_train150
     gen_val graded_val_seed11_robot --conditions robot
     $V evaluate --split val --threads 2

@@ -300,6 +300,18 @@ def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_
     assert m in v2.NEW_SAMPLES_OF and v2.NEW_SAMPLES_OF[m] is None
 
 
+def test_the_widest_run_is_a_nominal_thirty_pass_run_against_the_bundles_and_no_robust_candidate(monkeypatch):
+    m = "supcon_patch3_widest_e30"
+    assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30" and m not in v2.NOT_SHIPPED
+    assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_widest"
+    assert v2.NEW_SAMPLES_OF[m] is None and v2.ROBUST != m
+    # the rules and the test objects apply once two seeds have finished their 30th pass (amendment 6)
+    monkeypatch.setattr(v2, "finished", lambda method, seed: {"done": True} if seed == 0 else None)
+    assert not v2.ruled(m)
+    monkeypatch.setattr(v2, "finished", lambda method, seed: {"done": True} if seed < 2 else None)
+    assert v2.ruled(m)
+
+
 def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats_amendment_5_on_both_views(tmp_path, monkeypatch):
     import pytest
     cat = tmp_path / "graded_train_seed0_wider_robot50"
