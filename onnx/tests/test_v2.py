@@ -358,12 +358,16 @@ def test_the_graded_tag_is_protocol_v2s_catalogues_and_its_runs_carry_its_name(t
 
 
 def test_a_sep_run_is_finished_only_with_every_stage_done(tmp_path):
-    for i, stage in enumerate(v2.SEP_STAGES):
+    from vatcmr_train.ow_bench import SEP_STAGES, _ce_module
+    stages = list(SEP_STAGES.values())
+    for i, stage in enumerate(stages):
         assert not v2.sep_finished(tmp_path)
-        torch.save({"done": i < len(v2.SEP_STAGES) - 1}, tmp_path / f"{stage}.pt")
+        torch.save({"done": i < len(stages) - 1, "modules": {}}, tmp_path / f"{stage}.pt")
     assert not v2.sep_finished(tmp_path)   # the last stage saved, not finished
-    torch.save({"done": True}, tmp_path / f"{v2.SEP_STAGES[-1]}.pt")
-    assert v2.sep_finished(tmp_path)
+    with pytest.raises(SystemExit, match="stage not finished"):   # and the benchmark refuses to load it
+        _ce_module(tmp_path, stages[-1])
+    torch.save({"done": True, "modules": {}}, tmp_path / f"{stages[-1]}.pt")
+    assert v2.sep_finished(tmp_path) and _ce_module(tmp_path, stages[-1]) == {}
 
 
 def test_a_bench_baseline_is_scored_on_v2s_views_once_and_not_built_again(tmp_path, monkeypatch):

@@ -72,9 +72,22 @@ def tensors_of(cat: str):
 
 
 # ----------------------------------------------------------------- encoder features
+# the `sep` set: each modality's cross-entropy encoder stage
+SEP_STAGES = {"vision": "pre_vision", "touch": "pre_touch", "audio": "ce_audio"}
+
+
+def finished_stage(rd: Path, stage: str):
+    """A training stage's saved state where it has finished, else None (not saved, or not done)."""
+    p = rd / f"{stage}.pt"
+    if not p.is_file():
+        return None
+    st = torch.load(p, map_location="cpu", weights_only=False)
+    return st if st.get("done") else None
+
+
 def _ce_module(rd: Path, stage: str):
-    st = torch.load(rd / f"{stage}.pt", map_location="cpu", weights_only=False)
-    if not st.get("done"):
+    st = finished_stage(rd, stage)
+    if st is None:
         raise SystemExit(f"{rd / stage}.pt: stage not finished")
     return st["modules"]
 
@@ -84,7 +97,7 @@ def sep_encoders(seed: int):
     from vatcmr.model import make_encoder
     rd = encoder_run("sep", seed)
     encs, heads = {}, {}
-    for m, stage in (("vision", "pre_vision"), ("touch", "pre_touch"), ("audio", "ce_audio")):
+    for m, stage in SEP_STAGES.items():
         mods = _ce_module(rd, stage)
         e = make_encoder(m, current().ow.preset)
         e.load_state_dict(mods["encoder"])

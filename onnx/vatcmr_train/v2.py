@@ -21,6 +21,7 @@ catalogue (amendment 5); the `_e30` runs are 30 passes (amendments 4, 6);
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -60,7 +61,6 @@ METHODS = {
 BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
-SEP_STAGES = ("pre_vision", "pre_touch", "ce_audio")
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
 SHIPPED = "shipped"
 # the row is of the bundles onnx/models held when amendment 3 was written: their training catalogue's manifest
@@ -145,24 +145,41 @@ def evaluate(split: str):
             if embed is None:
                 continue
             norm = load_tensors(data(TRAINED_ON[m]), preset) if m in TRAINED_ON else train
-            for j, t in cats.items():
-                out = results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz"
-                if not out.is_file():
-                    view = NovelView(t, K)
-                    feats = {sp: embed(norm, t[sp]) for sp in ("train", "test")}
-                    save_results(out, novel_results(_Joint, feats, view), view)
-                    print(f"{m} seed {s}: {out.name}")
-            out = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
+            save_novel(m, s, cats, _Joint, lambda j, t: {sp: embed(norm, t[sp]) for sp in ("train", "test")})
+            out = result_path(m, s, "train_new_samples")
             # amendment 3: not the bundles' training objects; amendment 10: no test samples of its own objects
             if split == "val" and m not in BUNDLE_ROWS and NEW_SAMPLES_OF.get(m, "train") and not out.is_file():
                 own = load_tensors(data(NEW_SAMPLES_OF[m]), preset) if m in NEW_SAMPLES_OF else train
                 view = ReferenceView(own, K)
                 if len(view.query_rows):   # amendment 8's catalogue: K test samples per object, no query left
                     save_results(out, reference_results(_Joint, embed(norm, own["test"]), view), view)
-            out = results_dir() / m / f"seed{s}" / "train150_new_samples.npz"
+            out = result_path(m, s, "train150_new_samples")
             if split == "val" and m in NEW_SAMPLES_OF and not out.is_file():   # the addendum: the 150 shared objects
                 view = ReferenceView(train, K)
                 save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
+
+
+def result_path(method, seed, job) -> Path:
+    """Where a method's per-query results of one job (`<role>_k5_novel`, `train_new_samples`, ...) at a seed are saved."""
+    return results_dir() / method / f"seed{seed}" / f"{job}.npz"
+
+
+def save_novel(m, s, cats, method, feats_of):
+    """Method `m`'s novel-object results at seed `s` on each catalogue of `cats` ({role: tensors}) not saved yet,
+    ranked by `method` on feats_of(role, tensors) ({"train": ..., "test": ...} features of that catalogue)."""
+    for j, t in cats.items():
+        out = result_path(m, s, f"{j}_k5_novel")
+        if not out.is_file():
+            view = NovelView(t, K)
+            save_results(out, novel_results(method, feats_of(j, t), view), view)
+            print(f"{m} seed {s}: {out.name}")
+
+
+@functools.cache
+def _bench_features():
+    """One `ow_bench.Features` per process, so that the baselines' seeds share its loaded tensors."""
+    from . import ow_bench
+    return ow_bench.Features()
 
 
 def bench_method(method, seed):
@@ -178,33 +195,27 @@ def bench_method(method, seed):
     chosen = json.loads(sel.read_text())["chosen"].get(name) if sel.is_file() else None
     if chosen is None or not sep_finished(ow_bench.encoder_run("sep", seed)):
         return None
-    return ow_bench.build(ow_bench.Features(), name, config.METHODS[name][chosen], seed,
+    return ow_bench.build(_bench_features(), name, config.METHODS[name][chosen], seed,
                           Logger(config.root() / "bench.log"))
 
 
 def sep_finished(run: Path) -> bool:
-    """Whether a `sep` encoder run has every stage (SEP_STAGES) finished."""
-    def done(p):
-        return p.is_file() and torch.load(p, map_location="cpu", weights_only=False).get("done")
-    return all(done(run / f"{st}.pt") for st in SEP_STAGES)
+    """Whether a `sep` encoder run has every stage (`ow_bench.SEP_STAGES`) finished."""
+    from .ow_bench import SEP_STAGES, finished_stage
+    return all(finished_stage(run, st) is not None for st in SEP_STAGES.values())
 
 
 def evaluate_bench(m, s, train, cats, with_train: bool):
     """A BENCH baseline's results at seed `s` on the catalogues `cats` ({role: tensors}), and with `with_train`
     on new samples of the training objects, skipping what is saved."""
-    outs = {j: results_dir() / m / f"seed{s}" / f"{j}_k5_novel.npz" for j in cats}
-    own = results_dir() / m / f"seed{s}" / "train_new_samples.npz"
-    if all(p.is_file() for p in outs.values()) and (own.is_file() or not with_train):
+    own = result_path(m, s, "train_new_samples")
+    if all(result_path(m, s, f"{j}_k5_novel").is_file() for j in cats) and (own.is_file() or not with_train):
         return
     got = bench_method(m, s)
     if got is None:
         return
     method, inputs = got
-    for j, t in cats.items():
-        if not outs[j].is_file():
-            view = NovelView(t, K)
-            save_results(outs[j], novel_results(method, {sp: inputs(j, sp) for sp in ("train", "test")}, view), view)
-            print(f"{m} seed {s}: {outs[j].name}")
+    save_novel(m, s, cats, method, lambda j, t: {sp: inputs(j, sp) for sp in ("train", "test")})
     if with_train and not own.is_file():
         view = ReferenceView(train, K)
         save_results(own, reference_results(method, inputs("train", "test"), view), view)
@@ -424,7 +435,7 @@ def auroc_stats(runs, seed=0):
 def load_runs(method, job, seeds=SEEDS):
     out = {}
     for s in seeds:
-        p = results_dir() / method / f"seed{s}" / f"{job}.npz"
+        p = result_path(method, s, job)
         if p.is_file():
             out[s] = load_results(p)
     return out
