@@ -60,6 +60,19 @@ ten_then_thirty() {   # ten_then_thirty CATALOGUE RUN NAME SEEDS...: amendment 7
   passes 30 $cat $run "$@"
   stamp "$name at 30 passes done"
 }
+thirty_then_val() {   # thirty_then_val CATALOGUE RUN NAME SEEDS...: a rendered training catalogue's 30-pass run, then
+                      # the validation results (with what evaluate reads beside them: the 150 objects' new samples,
+                      # the robot view of the validation objects) and the report
+  local cat=$1 run=$2 name=$3; shift 3
+  gen_val graded_val_seed11
+  cache_tensors $cat graded_val_seed11
+  stamp "$name catalogues done"
+  ten_then_thirty $cat $run "$name" "$@"
+  gen_train150
+  gen_val graded_val_seed11_robot --conditions robot
+  $V evaluate --split val --threads 2
+  $V report
+}
 score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval of MODELS on the v2 catalogue, both rankings, to OUT
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
     --evidence both --out "$3" ${4:-} > /dev/null)
@@ -124,25 +137,10 @@ case "${1:-}" in
   wideraug)   # amendment 10: amendment 9's objects and keys, half under robot; supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_wider_robot50 --world graded --object-seed 0 --objects 1020 --train 25500 --val 0 --test 0 \
       --conditions robot --condition share=0.5
-    gen_val graded_val_seed11
-    cache_tensors graded_train_seed0_wider_robot50 graded_val_seed11
-    stamp "amendment 10 catalogues done"
-    ten_then_thirty graded_train_seed0_wider_robot50 supcon_patch3_wider_aug "amendment 10" ${2:-0 1}
-    # what evaluate reads beside them: the 150 objects' new samples, the robot view of the validation objects
-    gen_train150
-    gen_val graded_val_seed11_robot --conditions robot
-    $V evaluate --split val --threads 2
-    $V report; exit ;;
+    thirty_then_val graded_train_seed0_wider_robot50 supcon_patch3_wider_aug "amendment 10" ${2:-0 1}; exit ;;
   widest)   # amendment 12: 2,550 objects x 10 samples, nominal; supcon_patch3_widest at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_widest --world graded --object-seed 0 --objects 2550 --train 25500 --val 0 --test 0
-    gen_val graded_val_seed11
-    cache_tensors graded_train_seed0_widest graded_val_seed11
-    stamp "amendment 12 catalogue done"
-    ten_then_thirty graded_train_seed0_widest supcon_patch3_widest "amendment 12" ${2:-0 1}
-    gen_train150
-    gen_val graded_val_seed11_robot --conditions robot
-    $V evaluate --split val --threads 2
-    $V report; exit ;;
+    thirty_then_val graded_train_seed0_widest supcon_patch3_widest "amendment 12" ${2:-0 1}; exit ;;
   baselines)   # amendment 11: the incumbent retrained and the baselines (InfoNCE; v1's benchmark on v2's catalogues for the
                # paper-literal VAT-CMR and the ObjectFolder-style model) at v2's one budget, seeds ${2:-0 1}, then validation
     gen_train150
