@@ -11,6 +11,7 @@
 #   onnx/protocol_v2.sh wider30 ["SEEDS"] # amendment 9: the same catalogue, supcon_patch3_wider at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
@@ -141,6 +142,10 @@ case "${1:-}" in
   widest)   # amendment 12: 2,550 objects x 10 samples, nominal; supcon_patch3_widest at SEEDS (default "0 1"), 10 passes, then 30
     gen graded_train_seed0_widest --world graded --object-seed 0 --objects 2550 --train 25500 --val 0 --test 0
     thirty_then_val graded_train_seed0_widest supcon_patch3_widest "amendment 12" ${2:-0 1}; exit ;;
+  widestaug)   # amendment 14: amendment 12's objects and keys, half under robot; supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 passes, then 30
+    gen graded_train_seed0_widest_robot50 --world graded --object-seed 0 --objects 2550 --train 25500 --val 0 --test 0 \
+      --conditions robot --condition share=0.5
+    thirty_then_val graded_train_seed0_widest_robot50 supcon_patch3_widest_aug "amendment 14" ${2:-0 1}; exit ;;
   baselines)   # amendment 11: the incumbent retrained and the baselines (InfoNCE; v1's benchmark on v2's catalogues for the
                # paper-literal VAT-CMR and the ObjectFolder-style model) at v2's one budget, seeds ${2:-0 1}, then validation
     gen_train150

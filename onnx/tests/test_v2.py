@@ -300,6 +300,15 @@ def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_
     assert m in v2.NEW_SAMPLES_OF and v2.NEW_SAMPLES_OF[m] is None
 
 
+def test_the_half_robot_widest_run_is_a_thirty_pass_run_and_the_robust_candidate_against_the_set_there_now():
+    m = "supcon_patch3_widest_aug_e30"
+    assert m in v2.STUDY and m not in v2.NOT_SHIPPED
+    assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_widest_robot50"
+    assert v2.NEW_SAMPLES_OF[m] is None
+    # amendment 14: the robust candidate, against the method onnx/models/robust holds (amendment 10's)
+    assert (v2.ROBUST, v2.ROBUST_NOW) == (m, "supcon_patch3_wider_aug_e30")
+
+
 def test_the_widest_run_is_a_nominal_thirty_pass_run_against_the_bundles_and_no_robust_candidate(monkeypatch):
     m = "supcon_patch3_widest_e30"
     assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30" and m not in v2.NOT_SHIPPED
@@ -312,9 +321,9 @@ def test_the_widest_run_is_a_nominal_thirty_pass_run_against_the_bundles_and_no_
     assert v2.ruled(m)
 
 
-def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats_amendment_5_on_both_views(tmp_path, monkeypatch):
+def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats_the_set_it_holds_on_both_views(tmp_path, monkeypatch):
     import pytest
-    cat = tmp_path / "graded_train_seed0_wider_robot50"
+    cat = tmp_path / v2.CATALOGUES[v2.TRAINED_ON[v2.ROBUST]]
     cat.mkdir()
     (cat / "manifest.json").write_text('{"world": "graded"}')
     models = tmp_path / "models"
@@ -339,7 +348,7 @@ def test_the_robust_set_takes_the_candidate_only_where_it_did_not_ship_and_beats
         v2.robust_choice(rep, models)
     del rep["methods"][v2.ROBUST_NOW]
     (models / "robot_vt" / "bundle.json").write_text(json.dumps({"dataset_manifest_sha256": "f" * 64}))
-    with pytest.raises(SystemExit, match="no val_k5_novel mean of supcon_patch3_aug"):
+    with pytest.raises(SystemExit, match=f"no val_k5_novel mean of {v2.ROBUST_NOW}"):
         v2.robust_choice(rep, models)
 
 

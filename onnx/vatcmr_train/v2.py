@@ -51,6 +51,7 @@ METHODS = {
     "supcon_patch3_wider_e30": "supcon_patch3_wider at 30 passes (amendment 9)",
     "supcon_patch3_wider_aug_e30": "supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
     "supcon_patch3_widest_e30": "supcon_patch3 on 2,550 training objects x 10 samples, 30 passes (amendment 12)",
+    "supcon_patch3_widest_aug_e30": "supcon_patch3 on half-robot samples of the 2,550 objects, 30 passes (amendment 14)",
     "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
     "shipped_wide_e30": "the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)",
     "infonce_patch3": "Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)",
@@ -70,7 +71,7 @@ BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
 # amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
 AGAINST = {m: "shipped_wide_e30" for m in ("supcon_patch3_wider_e30", "supcon_patch3_wider_aug_e30",
-                                          "supcon_patch3_widest_e30")}
+                                          "supcon_patch3_widest_e30", "supcon_patch3_widest_aug_e30")}
 # the decision after amendment 9's status: methods that passed the rule and are not shipped (the node's
 # every-sense ranking and the demo fell with them)
 NOT_SHIPPED = ("supcon_patch3_wider_e30",)
@@ -78,16 +79,17 @@ NOT_SHIPPED = ("supcon_patch3_wider_e30",)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
               "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
               "supcon_patch3_wider_e30": "train_wider", "supcon_patch3_wider_aug_e30": "train_wider_robot50",
-              "supcon_patch3_widest_e30": "train_widest"}
+              "supcon_patch3_widest_e30": "train_widest", "supcon_patch3_widest_aug_e30": "train_widest_robot50"}
 # amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's;
 # None (amendment 10): a catalogue without test samples, so only the 150 shared objects' row
 NEW_SAMPLES_OF = ({m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider",
                                                "supcon_patch3_wider_e30")}
-                  | {m: None for m in ("supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30")})
+                  | {m: None for m in ("supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30",
+                                     "supcon_patch3_widest_aug_e30")})
 # amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
 # amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
 STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30", "supcon_patch3_wider_e30",
-         "supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30")
+         "supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_aug_e30")
 PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
@@ -591,8 +593,8 @@ def best_seed(m) -> tuple:
     return m, seed, f"v2_{m}_seed{seed}", data(TRAINED_ON.get(m, "train"))
 
 
-# amendment 10: the candidate for onnx/models/robust, and the method those bundles hold (amendment 5's)
-ROBUST, ROBUST_NOW = "supcon_patch3_wider_aug_e30", "supcon_patch3_aug"
+# amendments 10, 14: the candidate for onnx/models/robust, and the method those bundles hold (amendment 10's)
+ROBUST, ROBUST_NOW = "supcon_patch3_widest_aug_e30", "supcon_patch3_wider_aug_e30"
 
 
 def robust_choice(rep, models_dir=None) -> tuple:
