@@ -13,7 +13,7 @@
 #   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
-#   onnx/protocol_v2.sh ship           # amendments 3, 10: the passing run, calibrated on validation objects, to onnx/models if it passes the gates
+#   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # VAT_CMR_V2_MODELS=DIR puts DIR (a copy of onnx/models) where ship and robust read and replace the bundles.
@@ -171,24 +171,30 @@ case "${1:-}" in
     stamp "amendment 11 heads done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
-  ship)   # amendment 3's shipping rule, amendment 10's gates: the passing v2 method's best validation seed, calibrated
-          # on the validation objects in a staging directory, replaces onnx/models only if it passes the gates
+  ship)   # amendment 3's shipping rule, amendment 10's gates, amendment 13's calibration: the passing v2 method's best
+          # validation seed and a copy of the shipped bundles, each calibrated on both validation views in a staging
+          # directory; the candidate replaces onnx/models if it passes the gates, else the recalibrated copy does;
+          # then what onnx/models holds, once on the test objects
     choice="$($V ship-choice)"   # an assignment, so that set -e stops here where none passes (read would not)
     read -r M S RUN CAT <<<"$choice"
-    stage="$RUNS/v2/candidate/$M"; gates="$RUNS/v2/gates/$M"
-    rm -rf "$stage"; mkdir -p "$stage" "$gates"
+    stage="$RUNS/v2/candidate/$M"; now="$RUNS/v2/recalibrated"; gates="$RUNS/v2/gates/${M}_two_view"
+    rm -rf "$stage" "$now"; mkdir -p "$stage" "$now" "$gates"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$stage" --prefix robot --bench
-    score "$stage" graded_val_seed11 "$gates/calibrate.json" --calibrate
-    for c in graded_val_seed11 graded_val_seed11_robot; do
-      score "$stage" $c "$gates/candidate_$c.json"
-      score "$MODELS" $c "$gates/shipped_$c.json"
+    cp -a "$MODELS"/robot_* "$now/"
+    for who in candidate shipped; do   # amendment 13: the every-sense weights fitted on both validation views
+      dir=$([ $who = candidate ] && echo "$stage" || echo "$now")
+      score "$dir" graded_val_seed11 "$gates/calibrate_$who.json" "--calibrate --calibrate-also $D/graded_val_seed11_robot"
+      for c in graded_val_seed11 graded_val_seed11_robot; do score "$dir" $c "$gates/${who}_$c.json"; done
     done
     if $V gates --dir "$gates"; then
       rm -rf "$MODELS"/robot_*; cp -a "$stage"/robot_* "$MODELS/"
-      stamp "shipped $M seed $S ($RUN) to $MODELS"
+      stamp "shipped $M seed $S ($RUN) to $MODELS, calibrated on both validation views"
     else
-      stamp "$M seed $S ($RUN) passed the cross-modal rule, not amendment 10's gates: onnx/models stays (staged in $stage)"
+      rm -rf "$MODELS"/robot_*; cp -a "$now"/robot_* "$MODELS/"
+      stamp "$M seed $S ($RUN) did not pass amendment 10's gates: $MODELS keeps its encoders, calibrated on both validation views"
     fi
+    for c in graded_test_seed12 graded_test_seed12_robot; do score "$MODELS" $c "$gates/onnx_models_$c.json"; done
+    stamp "onnx/models on the test objects"
     exit ;;
   robust)   # amendment 10's robust set: the candidate that did not ship, where it beats amendment 5's bundles on both
             # validation views, to onnx/models/robust, calibrated on the robot view of the validation objects

@@ -28,7 +28,7 @@
 //! the threshold that accepts 95% of the known ones (FPR at 95% TPR).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
@@ -302,17 +302,21 @@ pub struct EvalReport {
 }
 
 /// How `evaluate` ranks: which evidence, and under `Evidence::All` whether
-/// to fit each configuration's rule on these data (validation objects only).
+/// to fit each configuration's rule on these data (validation objects only),
+/// and on which further catalogues' known queries besides (`fit_also`: the
+/// rule maximises the mean objective over all of them; the threshold and the
+/// reported scores stay the first catalogue's).
 #[derive(Debug, Clone, Copy)]
-pub struct Ranking {
+pub struct Ranking<'a> {
     pub evidence: Evidence,
     pub fit: bool,
+    pub fit_also: &'a [PathBuf],
 }
 
-impl Default for Ranking {
+impl Default for Ranking<'_> {
     /// The paper's ranking (what its tables use).
     fn default() -> Self {
-        Ranking { evidence: Evidence::CrossModal, fit: false }
+        Ranking { evidence: Evidence::CrossModal, fit: false, fit_also: &[] }
     }
 }
 
@@ -325,9 +329,9 @@ struct PairDistances {
 }
 
 /// What the fused rankings need besides the distances.
-struct Labels<'a> {
-    query: &'a [u32],
-    gallery: &'a [u32],
+struct Labels {
+    query: Vec<u32>,
+    gallery: Vec<u32>,
     /// Dense object index of each gallery entry.
     objects: Vec<usize>,
     counts: BTreeMap<u32, usize>,
@@ -344,7 +348,7 @@ fn fused_results(pd: &PairDistances, weights: &[f32], aggregate: Aggregate, l: &
             let scores = evidence::fuse(&rows, weights, &l.objects, aggregate);
             let order = evidence::rank(&scores);
             let label = l.query[qi];
-            query_result(&order, |i| scores[i].0, label, l.gallery, l.counts.get(&label).copied().unwrap_or(0), l.k)
+            query_result(&order, |i| scores[i].0, label, &l.gallery, l.counts.get(&label).copied().unwrap_or(0), l.k)
         })
         .collect()
 }
@@ -352,17 +356,22 @@ fn fused_results(pd: &PairDistances, weights: &[f32], aggregate: Aggregate, l: &
 /// The weights tried for each pair when fitting.
 const WEIGHT_GRID: [f32; 6] = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0];
 
-/// The rule with the best MAP@k (Recall@1 breaking ties) over the `known`
-/// queries: coordinate ascent over `WEIGHT_GRID` from equal weights, two
-/// sweeps, for each aggregation. Only for validation objects.
-fn fit_rule(pd: &PairDistances, l: &Labels, known: &[usize]) -> FusionRule {
+/// The rule with the best MAP@k (Recall@1 breaking ties), averaged over the
+/// known queries of every view (each with its distances on the same pairs):
+/// coordinate ascent over `WEIGHT_GRID` from equal weights, two sweeps, for
+/// each aggregation. Only for validation objects.
+fn fit_rule(views: &[(&PairDistances, &View)]) -> FusionRule {
     let objective = |w: &[f32], agg| {
-        let s = mean_scores(&fused_results(pd, w, agg, l, known));
-        s.map_at_k + 1e-3 * s.recall_at_1
+        let per_view = views.iter().map(|(pd, v)| {
+            let s = mean_scores(&fused_results(pd, w, agg, &v.labels, &v.known));
+            s.map_at_k + 1e-3 * s.recall_at_1
+        });
+        per_view.sum::<f64>() / views.len().max(1) as f64
     };
+    let pairs = &views[0].0.pairs;
     let mut best: Option<(f64, Vec<f32>, Aggregate)> = None;
     for agg in [Aggregate::Min, Aggregate::Mean] {
-        let mut w = vec![1.0f32; pd.pairs.len()];
+        let mut w = vec![1.0f32; pairs.len()];
         let mut score = objective(&w, agg);
         for _sweep in 0..2 {
             for p in 0..w.len() {
@@ -384,7 +393,7 @@ fn fit_rule(pd: &PairDistances, l: &Labels, known: &[usize]) -> FusionRule {
         }
     }
     let (_, w, aggregate) = best.expect("two aggregations tried");
-    FusionRule { weights: pd.pairs.iter().copied().zip(w).collect(), aggregate }
+    FusionRule { weights: pairs.iter().copied().zip(w).collect(), aggregate }
 }
 
 /// The pairs `c` is ranked on: its own (cross-modal), or under `Evidence::All`
@@ -413,6 +422,66 @@ fn key_index(list: &mut Vec<SideKey>, key: SideKey) -> usize {
     })
 }
 
+/// One catalogue embedded on every planned side: query and gallery
+/// embeddings (`[key][sample]`), labels, and which queries are known.
+struct View {
+    q_emb: Vec<Vec<Vec<f32>>>,
+    g_emb: Vec<Vec<Vec<f32>>>,
+    labels: Labels,
+    known: Vec<usize>,
+    unknown_q: Vec<usize>,
+    unknown_objects: Vec<String>,
+}
+
+impl View {
+    /// Embeds `data_dir`'s splits on the planned sides, the last
+    /// `unknown_objects` objects (by id) left out of the gallery.
+    fn load(
+        bundles: &BundleSet,
+        data_dir: &Path,
+        (gallery_split, query_split): (&str, &str),
+        (k, unknown_objects): (usize, usize),
+        (q_keys, g_keys): (&[SideKey], &[SideKey]),
+        progress: &(dyn Fn(&str, usize, usize) + Sync),
+    ) -> Result<View, EvalError> {
+        let mut gs = DatasetSplit::open(data_dir, gallery_split)?;
+        let qs = DatasetSplit::open(data_dir, query_split)?;
+        let unknown = held_out(&gs, &qs, unknown_objects)?;
+        gs.samples.retain(|s| !unknown.contains(&s.object_id));
+        let g_emb = embed_split(bundles, &gs, g_keys, &|d, t| progress(gallery_split, d, t))?;
+        let q_emb = embed_split(bundles, &qs, q_keys, &|d, t| progress(query_split, d, t))?;
+        let gallery: Vec<u32> = gs.samples.iter().map(|s| s.label).collect();
+        let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
+        for &l in &gallery {
+            *counts.entry(l).or_default() += 1;
+        }
+        let objects = evidence::object_indices(gs.samples.iter().map(|s| s.object_id.as_str()));
+        let labels = Labels { query: qs.samples.iter().map(|s| s.label).collect(), gallery, objects, counts, k };
+        let (known, unknown_q) = (0..qs.samples.len()).partition(|&i| !unknown.contains(&qs.samples[i].object_id));
+        Ok(View { q_emb, g_emb, labels, known, unknown_q, unknown_objects: unknown.into_iter().collect() })
+    }
+
+    /// The queries' embeddings on query side `qi`, row-major.
+    fn queries(&self, qi: usize) -> Vec<f32> {
+        self.q_emb.iter().flat_map(|e| e[qi].iter().copied()).collect()
+    }
+
+    /// The gallery on enrolled side `gi`.
+    fn gallery(&self, gi: usize) -> Result<EmbeddingMatrix, EvalError> {
+        let rows = self.g_emb.iter().flat_map(|e| e[gi].iter().copied()).collect();
+        Ok(EmbeddingMatrix::from_rows(self.g_emb.first().map_or(0, |e| e[gi].len()), rows).map_err(GalleryError::from)?)
+    }
+
+    /// Every query's distances to every entry on each pair (`ix`: its sides).
+    fn pair_distances(&self, pairs: &[Pair], ix: &[(usize, usize)]) -> Result<PairDistances, EvalError> {
+        let mut rows = Vec::with_capacity(ix.len());
+        for &(qi, gi) in ix {
+            rows.push(self.gallery(gi)?.distances_batch(&self.queries(qi)).map_err(GalleryError::from)?);
+        }
+        Ok(PairDistances { pairs: pairs.to_vec(), rows, entries: self.labels.gallery.len() })
+    }
+}
+
 /// Runs the protocol for every configuration the bundles serve, with the last
 /// `unknown_objects` objects (by id) left out of the gallery as unknowns,
 /// ranked as `ranking` says.
@@ -425,7 +494,6 @@ pub fn evaluate(
     ranking: Ranking,
     progress: &(dyn Fn(&str, usize, usize) + Sync),
 ) -> Result<EvalReport, EvalError> {
-    let (gallery_split, query_split) = splits;
     let mut q_keys: Vec<SideKey> = Vec::new();
     let mut g_keys: Vec<SideKey> = Vec::new();
     let mut plans = Vec::new();
@@ -435,49 +503,45 @@ pub fn evaluate(
         let ix: Vec<(usize, usize)> = pairs.iter().map(|p| (key_index(&mut q_keys, key(p.query)), key_index(&mut g_keys, key(p.enrolled)))).collect();
         plans.push((c, pairs, ix, rule));
     }
-    let mut gs = DatasetSplit::open(data_dir, gallery_split)?;
-    let qs = DatasetSplit::open(data_dir, query_split)?;
-    let unknown = held_out(&gs, &qs, unknown_objects)?;
-    gs.samples.retain(|s| !unknown.contains(&s.object_id));
-    let g_emb = embed_split(bundles, &gs, &g_keys, &|d, t| progress(gallery_split, d, t))?;
-    let q_emb = embed_split(bundles, &qs, &q_keys, &|d, t| progress(query_split, d, t))?;
-    let g_labels: Vec<u32> = gs.samples.iter().map(|s| s.label).collect();
-    let q_labels: Vec<u32> = qs.samples.iter().map(|s| s.label).collect();
-    let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
-    for &l in &g_labels {
-        *counts.entry(l).or_default() += 1;
-    }
-    let labels = Labels { query: &q_labels, gallery: &g_labels, objects: evidence::object_indices(gs.samples.iter().map(|s| s.object_id.as_str())), counts, k };
-    let (known, unknown_q): (Vec<usize>, Vec<usize>) = (0..qs.samples.len()).partition(|&i| !unknown.contains(&qs.samples[i].object_id));
-    let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: unknown.iter().cloned().collect(), rules: BTreeMap::new() };
+    let keys = (&q_keys[..], &g_keys[..]);
+    let view = View::load(bundles, data_dir, splits, (k, unknown_objects), keys, progress)?;
+    // the further catalogues a fitted rule also reads (never under the paper's ranking)
+    let fitting = ranking.fit && ranking.evidence == Evidence::All;
+    let also: Vec<View> = match fitting {
+        true => ranking.fit_also.iter().map(|d| View::load(bundles, d, splits, (k, unknown_objects), keys, progress)).collect::<Result<_, _>>()?,
+        false => Vec::new(),
+    };
+    let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: view.unknown_objects.clone(), rules: BTreeMap::new() };
+    let (known, unknown_q) = (&view.known, &view.unknown_q);
     for (c, pairs, ix, rule) in plans {
-        let matrix = |emb: &[Vec<Vec<f32>>], i: usize| emb.iter().flat_map(|e| e[i].iter().copied()).collect::<Vec<f32>>();
-        let gallery = |gi: usize| EmbeddingMatrix::from_rows(g_emb.first().map_or(0, |e| e[gi].len()), matrix(&g_emb, gi)).map_err(GalleryError::from);
         if ranking.evidence == Evidence::CrossModal {
             // The paper's ranking, entry by entry.
             let (qi, gi) = ix[0];
-            let results = rank_all(&matrix(&q_emb, qi), &q_labels, &gallery(gi)?, &g_labels, k);
+            let results = rank_all(&view.queries(qi), &view.labels.query, &view.gallery(gi)?, &view.labels.gallery, k);
             let pick = |ids: &[usize]| ids.iter().map(|&i| results[i]).collect::<Vec<QueryResult>>();
-            report.scores.insert(c, mean_scores(&pick(&known)));
+            report.scores.insert(c, mean_scores(&pick(known)));
             if !unknown_q.is_empty() {
-                report.open_set.insert(c, open_set(&pick(&known), &pick(&unknown_q)));
+                report.open_set.insert(c, open_set(&pick(known), &pick(unknown_q)));
             }
             continue;
         }
-        let mut rows = Vec::with_capacity(ix.len());
-        for &(qi, gi) in &ix {
-            rows.push(gallery(gi)?.distances_batch(&matrix(&q_emb, qi)).map_err(GalleryError::from)?);
-        }
-        let pd = PairDistances { pairs, rows, entries: g_labels.len() };
+        let pd = view.pair_distances(&pairs, &ix)?;
         let results_of = |rule: &FusionRule, queries: &[usize]| {
             let w: Vec<f32> = pd.pairs.iter().map(|p| rule.weights.iter().find(|(q, _)| q == p).map_or(0.0, |(_, w)| *w)).collect();
-            fused_results(&pd, &w, rule.aggregate, &labels, queries)
+            fused_results(&pd, &w, rule.aggregate, &view.labels, queries)
         };
-        let rule = rule.unwrap_or_else(|| fit_rule(&pd, &labels, &known));
-        let known_r = results_of(&rule, &known);
+        let rule = match rule {
+            Some(rule) => rule,
+            None => {
+                let others = also.iter().map(|v| v.pair_distances(&pairs, &ix)).collect::<Result<Vec<_>, _>>()?;
+                let views: Vec<(&PairDistances, &View)> = std::iter::once((&pd, &view)).chain(others.iter().zip(&also)).collect();
+                fit_rule(&views)
+            }
+        };
+        let known_r = results_of(&rule, known);
         report.scores.insert(c, mean_scores(&known_r));
         if !unknown_q.is_empty() {
-            report.open_set.insert(c, open_set(&known_r, &results_of(&rule, &unknown_q)));
+            report.open_set.insert(c, open_set(&known_r, &results_of(&rule, unknown_q)));
         }
         report.rules.insert(c, rule);
     }
@@ -496,6 +560,42 @@ fn held_out(gallery: &DatasetSplit, queries: &DatasetSplit, count: usize) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A view of two objects with one gallery entry each and one query each,
+    /// ranked on two pairs whose distances are `d[pair][query][entry]`.
+    fn two_object_view(d: [[[f32; 2]; 2]; 2]) -> (PairDistances, View) {
+        use crate::modality::{Modality, Side};
+        let pairs = vec![
+            Pair { query: Side::Single(Modality::Vision), enrolled: Side::Single(Modality::Vision) },
+            Pair { query: Side::Single(Modality::Vision), enrolled: Side::Single(Modality::Touch) },
+        ];
+        let rows = d.iter().map(|p| p.iter().flatten().copied().collect()).collect();
+        let labels = Labels { query: vec![0, 1], gallery: vec![0, 1], objects: vec![0, 1], counts: BTreeMap::from([(0, 1), (1, 1)]), k: 5 };
+        let view = View { q_emb: vec![], g_emb: vec![], labels, known: vec![0, 1], unknown_q: vec![], unknown_objects: vec![] };
+        (PairDistances { pairs, rows, entries: 2 }, view)
+    }
+
+    #[test]
+    fn a_rule_fitted_on_two_views_serves_both_where_one_view_alone_would_not() {
+        // view a: pair 0 tells the objects apart, pair 1 points the wrong way (right iff w0 > w1);
+        // view b (the same objects sensed worse): pair 0 points the wrong way, weakly; pair 1 tells them apart
+        // (right iff 1.2 w0 < 2 w1)
+        let (pa, a) = two_object_view([[[0.0, 2.0], [2.0, 0.0]], [[2.0, 0.0], [0.0, 2.0]]]);
+        let (pb, b) = two_object_view([[[1.2, 0.0], [0.0, 1.2]], [[0.0, 2.0], [2.0, 0.0]]]);
+        let weights = |r: &FusionRule| r.weights.iter().map(|(_, w)| *w).collect::<Vec<f32>>();
+        let map = |r: &FusionRule, (pd, v): (&PairDistances, &View)| mean_scores(&fused_results(pd, &weights(r), r.aggregate, &v.labels, &v.known)).map_at_k;
+        let alone = fit_rule(&[(&pa, &a)]);
+        let both = fit_rule(&[(&pa, &a), (&pb, &b)]);
+        // alone: pair 0 up to 2 ranks view a right and view b wrong
+        assert_eq!(weights(&alone), [2.0, 1.0]);
+        assert_eq!((map(&alone, (&pa, &a)), map(&alone, (&pb, &b))), (1.0, 0.5));
+        // both: the mean over the views is higher than the one-view rule's
+        assert_eq!(weights(&both), [1.0, 1.0]);
+        let mean = |r: &FusionRule| (map(r, (&pa, &a)) + map(r, (&pb, &b))) / 2.0;
+        assert!(mean(&both) > mean(&alone), "{} vs {}", mean(&both), mean(&alone));
+        // the same view twice is the one view
+        assert_eq!(weights(&fit_rule(&[(&pa, &a), (&pa, &a)])), weights(&alone));
+    }
 
     #[test]
     fn ap_definitions_on_hand_worked_rankings() {

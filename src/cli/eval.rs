@@ -52,13 +52,23 @@ pub struct EvalArgs {
     /// aggregation on these data (validation objects only) and its threshold.
     #[arg(long, default_value = "cross_modal", value_parser = ["cross_modal", "all", "both"])]
     evidence: String,
+    /// With --calibrate and `all`: a further catalogue (validation objects
+    /// only, for example the same objects under robot-like sensing) whose
+    /// known queries join the fit of the weights and aggregation; the rule
+    /// maximises the mean MAP@k over --data and these. The threshold and the
+    /// printed scores stay --data's. Repeatable.
+    #[arg(long, value_name = "DIR")]
+    calibrate_also: Vec<PathBuf>,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.k > 0, "--k must be positive");
     anyhow::ensure!(!a.calibrate || a.unknown_objects > 0, "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
+    anyhow::ensure!(a.calibrate_also.is_empty() || (a.calibrate && a.evidence != "cross_modal"), "--calibrate-also needs --calibrate and --evidence all or both (it fits the every-sense weights)");
     let bundles = BundleSet::load(&a.models).with_context(|| format!("loading bundles from {}", a.models.display()))?;
-    warn_world(&bundles, &a.data);
+    for data in std::iter::once(&a.data).chain(&a.calibrate_also) {
+        warn_world(&bundles, data);
+    }
     let evidences = match a.evidence.as_str() {
         "both" => vec![Evidence::CrossModal, Evidence::All],
         one => vec![one.parse::<Evidence>()?],
@@ -71,7 +81,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 eprintln!("evidence all: no fitted weights for {} (equal weights)", unfitted.join(", "));
             }
         }
-        let ranking = Ranking { evidence, fit: a.calibrate && evidence == Evidence::All };
+        let ranking = Ranking { evidence, fit: a.calibrate && evidence == Evidence::All, fit_also: &a.calibrate_also };
         let report = evaluate(&bundles, &a.data, (&a.gallery_split, &a.query_split), a.k, a.unknown_objects, ranking, &|split, done, total| {
             eprint!("\rencoding {split}: {done}/{total}   ");
             if done == total {
@@ -175,6 +185,16 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         Evidence::CrossModal => ("unknown_rejection", "unknown_rejection_calibration"),
         Evidence::All => ("evidence", "evidence_calibration"),
     };
+    let mut provenance = provenance;
+    if report.evidence == Evidence::All && !a.calibrate_also.is_empty() {
+        // the further catalogues the weights were fitted on (the threshold is --data's)
+        let also = a.calibrate_also.iter().map(|d| {
+            let m = std::fs::read(d.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", d.display()))?;
+            let name = d.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            Ok(serde_json::json!({"dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&m), "directory": name}))
+        });
+        provenance["weights_also_fitted_on"] = serde_json::Value::Array(also.collect::<anyhow::Result<_>>()?);
+    }
     for b in &bundles.bundles {
         let mut rules = serde_json::Map::new();
         for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {

@@ -449,12 +449,9 @@ fn cli_eval_writes_json_keyed_by_canonical_configuration() {
     }
 }
 
-#[test]
-fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() {
-    let t = tempfile::tempdir().unwrap();
-    let data = t.path().join("data");
-    crate::util::write_dataset(&data, 5, 3);
-    let models = t.path().join("models");
+/// The test bundles copied into `models` (calibration writes into them): each
+/// bundle directory and its bundle.json as copied.
+fn copied_bundles(models: &std::path::Path) -> BTreeMap<std::path::PathBuf, String> {
     let mut before = BTreeMap::new();
     for e in std::fs::read_dir(crate::util::bundles_dir()).unwrap().map(|e| e.unwrap().path()) {
         let dir = models.join(e.file_name().unwrap());
@@ -464,6 +461,49 @@ fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() 
         }
         before.insert(dir.clone(), std::fs::read_to_string(dir.join("bundle.json")).unwrap());
     }
+    before
+}
+
+#[test]
+fn cli_eval_calibrate_also_fits_the_weights_on_a_second_catalogue_and_records_it() {
+    let t = tempfile::tempdir().unwrap();
+    let (data, other) = (t.path().join("data"), t.path().join("other"));
+    crate::util::write_dataset(&data, 5, 3);
+    crate::util::write_dataset(&other, 4, 3);
+    let models = t.path().join("models");
+    copied_bundles(&models);
+    let run = |extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(),
+            "--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str()];
+        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(a)));
+        vat_cmr(&args)
+    };
+    // without a fit of the every-sense weights it has nothing to do: refused, nothing written
+    for extra in [&["--evidence", "all"][..], &["--calibrate"][..]] {
+        let o = run(extra);
+        assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--calibrate-also needs"), "{extra:?}: {o:?}");
+    }
+    assert!(std::fs::read_dir(&models).unwrap().all(|d| !std::fs::read_to_string(d.unwrap().path().join("bundle.json")).unwrap().contains("\"evidence\"")));
+    let o = run(&["--calibrate", "--evidence", "all"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sha = vat_cmr::bundle::sha256_hex(&std::fs::read(other.join("manifest.json")).unwrap());
+    for d in std::fs::read_dir(&models).unwrap().map(|d| d.unwrap().path()) {
+        let b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("bundle.json")).unwrap()).unwrap();
+        let also = &b["evidence_calibration"]["weights_also_fitted_on"];
+        assert_eq!(also, &serde_json::json!([{"dataset_manifest_sha256": sha, "directory": "other"}]), "{}", d.display());
+        // the threshold is still read on --data: its provenance is --data's manifest
+        let own = vat_cmr::bundle::sha256_hex(&std::fs::read(data.join("manifest.json")).unwrap());
+        assert_eq!(b["evidence_calibration"]["dataset_manifest_sha256"], serde_json::json!(own));
+    }
+}
+
+#[test]
+fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    crate::util::write_dataset(&data, 5, 3);
+    let models = t.path().join("models");
+    let before = copied_bundles(&models);
     let out = t.path().join("results.json");
     let run = |extra: &[&str]| {
         let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()];
