@@ -309,9 +309,10 @@ def test_the_half_robot_widest_run_is_a_thirty_pass_run_and_the_robust_candidate
     assert (v2.ROBUST, v2.ROBUST_NOW) == (m, "supcon_patch3_wider_aug_e30")
 
 
-def test_the_widest_run_is_a_nominal_thirty_pass_run_against_the_bundles_and_no_robust_candidate(monkeypatch):
+def test_the_widest_run_is_a_nominal_thirty_pass_run_against_the_bundles_not_shipped_and_no_robust_candidate(monkeypatch):
     m = "supcon_patch3_widest_e30"
-    assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30" and m not in v2.NOT_SHIPPED
+    # it passed the rule and failed the gates twice (amendments 12 and 13): never the shipping choice again
+    assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30" and m in v2.NOT_SHIPPED
     assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_widest"
     assert v2.NEW_SAMPLES_OF[m] is None and v2.ROBUST != m
     # the rules and the test objects apply once two seeds have finished their 30th pass (amendment 6)

@@ -72,9 +72,10 @@ BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
 # amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
 AGAINST = {m: "shipped_wide_e30" for m in ("supcon_patch3_wider_e30", "supcon_patch3_wider_aug_e30",
                                           "supcon_patch3_widest_e30", "supcon_patch3_widest_aug_e30")}
-# the decision after amendment 9's status: methods that passed the rule and are not shipped (the node's
-# every-sense ranking and the demo fell with them)
-NOT_SHIPPED = ("supcon_patch3_wider_e30",)
+# methods that passed the rule and are not shipped: amendment 9's (the decision after its status: the node's
+# every-sense ranking and the demo fell with it) and amendment 12's (amendment 10's gates, read again under
+# amendment 13's calibration)
+NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30")
 # amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
 TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
               "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
