@@ -21,6 +21,7 @@ catalogue (amendment 5); the `_e30` runs are 30 passes (amendments 4, 6);
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import sys
@@ -37,27 +38,59 @@ from .open_world import NovelView, ReferenceView, load_results, novel_results, r
 from .oracle import oracles
 from .protocol import LEVEL, N_RESAMPLES
 
-METHODS = {
-    "supcon_patch3": "Supervised contrastive, patch3 encoders, one space (the incumbent)",
-    "supcon_attr": "supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)",
-    "supcon_attr_bal": "supcon_attr with class-balanced batches (32 objects x 4 samples)",
-    "supcon_attr_bal_agree": "supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)",
-    "supcon_patch3_e30": "supcon_patch3 at 30 passes (amendments 4, 6)",
-    "supcon_attr_bal_e30": "supcon_attr_bal at 30 passes (amendments 4, 6)",
-    "supcon_patch3_aug": "supcon_patch3 trained on half-robot samples (amendment 5)",
-    "supcon_patch3_wide": "supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
-    "supcon_patch3_wide_e30": "supcon_patch3_wide at 30 passes (amendment 7)",
-    "supcon_patch3_wider": "supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
-    "supcon_patch3_wider_e30": "supcon_patch3_wider at 30 passes (amendment 9)",
-    "supcon_patch3_wider_aug_e30": "supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
-    "supcon_patch3_widest_e30": "supcon_patch3 on 2,550 training objects x 10 samples, 30 passes (amendment 12)",
-    "supcon_patch3_widest_aug_e30": "supcon_patch3 on half-robot samples of the 2,550 objects, 30 passes (amendment 14)",
-    "shipped": "the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)",
-    "shipped_wide_e30": "the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)",
-    "infonce_patch3": "Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)",
-    "vatcmr": "Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)",
-    "objectfolder": "Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)",
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """One v2 method, registered once: what the report calls it, and how each stage treats it."""
+    label: str
+    # amendment 5: its training catalogue (a V2_CATALOGUES role; its image statistics are that catalogue's)
+    trained_on: str = "train"
+    # amendment 9: the bundle row its tie and shipping rule pair against (None: a method, see build_report)
+    against: str | None = None
+    # amendment 7: the catalogue whose test split holds new samples of its own training objects;
+    # None (amendment 10): a catalogue without test samples, so only the 150 shared objects' row
+    new_samples: str | None = "train"
+    # amendments 4, 6: a 30-pass run, finished only at its 30th pass (a copied 10-pass state is not)
+    passes_30: bool = False
+
+
+def _more_objects(label, catalogue, passes_30=True, new_samples="own", against="shipped_wide_e30") -> Method:
+    """A run of supcon_patch3's schedule on a larger training catalogue (amendments 7-14)."""
+    return Method(label, catalogue, against, catalogue if new_samples == "own" else new_samples, passes_30)
+
+
+# amendments 7 and 8's runs (against=None) came before amendment 9's bundle rows: paired against their own references
+REGISTRY = {
+    "supcon_patch3": Method("Supervised contrastive, patch3 encoders, one space (the incumbent)"),
+    "supcon_attr": Method("supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)"),
+    "supcon_attr_bal": Method("supcon_attr with class-balanced batches (32 objects x 4 samples)"),
+    "supcon_attr_bal_agree": Method("supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)"),
+    "supcon_patch3_e30": Method("supcon_patch3 at 30 passes (amendments 4, 6)", passes_30=True),
+    "supcon_attr_bal_e30": Method("supcon_attr_bal at 30 passes (amendments 4, 6)", passes_30=True),
+    "supcon_patch3_aug": Method("supcon_patch3 trained on half-robot samples (amendment 5)", "train_robot50"),
+    "supcon_patch3_wide": _more_objects("supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
+                                        "train_wide", passes_30=False, against=None),
+    "supcon_patch3_wide_e30": _more_objects("supcon_patch3_wide at 30 passes (amendment 7)", "train_wide", against=None),
+    "supcon_patch3_wider": _more_objects("supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
+                                         "train_wider", passes_30=False, against=None),
+    "supcon_patch3_wider_e30": _more_objects("supcon_patch3_wider at 30 passes (amendment 9)", "train_wider"),
+    "supcon_patch3_wider_aug_e30": _more_objects("supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
+                                                 "train_wider_robot50", new_samples=None),
+    "supcon_patch3_widest_e30": _more_objects("supcon_patch3 on 2,550 training objects x 10 samples, 30 passes (amendment 12)",
+                                              "train_widest", new_samples=None),
+    "supcon_patch3_widest_aug_e30": _more_objects("supcon_patch3 on half-robot samples of the 2,550 objects, 30 passes (amendment 14)",
+                                                  "train_widest_robot50", new_samples=None),
+    "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
+    "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
+    "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
+    "vatcmr": Method("Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)"),
+    "objectfolder": Method("Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)"),
 }
+# what the stages read, derived from REGISTRY (each keeps only the methods that differ from the default)
+METHODS = {n: m.label for n, m in REGISTRY.items()}
+AGAINST = {n: m.against for n, m in REGISTRY.items() if m.against}
+TRAINED_ON = {n: m.trained_on for n, m in REGISTRY.items() if m.trained_on != "train"}
+NEW_SAMPLES_OF = {n: m.new_samples for n, m in REGISTRY.items() if m.new_samples != "train"}
+STUDY = tuple(n for n, m in REGISTRY.items() if m.passes_30)
 # amendment 11 to v2: the baselines at v2's frozen budget, each paired against the incumbent (no rule, never shipped)
 BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
@@ -69,28 +102,10 @@ SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fd
 # amendment 9: rows of bundles onnx/models held, each by its training catalogue's manifest (scored while it holds them)
 BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
-# amendment 9: a method's tie and shipping rule against a bundle row that stands for its lost incumbent runs
-AGAINST = {m: "shipped_wide_e30" for m in ("supcon_patch3_wider_e30", "supcon_patch3_wider_aug_e30",
-                                          "supcon_patch3_widest_e30", "supcon_patch3_widest_aug_e30")}
 # methods that passed the rule and are not shipped: amendment 9's (the decision after its status: the node's
 # every-sense ranking and the demo fell with it) and amendment 12's (amendment 10's gates, read again under
 # amendment 13's calibration)
 NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30")
-# amendment 5 to v2: a method trained on another catalogue (its image statistics are that catalogue's)
-TRAINED_ON = {"supcon_patch3_aug": "train_robot50", "supcon_patch3_wide": "train_wide",
-              "supcon_patch3_wide_e30": "train_wide", "supcon_patch3_wider": "train_wider",
-              "supcon_patch3_wider_e30": "train_wider", "supcon_patch3_wider_aug_e30": "train_wider_robot50",
-              "supcon_patch3_widest_e30": "train_widest", "supcon_patch3_widest_aug_e30": "train_widest_robot50"}
-# amendment 7 to v2: new samples of a method's own training objects, where they are not graded_train_seed0's;
-# None (amendment 10): a catalogue without test samples, so only the 150 shared objects' row
-NEW_SAMPLES_OF = ({m: TRAINED_ON[m] for m in ("supcon_patch3_wide", "supcon_patch3_wide_e30", "supcon_patch3_wider",
-                                               "supcon_patch3_wider_e30")}
-                  | {m: None for m in ("supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30",
-                                     "supcon_patch3_widest_aug_e30")})
-# amendment 4 to v2: budget-study runs (validation objects only; no tie or shipping rule)
-# amendment 6: 30-pass runs; finished only at their 30th pass (a copied 10-pass state is not)
-STUDY = ("supcon_patch3_e30", "supcon_attr_bal_e30", "supcon_patch3_wide_e30", "supcon_patch3_wider_e30",
-         "supcon_patch3_wider_aug_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_aug_e30")
 PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
