@@ -172,7 +172,7 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
     let data_manifest = std::fs::read(a.data.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", a.data.display()))?;
     let dataset: serde_json::Value = serde_json::from_slice(&data_manifest)?;
     let open = report.open_set.values().next().expect("checked non-empty");
-    let provenance = serde_json::json!({
+    let mut provenance = serde_json::json!({
         "dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&data_manifest),
         "catalogue": dataset.get("catalogue").cloned().unwrap_or_else(|| serde_json::json!({"kind": "paper"})),
         "splits": {"gallery": a.gallery_split, "queries": a.query_split},
@@ -185,7 +185,6 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         Evidence::CrossModal => ("unknown_rejection", "unknown_rejection_calibration"),
         Evidence::All => ("evidence", "evidence_calibration"),
     };
-    let mut provenance = provenance;
     if report.evidence == Evidence::All && !a.calibrate_also.is_empty() {
         // the further catalogues the weights were fitted on (the threshold is --data's)
         let also = a.calibrate_also.iter().map(|d| {
