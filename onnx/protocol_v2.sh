@@ -196,8 +196,8 @@ case "${1:-}" in
     for c in graded_test_seed12 graded_test_seed12_robot; do score "$MODELS" $c "$gates/onnx_models_$c.json"; done
     stamp "onnx/models on the test objects"
     exit ;;
-  robust)   # amendment 10's robust set: the candidate that did not ship, where it beats amendment 5's bundles on both
-            # validation views, to onnx/models/robust, calibrated on the robot view of the validation objects
+  robust)   # amendment 10's robust set: the candidate that did not ship (v2.ROBUST), where it beats the method that set
+            # holds (v2.ROBUST_NOW) on both validation views, to onnx/models/robust, calibrated on their robot view
     choice="$($V robust-choice)"
     read -r M S RUN CAT <<<"$choice"
     $PY -m vatcmr_train export --joint-space --run "$RUN" --data "$CAT" --out "$MODELS/robust" --prefix robust --bench
