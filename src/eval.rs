@@ -506,11 +506,8 @@ pub fn evaluate(
     let keys = (&q_keys[..], &g_keys[..]);
     let view = View::load(bundles, data_dir, splits, (k, unknown_objects), keys, progress)?;
     // the further catalogues a fitted rule also reads (never under the paper's ranking)
-    let fitting = ranking.fit && ranking.evidence == Evidence::All;
-    let also: Vec<View> = match fitting {
-        true => ranking.fit_also.iter().map(|d| View::load(bundles, d, splits, (k, unknown_objects), keys, progress)).collect::<Result<_, _>>()?,
-        false => Vec::new(),
-    };
+    let fit_also = if ranking.fit && ranking.evidence == Evidence::All { ranking.fit_also } else { &[] };
+    let also: Vec<View> = fit_also.iter().map(|d| View::load(bundles, d, splits, (k, unknown_objects), keys, progress)).collect::<Result<_, _>>()?;
     let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: view.unknown_objects.clone(), rules: BTreeMap::new() };
     let (known, unknown_q) = (&view.known, &view.unknown_q);
     for (c, pairs, ix, rule) in plans {
