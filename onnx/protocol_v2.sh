@@ -12,6 +12,7 @@
 #   onnx/protocol_v2.sh wideraug ["SEEDS"] # amendment 10: half-robot samples of the 1,020 objects, supcon_patch3_wider_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
@@ -40,12 +41,13 @@ cache_tensors() {   # cache_tensors CATALOGUE...: their tensor caches, once, bef
   done
 }
 passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEEDS side by side; N = 30 continues v2_RUN_seedS's 10-pass state as v2_RUN_e30_seedS
+             # (PASS_ARGS: further arguments of every run, e.g. amendment 16's --balanced 2)
   local n=$1 cat=$2 run=v2_$3; shift 3
   for s in "$@"; do
     local r=${run}_seed$s
     if [ "$n" = 30 ]; then r=${run}_e30_seed$s; [ -d "$RUNS/$r" ] || cp -a "$RUNS/${run}_seed$s" "$RUNS/$r"; fi
     $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/$cat --select-on $D/graded_val_seed11 \
-      --batch 128 --threads 1 --epochs $n --run $r --seed $s &
+      --batch 128 --threads 1 --epochs $n --run $r --seed $s ${PASS_ARGS:-} &
   done
   wait
 }
@@ -146,6 +148,9 @@ case "${1:-}" in
     gen graded_train_seed0_widest_robot50 --world graded --object-seed 0 --objects 2550 --train 25500 --val 0 --test 0 \
       --conditions robot --condition share=0.5
     thirty_then_val graded_train_seed0_widest_robot50 supcon_patch3_widest_aug "amendment 14" ${2:-0 1}; exit ;;
+  widestbal)   # amendment 16: amendment 12's catalogue, class-balanced batches (64 objects x 2 samples); supcon_patch3_widest_bal
+               # at SEEDS (default "0 1"), 10 passes, then 30
+    PASS_ARGS="--balanced 2" thirty_then_val graded_train_seed0_widest supcon_patch3_widest_bal "amendment 16" ${2:-0 1}; exit ;;
   baselines)   # amendment 11: the incumbent retrained and the baselines (InfoNCE; v1's benchmark on v2's catalogues for the
                # paper-literal VAT-CMR and the ObjectFolder-style model) at v2's one budget, seeds ${2:-0 1}, then validation
     gen_train150

@@ -79,6 +79,8 @@ REGISTRY = {
                                               "train_widest", new_samples=None),
     "supcon_patch3_widest_aug_e30": _more_objects("supcon_patch3 on half-robot samples of the 2,550 objects, 30 passes (amendment 14)",
                                                   "train_widest_robot50", new_samples=None),
+    "supcon_patch3_widest_bal_e30": _more_objects("supcon_patch3 on the 2,550 objects in batches of 64 objects x 2 samples, "
+                                                  "30 passes (amendment 16)", "train_widest", new_samples=None),
     "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
     "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
