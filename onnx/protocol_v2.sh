@@ -15,6 +15,7 @@
 #   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
+#   onnx/protocol_v2.sh pooled         # amendment 15: onnx/models' thresholds on the nominal view and pooled over both, in copies, and their verdicts
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # VAT_CMR_V2_MODELS=DIR puts DIR (a copy of onnx/models) where ship and robust read and replace the bundles.
@@ -79,6 +80,10 @@ thirty_then_val() {   # thirty_then_val CATALOGUE RUN NAME SEEDS...: a rendered 
 score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval of MODELS on the v2 catalogue, both rankings, to OUT
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
     --evidence both --out "$3" ${4:-} > /dev/null)
+}
+two_view() {   # two_view MODELS OUT: amendment 13's calibration of MODELS (the every-sense weights on the nominal validation
+               # objects and their robot view, the threshold on the nominal view), its results to OUT
+  score "$1" graded_val_seed11 "$2" "--calibrate --calibrate-also $D/graded_val_seed11_robot"
 }
 # the catalogues several stages render, each from one argument list
 gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
@@ -188,7 +193,7 @@ case "${1:-}" in
     cp -a "$MODELS"/robot_* "$now/"
     for who in candidate shipped; do   # amendment 13: the every-sense weights fitted on both validation views
       dir=$([ $who = candidate ] && echo "$stage" || echo "$now")
-      score "$dir" graded_val_seed11 "$gates/calibrate_$who.json" "--calibrate --calibrate-also $D/graded_val_seed11_robot"
+      two_view "$dir" "$gates/calibrate_$who.json"
       for c in graded_val_seed11 graded_val_seed11_robot; do score "$dir" $c "$gates/${who}_$c.json"; done
     done
     if $V gates --dir "$gates"; then
@@ -200,6 +205,23 @@ case "${1:-}" in
     fi
     for c in graded_test_seed12 graded_test_seed12_robot; do score "$MODELS" $c "$gates/onnx_models_$c.json"; done
     stamp "onnx/models on the test objects"
+    exit ;;
+  pooled)   # amendment 15 and the decision after its status: staging copies of onnx/models (encoders unchanged) calibrated
+            # on both validation views with the threshold on the nominal view (as shipped) and pooled over both, and what
+            # each copy's stored thresholds decide on the validation and test views; onnx/models is not replaced
+    out="$RUNS/v2/pooled_threshold"; rm -rf "$out"; mkdir -p "$out"
+    for how in nominal pooled; do
+      mkdir "$out/$how"; cp -a "$MODELS"/robot_* "$out/$how/"
+      flag=$([ $how = pooled ] && echo --pooled-threshold || true)
+      (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11" --models "$out/$how" --unknown-objects 10 \
+        --evidence all --calibrate --calibrate-also "$D/graded_val_seed11_robot" $flag --out "$out/calibrate_$how.json" > /dev/null)
+      for c in graded_val_seed11 graded_val_seed11_robot graded_test_seed12 graded_test_seed12_robot; do
+        (cd "$here/.." && cargo run --release -q -- eval --data "$D/$c" --models "$out/$how" --unknown-objects 10 \
+          --evidence all --out "$out/${how}_$c.json" > /dev/null)
+      done
+    done
+    $PY -m vatcmr_train v2 verdicts --dir "$out"
+    stamp "amendment 15's thresholds measured"
     exit ;;
   robust)   # amendment 10's robust set: the candidate that did not ship (v2.ROBUST), where it beats the method that set
             # holds (v2.ROBUST_NOW) on both validation views, to onnx/models/robust, calibrated on their robot view

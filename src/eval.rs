@@ -32,6 +32,7 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
+use crate::bundle::manifest::RejectionScore;
 use crate::bundle::BundleSet;
 use crate::evidence::{self, Aggregate, Evidence, FusionRule, Pair};
 use crate::gallery::GalleryError;
@@ -252,6 +253,48 @@ fn open_set(known: &[QueryResult], unknown: &[QueryResult]) -> OpenSet {
     }
 }
 
+/// The shares of one view's queries a threshold decides right.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Verdicts {
+    /// Known queries accepted (nearest <= threshold).
+    pub known_accepted: f64,
+    /// Unknown queries rejected (nearest > threshold); NaN without unknowns.
+    pub unknown_rejected: f64,
+}
+
+/// What one view's queries get from the pooled threshold and from the first
+/// view's own.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ViewVerdicts {
+    pub pooled: Verdicts,
+    pub first_view: Verdicts,
+}
+
+/// The every-sense threshold of a fit on several views (amendment 15 to
+/// protocol v2): the score that accepts 95% of the known queries of every
+/// view together, and its verdicts in each (the first view, then the others
+/// in order).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PooledThreshold {
+    pub distance_at_95_tpr: f32,
+    pub known_queries: usize,
+    pub views: Vec<ViewVerdicts>,
+}
+
+fn verdicts(known: &[QueryResult], unknown: &[QueryResult], threshold: f32) -> Verdicts {
+    let share = |rs: &[QueryResult], accept: bool| rs.iter().filter(|r| (r.nearest <= threshold) == accept).count() as f64 / rs.len() as f64;
+    Verdicts { known_accepted: share(known, true), unknown_rejected: share(unknown, false) }
+}
+
+/// The threshold on the pooled known queries of `views` ((known, unknown)
+/// results each), with each view's verdicts under it and under `first_view`.
+fn pooled_threshold(views: &[(Vec<QueryResult>, Vec<QueryResult>)], first_view: f32) -> PooledThreshold {
+    let known: Vec<f32> = views.iter().flat_map(|(k, _)| k.iter().map(|r| -r.nearest)).collect();
+    let t = -threshold_at_tpr(&known, 0.95);
+    let views = views.iter().map(|(k, u)| ViewVerdicts { pooled: verdicts(k, u, t), first_view: verdicts(k, u, first_view) }).collect();
+    PooledThreshold { distance_at_95_tpr: t, known_queries: known.len(), views }
+}
+
 /// Embeds every sample of a split on `keys`; rows in sample order.
 pub fn embed_split(
     bundles: &BundleSet,
@@ -299,13 +342,20 @@ pub struct EvalReport {
     /// Under `Evidence::All`: each configuration's rule (the bundles', equal
     /// weights where they have none, or the one fitted on these data).
     pub rules: BTreeMap<Configuration, FusionRule>,
+    /// Under a fit on further catalogues (`Ranking::fit_also`) with unknown
+    /// objects: the threshold read on every view's known queries, pooled.
+    pub pooled: BTreeMap<Configuration, PooledThreshold>,
+    /// Without a fit, with unknown objects: the bundles' stored threshold of
+    /// each configuration (this evidence's) and what it decides on these data.
+    pub at_bundle_threshold: BTreeMap<Configuration, (f32, Verdicts)>,
 }
 
 /// How `evaluate` ranks: which evidence, and under `Evidence::All` whether
 /// to fit each configuration's rule on these data (validation objects only),
 /// and on which further catalogues' known queries besides (`fit_also`: the
-/// rule maximises the mean objective over all of them; the threshold and the
-/// reported scores stay the first catalogue's).
+/// rule maximises the mean objective over all of them, and a threshold is
+/// also read on all their known queries pooled, `EvalReport::pooled`; the
+/// reported scores and `open_set` stay the first catalogue's).
 #[derive(Debug, Clone, Copy)]
 pub struct Ranking<'a> {
     pub evidence: Evidence,
@@ -508,7 +558,7 @@ pub fn evaluate(
     // the further catalogues a fitted rule also reads (never under the paper's ranking)
     let fit_also = if ranking.fit && ranking.evidence == Evidence::All { ranking.fit_also } else { &[] };
     let also: Vec<View> = fit_also.iter().map(|d| View::load(bundles, d, splits, (k, unknown_objects), keys, progress)).collect::<Result<_, _>>()?;
-    let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: view.unknown_objects.clone(), rules: BTreeMap::new() };
+    let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: view.unknown_objects.clone(), rules: BTreeMap::new(), pooled: BTreeMap::new(), at_bundle_threshold: BTreeMap::new() };
     let (known, unknown_q) = (&view.known, &view.unknown_q);
     for (c, pairs, ix, rule) in plans {
         if ranking.evidence == Evidence::CrossModal {
@@ -519,30 +569,57 @@ pub fn evaluate(
             report.scores.insert(c, mean_scores(&pick(known)));
             if !unknown_q.is_empty() {
                 report.open_set.insert(c, open_set(&pick(known), &pick(unknown_q)));
+                let stored = bundles.unknown_rejection(c).filter(|r| r.score == RejectionScore::NearestDistance).map(|r| r.threshold);
+                if let Some(t) = stored {
+                    report.at_bundle_threshold.insert(c, (t, verdicts(&pick(known), &pick(unknown_q), t)));
+                }
             }
             continue;
         }
-        let pd = view.pair_distances(&pairs, &ix)?;
-        let results_of = |rule: &FusionRule, queries: &[usize]| {
-            let w: Vec<f32> = pd.pairs.iter().map(|p| rule.weights.iter().find(|(q, _)| q == p).map_or(0.0, |(_, w)| *w)).collect();
-            fused_results(&pd, &w, rule.aggregate, &view.labels, queries)
-        };
-        let rule = match rule {
-            Some(rule) => rule,
-            None => {
-                let others = also.iter().map(|v| v.pair_distances(&pairs, &ix)).collect::<Result<Vec<_>, _>>()?;
-                let views: Vec<(&PairDistances, &View)> = std::iter::once((&pd, &view)).chain(others.iter().zip(&also)).collect();
-                fit_rule(&views)
-            }
-        };
-        let known_r = results_of(&rule, known);
-        report.scores.insert(c, mean_scores(&known_r));
-        if !unknown_q.is_empty() {
-            report.open_set.insert(c, open_set(&known_r, &results_of(&rule, unknown_q)));
-        }
-        report.rules.insert(c, rule);
+        let stored = if ranking.fit { None } else { bundles.fusion_threshold(c) };
+        rank_fused(&mut report, c, (&pairs, &ix), (rule, stored), &view, &also)?;
     }
     Ok(report)
+}
+
+/// One configuration under `Evidence::All`: its rule (`None`: fitted on
+/// `view` and `also`), scores and open set on `view`, where `also` joined
+/// the fit the threshold on every view's known queries pooled, and where the
+/// bundles store a threshold (`stored`) its verdicts on `view`.
+fn rank_fused(
+    report: &mut EvalReport,
+    c: Configuration,
+    (pairs, ix): (&[Pair], &[(usize, usize)]),
+    (rule, stored): (Option<FusionRule>, Option<f32>),
+    view: &View,
+    also: &[View],
+) -> Result<(), EvalError> {
+    let pd = view.pair_distances(pairs, ix)?;
+    let others = match rule {
+        Some(_) => Vec::new(),
+        None => also.iter().map(|v| v.pair_distances(pairs, ix)).collect::<Result<Vec<_>, _>>()?,
+    };
+    let rule = rule.unwrap_or_else(|| fit_rule(&std::iter::once((&pd, view)).chain(others.iter().zip(also)).collect::<Vec<_>>()));
+    let results_of = |pd: &PairDistances, v: &View, queries: &[usize]| {
+        let w: Vec<f32> = pd.pairs.iter().map(|p| rule.weights.iter().find(|(q, _)| q == p).map_or(0.0, |(_, w)| *w)).collect();
+        fused_results(pd, &w, rule.aggregate, &v.labels, queries)
+    };
+    let known_r = results_of(&pd, view, &view.known);
+    report.scores.insert(c, mean_scores(&known_r));
+    if !view.unknown_q.is_empty() {
+        let mut per_view = vec![(known_r, results_of(&pd, view, &view.unknown_q))];
+        let own = open_set(&per_view[0].0, &per_view[0].1);
+        if let Some(t) = stored {
+            report.at_bundle_threshold.insert(c, (t, verdicts(&per_view[0].0, &per_view[0].1, t)));
+        }
+        if !others.is_empty() {
+            per_view.extend(others.iter().zip(also).map(|(p, v)| (results_of(p, v, &v.known), results_of(p, v, &v.unknown_q))));
+            report.pooled.insert(c, pooled_threshold(&per_view, own.distance_at_95_tpr));
+        }
+        report.open_set.insert(c, own);
+    }
+    report.rules.insert(c, rule);
+    Ok(())
 }
 
 /// The last `count` object ids (sorted) of the two splits together.
@@ -592,6 +669,24 @@ mod tests {
         assert!(mean(&both) > mean(&alone), "{} vs {}", mean(&both), mean(&alone));
         // the same view twice is the one view
         assert_eq!(weights(&fit_rule(&[(&pa, &a), (&pa, &a)])), weights(&alone));
+    }
+
+    #[test]
+    fn the_pooled_threshold_accepts_95_percent_of_every_view_together() {
+        let at = |d: f32| QueryResult { ap_k: 1.0, ap_k_ref: 1.0, hit_1: true, ap: 1.0, nearest: d, margin: 0.0 };
+        let results = |ds: &[f32]| ds.iter().map(|&d| at(d)).collect::<Vec<_>>();
+        // view a: known at distances 1..=20 (its own 95% threshold: 19); view b, sensed worse: 11..=30
+        let a: Vec<f32> = (1..=20).map(|d| d as f32).collect();
+        let b: Vec<f32> = (11..=30).map(|d| d as f32).collect();
+        let views = [(results(&a), results(&[25.0, 35.0])), (results(&b), results(&[18.0, 40.0]))];
+        let p = pooled_threshold(&views, 19.0);
+        // 38 of the 40 pooled known distances lie at or below 28 (1..=10, 11..=20 twice, 21..=28), 37 below it
+        assert_eq!((p.distance_at_95_tpr, p.known_queries), (28.0, 40));
+        let v = |known_accepted, unknown_rejected| Verdicts { known_accepted, unknown_rejected };
+        assert_eq!(p.views[0], ViewVerdicts { pooled: v(1.0, 0.5), first_view: v(0.95, 1.0) });
+        assert_eq!(p.views[1], ViewVerdicts { pooled: v(0.9, 0.5), first_view: v(0.45, 0.5) });
+        // one view alone: the threshold is that view's own
+        assert_eq!(pooled_threshold(&views[..1], 19.0).distance_at_95_tpr, 19.0);
     }
 
     #[test]

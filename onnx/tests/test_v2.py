@@ -293,6 +293,27 @@ def test_amendment_10_gates_pass_only_where_the_candidate_falls_below_the_shippe
     assert json.loads((tmp_path / "gates.json").read_text())["pass"] is False
 
 
+def test_amendment_15_verdicts_average_each_views_shares_over_the_configurations(tmp_path):
+    # one configuration of each view decides differently from the other eleven: the mean moves by 1/12 of it
+    for i, (how, cat) in enumerate((h, c) for h in ("nominal", "pooled") for c in v2.VERDICT_VIEWS):
+        at = {c: {"open_set": {"at_bundle_threshold": {"threshold": 0.5, "known_accepted": 0.9, "unknown_rejected": 0.6}}}
+              for c in v2.CONFIGURATIONS}
+        at[v2.CONFIGURATIONS[i]]["open_set"]["at_bundle_threshold"].update(known_accepted=0.3, unknown_rejected=0.0)
+        (tmp_path / f"{how}_{cat}.json").write_text(json.dumps(at))
+    rows = v2.verdicts(tmp_path)
+    assert [(r["threshold"], r["catalogue"]) for r in rows] == [(h, c) for h in ("nominal", "pooled") for c in v2.VERDICT_VIEWS]
+    for r in rows:
+        assert abs(r["known_accepted"] - (11 * 0.9 + 0.3) / 12) < 1e-12 and abs(r["unknown_rejected"] - 0.55) < 1e-12
+    v2.main(["verdicts", "--dir", str(tmp_path)])
+    table = (tmp_path / "verdicts.md").read_text().splitlines()
+    assert table[2] == "| nominal | graded_val_seed11 | 0.850 | 0.550 |" and len(table) == 2 + len(rows)
+    # a file without the stored thresholds' verdicts (scored while calibrating) is refused, not averaged
+    (tmp_path / "pooled_graded_test_seed12.json").write_text(json.dumps({c: {"open_set": {}} for c in v2.CONFIGURATIONS}))
+    with np.testing.assert_raises(SystemExit) as e:
+        v2.verdicts(tmp_path)
+    assert "pooled_graded_test_seed12.json: no verdicts of stored thresholds" in str(e.exception)
+
+
 def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_only_the_150_objects_row():
     m = "supcon_patch3_wider_aug_e30"
     assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30"

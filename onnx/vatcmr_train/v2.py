@@ -650,6 +650,29 @@ def gates(folder) -> dict:
     return {"gates": rows, "pass": all(r["holds"] for r in rows)}
 
 
+VERDICT_VIEWS = ("graded_val_seed11", "graded_val_seed11_robot", "graded_test_seed12", "graded_test_seed12_robot")
+
+
+def verdicts(folder) -> list:
+    """Amendment 15: for each threshold (`nominal`, `pooled`) and view, the mean over the twelve configurations of
+    the shares of known queries accepted and unknown ones rejected by the stored every-sense thresholds, from
+    `<folder>/<threshold>_<catalogue>.json` (`vat-cmr eval --evidence all --out`, no calibration)."""
+    rows = []
+    for how in ("nominal", "pooled"):
+        for cat in VERDICT_VIEWS:
+            path = Path(folder) / f"{how}_{cat}.json"
+            table = json.loads(path.read_text())
+            missing = [c for c in CONFIGURATIONS if "at_bundle_threshold" not in table[c].get("open_set", {})]
+            if missing:
+                raise SystemExit(f"{path}: no verdicts of stored thresholds for {', '.join(missing)} "
+                                 "(scored while calibrating, or without --unknown-objects?)")
+            at = [table[c]["open_set"]["at_bundle_threshold"] for c in CONFIGURATIONS]
+            rows.append({"threshold": how, "catalogue": cat,
+                         "known_accepted": float(np.mean([v["known_accepted"] for v in at])),
+                         "unknown_rejected": float(np.mean([v["unknown_rejected"] for v in at]))})
+    return rows
+
+
 # ----------------------------------------------------------------- the report
 def fmt(iv, d=3):
     return f"{iv['value']:.{d}f} [{iv['lo']:.{d}f}, {iv['hi']:.{d}f}]"
@@ -870,8 +893,8 @@ def baseline_lines(rep) -> list:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice"])
-    p.add_argument("--dir", type=Path, help="gates: the folder of onnx/protocol_v2.sh ship's eval files")
+    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice", "verdicts"])
+    p.add_argument("--dir", type=Path, help="gates, verdicts: the folder of onnx/protocol_v2.sh ship's (pooled's) eval files")
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", type=Path, default=RESULTS)
@@ -890,6 +913,12 @@ def main(argv=None):
                   f"{'holds' if r['holds'] else 'falls'}")
         if not g["pass"]:
             raise SystemExit(f"amendment 10: the candidate falls below the shipped bundles on a gate ({a.dir / 'gates.json'})")
+    elif a.stage == "verdicts":   # onnx/protocol_v2.sh pooled: amendment 15's table, printed and beside the files
+        rows = verdicts(a.dir)
+        lines = ["| threshold read on | catalogue | known accepted | unknown rejected |", "|---|---|---|---|"]
+        lines += [f"| {r['threshold']} | {r['catalogue']} | {r['known_accepted']:.3f} | {r['unknown_rejected']:.3f} |" for r in rows]
+        (a.dir / "verdicts.md").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
     elif a.stage == "robust-choice":   # onnx/protocol_v2.sh robust: the same answer, for onnx/models/robust

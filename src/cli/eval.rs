@@ -56,15 +56,23 @@ pub struct EvalArgs {
     /// only, for example the same objects under robot-like sensing) whose
     /// known queries join the fit of the weights and aggregation; the rule
     /// maximises the mean MAP@k over --data and these. The threshold and the
-    /// printed scores stay --data's. Repeatable.
+    /// printed scores stay --data's; the results JSON also gives what a
+    /// threshold on every catalogue's known queries would decide
+    /// (`open_set.pooled`). Repeatable.
     #[arg(long, value_name = "DIR")]
     calibrate_also: Vec<PathBuf>,
+    /// With --calibrate-also: write the threshold that accepts 95% of the
+    /// known queries of --data and those catalogues together (for a robot
+    /// that senses in all those ways), not --data's.
+    #[arg(long)]
+    pooled_threshold: bool,
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.k > 0, "--k must be positive");
     anyhow::ensure!(!a.calibrate || a.unknown_objects > 0, "--calibrate needs --unknown-objects U > 0 (the unknowns measure what the threshold lets through)");
     anyhow::ensure!(a.calibrate_also.is_empty() || (a.calibrate && a.evidence != "cross_modal"), "--calibrate-also needs --calibrate and --evidence all or both (it fits the every-sense weights)");
+    anyhow::ensure!(!a.pooled_threshold || !a.calibrate_also.is_empty(), "--pooled-threshold needs --calibrate-also (the catalogues whose known queries it pools)");
     let bundles = BundleSet::load(&a.models).with_context(|| format!("loading bundles from {}", a.models.display()))?;
     for data in std::iter::once(&a.data).chain(&a.calibrate_also) {
         warn_world(&bundles, data);
@@ -144,6 +152,12 @@ fn print_report(report: &EvalReport, k: usize) -> serde_json::Value {
                 "unknown_queries": o.unknown_queries,
             });
         }
+        if let (Some(p), Some(open)) = (report.pooled.get(c), entry.get_mut("open_set")) {
+            open["pooled"] = serde_json::to_value(p).unwrap_or_default();
+        }
+        if let (Some((t, v)), Some(open)) = (report.at_bundle_threshold.get(c), entry.get_mut("open_set")) {
+            open["at_bundle_threshold"] = serde_json::json!({"threshold": t, "known_accepted": v.known_accepted, "unknown_rejected": v.unknown_rejected});
+        }
         if let Some(r) = report.rules.get(c) {
             entry["fusion"] = serde_json::to_value(r.to_stored()).unwrap_or_default();
         }
@@ -162,7 +176,34 @@ fn print_report(report: &EvalReport, k: usize) -> serde_json::Value {
         let au = report.open_set.values().map(|o| o.nearest_distance.auroc).sum::<f64>() / report.open_set.len() as f64;
         println!("{:<24} {:>14.4}", "mean", au);
     }
+    print_pooled(report);
+    if !report.at_bundle_threshold.is_empty() {
+        println!("{:<24} {:>14} {:>14} {:>16}", "configuration", "bundle thresh.", "known ok", "unknown rejected");
+        for (c, (t, v)) in &report.at_bundle_threshold {
+            println!("{:<24} {:>14.4} {:>14.3} {:>16.3}", c.name(), t, v.known_accepted, v.unknown_rejected);
+        }
+        let n = report.at_bundle_threshold.len() as f64;
+        let mean = |f: &dyn Fn(&vat_cmr::eval::Verdicts) -> f64| report.at_bundle_threshold.values().map(|(_, v)| f(v)).sum::<f64>() / n;
+        println!("{:<24} {:>14} {:>14.3} {:>16.3}", "mean", "", mean(&|v| v.known_accepted), mean(&|v| v.unknown_rejected));
+    }
     serde_json::Value::Object(json)
+}
+
+/// Under a fit on several catalogues: each view's share of known queries
+/// accepted and unknown ones rejected, under the pooled threshold and under
+/// --data's own.
+fn print_pooled(report: &EvalReport) {
+    if report.pooled.is_empty() {
+        return;
+    }
+    println!("threshold on the known queries of every catalogue (view 0: --data, then --calibrate-also in order)");
+    println!("{:<24} {:>5} {:>16} {:>16} {:>16} {:>16}", "configuration", "view", "known ok (pool)", "unknown (pool)", "known ok (data)", "unknown (data)");
+    for (c, p) in &report.pooled {
+        for (i, v) in p.views.iter().enumerate() {
+            let (a, b) = (v.pooled, v.first_view);
+            println!("{:<24} {:>5} {:>16.3} {:>16.3} {:>16.3} {:>16.3}", c.name(), i, a.known_accepted, a.unknown_rejected, b.known_accepted, b.unknown_rejected);
+        }
+    }
 }
 
 /// Writes each configuration's rejection rule into the bundle.json of the
@@ -186,13 +227,17 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         Evidence::All => ("evidence", "evidence_calibration"),
     };
     if report.evidence == Evidence::All && !a.calibrate_also.is_empty() {
-        // the further catalogues the weights were fitted on (the threshold is --data's)
+        // the further catalogues the weights were fitted on (and with --pooled-threshold, the threshold read on)
         let also = a.calibrate_also.iter().map(|d| {
             let m = std::fs::read(d.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", d.display()))?;
             let name = d.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
             Ok(serde_json::json!({"dataset_manifest_sha256": vat_cmr::bundle::sha256_hex(&m), "directory": name}))
         });
         provenance["weights_also_fitted_on"] = serde_json::Value::Array(also.collect::<anyhow::Result<_>>()?);
+        if a.pooled_threshold {
+            let pooled = report.pooled.values().next().map_or(0, |p| p.known_queries);
+            provenance["threshold_read_on"] = serde_json::json!({"known_queries": pooled, "catalogues": "--data and weights_also_fitted_on, pooled"});
+        }
     }
     for b in &bundles.bundles {
         let mut rules = serde_json::Map::new();
@@ -200,8 +245,10 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
             let value = match report.rules.get(c) {
                 Some(fusion) => {
                     let mut stored = fusion.to_stored();
-                    stored.threshold = Some(o.distance_at_95_tpr);
-                    println!("{}: {} (evidence all, {:?}) unknown above fused score {:.4}", b.name(), c.name(), fusion.aggregate, o.distance_at_95_tpr);
+                    let pooled = report.pooled.get(c).filter(|_| a.pooled_threshold);
+                    let threshold = pooled.map_or(o.distance_at_95_tpr, |p| p.distance_at_95_tpr);
+                    stored.threshold = Some(threshold);
+                    println!("{}: {} (evidence all, {:?}) unknown above fused score {:.4}", b.name(), c.name(), fusion.aggregate, threshold);
                     serde_json::to_value(stored)?
                 }
                 None => {

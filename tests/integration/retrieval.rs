@@ -465,16 +465,17 @@ fn copied_bundles(models: &std::path::Path) -> BTreeMap<std::path::PathBuf, Stri
 }
 
 #[test]
-fn cli_eval_calibrate_also_fits_the_weights_on_a_second_catalogue_and_records_it() {
+fn cli_eval_calibrate_also_fits_the_weights_on_both_catalogues_and_pools_the_threshold_when_asked() {
     let t = tempfile::tempdir().unwrap();
     let (data, other) = (t.path().join("data"), t.path().join("other"));
     crate::util::write_dataset(&data, 5, 3);
     crate::util::write_dataset(&other, 4, 3);
     let models = t.path().join("models");
     copied_bundles(&models);
+    let out = t.path().join("results.json");
     let run = |extra: &[&str]| {
         let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(),
-            "--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str()];
+            "--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str(), "--out".as_ref(), out.as_os_str()];
         args.extend(extra.iter().map(|a| std::ffi::OsStr::new(a)));
         vat_cmr(&args)
     };
@@ -483,17 +484,47 @@ fn cli_eval_calibrate_also_fits_the_weights_on_a_second_catalogue_and_records_it
         let o = run(extra);
         assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--calibrate-also needs"), "{extra:?}: {o:?}");
     }
+    let o = vat_cmr(&["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--unknown-objects".as_ref(), "1".as_ref(),
+        "--calibrate".as_ref(), "--evidence".as_ref(), "all".as_ref(), "--pooled-threshold".as_ref()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--pooled-threshold needs --calibrate-also"), "{o:?}");
     assert!(std::fs::read_dir(&models).unwrap().all(|d| !std::fs::read_to_string(d.unwrap().path().join("bundle.json")).unwrap().contains("\"evidence\"")));
+    // by default the threshold is --data's own; the results say what the pooled one would decide
     let o = run(&["--calibrate", "--evidence", "all"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let results: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+    for c in bundles.configurations() {
+        let (_, threshold) = bundles.fusion_rule(c).unwrap_or_else(|| panic!("{c}: no rule"));
+        let own = results[c.name()]["open_set"]["distance_at_95_tpr"].as_f64().map(|t| t as f32 as f64);
+        assert_eq!(threshold.map(f64::from), own, "{c}");
+        assert!(results[c.name()]["open_set"]["pooled"]["distance_at_95_tpr"].is_number(), "{c}");
+    }
+    assert!(std::fs::read_dir(&models).unwrap().all(|d| !std::fs::read_to_string(d.unwrap().path().join("bundle.json")).unwrap().contains("threshold_read_on")));
+    let o = run(&["--calibrate", "--evidence", "all", "--pooled-threshold"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sha = vat_cmr::bundle::sha256_hex(&std::fs::read(other.join("manifest.json")).unwrap());
     for d in std::fs::read_dir(&models).unwrap().map(|d| d.unwrap().path()) {
         let b: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("bundle.json")).unwrap()).unwrap();
         let also = &b["evidence_calibration"]["weights_also_fitted_on"];
         assert_eq!(also, &serde_json::json!([{"dataset_manifest_sha256": sha, "directory": "other"}]), "{}", d.display());
-        // the threshold is still read on --data: its provenance is --data's manifest
+        // --data stays the calibration's first catalogue; the threshold reads both catalogues' known queries
         let own = vat_cmr::bundle::sha256_hex(&std::fs::read(data.join("manifest.json")).unwrap());
         assert_eq!(b["evidence_calibration"]["dataset_manifest_sha256"], serde_json::json!(own));
+        let known = b["evidence_calibration"]["known_queries"].as_u64().unwrap();
+        let pooled = b["evidence_calibration"]["threshold_read_on"]["known_queries"].as_u64().unwrap();
+        assert!(known > 0 && pooled > known, "{}: {known} known queries of --data, {pooled} pooled", d.display());
+    }
+    // each written threshold is the pooled one the results report, and it accepts at least 95% of the pooled known queries
+    let results: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let bundles = vat_cmr::bundle::BundleSet::load(&models).unwrap();
+    for c in bundles.configurations() {
+        let (_, threshold) = bundles.fusion_rule(c).unwrap_or_else(|| panic!("{c}: no rule"));
+        let pooled = &results[c.name()]["open_set"]["pooled"];
+        assert_eq!(threshold.map(f64::from), pooled["distance_at_95_tpr"].as_f64().map(|t| t as f32 as f64), "{c}");
+        let views = pooled["views"].as_array().unwrap();
+        assert_eq!(views.len(), 2, "{c}");
+        let accepted: f64 = views.iter().map(|v| v["pooled"]["known_accepted"].as_f64().unwrap()).sum::<f64>() / 2.0;
+        assert!(accepted >= 0.95, "{c}: {accepted}");
     }
 }
 
@@ -531,6 +562,19 @@ fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() 
         let want = results[c.name()]["open_set"]["distance_at_95_tpr"].as_f64().unwrap();
         assert_eq!(rule.threshold as f64, want as f32 as f64, "{c}");
         assert!(rule.threshold > 0.0 && rule.tpr == 0.95, "{c}: {rule:?}");
+    }
+    // scored again on the same data, the stored thresholds decide as calibrated: 95% of the known accepted,
+    // the unknowns the calibration let through (its FPR) accepted too
+    let o = run(&["--unknown-objects", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    for c in bundles.configurations() {
+        let (open, cal) = (&again[c.name()]["open_set"], &results[c.name()]["open_set"]);
+        let at = &open["at_bundle_threshold"];
+        assert_eq!(at["threshold"].as_f64(), Some(bundles.unknown_rejection(c).unwrap().threshold as f64), "{c}");
+        assert!(at["known_accepted"].as_f64().unwrap() >= 0.95, "{c}: {at}");
+        let (rejected, fpr) = (at["unknown_rejected"].as_f64().unwrap(), cal["fpr_at_95_tpr"].as_f64().unwrap());
+        assert!((rejected - (1.0 - fpr)).abs() < 1e-12, "{c}: {rejected} rejected, FPR {fpr}");
     }
 }
 
