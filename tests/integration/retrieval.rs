@@ -428,6 +428,13 @@ fn vat_cmr(args: &[&std::ffi::OsStr]) -> std::process::Output {
     crate::util::vat_cmr().args(args).output().unwrap()
 }
 
+/// `vat-cmr eval --data DATA --models MODELS` and `extra` (paths or flags).
+fn eval_cli(data: &std::path::Path, models: &std::path::Path, extra: &[&std::ffi::OsStr]) -> std::process::Output {
+    let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str()];
+    args.extend(extra);
+    vat_cmr(&args)
+}
+
 #[test]
 fn cli_eval_writes_json_keyed_by_canonical_configuration() {
     let t = tempfile::tempdir().unwrap();
@@ -435,7 +442,7 @@ fn cli_eval_writes_json_keyed_by_canonical_configuration() {
     crate::util::write_dataset(&data, 3, 2);
     let out = t.path().join("results.json");
     let models = crate::util::bundles_dir();
-    let o = vat_cmr(&["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+    let o = eval_cli(&data, &models, &["--out".as_ref(), out.as_os_str()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let obj = v.as_object().unwrap();
@@ -474,18 +481,16 @@ fn cli_eval_calibrate_also_fits_the_weights_on_both_catalogues_and_pools_the_thr
     copied_bundles(&models);
     let out = t.path().join("results.json");
     let run = |extra: &[&str]| {
-        let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(),
-            "--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str(), "--out".as_ref(), out.as_os_str()];
-        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(a)));
-        vat_cmr(&args)
+        let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str(), "--out".as_ref(), out.as_os_str()];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        eval_cli(&data, &models, &args)
     };
     // without a fit of the every-sense weights it has nothing to do: refused, nothing written
     for extra in [&["--evidence", "all"][..], &["--calibrate"][..]] {
         let o = run(extra);
         assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--calibrate-also needs"), "{extra:?}: {o:?}");
     }
-    let o = vat_cmr(&["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--unknown-objects".as_ref(), "1".as_ref(),
-        "--calibrate".as_ref(), "--evidence".as_ref(), "all".as_ref(), "--pooled-threshold".as_ref()]);
+    let o = eval_cli(&data, &models, &["--unknown-objects", "1", "--calibrate", "--evidence", "all", "--pooled-threshold"].map(std::ffi::OsStr::new));
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--pooled-threshold needs --calibrate-also"), "{o:?}");
     assert!(std::fs::read_dir(&models).unwrap().all(|d| !std::fs::read_to_string(d.unwrap().path().join("bundle.json")).unwrap().contains("\"evidence\"")));
     // by default the threshold is --data's own; the results say what the pooled one would decide
@@ -537,9 +542,9 @@ fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() 
     let before = copied_bundles(&models);
     let out = t.path().join("results.json");
     let run = |extra: &[&str]| {
-        let mut args: Vec<&std::ffi::OsStr> = vec!["eval".as_ref(), "--data".as_ref(), data.as_os_str(), "--models".as_ref(), models.as_os_str(), "--out".as_ref(), out.as_os_str()];
-        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(a)));
-        vat_cmr(&args)
+        let mut args: Vec<&std::ffi::OsStr> = vec!["--out".as_ref(), out.as_os_str()];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        eval_cli(&data, &models, &args)
     };
     let refused = run(&["--calibrate"]);
     assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("--unknown-objects"));
