@@ -105,9 +105,9 @@ SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fd
 BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
 # methods that passed the rule and are not shipped: amendment 9's (the decision after its status: the node's
-# every-sense ranking and the demo fell with it) and amendment 12's (amendment 10's gates, read again under
-# amendment 13's calibration)
-NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30")
+# every-sense ranking and the demo fell with it), amendment 12's (amendment 10's gates, read again under
+# amendment 13's calibration) and amendment 16's (the same gates)
+NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_bal_e30")
 PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
