@@ -81,9 +81,9 @@ score() {   # score MODELS CATALOGUE OUT [--calibrate]: vat-cmr eval of MODELS o
   (cd "$here/.." && cargo run --release -q -- eval --data "$D/$2" --models "$1" --unknown-objects 10 \
     --evidence both --out "$3" ${4:-} > /dev/null)
 }
-two_view() {   # two_view MODELS OUT: amendment 13's calibration of MODELS (the every-sense weights on the nominal validation
-               # objects and their robot view, the threshold on the nominal view), its results to OUT
-  score "$1" graded_val_seed11 "$2" "--calibrate --calibrate-also $D/graded_val_seed11_robot"
+two_view() {   # two_view MODELS OUT [ARGS]: amendment 13's calibration of MODELS (the every-sense weights on the nominal
+               # validation objects and their robot view, the threshold on the nominal view, or as ARGS say), its results to OUT
+  score "$1" graded_val_seed11 "$2" "--calibrate --calibrate-also $D/graded_val_seed11_robot ${3:-}"
 }
 # the catalogues several stages render, each from one argument list
 gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
@@ -212,12 +212,9 @@ case "${1:-}" in
     out="$RUNS/v2/pooled_threshold"; rm -rf "$out"; mkdir -p "$out"
     for how in nominal pooled; do
       mkdir "$out/$how"; cp -a "$MODELS"/robot_* "$out/$how/"
-      flag=$([ $how = pooled ] && echo --pooled-threshold || true)
-      (cd "$here/.." && cargo run --release -q -- eval --data "$D/graded_val_seed11" --models "$out/$how" --unknown-objects 10 \
-        --evidence all --calibrate --calibrate-also "$D/graded_val_seed11_robot" $flag --out "$out/calibrate_$how.json" > /dev/null)
+      two_view "$out/$how" "$out/calibrate_$how.json" "$([ $how = pooled ] && echo --pooled-threshold || true)"
       for c in graded_val_seed11 graded_val_seed11_robot graded_test_seed12 graded_test_seed12_robot; do
-        (cd "$here/.." && cargo run --release -q -- eval --data "$D/$c" --models "$out/$how" --unknown-objects 10 \
-          --evidence all --out "$out/${how}_$c.json" > /dev/null)
+        score "$out/$how" $c "$out/${how}_$c.json"
       done
     done
     $PY -m vatcmr_train v2 verdicts --dir "$out"

@@ -566,12 +566,13 @@ pub fn evaluate(
             let (qi, gi) = ix[0];
             let results = rank_all(&view.queries(qi), &view.labels.query, &view.gallery(gi)?, &view.labels.gallery, k);
             let pick = |ids: &[usize]| ids.iter().map(|&i| results[i]).collect::<Vec<QueryResult>>();
-            report.scores.insert(c, mean_scores(&pick(known)));
+            let (known_r, unknown_r) = (pick(known), pick(unknown_q));
+            report.scores.insert(c, mean_scores(&known_r));
             if !unknown_q.is_empty() {
-                report.open_set.insert(c, open_set(&pick(known), &pick(unknown_q)));
+                report.open_set.insert(c, open_set(&known_r, &unknown_r));
                 let stored = bundles.unknown_rejection(c).filter(|r| r.score == RejectionScore::NearestDistance).map(|r| r.threshold);
                 if let Some(t) = stored {
-                    report.at_bundle_threshold.insert(c, (t, verdicts(&pick(known), &pick(unknown_q), t)));
+                    report.at_bundle_threshold.insert(c, (t, verdicts(&known_r, &unknown_r, t)));
                 }
             }
             continue;

@@ -299,7 +299,7 @@ def test_amendment_15_verdicts_average_each_views_shares_over_the_configurations
         at = {c: {"open_set": {"at_bundle_threshold": {"threshold": 0.5, "known_accepted": 0.9, "unknown_rejected": 0.6}}}
               for c in v2.CONFIGURATIONS}
         at[v2.CONFIGURATIONS[i]]["open_set"]["at_bundle_threshold"].update(known_accepted=0.3, unknown_rejected=0.0)
-        (tmp_path / f"{how}_{cat}.json").write_text(json.dumps(at))
+        (tmp_path / f"{how}_{cat}.json").write_text(json.dumps({"all": at, "cross_modal": {}}))
     rows = v2.verdicts(tmp_path)
     assert [(r["threshold"], r["catalogue"]) for r in rows] == [(h, c) for h in ("nominal", "pooled") for c in v2.VERDICT_VIEWS]
     for r in rows:
@@ -308,7 +308,7 @@ def test_amendment_15_verdicts_average_each_views_shares_over_the_configurations
     table = (tmp_path / "verdicts.md").read_text().splitlines()
     assert table[2] == "| nominal | graded_val_seed11 | 0.850 | 0.550 |" and len(table) == 2 + len(rows)
     # a file without the stored thresholds' verdicts (scored while calibrating) is refused, not averaged
-    (tmp_path / "pooled_graded_test_seed12.json").write_text(json.dumps({c: {"open_set": {}} for c in v2.CONFIGURATIONS}))
+    (tmp_path / "pooled_graded_test_seed12.json").write_text(json.dumps({"all": {c: {"open_set": {}} for c in v2.CONFIGURATIONS}}))
     with np.testing.assert_raises(SystemExit) as e:
         v2.verdicts(tmp_path)
     assert "pooled_graded_test_seed12.json: no verdicts of stored thresholds" in str(e.exception)

@@ -656,12 +656,12 @@ VERDICT_VIEWS = ("graded_val_seed11", "graded_val_seed11_robot", "graded_test_se
 def verdicts(folder) -> list:
     """Amendment 15: for each threshold (`nominal`, `pooled`) and view, the mean over the twelve configurations of
     the shares of known queries accepted and unknown ones rejected by the stored every-sense thresholds, from
-    `<folder>/<threshold>_<catalogue>.json` (`vat-cmr eval --evidence all --out`, no calibration)."""
+    `<folder>/<threshold>_<catalogue>.json` (`vat-cmr eval --evidence both --out`, no calibration)."""
     rows = []
     for how in ("nominal", "pooled"):
         for cat in VERDICT_VIEWS:
             path = Path(folder) / f"{how}_{cat}.json"
-            table = json.loads(path.read_text())
+            table = json.loads(path.read_text())["all"]
             missing = [c for c in CONFIGURATIONS if "at_bundle_threshold" not in table[c].get("open_set", {})]
             if missing:
                 raise SystemExit(f"{path}: no verdicts of stored thresholds for {', '.join(missing)} "

@@ -177,16 +177,22 @@ fn print_report(report: &EvalReport, k: usize) -> serde_json::Value {
         println!("{:<24} {:>14.4}", "mean", au);
     }
     print_pooled(report);
-    if !report.at_bundle_threshold.is_empty() {
-        println!("{:<24} {:>14} {:>14} {:>16}", "configuration", "bundle thresh.", "known ok", "unknown rejected");
-        for (c, (t, v)) in &report.at_bundle_threshold {
-            println!("{:<24} {:>14.4} {:>14.3} {:>16.3}", c.name(), t, v.known_accepted, v.unknown_rejected);
-        }
-        let n = report.at_bundle_threshold.len() as f64;
-        let mean = |f: &dyn Fn(&vat_cmr::eval::Verdicts) -> f64| report.at_bundle_threshold.values().map(|(_, v)| f(v)).sum::<f64>() / n;
-        println!("{:<24} {:>14} {:>14.3} {:>16.3}", "mean", "", mean(&|v| v.known_accepted), mean(&|v| v.unknown_rejected));
-    }
+    print_at_bundle_threshold(report);
     serde_json::Value::Object(json)
+}
+
+/// Without --calibrate: what each configuration's stored threshold decides on these data.
+fn print_at_bundle_threshold(report: &EvalReport) {
+    if report.at_bundle_threshold.is_empty() {
+        return;
+    }
+    println!("{:<24} {:>14} {:>14} {:>16}", "configuration", "bundle thresh.", "known ok", "unknown rejected");
+    for (c, (t, v)) in &report.at_bundle_threshold {
+        println!("{:<24} {:>14.4} {:>14.3} {:>16.3}", c.name(), t, v.known_accepted, v.unknown_rejected);
+    }
+    let n = report.at_bundle_threshold.len() as f64;
+    let mean = |f: &dyn Fn(&vat_cmr::eval::Verdicts) -> f64| report.at_bundle_threshold.values().map(|(_, v)| f(v)).sum::<f64>() / n;
+    println!("{:<24} {:>14} {:>14.3} {:>16.3}", "mean", "", mean(&|v| v.known_accepted), mean(&|v| v.unknown_rejected));
 }
 
 /// Under a fit on several catalogues: each view's share of known queries
