@@ -13,6 +13,7 @@
 #   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh wideinfonce ["SEEDS"] # amendment 17: InfoNCE at the shipped budget (510 objects x 50 samples), infonce_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh pooled         # amendment 15: onnx/models' thresholds on the nominal view and pooled over both, in copies, and their verdicts
@@ -42,12 +43,13 @@ cache_tensors() {   # cache_tensors CATALOGUE...: their tensor caches, once, bef
   done
 }
 passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEEDS side by side; N = 30 continues v2_RUN_seedS's 10-pass state as v2_RUN_e30_seedS
-             # (PASS_ARGS: further arguments of every run, e.g. amendment 16's --balanced 2)
+             # (PASS_ARGS: further arguments of every run, e.g. amendment 16's --balanced 2;
+             # LABELS: the supervision, --supervised unless set, empty for amendment 17's label-free InfoNCE)
   local n=$1 cat=$2 run=v2_$3; shift 3
   for s in "$@"; do
     local r=${run}_seed$s
     if [ "$n" = 30 ]; then r=${run}_e30_seed$s; [ -d "$RUNS/$r" ] || cp -a "$RUNS/${run}_seed$s" "$RUNS/$r"; fi
-    $PY -m vatcmr_train infonce --preset robot-patch3 --supervised --data $D/$cat --select-on $D/graded_val_seed11 \
+    $PY -m vatcmr_train infonce --preset robot-patch3 ${LABELS---supervised} --data $D/$cat --select-on $D/graded_val_seed11 \
       --batch 128 --threads 1 --epochs $n --run $r --seed $s ${PASS_ARGS:-} &
   done
   wait
@@ -89,6 +91,9 @@ two_view() {   # two_view MODELS OUT [ARGS]: amendment 13's calibration of MODEL
 gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
   gen "$1" --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 "${@:2}"
 }
+gen_wide() {   # amendment 7's training catalogue: 510 objects x 50 samples (the shipped bundles' budget)
+  gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4590 --test 4590
+}
 gen_train150() {   # v2's first training catalogue: 150 objects, whose test split is the 150 objects' new samples
   gen graded_train_seed0 --world graded --object-seed 0 --objects 150 --train 25500 --val 4500 --test 4500
 }
@@ -117,7 +122,7 @@ case "${1:-}" in
     $V evaluate --split val --threads 2
     $V report; exit ;;
   wide)   # amendment 7: the 510-object training catalogue; supcon_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30
-    gen graded_train_seed0_wide --world graded --object-seed 0 --objects 510 --train 25500 --val 4590 --test 4590
+    gen_wide
     cache_tensors graded_train_seed0_wide
     stamp "amendment 7 catalogue done"
     passes 10 graded_train_seed0_wide supcon_patch3_wide ${2:-0 1}
@@ -156,6 +161,10 @@ case "${1:-}" in
   widestbal)   # amendment 16: amendment 12's catalogue, class-balanced batches (64 objects x 2 samples); supcon_patch3_widest_bal
                # at SEEDS (default "0 1"), 10 passes, then 30
     PASS_ARGS="--balanced 2" thirty_then_val graded_train_seed0_widest supcon_patch3_widest_bal "amendment 16" ${2:-0 1}; exit ;;
+  wideinfonce)   # amendment 17: InfoNCE (label-free) at the shipped bundles' budget: amendment 7's catalogue rendered again,
+                 # infonce_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30; then the validation results
+    gen_wide
+    LABELS= thirty_then_val graded_train_seed0_wide infonce_patch3_wide "amendment 17" ${2:-0 1}; exit ;;
   baselines)   # amendment 11: the incumbent retrained and the baselines (InfoNCE; v1's benchmark on v2's catalogues for the
                # paper-literal VAT-CMR and the ObjectFolder-style model) at v2's one budget, seeds ${2:-0 1}, then validation
     gen_train150

@@ -84,6 +84,8 @@ REGISTRY = {
     "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
     "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
+    "infonce_patch3_wide_e30": _more_objects("Baseline: InfoNCE, label-free, on the 510 objects x 50 samples, 30 passes: "
+                                             "the shipped bundles' budget (amendment 17)", "train_wide"),
     "vatcmr": Method("Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)"),
     "objectfolder": Method("Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)"),
 }
@@ -95,6 +97,9 @@ NEW_SAMPLES_OF = {n: m.new_samples for n, m in REGISTRY.items() if m.new_samples
 STUDY = tuple(n for n, m in REGISTRY.items() if m.passes_30)
 # amendment 11 to v2: the baselines at v2's frozen budget, each paired against the incumbent (no rule, never shipped)
 BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
+# amendment 17: baselines at the shipped bundles' budget, each paired against its AGAINST row (no rule, never shipped)
+SHIPPED_BUDGET_BASELINES = ("infonce_patch3_wide_e30",)
+ALL_BASELINES = BASELINES + SHIPPED_BUDGET_BASELINES
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
@@ -552,11 +557,11 @@ def build_report() -> dict:
                 rep["methods"][m][job] = s
         against = AGAINST.get(m) or (INCUMBENT_30 if m in STUDY else SCREEN.get(m, INCUMBENT))
         pair = versus_shipped if m in AGAINST else lambda a, j: paired(a, against, j)
-        if m != against and m not in BUNDLE_ROWS and m not in BASELINES and (rules[m] or m in SCREEN):
+        if m != against and m not in BUNDLE_ROWS and m not in ALL_BASELINES and (rules[m] or m in SCREEN):
             rep["paired_vs_incumbent"][m] = {j: _against(pair(m, j), against) for j in ("val_k5_novel", "test_k5_novel")}
     rep["agree_choice"] = load_choice()
     rep["versus_shipped"] = {m: versus_shipped(m, "val_k5_novel") for m in METHODS
-                             if m not in BUNDLE_ROWS and m not in BASELINES and rules[m]}
+                             if m not in BUNDLE_ROWS and m not in ALL_BASELINES and rules[m]}
     # amendment 11: the incumbent minus each baseline at the frozen budget
     rep["incumbent_vs_baselines"] = {b: {j: paired(INCUMBENT, b, j) for j in ("val_k5_novel", "test_k5_novel")}
                                      for b in BASELINES}
