@@ -40,12 +40,14 @@ vat_cmr:
     vision_rate_hz: 1.0
     # Continuous results on ~/retrieval carry the matches' stored samples.
     include_samples: false
-    # Answer known: false when the best match is farther than the rejection distance (false = every result is known).
     # Which enrolled senses a query is compared with: all (every pair of a query sense and an enrolled sense, fused by the bundles' fitted weights) or cross_modal (the retrieval senses only: the paper's ranking).
     evidence: "all"
+    # Answer known: false when the best match is farther than the rejection distance (false = every result is known).
     reject_unknown: true
     # Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.
     unknown_threshold_scale: 1.0
+    # Which calibrated unknown-object thresholds apply: nominal (read on validation objects under nominal sensing: bundle.json's top-level thresholds) or a profile in bundle.json sensing_profiles, e.g. robot (read on the same objects under robot-like sensing: far fewer known objects called unknown there, more unknown ones called known). Encoders and weights do not change; unknown_threshold_scale still applies.
+    sensing_profile: "nominal"
     # Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.
     unknown_threshold: 0.0
     # Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.

@@ -17,6 +17,7 @@
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
 #   onnx/protocol_v2.sh pooled         # amendment 15: onnx/models' thresholds on the nominal view and pooled over both, in copies, and their verdicts
+#   onnx/protocol_v2.sh profile        # amendment 18: onnx/models' robot sensing profile, read on the robot view of the validation objects, and its verdicts
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # VAT_CMR_V2_MODELS=DIR puts DIR (a copy of onnx/models) where ship and robust read and replace the bundles.
@@ -228,6 +229,20 @@ case "${1:-}" in
     done
     $PY -m vatcmr_train v2 verdicts --dir "$out"
     stamp "amendment 15's thresholds measured"
+    exit ;;
+  profile)   # amendment 18: a staging copy of onnx/models with the robot sensing profile (thresholds read on the robot view
+             # of the validation objects, under the stored weights), and what the nominal thresholds and the profile decide on the
+             # robot views of the validation and test objects; then onnx/models takes the copy's bundle.json files
+    out="$RUNS/v2/robot_profile"; rm -rf "$out"; mkdir -p "$out/models"
+    cp -a "$MODELS"/robot_* "$out/models/"
+    score "$out/models" graded_val_seed11_robot "$out/calibrate_robot.json" "--calibrate --profile robot"
+    for c in graded_val_seed11_robot graded_test_seed12_robot; do
+      score "$out/models" $c "$out/nominal_$c.json"
+      score "$out/models" $c "$out/robot_profile_$c.json" "--profile robot"
+    done
+    $V verdicts --dir "$out" --rankings all,cross_modal
+    for b in "$out"/models/robot_*; do cp "$b/bundle.json" "$MODELS/$(basename "$b")/bundle.json"; done
+    stamp "amendment 18's robot sensing profile in $MODELS"
     exit ;;
   robust)   # amendment 10's robust set: the candidate that did not ship (v2.ROBUST), where it beats the method that set
             # holds (v2.ROBUST_NOW) on both validation views, to onnx/models/robust, calibrated on their robot view

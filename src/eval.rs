@@ -32,7 +32,6 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use crate::bundle::manifest::RejectionScore;
 use crate::bundle::BundleSet;
 use crate::evidence::{self, Aggregate, Evidence, FusionRule, Pair};
 use crate::gallery::GalleryError;
@@ -361,12 +360,15 @@ pub struct Ranking<'a> {
     pub evidence: Evidence,
     pub fit: bool,
     pub fit_also: &'a [PathBuf],
+    /// The sensing profile whose stored thresholds `at_bundle_threshold`
+    /// judges by (None: the nominal ones).
+    pub profile: Option<&'a str>,
 }
 
 impl Default for Ranking<'_> {
     /// The paper's ranking (what its tables use).
     fn default() -> Self {
-        Ranking { evidence: Evidence::CrossModal, fit: false, fit_also: &[] }
+        Ranking { evidence: Evidence::CrossModal, fit: false, fit_also: &[], profile: None }
     }
 }
 
@@ -560,6 +562,7 @@ pub fn evaluate(
     let also: Vec<View> = fit_also.iter().map(|d| View::load(bundles, d, splits, (k, unknown_objects), keys, progress)).collect::<Result<_, _>>()?;
     let mut report = EvalReport { evidence: ranking.evidence, scores: BTreeMap::new(), open_set: BTreeMap::new(), unknown_objects: view.unknown_objects.clone(), rules: BTreeMap::new(), pooled: BTreeMap::new(), at_bundle_threshold: BTreeMap::new() };
     let (known, unknown_q) = (&view.known, &view.unknown_q);
+    let stored = |c| bundles.stored_threshold(c, ranking.evidence, ranking.profile).map(|t| t.value());
     for (c, pairs, ix, rule) in plans {
         if ranking.evidence == Evidence::CrossModal {
             // The paper's ranking, entry by entry.
@@ -570,14 +573,13 @@ pub fn evaluate(
             report.scores.insert(c, mean_scores(&known_r));
             if !unknown_q.is_empty() {
                 report.open_set.insert(c, open_set(&known_r, &unknown_r));
-                let stored = bundles.unknown_rejection(c).filter(|r| r.score == RejectionScore::NearestDistance).map(|r| r.threshold);
-                if let Some(t) = stored {
+                if let Some(t) = stored(c) {
                     report.at_bundle_threshold.insert(c, (t, verdicts(&known_r, &unknown_r, t)));
                 }
             }
             continue;
         }
-        let stored = if ranking.fit { None } else { bundles.fusion_threshold(c) };
+        let stored = if ranking.fit { None } else { stored(c) };
         rank_fused(&mut report, c, (&pairs, &ix), (rule, stored), &view, &also)?;
     }
     Ok(report)

@@ -1227,6 +1227,8 @@ fn rclpy_peer(distro: &str) {
     for (n, ro) in [("models", true), ("top_k", false), ("use_sim_time", true)] {
         assert_eq!(st["describe"][n], serde_json::json!([desc(n), ro]), "ros2 param describe {n}: {st}");
     }
+    let sp = event("sensing_profile");
+    assert!(sp["set"][0] == false && s(&sp["set"][1]).contains("no bundle calibrates sensing profile \"no_such_profile\"") && sp["after"] == "nominal", "{sp}");
     let r = tagged("retrieve", "k0_after_set");
     assert!(r["success"] == true && r["matches"].as_array().unwrap().len() == 3, "k = 0 after top_k := 3: {r}");
 

@@ -306,12 +306,33 @@ def test_amendment_15_verdicts_average_each_views_shares_over_the_configurations
         assert abs(r["known_accepted"] - (11 * 0.9 + 0.3) / 12) < 1e-12 and abs(r["unknown_rejected"] - 0.55) < 1e-12
     v2.main(["verdicts", "--dir", str(tmp_path)])
     table = (tmp_path / "verdicts.md").read_text().splitlines()
-    assert table[2] == "| nominal | graded_val_seed11 | 0.850 | 0.550 |" and len(table) == 2 + len(rows)
+    assert table[2] == "| nominal | graded_val_seed11 | all | 0.850 | 0.550 |" and len(table) == 2 + len(rows)
+    # a ranking the files do not score is refused, naming it
+    with np.testing.assert_raises(SystemExit) as e:
+        v2.verdicts(tmp_path, ("all", "cross_modal"))
+    assert "no cross_modal verdicts" in str(e.exception)
     # a file without the stored thresholds' verdicts (scored while calibrating) is refused, not averaged
     (tmp_path / "pooled_graded_test_seed12.json").write_text(json.dumps({"all": {c: {"open_set": {}} for c in v2.CONFIGURATIONS}}))
     with np.testing.assert_raises(SystemExit) as e:
         v2.verdicts(tmp_path)
-    assert "pooled_graded_test_seed12.json: no verdicts of stored thresholds" in str(e.exception)
+    assert "pooled_graded_test_seed12.json: no all verdicts of stored thresholds" in str(e.exception)
+
+
+def test_amendment_18_verdicts_read_the_profiles_files_and_both_rankings(tmp_path):
+    # amendment 18's stage: the robot views under the nominal thresholds and the robot profile, both rankings
+    robot_views = [c for c in v2.VERDICT_VIEWS if c.endswith("_robot")]
+    for how, share in (("nominal", 0.4), ("robot_profile", 0.95)):
+        for cat in robot_views:
+            at = {c: {"open_set": {"at_bundle_threshold": {"threshold": 1.0, "known_accepted": share, "unknown_rejected": 1 - share}}}
+                  for c in v2.CONFIGURATIONS}
+            (tmp_path / f"{how}_{cat}.json").write_text(json.dumps({"all": at, "cross_modal": at}))
+    rows = v2.verdicts(tmp_path, ("all", "cross_modal"))
+    assert [(r["threshold"], r["catalogue"], r["ranking"]) for r in rows] == [
+        (h, c, k) for h in ("nominal", "robot_profile") for c in robot_views for k in ("all", "cross_modal")]
+    assert all(abs(r["known_accepted"] - (0.95 if r["threshold"] == "robot_profile" else 0.4)) < 1e-12 for r in rows)
+    # an empty folder has nothing to average: refused
+    with np.testing.assert_raises(SystemExit):
+        v2.verdicts(tmp_path / "none")
 
 
 def test_the_half_robot_wider_run_is_a_thirty_pass_run_against_the_bundles_with_only_the_150_objects_row():

@@ -656,25 +656,32 @@ def gates(folder) -> dict:
 
 
 VERDICT_VIEWS = ("graded_val_seed11", "graded_val_seed11_robot", "graded_test_seed12", "graded_test_seed12_robot")
+# amendment 15's thresholds, and amendment 18's robot sensing profile
+VERDICT_THRESHOLDS = ("nominal", "pooled", "robot_profile")
 
 
-def verdicts(folder) -> list:
-    """Amendment 15: for each threshold (`nominal`, `pooled`) and view, the mean over the twelve configurations of
-    the shares of known queries accepted and unknown ones rejected by the stored every-sense thresholds, from
-    `<folder>/<threshold>_<catalogue>.json` (`vat-cmr eval --evidence both --out`, no calibration)."""
+def verdicts(folder, rankings=("all",)) -> list:
+    """Amendments 15 and 18: for each threshold (VERDICT_THRESHOLDS), view and ranking, the mean over the twelve
+    configurations of the shares of known queries accepted and unknown ones rejected by the stored thresholds, from
+    each `<folder>/<threshold>_<catalogue>.json` there is (`vat-cmr eval --evidence both --out`, no calibration)."""
     rows = []
-    for how in ("nominal", "pooled"):
+    for how in VERDICT_THRESHOLDS:
         for cat in VERDICT_VIEWS:
             path = Path(folder) / f"{how}_{cat}.json"
-            table = json.loads(path.read_text())["all"]
-            missing = [c for c in CONFIGURATIONS if "at_bundle_threshold" not in table[c].get("open_set", {})]
-            if missing:
-                raise SystemExit(f"{path}: no verdicts of stored thresholds for {', '.join(missing)} "
-                                 "(scored while calibrating, or without --unknown-objects?)")
-            at = [table[c]["open_set"]["at_bundle_threshold"] for c in CONFIGURATIONS]
-            rows.append({"threshold": how, "catalogue": cat,
-                         "known_accepted": float(np.mean([v["known_accepted"] for v in at])),
-                         "unknown_rejected": float(np.mean([v["unknown_rejected"] for v in at]))})
+            if not path.is_file():
+                continue
+            for ranking in rankings:
+                table = json.loads(path.read_text())[ranking]
+                missing = [c for c in CONFIGURATIONS if "at_bundle_threshold" not in table.get(c, {}).get("open_set", {})]
+                if missing:
+                    raise SystemExit(f"{path}: no {ranking} verdicts of stored thresholds for {', '.join(missing)} "
+                                     "(scored while calibrating, or without --unknown-objects?)")
+                at = [table[c]["open_set"]["at_bundle_threshold"] for c in CONFIGURATIONS]
+                rows.append({"threshold": how, "catalogue": cat, "ranking": ranking,
+                             "known_accepted": float(np.mean([v["known_accepted"] for v in at])),
+                             "unknown_rejected": float(np.mean([v["unknown_rejected"] for v in at]))})
+    if not rows:
+        raise SystemExit(f"{folder}: no <threshold>_<catalogue>.json of {', '.join(VERDICT_THRESHOLDS)} x {', '.join(VERDICT_VIEWS)}")
     return rows
 
 
@@ -899,7 +906,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice", "verdicts"])
-    p.add_argument("--dir", type=Path, help="gates, verdicts: the folder of onnx/protocol_v2.sh ship's (pooled's) eval files")
+    p.add_argument("--dir", type=Path, help="gates, verdicts: the folder of onnx/protocol_v2.sh ship's (pooled's, profile's) eval files")
+    p.add_argument("--rankings", default="all", help="verdicts: the rankings read, comma-separated (all, cross_modal)")
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--out", type=Path, default=RESULTS)
@@ -918,10 +926,11 @@ def main(argv=None):
                   f"{'holds' if r['holds'] else 'falls'}")
         if not g["pass"]:
             raise SystemExit(f"amendment 10: the candidate falls below the shipped bundles on a gate ({a.dir / 'gates.json'})")
-    elif a.stage == "verdicts":   # onnx/protocol_v2.sh pooled: amendment 15's table, printed and beside the files
-        rows = verdicts(a.dir)
-        lines = ["| threshold read on | catalogue | known accepted | unknown rejected |", "|---|---|---|---|"]
-        lines += [f"| {r['threshold']} | {r['catalogue']} | {r['known_accepted']:.3f} | {r['unknown_rejected']:.3f} |" for r in rows]
+    elif a.stage == "verdicts":   # onnx/protocol_v2.sh pooled, profile: amendments 15 and 18's tables, printed and beside the files
+        rows = verdicts(a.dir, tuple(a.rankings.split(",")))
+        lines = ["| threshold read on | catalogue | ranking | known accepted | unknown rejected |", "|---|---|---|---|---|"]
+        lines += [f"| {r['threshold']} | {r['catalogue']} | {r['ranking']} | {r['known_accepted']:.3f} | "
+                  f"{r['unknown_rejected']:.3f} |" for r in rows]
         (a.dir / "verdicts.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"

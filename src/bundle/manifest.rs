@@ -44,6 +44,41 @@ pub struct Manifest {
     /// = the paper's catalogue.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub world: Option<String>,
+    /// Per sensing profile (e.g. `robot`): unknown-object thresholds read on
+    /// validation objects sensed that way, under the same encoders and
+    /// every-sense weights (written by `vat-cmr eval --calibrate --profile
+    /// NAME`); the node's parameter `sensing_profile` picks one. The
+    /// thresholds above are the `nominal` profile.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub sensing_profiles: BTreeMap<String, SensingProfile>,
+}
+
+/// The thresholds of one sensing profile, per configuration name; a
+/// configuration it lacks keeps the nominal threshold.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SensingProfile {
+    /// The cross-modal ranking's rule (as `unknown_rejection`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub unknown_rejection: BTreeMap<String, UnknownRejection>,
+    /// The every-sense ranking's threshold on its fused score (the weights
+    /// stay those of `evidence`).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub evidence_threshold: BTreeMap<String, f32>,
+}
+
+/// The profile of the thresholds at the top of `bundle.json`.
+pub const NOMINAL_PROFILE: &str = "nominal";
+
+/// Whether `name` can name a sensing profile: 1..32 of [A-Za-z0-9_-], not `nominal`.
+pub fn check_profile_name(name: &str) -> Result<(), String> {
+    let ok = (1..=32).contains(&name.len()) && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if !ok {
+        return Err(format!("bad sensing profile name {:?}: use 1..32 characters [A-Za-z0-9_-]", name.chars().take(40).collect::<String>()));
+    }
+    if name == NOMINAL_PROFILE {
+        return Err(format!("`{NOMINAL_PROFILE}` is the thresholds at the top of bundle.json, not a profile of its own"));
+    }
+    Ok(())
 }
 
 /// The score a rejection rule compares with its threshold.
@@ -152,6 +187,7 @@ impl Manifest {
                 return Err(Self::invalid(path, format!("unknown_rejection {name}: threshold must be finite and >= 0")));
             }
         }
+        self.validate_profiles(path)?;
         for (name, f) in &self.evidence {
             let c = name.parse::<Configuration>().ok().filter(|c| self.configurations.contains(c));
             let c = c.ok_or_else(|| Self::invalid(path, format!("evidence names {name}, which this bundle does not serve")))?;
@@ -160,6 +196,24 @@ impl Manifest {
         for file in self.files() {
             if !self.files_sha256.contains_key(&file) {
                 return Err(Self::invalid(path, format!("files_sha256 has no entry for {file}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Every sensing profile: a valid name, served configurations, finite thresholds >= 0.
+    fn validate_profiles(&self, path: &Path) -> Result<(), BundleError> {
+        for (profile, p) in &self.sensing_profiles {
+            check_profile_name(profile).map_err(|e| Self::invalid(path, format!("sensing_profiles: {e}")))?;
+            let cross = p.unknown_rejection.iter().map(|(c, r)| (c, r.threshold));
+            for (name, t) in cross.chain(p.evidence_threshold.iter().map(|(c, t)| (c, *t))) {
+                let served = name.parse::<Configuration>().is_ok_and(|c| self.configurations.contains(&c));
+                if !served {
+                    return Err(Self::invalid(path, format!("sensing_profiles {profile} names {name}, which this bundle does not serve")));
+                }
+                if !(t.is_finite() && t >= 0.0) {
+                    return Err(Self::invalid(path, format!("sensing_profiles {profile} {name}: threshold must be finite and >= 0")));
+                }
             }
         }
         Ok(())

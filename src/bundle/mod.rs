@@ -63,6 +63,23 @@ impl BundleError {
 
 pub use crate::hash::sha256_hex;
 
+/// A stored unknown-object threshold, and where it came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StoredThreshold {
+    /// The nominal one, at the top of `bundle.json`.
+    Nominal(f32),
+    /// The asked sensing profile's.
+    Profiled(f32),
+}
+
+impl StoredThreshold {
+    pub fn value(self) -> f32 {
+        match self {
+            StoredThreshold::Nominal(t) | StoredThreshold::Profiled(t) => t,
+        }
+    }
+}
+
 /// One loaded bundle.
 #[derive(Debug)]
 pub struct Bundle {
@@ -250,10 +267,41 @@ impl BundleSet {
         Some((rule, stored.threshold))
     }
 
-    /// The unknown-object threshold of `c`'s fitted `evidence: all` rule, without parsing the rule
-    /// (None: none fitted, or none calibrated).
-    pub fn fusion_threshold(&self, c: Configuration) -> Option<f32> {
-        self.for_configuration(c).ok()?.manifest.evidence.get(&c.name())?.threshold
+    /// The unknown-object threshold stored for `c` under `evidence`'s ranking
+    /// and a sensing profile: the profile's where it has one for `c`
+    /// (`Profiled`), else the nominal one at the top of `bundle.json`; None
+    /// where neither is calibrated. `profile` None or `nominal`: the nominal one.
+    pub fn stored_threshold(&self, c: Configuration, evidence: crate::evidence::Evidence, profile: Option<&str>) -> Option<StoredThreshold> {
+        let m = &self.for_configuration(c).ok()?.manifest;
+        let name = c.name();
+        let profiled = profile.filter(|p| *p != manifest::NOMINAL_PROFILE).and_then(|p| m.sensing_profiles.get(p)).and_then(|p| match evidence {
+            crate::evidence::Evidence::CrossModal => p.unknown_rejection.get(&name).map(|r| r.threshold),
+            crate::evidence::Evidence::All => p.evidence_threshold.get(&name).copied(),
+        });
+        if let Some(t) = profiled {
+            return Some(StoredThreshold::Profiled(t));
+        }
+        let nominal = match evidence {
+            crate::evidence::Evidence::CrossModal => m.unknown_rejection.get(&name).map(|r| r.threshold),
+            crate::evidence::Evidence::All => m.evidence.get(&name)?.threshold,
+        };
+        nominal.map(StoredThreshold::Nominal)
+    }
+
+    /// Every sensing profile some bundle calibrates, in name order.
+    pub fn sensing_profiles(&self) -> Vec<String> {
+        let names: std::collections::BTreeSet<&String> = self.bundles.iter().flat_map(|b| b.manifest.sensing_profiles.keys()).collect();
+        names.into_iter().cloned().collect()
+    }
+
+    /// Refuses a sensing profile that no bundle calibrates (`nominal` always exists).
+    pub fn check_sensing_profile(&self, profile: &str) -> Result<(), String> {
+        let have = self.sensing_profiles();
+        if profile == manifest::NOMINAL_PROFILE || have.iter().any(|p| p == profile) {
+            return Ok(());
+        }
+        let listed = std::iter::once(manifest::NOMINAL_PROFILE.to_string()).chain(have).collect::<Vec<_>>().join(", ");
+        Err(format!("no bundle calibrates sensing profile {:?} (these do: {listed}; add one with `vat-cmr eval --calibrate --profile NAME` on validation objects sensed that way)", profile.chars().take(40).collect::<String>()))
     }
 
     /// The world the bundles were trained in (the first that names one; None:

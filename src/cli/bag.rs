@@ -183,6 +183,7 @@ fn eval(a: EvalArgs) -> anyhow::Result<()> {
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     let models = vat_cmr::bundle::resolve_models_dir(&a.models);
     let engine = Engine::open(&models, &a.gallery).context("loading the retrieval core")?;
+    engine.bundles().check_sensing_profile(&opts.params.sensing_profile).map_err(|m| anyhow::anyhow!("sensing_profile (--params-file): {m}"))?;
     let mut sinks = Sinks::create(&a)?;
     let t0 = Instant::now();
     let summary = replay::run(&bag, &engine, &opts, truth, &mut |r| sinks.write(r))?;

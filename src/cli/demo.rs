@@ -55,6 +55,11 @@ pub struct DemoArgs {
     /// `onnx/models/paper` with --catalogue paper).
     #[arg(long)]
     pub models: Option<String>,
+    /// The node's `sensing_profile`: which calibrated unknown-object
+    /// thresholds apply (`robot` suits --conditions robot, where the models
+    /// hold one).
+    #[arg(long, default_value = "nominal")]
+    pub sensing_profile: String,
     #[command(flatten)]
     pub sensing: super::SensingArgs,
 }
@@ -89,6 +94,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
         std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
         params.gallery = gallery.display().to_string();
     }
+    params.sensing_profile = a.sensing_profile.clone();
     let engine = super::node::engine(&params)?;
     let stop = Arc::new(AtomicBool::new(false));
     let node = {

@@ -10,7 +10,7 @@ use anyhow::Context;
 use clap::Args;
 
 use vat_cmr::bundle::BundleSet;
-use vat_cmr::bundle::manifest::{RejectionScore, UnknownRejection};
+use vat_cmr::bundle::manifest::{check_profile_name, RejectionScore, UnknownRejection, NOMINAL_PROFILE};
 use vat_cmr::eval::{evaluate, EvalReport, Ranking};
 use vat_cmr::evidence::Evidence;
 
@@ -66,6 +66,39 @@ pub struct EvalArgs {
     /// that senses in all those ways), not --data's.
     #[arg(long)]
     pooled_threshold: bool,
+    /// The sensing profile of the thresholds (default `nominal`: bundle.json's
+    /// top-level ones). Without --calibrate, `at_bundle_threshold` judges by
+    /// that profile's stored thresholds (the nominal one where it has none).
+    /// With --calibrate, the thresholds read on --data (validation objects
+    /// sensed that way, e.g. under robot-like sensing) are written as that
+    /// profile (bundle.json `sensing_profiles`), for the node's parameter
+    /// `sensing_profile`; the encoders, weights and nominal thresholds stay
+    /// as they are, so fit the every-sense weights first (--calibrate without
+    /// --profile).
+    #[arg(long, value_name = "NAME", default_value = NOMINAL_PROFILE)]
+    profile: String,
+}
+
+impl EvalArgs {
+    /// The sensing profile asked for, None for `nominal`.
+    fn sensing_profile(&self) -> Option<&str> {
+        Some(self.profile.as_str()).filter(|p| *p != NOMINAL_PROFILE)
+    }
+}
+
+/// Refuses a --profile that cannot be read or written as asked, before anything runs.
+fn check_profile(a: &EvalArgs, bundles: &BundleSet, evidences: &[Evidence]) -> anyhow::Result<()> {
+    let Some(profile) = a.sensing_profile() else { return Ok(()) };
+    if !a.calibrate {
+        return bundles.check_sensing_profile(profile).map_err(anyhow::Error::msg);
+    }
+    check_profile_name(profile).map_err(anyhow::Error::msg)?;
+    anyhow::ensure!(a.calibrate_also.is_empty(), "--profile reads one sensing's thresholds on --data alone: drop --calibrate-also (it fits the weights, which a profile keeps)");
+    if evidences.contains(&Evidence::All) {
+        let unfitted: Vec<String> = bundles.configurations().into_iter().filter(|c| bundles.fusion_rule(*c).is_none()).map(|c| c.name()).collect();
+        anyhow::ensure!(unfitted.is_empty(), "--profile keeps the every-sense weights, and {} has none fitted: run --calibrate --evidence all without --profile first", unfitted.join(", "));
+    }
+    Ok(())
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<()> {
@@ -81,6 +114,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         "both" => vec![Evidence::CrossModal, Evidence::All],
         one => vec![one.parse::<Evidence>()?],
     };
+    check_profile(&a, &bundles, &evidences)?;
     let mut by_evidence = serde_json::Map::new();
     for evidence in evidences.iter().copied() {
         if evidence == Evidence::All && !a.calibrate {
@@ -89,7 +123,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
                 eprintln!("evidence all: no fitted weights for {} (equal weights)", unfitted.join(", "));
             }
         }
-        let ranking = Ranking { evidence, fit: a.calibrate && evidence == Evidence::All, fit_also: &a.calibrate_also };
+        let fit = a.calibrate && evidence == Evidence::All && a.sensing_profile().is_none();
+        let ranking = Ranking { evidence, fit, fit_also: &a.calibrate_also, profile: a.sensing_profile() };
         let report = evaluate(&bundles, &a.data, (&a.gallery_split, &a.query_split), a.k, a.unknown_objects, ranking, &|split, done, total| {
             eprint!("\rencoding {split}: {done}/{total}   ");
             if done == total {
@@ -214,8 +249,39 @@ fn print_pooled(report: &EvalReport) {
 
 /// Writes each configuration's rejection rule into the bundle.json of the
 /// bundle serving it: `unknown_rejection` and `unknown_rejection_calibration`
-/// are replaced or appended, every other key is kept byte for byte.
+/// (or `evidence` and `evidence_calibration`; under --profile, those of
+/// `sensing_profiles.NAME`, with `evidence_threshold` for the thresholds
+/// alone) are replaced or appended, every other key is kept byte for byte.
 fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> anyhow::Result<()> {
+    let provenance = provenance(report, a)?;
+    let profile = a.sensing_profile();
+    let (rules_key, provenance_key) = match (report.evidence, profile) {
+        (Evidence::CrossModal, _) => ("unknown_rejection", "unknown_rejection_calibration"),
+        (Evidence::All, None) => ("evidence", "evidence_calibration"),
+        (Evidence::All, Some(_)) => ("evidence_threshold", "evidence_calibration"),
+    };
+    for b in &bundles.bundles {
+        let rules = bundle_rules(bundles, b, report, a)?;
+        if rules.is_empty() {
+            continue;
+        }
+        let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let set = [(rules_key, serde_json::Value::Object(rules)), (provenance_key, provenance.clone())];
+        let out = match profile {
+            None => with_keys(&text, &set),
+            Some(p) => with_profile_keys(&text, p, &set),
+        };
+        let out = out.with_context(|| format!("{} is not a JSON object", path.display()))?;
+        std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Where a calibration came from: --data's manifest, splits, k, the unknown
+/// objects and query counts; for a fit on further catalogues, those.
+fn provenance(report: &EvalReport, a: &EvalArgs) -> anyhow::Result<serde_json::Value> {
     let data_manifest = std::fs::read(a.data.join("manifest.json")).with_context(|| format!("reading {}/manifest.json", a.data.display()))?;
     let dataset: serde_json::Value = serde_json::from_slice(&data_manifest)?;
     let open = report.open_set.values().next().expect("checked non-empty");
@@ -228,10 +294,10 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         "known_queries": open.known_queries,
         "unknown_queries": open.unknown_queries,
     });
-    let (rules_key, provenance_key) = match report.evidence {
-        Evidence::CrossModal => ("unknown_rejection", "unknown_rejection_calibration"),
-        Evidence::All => ("evidence", "evidence_calibration"),
-    };
+    // a profile's sensing: the conditions its data were rendered under
+    if let (Some(conditions), Some(_)) = (dataset.get("conditions"), a.sensing_profile()) {
+        provenance["conditions"] = conditions.clone();
+    }
     if report.evidence == Evidence::All && !a.calibrate_also.is_empty() {
         // the further catalogues the weights were fitted on (and with --pooled-threshold, the threshold read on)
         let also = a.calibrate_also.iter().map(|d| {
@@ -245,42 +311,56 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
             provenance["threshold_read_on"] = serde_json::json!({"known_queries": pooled, "catalogues": "--data and weights_also_fitted_on, pooled"});
         }
     }
-    for b in &bundles.bundles {
-        let mut rules = serde_json::Map::new();
-        for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {
-            let value = match report.rules.get(c) {
-                Some(fusion) => {
-                    let mut stored = fusion.to_stored();
-                    let pooled = report.pooled.get(c).filter(|_| a.pooled_threshold);
-                    let threshold = pooled.map_or(o.distance_at_95_tpr, |p| p.distance_at_95_tpr);
-                    stored.threshold = Some(threshold);
-                    println!("{}: {} (evidence all, {:?}) unknown above fused score {:.4}", b.name(), c.name(), fusion.aggregate, threshold);
-                    serde_json::to_value(stored)?
-                }
-                None => {
-                    println!("{}: {} unknown above distance {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
-                    serde_json::to_value(UnknownRejection {
-                        score: RejectionScore::NearestDistance,
-                        threshold: o.distance_at_95_tpr,
-                        tpr: 0.95,
-                        fpr: Some(o.nearest_distance.fpr_at_95_tpr),
-                        auroc: Some(o.nearest_distance.auroc),
-                    })?
-                }
-            };
-            rules.insert(c.name(), value);
-        }
-        if rules.is_empty() {
-            continue;
-        }
-        let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let set = [(rules_key, serde_json::Value::Object(rules)), (provenance_key, provenance.clone())];
-        let out = with_keys(&text, &set).with_context(|| format!("{} is not a JSON object", path.display()))?;
-        std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
-        println!("wrote {}", path.display());
+    Ok(provenance)
+}
+
+/// The rules (or, under --profile with `evidence: all`, the thresholds) of
+/// the configurations bundle `b` serves, by configuration name.
+fn bundle_rules(bundles: &BundleSet, b: &vat_cmr::bundle::Bundle, report: &EvalReport, a: &EvalArgs) -> anyhow::Result<serde_json::Map<String, serde_json::Value>> {
+    let mut rules = serde_json::Map::new();
+    let profile = a.sensing_profile().map(|p| format!(", sensing profile {p}")).unwrap_or_default();
+    for (c, o) in report.open_set.iter().filter(|(c, _)| bundles.for_configuration(**c).is_ok_and(|s| s.name() == b.name())) {
+        let value = match report.rules.get(c) {
+            Some(_) if a.sensing_profile().is_some() => {
+                println!("{}: {} (evidence all{profile}) unknown above fused score {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
+                serde_json::json!(o.distance_at_95_tpr)
+            }
+            Some(fusion) => {
+                let mut stored = fusion.to_stored();
+                let pooled = report.pooled.get(c).filter(|_| a.pooled_threshold);
+                let threshold = pooled.map_or(o.distance_at_95_tpr, |p| p.distance_at_95_tpr);
+                stored.threshold = Some(threshold);
+                println!("{}: {} (evidence all, {:?}) unknown above fused score {:.4}", b.name(), c.name(), fusion.aggregate, threshold);
+                serde_json::to_value(stored)?
+            }
+            None => {
+                println!("{}: {}{profile} unknown above distance {:.4}", b.name(), c.name(), o.distance_at_95_tpr);
+                serde_json::to_value(UnknownRejection {
+                    score: RejectionScore::NearestDistance,
+                    threshold: o.distance_at_95_tpr,
+                    tpr: 0.95,
+                    fpr: Some(o.nearest_distance.fpr_at_95_tpr),
+                    auroc: Some(o.nearest_distance.auroc),
+                })?
+            }
+        };
+        rules.insert(c.name(), value);
     }
-    Ok(())
+    Ok(rules)
+}
+
+/// `text` with the keys of `set` replaced or appended inside
+/// `sensing_profiles.<profile>` (both made where absent), the profile's other
+/// keys, the other profiles and every top-level key kept.
+fn with_profile_keys(text: &str, profile: &str, set: &[(&str, serde_json::Value)]) -> anyhow::Result<String> {
+    let manifest: serde_json::Value = serde_json::from_str(text)?;
+    let mut profiles = manifest.get("sensing_profiles").cloned().unwrap_or_else(|| serde_json::json!({}));
+    let entry = profiles.as_object_mut().context("sensing_profiles is not a JSON object")?.entry(profile).or_insert_with(|| serde_json::json!({}));
+    let entry = entry.as_object_mut().with_context(|| format!("sensing_profiles.{profile} is not a JSON object"))?;
+    for (key, value) in set {
+        entry.insert(key.to_string(), value.clone());
+    }
+    with_keys(text, &[("sensing_profiles", profiles)])
 }
 
 /// A JSON object's keys in file order, each value as its original text.

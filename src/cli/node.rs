@@ -19,6 +19,7 @@ pub struct NodeArgs {
 pub fn engine(p: &NodeParams) -> anyhow::Result<Arc<Engine>> {
     let models = vat_cmr::bundle::resolve_models_dir(&p.models);
     let e = Engine::open(&models, &p.gallery).with_context(|| format!("loading the retrieval core (models {})", models.display()))?;
+    e.bundles().check_sensing_profile(&p.sensing_profile).map_err(|m| anyhow::anyhow!("sensing_profile: {m}"))?;
     log::info!("models {}, gallery {} ({} entries)", models.display(), e.gallery_path().display(), e.gallery_len());
     Ok(Arc::new(e))
 }

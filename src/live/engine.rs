@@ -122,30 +122,36 @@ impl RetrievalOutput {
 }
 
 /// The unknown-object rule a retrieval applies: the calibrated distance of
-/// the configuration (bundle.json `unknown_rejection`) times `scale`, or
-/// `distance` for every configuration; nothing when `enabled` is false.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// the configuration (bundle.json `unknown_rejection`, or the sensing
+/// profile's) times `scale`, or `distance` for every configuration; nothing
+/// when `enabled` is false.
+#[derive(Clone, Debug, PartialEq)]
 pub struct UnknownRule {
     pub enabled: bool,
     pub scale: f64,
     /// Overrides the calibrated thresholds (the same distance for every configuration).
     pub distance: Option<f64>,
+    /// The sensing profile whose calibrated thresholds apply (None: `nominal`,
+    /// the top-level ones); a configuration it lacks keeps the nominal one.
+    pub profile: Option<String>,
 }
 
 impl UnknownRule {
-    /// The bundles' calibrated thresholds as they are.
-    pub const CALIBRATED: UnknownRule = UnknownRule { enabled: true, scale: 1.0, distance: None };
+    /// The bundles' calibrated nominal thresholds as they are.
+    pub const CALIBRATED: UnknownRule = UnknownRule { enabled: true, scale: 1.0, distance: None, profile: None };
 
     /// The rule of the node's parameters `reject_unknown`,
-    /// `unknown_threshold_scale` and `unknown_threshold` (0 = calibrated).
+    /// `unknown_threshold_scale`, `unknown_threshold` (0 = calibrated) and
+    /// `sensing_profile`.
     pub fn from_params(p: &super::params::NodeParams) -> UnknownRule {
-        UnknownRule { enabled: p.reject_unknown, scale: p.unknown_threshold_scale, distance: (p.unknown_threshold > 0.0).then_some(p.unknown_threshold) }
+        let profile = (p.sensing_profile != crate::bundle::manifest::NOMINAL_PROFILE).then(|| p.sensing_profile.clone());
+        UnknownRule { enabled: p.reject_unknown, scale: p.unknown_threshold_scale, distance: (p.unknown_threshold > 0.0).then_some(p.unknown_threshold), profile }
     }
 }
 
 /// How a retrieval ranks and answers: how many matches, whether with their
 /// stored samples, the unknown-object rule, and which evidence.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct QueryOptions {
     pub k: usize,
     pub include_samples: bool,
@@ -393,11 +399,8 @@ impl Engine {
         if !rule.enabled {
             return None;
         }
-        let calibrated = match evidence {
-            Evidence::CrossModal => self.bundles.unknown_rejection(config).map(|r| r.threshold),
-            Evidence::All => self.bundles.fusion_threshold(config),
-        };
-        let base = rule.distance.or(calibrated.map(f64::from))?;
+        let calibrated = self.bundles.stored_threshold(config, evidence, rule.profile.as_deref()).map(|t| f64::from(t.value()));
+        let base = rule.distance.or(calibrated)?;
         Some((base * rule.scale) as f32)
     }
 

@@ -278,6 +278,7 @@ node_params! {
     evidence: String = "all", live, "Which enrolled senses a query is compared with: all (every pair of a query sense and an enrolled sense, fused by the bundles' fitted weights) or cross_modal (the retrieval senses only: the paper's ranking).";
     reject_unknown: bool = true, live, "Answer known: false when the best match is farther than the rejection distance (false = every result is known).";
     unknown_threshold_scale: f64 = 1.0, live, "Multiplies each configuration's calibrated rejection distance (bundle.json unknown_rejection): above 1 accepts farther matches as known, below 1 rejects more.";
+    sensing_profile: String = "nominal", live, "Which calibrated unknown-object thresholds apply: nominal (read on validation objects under nominal sensing: bundle.json's top-level thresholds) or a profile in bundle.json sensing_profiles, e.g. robot (read on the same objects under robot-like sensing: far fewer known objects called unknown there, more unknown ones called known). Encoders and weights do not change; unknown_threshold_scale still applies.";
     unknown_threshold: f64 = 0.0, live, "Rejection distance for every configuration instead of the calibrated ones (0 = calibrated); unknown_threshold_scale still applies.";
     retrieval_image: bool = false, live, "Always render ~/retrieval/image (the query beside its matches), even with no subscriber; otherwise only while something subscribes.";
     touch_onset_threshold: f64 = 0.012, live, "Contact onset: mean absolute grey difference from the resting background (0..1); generator contacts give 0.019-0.031.";
@@ -325,6 +326,9 @@ impl NodeParams {
             return Err(invalid("touch_background_alpha", "must be in 0..1"));
         }
         check_tactile_topics(&p.tactile_topics).map_err(|m| invalid("tactile_topics", &m))?;
+        if p.sensing_profile != crate::bundle::manifest::NOMINAL_PROFILE {
+            crate::bundle::manifest::check_profile_name(&p.sensing_profile).map_err(|m| invalid("sensing_profile", &m))?;
+        }
         Ok(p)
     }
 
@@ -698,6 +702,17 @@ mod tests {
         assert!(p.use_cyclone_mapping(None));
         assert_eq!(split_name("/robot/camera/image_raw"), ("/robot/camera".into(), "image_raw".into()));
         assert_eq!(split_name("/retrieve"), ("/".into(), "retrieve".into()));
+    }
+
+    #[test]
+    fn sensing_profile_is_nominal_by_default_and_a_bad_name_is_refused() {
+        let p = NodeParams::default();
+        assert_eq!(p.sensing_profile, "nominal");
+        assert_eq!(p.with("sensing_profile", ParamValue::Str("robot".into())).unwrap().sensing_profile, "robot");
+        for bad in ["", "robot arm", &"x".repeat(33)] {
+            let e = p.with("sensing_profile", ParamValue::Str(bad.into())).unwrap_err();
+            assert!(matches!(&e, ParamsError::Invalid { name, .. } if name == "sensing_profile"), "{bad:?}: {e:?}");
+        }
     }
 
     #[test]

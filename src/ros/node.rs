@@ -174,8 +174,12 @@ impl Shared {
     }
 }
 
-/// Says at start-up which rejection distance each configuration uses, and
-/// warns about configurations whose results can never be "unknown".
+/// The parameters the unknown-object rule (and its log) reads.
+const UNKNOWN_RULE_PARAMS: [&str; 5] = ["evidence", "reject_unknown", "unknown_threshold_scale", "unknown_threshold", "sensing_profile"];
+
+/// Says at start-up (and when a parameter of the rule changes) which
+/// rejection distance each configuration uses, and warns about
+/// configurations whose results can never be "unknown".
 fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     let evidence: crate::evidence::Evidence = params.evidence.parse().unwrap_or_default();
     let unfitted: Vec<String> = engine.configurations().into_iter().filter(|c| !engine.fusion_rule(*c).1).map(|c| c.name()).collect();
@@ -190,14 +194,21 @@ fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     if !rule.enabled {
         return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
     }
-    let (mut listed, mut names) = (Vec::new(), Vec::new());
+    let (mut listed, mut names, mut nominal) = (Vec::new(), Vec::new(), Vec::new());
     for c in engine.configurations() {
         match engine.threshold(c, &rule, evidence) {
             Some(t) => listed.push(format!("{} {t:.3}", c.name())),
             None => names.push(c.name()),
         }
+        let stored = engine.bundles().stored_threshold(c, evidence, rule.profile.as_deref());
+        if rule.profile.is_some() && rule.distance.is_none() && matches!(stored, Some(crate::bundle::StoredThreshold::Nominal(_))) {
+            nominal.push(c.name());
+        }
     }
-    log::info!("unknown objects ({evidence}): best match farther than {}", listed.join(", "));
+    log::info!("unknown objects ({evidence}, sensing profile {}): best match farther than {}", params.sensing_profile, listed.join(", "));
+    if !nominal.is_empty() {
+        log::warn!("sensing profile {}: no {evidence} threshold for {}: their nominal ones apply", params.sensing_profile, nominal.join(", "));
+    }
     if !names.is_empty() {
         log::warn!(
             "no calibrated unknown-object threshold for {} (evidence {evidence}, bundle.json {}): their results are always known: true; set unknown_threshold or calibrate with `vat-cmr eval --calibrate --evidence {evidence}`",
@@ -223,16 +234,20 @@ fn declare_parameters(params: &NodeParams, shared: &Arc<Shared>) -> NodeOptions 
     options
         .parameter_validator(Box::new(move |name, value| {
             let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported parameter type"))?;
-            validate.params().with(name, v).map(|_| ()).map_err(|e| e.to_string())
+            let next = validate.params().with(name, v).map_err(|e| e.to_string())?;
+            validate.engine.bundles().check_sensing_profile(&next.sensing_profile).map_err(|e| format!("sensing_profile: {e}"))
         }))
         .parameter_set_action(Box::new(move |name, value| {
             let v = from_ros(value).ok_or_else(|| format!("{name}: unsupported parameter type"))?;
             let next = apply.params().with(name, v).map_err(|e| e.to_string())?;
             if let Ok(mut p) = apply.params.write() {
-                *p = next;
+                *p = next.clone();
             }
             // a gallery URL's password never reaches the log
             log::info!("parameter {name} = {}", crate::live::params::shown(&format!("{value:?}")));
+            if UNKNOWN_RULE_PARAMS.contains(&name) {
+                log_unknown_rule(&apply.engine, &next);
+            }
             Ok(())
         }))
 }
@@ -556,6 +571,7 @@ impl LossReport {
 /// serves. Blocks.
 pub fn run(args: &RosArgs, params: NodeParams, engine: Arc<Engine>, stop: Arc<AtomicBool>, ready: impl FnOnce()) -> Result<(), NodeError> {
     let configs = session::continuous_configs(&params, &engine.configurations())?;
+    engine.bundles().check_sensing_profile(&params.sensing_profile).map_err(|message| NodeError::Invalid { name: "sensing_profile", message })?;
     log_unknown_rule(&engine, &params);
     let cyclone = params.use_cyclone_mapping(std::env::var("RMW_IMPLEMENTATION").ok().as_deref());
     let mapping = if cyclone { ServiceMapping::Cyclone } else { ServiceMapping::Enhanced };

@@ -162,6 +162,22 @@ fn manifest_errors_are_typed() {
     assert!(matches!(BundleSet::load(t.path()), Err(BundleError::NoBundles { .. })));
 }
 
+#[test]
+fn sensing_profiles_are_checked_at_load() {
+    let bad = [
+        (serde_json::json!({"nominal": {"evidence_threshold": {"vision->touch": 0.5}}}), "not a profile of its own"),
+        (serde_json::json!({"robot arm": {}}), "bad sensing profile name"),
+        (serde_json::json!({"robot": {"evidence_threshold": {"touch->vision+audio": 0.5}}}), "does not serve"),
+        (serde_json::json!({"robot": {"evidence_threshold": {"vision->touch": -1.0}}}), "finite and >= 0"),
+    ];
+    for (profiles, why) in bad {
+        let (_t, d) = tmp_bundle("tiny_vt");
+        crate::util::edit_manifest(&d, |v| v["sensing_profiles"] = profiles.clone());
+        let err = Bundle::load(&d).unwrap_err();
+        assert!(matches!(&err, BundleError::Invalid { reason, .. } if reason.contains(why)), "{profiles}: {err:?}");
+    }
+}
+
 // ---------- pipeline ----------
 
 #[test]
@@ -581,6 +597,118 @@ fn cli_eval_calibrate_writes_each_threshold_and_keeps_the_rest_of_bundle_json() 
         let (rejected, fpr) = (at["unknown_rejected"].as_f64().unwrap(), cal["fpr_at_95_tpr"].as_f64().unwrap());
         assert!((rejected - (1.0 - fpr)).abs() < 1e-12, "{c}: {rejected} rejected, FPR {fpr}");
     }
+}
+
+/// Every top-level key of a bundle.json but `sensing_profiles`.
+fn without_profiles(text: &str) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+    v.as_object_mut().unwrap().remove("sensing_profiles");
+    v
+}
+
+#[test]
+fn cli_eval_profile_writes_only_its_thresholds_and_eval_judges_by_them() {
+    let t = tempfile::tempdir().unwrap();
+    let (data, robot) = (t.path().join("data"), t.path().join("robot"));
+    crate::util::write_dataset(&data, 5, 3);
+    crate::util::write_dataset(&robot, 4, 3);
+    let models = t.path().join("models");
+    let copied = copied_bundles(&models);
+    let out = t.path().join("results.json");
+    let run = |on: &std::path::Path, extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--evidence".as_ref(), "both".as_ref(), "--out".as_ref(), out.as_os_str()];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        eval_cli(on, &models, &args)
+    };
+    // refused before anything runs, and nothing written
+    let refusals: [(&[&str], &str); 4] = [
+        (&["--profile", "robot"], "no bundle calibrates sensing profile \"robot\""),
+        (&["--calibrate", "--profile", "robot arm"], "bad sensing profile name"),
+        (&["--calibrate", "--profile", "robot"], "has none fitted"),
+        (&["--calibrate", "--profile", "robot", "--calibrate-also", data.to_str().unwrap()], "drop --calibrate-also"),
+    ];
+    for (extra, why) in refusals {
+        let o = run(&robot, extra);
+        assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains(why), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert!(copied.iter().all(|(d, old)| std::fs::read_to_string(d.join("bundle.json")).unwrap() == *old));
+    // the nominal calibration, then the robot profile on the other catalogue
+    assert!(run(&data, &["--calibrate"]).status.success());
+    let nominal: BTreeMap<_, _> = copied.keys().map(|d| (d.clone(), std::fs::read_to_string(d.join("bundle.json")).unwrap())).collect();
+    let o = run(&robot, &["--calibrate", "--profile", "robot"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let results: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let robot_sha = vat_cmr::bundle::sha256_hex(&std::fs::read(robot.join("manifest.json")).unwrap());
+    for (d, old) in &nominal {
+        let new = std::fs::read_to_string(d.join("bundle.json")).unwrap();
+        // every other key as it was (weights, nominal thresholds), the profile appended
+        assert_eq!(without_profiles(&new), without_profiles(old), "{}", d.display());
+        assert!(new.starts_with(old.trim_end().strip_suffix('}').unwrap().trim_end()), "{}", d.display());
+        let v: serde_json::Value = serde_json::from_str(&new).unwrap();
+        for key in ["unknown_rejection_calibration", "evidence_calibration"] {
+            assert_eq!(v["sensing_profiles"]["robot"][key]["dataset_manifest_sha256"], serde_json::json!(robot_sha), "{}: {key}", d.display());
+        }
+    }
+    let bundles = BundleSet::load(&models).unwrap();
+    assert_eq!(bundles.sensing_profiles(), vec!["robot".to_string()]);
+    use vat_cmr::bundle::StoredThreshold::{Nominal, Profiled};
+    use vat_cmr::evidence::Evidence;
+    for c in bundles.configurations() {
+        for evidence in [Evidence::CrossModal, Evidence::All] {
+            let read = results[evidence.name()][c.name()]["open_set"]["distance_at_95_tpr"].as_f64().unwrap() as f32;
+            assert_eq!(bundles.stored_threshold(c, evidence, Some("robot")), Some(Profiled(read)), "{c} {evidence}");
+            let kept = bundles.stored_threshold(c, evidence, None).unwrap();
+            assert!(matches!(kept, Nominal(_)) && bundles.stored_threshold(c, evidence, Some("nominal")) == Some(kept), "{c} {evidence}");
+        }
+        // the weights were the stored ones, not fitted again on the robot catalogue
+        assert_eq!(results["all"][c.name()]["fusion"], serde_json::to_value(bundles.fusion_rule(c).unwrap().0.to_stored()).unwrap(), "{c}");
+    }
+    // scored under the profile, its thresholds judge: 95% of the known queries accepted, as calibrated
+    assert!(run(&robot, &["--profile", "robot"]).status.success());
+    let again: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    for c in bundles.configurations() {
+        for evidence in [Evidence::CrossModal, Evidence::All] {
+            let at = &again[evidence.name()][c.name()]["open_set"]["at_bundle_threshold"];
+            let want = bundles.stored_threshold(c, evidence, Some("robot")).unwrap().value();
+            assert_eq!(at["threshold"].as_f64().map(|t| t as f32), Some(want), "{c} {evidence}");
+            assert!(at["known_accepted"].as_f64().unwrap() >= 0.95, "{c} {evidence}: {at}");
+        }
+    }
+}
+
+#[test]
+fn the_engine_judges_by_the_sensing_profile_the_parameter_names() {
+    let t = tempfile::tempdir().unwrap();
+    let models = t.path().join("models");
+    copied_bundles(&models);
+    let c = vat_cmr::live::engine::parse_config("vision", "touch").unwrap();
+    let other = vat_cmr::live::engine::parse_config("touch", "vision").unwrap();
+    let serving = load_all().for_configuration(c).unwrap().name().to_string();
+    assert_eq!(load_all().for_configuration(other).unwrap().name(), serving);
+    crate::util::edit_manifest(&models.join(&serving), |v| {
+        v["evidence"] = serde_json::json!({
+            c.name(): {"weights": {"vision->touch": 1.0}, "aggregate": "mean", "threshold": 0.75},
+            other.name(): {"weights": {"touch->vision": 1.0}, "aggregate": "mean", "threshold": 0.5},
+        });
+        v["sensing_profiles"] = serde_json::json!({"robot": {"evidence_threshold": {c.name(): 0.125}}});
+    });
+    let engine = vat_cmr::live::engine::Engine::open(&models, t.path().join("g.db").to_str().unwrap()).unwrap();
+    engine.enroll("obj_a", &[sensor(1, 1)], 0).unwrap();
+    use vat_cmr::live::params::{NodeParams, ParamValue};
+    let p = NodeParams::default();
+    let threshold = |params: &NodeParams, config| {
+        let opts = vat_cmr::live::engine::QueryOptions::from_params(params, 1, false);
+        engine.retrieve(&sensor(1, 9), &config, &opts).unwrap().threshold
+    };
+    assert_eq!(threshold(&p, c), Some(0.75), "nominal: the top-level threshold");
+    let robot = p.with("sensing_profile", ParamValue::Str("robot".into())).unwrap();
+    assert_eq!(threshold(&robot, c), Some(0.125), "the profile's");
+    // the scale still applies; a configuration the profile lacks keeps its nominal threshold
+    assert_eq!(threshold(&robot.with("unknown_threshold_scale", ParamValue::Double(2.0)).unwrap(), c), Some(0.25));
+    assert_eq!((threshold(&p, other), threshold(&robot, other)), (Some(0.5), Some(0.5)));
+    assert!(engine.bundles().check_sensing_profile("robot").is_ok() && engine.bundles().check_sensing_profile("nominal").is_ok());
+    let unknown = engine.bundles().check_sensing_profile("harsh").unwrap_err();
+    assert!(unknown.contains("these do: nominal, robot"), "{unknown}");
 }
 
 #[test]
