@@ -460,6 +460,29 @@ def test_the_baseline_target_is_met_only_where_every_test_interval_lies_above_ze
     assert not set(v2.BASELINES) & (set(v2.AGAINST) | set(v2.TRAINED_ON)) and set(v2.BASELINES) <= set(v2.METHODS)
 
 
+def test_amendment_17_reads_infonce_at_the_shipped_budget_and_the_others_at_the_frozen_one():
+    iv = lambda lo: {"value": lo + 0.02, "lo": lo, "hi": lo + 0.04, "seeds": [0, 1]}
+    # the shipped bundles minus the baseline: the baseline minus the bundles, mirrored
+    d = v2.negated(dict(iv(-0.05), against="shipped_wide_e30", excludes_zero=True))
+    assert (d["value"], d["lo"], d["hi"], d["against"]) == (pytest.approx(0.03), pytest.approx(0.01), pytest.approx(0.05), "shipped_wide_e30")
+    assert v2.negated(None) is None
+    rep = {"incumbent_vs_baselines": {b: {"val_k5_novel": iv(0.01), "test_k5_novel": iv(0.01)} for b in v2.BASELINES},
+           "shipped_vs_baselines": {"infonce_patch3_wide_e30": {"val_k5_novel": iv(0.01), "test_k5_novel": iv(-0.01)}}}
+    text = lambda: "\n".join(v2.shipped_budget_lines(rep))
+    # InfoNCE's frozen-budget win is not what the target reads once it has run at the shipped budget
+    assert "**not met**: infonce_patch3_wide_e30 +0.010 [-0.010, +0.030] (the shipped budget)." in text()
+    assert "| infonce_patch3_wide_e30 | 0, 1 | +0.030 [+0.010, +0.050] | +0.010 [-0.010, +0.030] | no |" in text()
+    rep["shipped_vs_baselines"]["infonce_patch3_wide_e30"]["test_k5_novel"] = iv(0.02)
+    assert "excludes 0, each baseline at the largest budget it was run at: **met**." in text()
+    # the other baselines at the frozen budget: a loss there is named with its budget
+    rep["incumbent_vs_baselines"]["vatcmr"]["test_k5_novel"] = iv(-0.02)
+    assert "**not met**: vatcmr +0.000 [-0.020, +0.020] (v2's frozen budget)." in text()
+    rep["shipped_vs_baselines"] = {}
+    assert v2.shipped_budget_lines(rep) == []
+    assert set(v2.SHIPPED_BUDGET_BASELINES.values()) <= set(v2.BASELINES)
+    assert set(v2.SHIPPED_BUDGET_BASELINES) <= set(v2.AGAINST) and not set(v2.SHIPPED_BUDGET_BASELINES) & set(v2.BASELINES)
+
+
 def test_the_shipped_rows_read_the_bundles_vat_cmr_v2_models_names(tmp_path, monkeypatch):
     # a dry run of `onnx/protocol_v2.sh ship` on a copy reads (and replaces) the copy, never onnx/models
     from vatcmr_train import config

@@ -97,9 +97,10 @@ NEW_SAMPLES_OF = {n: m.new_samples for n, m in REGISTRY.items() if m.new_samples
 STUDY = tuple(n for n, m in REGISTRY.items() if m.passes_30)
 # amendment 11 to v2: the baselines at v2's frozen budget, each paired against the incumbent (no rule, never shipped)
 BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
-# amendment 17: baselines at the shipped bundles' budget, each paired against its AGAINST row (no rule, never shipped)
-SHIPPED_BUDGET_BASELINES = ("infonce_patch3_wide_e30",)
-ALL_BASELINES = BASELINES + SHIPPED_BUDGET_BASELINES
+# amendment 17: baselines at the shipped bundles' budget, each paired against its AGAINST row (no rule, never
+# shipped), and the frozen-budget baseline each stands for in issue 29's target
+SHIPPED_BUDGET_BASELINES = {"infonce_patch3_wide_e30": "infonce_patch3"}
+ALL_BASELINES = BASELINES + tuple(SHIPPED_BUDGET_BASELINES)
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
@@ -517,6 +518,11 @@ def versus_shipped(method, job):
     return dict(iv, seeds=sorted(ra), against=row, excludes_zero=bool(iv["lo"] > 0 or iv["hi"] < 0))
 
 
+def negated(d):
+    """A paired difference a minus b as b minus a (its interval mirrored); None stays None."""
+    return None if d is None else dict(d, value=-d["value"], lo=-d["hi"], hi=-d["lo"])
+
+
 def rust_check(job):
     """Amendment 3's Rust check: `vat-cmr eval --out <runs>/v2/shipped/<job>_rust.json` against the shipped
     row, MAP@5 per configuration; None until both exist."""
@@ -565,6 +571,9 @@ def build_report() -> dict:
     # amendment 11: the incumbent minus each baseline at the frozen budget
     rep["incumbent_vs_baselines"] = {b: {j: paired(INCUMBENT, b, j) for j in ("val_k5_novel", "test_k5_novel")}
                                      for b in BASELINES}
+    # amendment 17: the shipped bundles minus each baseline trained at their budget (its AGAINST row)
+    rep["shipped_vs_baselines"] = {b: {j: negated(versus_shipped(b, j)) for j in ("val_k5_novel", "test_k5_novel")}
+                                   for b in SHIPPED_BUDGET_BASELINES}
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
@@ -873,6 +882,7 @@ def markdown(rep) -> str:
         out += ["The test objects (seed 12) are not rendered yet: they are scored once a choice on validation "
                 "objects is made (`onnx/protocol_v2.sh test`).", ""]
     out += baseline_lines(rep)
+    out += shipped_budget_lines(rep)
     return "\n".join(out)
 
 
@@ -899,6 +909,33 @@ def baseline_lines(rep) -> list:
                 "excludes 0: " + ("**met**." if not below else
                                   f"**not met**: no interval above 0 against {', '.join(below)} "
                                   f"({'; '.join(f'{b} {signed(tests[b])}' for b in below)}).")]
+    return out + [""]
+
+
+def shipped_budget_lines(rep) -> list:
+    """Amendment 17: the shipped bundles minus each baseline trained at their budget, and issue 29's target read
+    with it (that baseline at the shipped budget, the others at the frozen one)."""
+    rows = {b: d for b, d in rep.get("shipped_vs_baselines", {}).items() if d and d.get("val_k5_novel")}
+    if not rows:
+        return []
+    out = ["## A baseline at the shipped bundles' budget (amendment 17)", "",
+           "The shipped bundles (`shipped_wide_e30`, one row: supcon_patch3_wide_e30 seed 0) minus each baseline "
+           f"trained on `{CATALOGUES['train_wide']}` (510 objects x 50 samples) for 30 passes; mean MAP@5 over "
+           "configurations, paired, objects and the baseline's seeds resampled:", "",
+           "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
+    for b, d in rows.items():
+        t = d.get("test_k5_novel")
+        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {signed(d['val_k5_novel'])} | "
+                   f"{signed(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+    frozen = rep.get("incumbent_vs_baselines", {})
+    read = {b: (d.get("test_k5_novel"), "the shipped budget") for b, d in rows.items()}
+    stood_for = {SHIPPED_BUDGET_BASELINES[b] for b in rows}
+    read.update({b: ((frozen.get(b) or {}).get("test_k5_novel"), "v2's frozen budget") for b in BASELINES if b not in stood_for})
+    if all(t is not None for t, _ in read.values()):
+        below = [f"{b} {signed(t)} ({where})" for b, (t, where) in read.items() if t["lo"] <= 0]
+        out += ["", "Issue 29's target, the shipped method above every baseline on the test objects with an interval "
+                "that excludes 0, each baseline at the largest budget it was run at: " +
+                ("**met**." if not below else f"**not met**: {'; '.join(below)}.")]
     return out + [""]
 
 

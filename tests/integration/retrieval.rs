@@ -775,4 +775,17 @@ fn the_shipped_and_robot_sensing_model_sets_are_one_world_and_calibrated_for_eve
             assert!(t.is_some_and(|t| t > 0.0), "{dir} {}: no evidence threshold", c.name());
         }
     }
+    // onnx/models' robot sensing profile (amendment 18) covers every configuration and both rankings, each threshold
+    // read on robot-sensed objects: farther than the nominal one
+    let set = BundleSet::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("onnx/models")).unwrap();
+    assert_eq!(set.sensing_profiles(), vec!["robot".to_string()]);
+    use vat_cmr::bundle::StoredThreshold::{Nominal, Profiled};
+    for c in Configuration::all() {
+        for evidence in [vat_cmr::evidence::Evidence::CrossModal, vat_cmr::evidence::Evidence::All] {
+            let (Some(Profiled(robot)), Some(Nominal(nominal))) = (set.stored_threshold(c, evidence, Some("robot")), set.stored_threshold(c, evidence, None)) else {
+                panic!("{c} {evidence}: no robot profile threshold beside the nominal one");
+            };
+            assert!(robot > nominal, "{c} {evidence}: robot {robot}, nominal {nominal}");
+        }
+    }
 }
