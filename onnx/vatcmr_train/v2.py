@@ -886,6 +886,16 @@ def markdown(rep) -> str:
     return "\n".join(out)
 
 
+def baseline_table(rows) -> list:
+    """The table of paired differences against baselines ({baseline: {job: difference}}), header first."""
+    out = ["| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
+    for b, d in rows.items():
+        t = d.get("test_k5_novel")
+        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {signed(d['val_k5_novel'])} | "
+                   f"{signed(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+    return out
+
+
 def baseline_lines(rep) -> list:
     """Amendment 11: the incumbent minus each baseline, and issue 29's "above every baseline" on the test objects."""
     rows = {b: d for b, d in rep.get("incumbent_vs_baselines", {}).items() if d and d.get("val_k5_novel")}
@@ -897,11 +907,7 @@ def baseline_lines(rep) -> list:
            "objects) for 10 passes with the `robot-patch3` encoders; mean MAP@5 over configurations, paired, objects "
            f"and the seeds both have resampled. The {INCUMBENT} rows of every table are amendment 11's retrained "
            "seeds; the earlier methods' differences against it keep the values measured with its lost runs:", "",
-           "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
-    for b, d in rows.items():
-        t = d.get("test_k5_novel")
-        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {signed(d['val_k5_novel'])} | "
-                   f"{signed(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+           *baseline_table(rows)]
     tests = {b: d.get("test_k5_novel") for b, d in rows.items()}
     if len(tests) == len(BASELINES) and all(tests.values()):
         below = [b for b, t in tests.items() if t["lo"] <= 0]
@@ -922,11 +928,7 @@ def shipped_budget_lines(rep) -> list:
            "The shipped bundles (`shipped_wide_e30`, one row: supcon_patch3_wide_e30 seed 0) minus each baseline "
            f"trained on `{CATALOGUES['train_wide']}` (510 objects x 50 samples) for 30 passes; mean MAP@5 over "
            "configurations, paired, objects and the baseline's seeds resampled:", "",
-           "| baseline | seeds | validation objects | test objects | above 0 on test |", "|---|---|---|---|---|"]
-    for b, d in rows.items():
-        t = d.get("test_k5_novel")
-        out.append(f"| {b} | {', '.join(map(str, d['val_k5_novel']['seeds']))} | {signed(d['val_k5_novel'])} | "
-                   f"{signed(t)} | {'-' if t is None else ('yes' if t['lo'] > 0 else 'no')} |")
+           *baseline_table(rows)]
     frozen = rep.get("incumbent_vs_baselines", {})
     read = {b: (d.get("test_k5_novel"), "the shipped budget") for b, d in rows.items()}
     stood_for = {SHIPPED_BUDGET_BASELINES[b] for b in rows}
