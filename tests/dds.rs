@@ -1185,6 +1185,7 @@ fn assert_rclpy_diagnostics(d: &serde_json::Value) {
         assert!(d["retrieval"][key].as_str().is_some_and(|v| v.parse::<f64>().is_ok()), "{key}: {d}");
     }
     assert!(s(&d["retrieval"]["retrievals"]).parse::<u64>().is_ok_and(|n| n > 0), "{d}");
+    assert_eq!((s(&d["retrieval"]["evidence"]), s(&d["retrieval"]["sensing_profile"])), ("all".into(), "nominal".into()), "{d}");
 
 }
 

@@ -21,6 +21,9 @@ pub struct ReportContext<'a> {
     pub fingerprints: &'a Fingerprints,
     /// A shared (PostgreSQL) gallery's link to the other nodes; None for a file.
     pub sync: Option<&'a SyncStatus>,
+    /// The parameters `evidence` and `sensing_profile`: how results are ranked and judged now.
+    pub evidence: &'a str,
+    pub sensing_profile: &'a str,
 }
 
 /// How long without reading the change log makes a shared gallery stale
@@ -64,6 +67,8 @@ fn retrieval(stats: &mut NodeStats, period: &Counts, ctx: &ReportContext, now: D
     values.extend([
         kv("retrievals", stats.retrievals),
         kv("unknown_results", stats.unknown_results),
+        kv("evidence", ctx.evidence),
+        kv("sensing_profile", ctx.sensing_profile),
         kv("retrieval_errors", stats.total.retrieval_errors),
         kv("last_error", stats.last_error.as_deref().unwrap_or("")),
         kv("panels_rendered", stats.panels_rendered),
@@ -143,7 +148,7 @@ mod tests {
     use crate::pipeline::StageMs;
 
     fn ctx(f: &Fingerprints, gallery_len: usize) -> ReportContext<'_> {
-        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f, sync: None }
+        ReportContext { node: "vat_cmr", hardware_id: "", gallery_len, fingerprints: f, sync: None, evidence: "all", sensing_profile: "nominal" }
     }
 
     #[test]
@@ -154,6 +159,7 @@ mod tests {
         let names: Vec<&str> = s.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["vat_cmr: retrieval", "vat_cmr: sensors", "vat_cmr: gallery"]);
         assert_eq!(s[0].value("encode_ms_p99"), Some(NO_SAMPLES));
+        assert_eq!((s[0].value("evidence"), s[0].value("sensing_profile")), (Some("all"), Some("nominal")));
         assert_eq!(s[2].value("bundle tiny files_sha256"), Some("def"));
         st.retrieved(Duration::from_secs(1), &StageMs { encode: 12.5, ..Default::default() }, true);
         let s = statuses(&mut st, &ctx(&f, 3), Duration::from_secs(1));

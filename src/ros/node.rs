@@ -438,10 +438,11 @@ async fn report(args: &RosArgs, shared: &Shared, diag: &Publisher<DiagnosticArra
         // off the executor: an enrolment may hold the gallery for a while
         let engine = shared.engine.clone();
         let (fingerprints, gallery_len, sync) = smol::unblock(move || (engine.fingerprints(), engine.gallery_len(), engine.sync_status())).await;
-        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints, sync: sync.as_ref() };
+        let p = shared.params();
+        let ctx = ReportContext { node: &node_name, hardware_id: &host, gallery_len, fingerprints: &fingerprints, sync: sync.as_ref(), evidence: &p.evidence, sensing_profile: &p.sensing_profile };
         let mut status = Vec::new();
         shared.stats(|st| status = diagnostics::statuses(st, &ctx, shared.started.elapsed()));
-        let header = Header { stamp: shared.stamp(&shared.params()), frame_id: String::new() };
+        let header = Header { stamp: shared.stamp(&p), frame_id: String::new() };
         if let Err(e) = diag.publish(DiagnosticArray { header, status }) {
             log::warn!("publishing /diagnostics failed: {e:?}");
         }
