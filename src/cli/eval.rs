@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use vat_cmr::bundle::BundleSet;
+use vat_cmr::bundle::{BundleSet, StoredThreshold};
 use vat_cmr::bundle::manifest::{check_profile_name, RejectionScore, UnknownRejection, NOMINAL_PROFILE};
 use vat_cmr::eval::{evaluate, EvalReport, Ranking};
 use vat_cmr::evidence::Evidence;
@@ -90,7 +90,14 @@ impl EvalArgs {
 fn check_profile(a: &EvalArgs, bundles: &BundleSet, evidences: &[Evidence]) -> anyhow::Result<()> {
     let Some(profile) = a.sensing_profile() else { return Ok(()) };
     if !a.calibrate {
-        return bundles.check_sensing_profile(profile).map_err(anyhow::Error::msg);
+        bundles.check_sensing_profile(profile).map_err(anyhow::Error::msg)?;
+        for &evidence in evidences {
+            let nominal: Vec<String> = bundles.configurations().into_iter().filter(|c| matches!(bundles.stored_threshold(*c, evidence, Some(profile)), Some(StoredThreshold::Nominal(_)))).map(|c| c.name()).collect();
+            if !nominal.is_empty() {
+                eprintln!("sensing profile {profile}: no {evidence} threshold for {}: at_bundle_threshold uses their nominal ones", nominal.join(", "));
+            }
+        }
+        return Ok(());
     }
     check_profile_name(profile).map_err(anyhow::Error::msg)?;
     anyhow::ensure!(a.calibrate_also.is_empty(), "--profile reads one sensing's thresholds on --data alone: drop --calibrate-also (it fits the weights, which a profile keeps)");

@@ -674,6 +674,12 @@ fn cli_eval_profile_writes_only_its_thresholds_and_eval_judges_by_them() {
             assert!(at["known_accepted"].as_f64().unwrap() >= 0.95, "{c} {evidence}: {at}");
         }
     }
+    // a configuration the profile lacks is judged by its nominal threshold, and eval says so
+    let lacking = bundles.configurations()[0];
+    let serving = models.join(bundles.for_configuration(lacking).unwrap().name());
+    crate::util::edit_manifest(&serving, |v| v["sensing_profiles"]["robot"]["evidence_threshold"].as_object_mut().unwrap().remove(&lacking.name()).map(|_| ()).unwrap());
+    let o = run(&robot, &["--profile", "robot"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("no all threshold for {}: at_bundle_threshold uses their nominal ones", lacking.name())), "{o:?}");
 }
 
 #[test]
