@@ -288,6 +288,18 @@ impl BundleSet {
         nominal.map(StoredThreshold::Nominal)
     }
 
+    /// The served configurations without a fitted `evidence: all` rule (they rank with equal weights), by name.
+    pub fn unfitted(&self) -> Vec<String> {
+        self.configurations().into_iter().filter(|c| self.fusion_rule(*c).is_none()).map(|c| c.name()).collect()
+    }
+
+    /// The served configurations that sensing profile `profile` lacks under
+    /// `evidence`'s ranking while a nominal threshold stands in, by name.
+    pub fn lacking_profile(&self, profile: &str, evidence: crate::evidence::Evidence) -> Vec<String> {
+        let nominal = |c| matches!(self.stored_threshold(c, evidence, Some(profile)), Some(StoredThreshold::Nominal(_)));
+        self.configurations().into_iter().filter(|c| nominal(*c)).map(|c| c.name()).collect()
+    }
+
     /// Every sensing profile some bundle calibrates, in name order.
     pub fn sensing_profiles(&self) -> Vec<String> {
         let names: std::collections::BTreeSet<&String> = self.bundles.iter().flat_map(|b| b.manifest.sensing_profiles.keys()).collect();

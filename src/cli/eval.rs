@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use vat_cmr::bundle::{BundleSet, StoredThreshold};
+use vat_cmr::bundle::BundleSet;
 use vat_cmr::bundle::manifest::{check_profile_name, RejectionScore, UnknownRejection, NOMINAL_PROFILE};
 use vat_cmr::eval::{evaluate, EvalReport, Ranking};
 use vat_cmr::evidence::Evidence;
@@ -92,7 +92,7 @@ fn check_profile(a: &EvalArgs, bundles: &BundleSet, evidences: &[Evidence]) -> a
     if !a.calibrate {
         bundles.check_sensing_profile(profile).map_err(anyhow::Error::msg)?;
         for &evidence in evidences {
-            let nominal: Vec<String> = bundles.configurations().into_iter().filter(|c| matches!(bundles.stored_threshold(*c, evidence, Some(profile)), Some(StoredThreshold::Nominal(_)))).map(|c| c.name()).collect();
+            let nominal = bundles.lacking_profile(profile, evidence);
             if !nominal.is_empty() {
                 eprintln!("sensing profile {profile}: no {evidence} threshold for {}: at_bundle_threshold uses their nominal ones", nominal.join(", "));
             }
@@ -102,7 +102,7 @@ fn check_profile(a: &EvalArgs, bundles: &BundleSet, evidences: &[Evidence]) -> a
     check_profile_name(profile).map_err(anyhow::Error::msg)?;
     anyhow::ensure!(a.calibrate_also.is_empty(), "--profile reads one sensing's thresholds on --data alone: drop --calibrate-also (it fits the weights, which a profile keeps)");
     if evidences.contains(&Evidence::All) {
-        let unfitted: Vec<String> = bundles.configurations().into_iter().filter(|c| bundles.fusion_rule(*c).is_none()).map(|c| c.name()).collect();
+        let unfitted = bundles.unfitted();
         anyhow::ensure!(unfitted.is_empty(), "--profile keeps the every-sense weights, and {} has none fitted: run --calibrate --evidence all without --profile first", unfitted.join(", "));
     }
     Ok(())
@@ -125,7 +125,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     let mut by_evidence = serde_json::Map::new();
     for evidence in evidences.iter().copied() {
         if evidence == Evidence::All && !a.calibrate {
-            let unfitted: Vec<String> = bundles.configurations().into_iter().filter(|c| bundles.fusion_rule(*c).is_none()).map(|c| c.name()).collect();
+            let unfitted = bundles.unfitted();
             if !unfitted.is_empty() {
                 eprintln!("evidence all: no fitted weights for {} (equal weights)", unfitted.join(", "));
             }

@@ -182,7 +182,7 @@ const UNKNOWN_RULE_PARAMS: [&str; 5] = ["evidence", "reject_unknown", "unknown_t
 /// configurations whose results can never be "unknown".
 fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     let evidence: crate::evidence::Evidence = params.evidence.parse().unwrap_or_default();
-    let unfitted: Vec<String> = engine.configurations().into_iter().filter(|c| !engine.fusion_rule(*c).1).map(|c| c.name()).collect();
+    let unfitted = engine.bundles().unfitted();
     match (evidence, unfitted.is_empty()) {
         (crate::evidence::Evidence::All, false) => log::warn!(
             "evidence all: no fitted pair weights for {} in bundle.json: equal weights (fit them with `vat-cmr eval --calibrate --evidence all` on validation objects)",
@@ -194,17 +194,18 @@ fn log_unknown_rule(engine: &Engine, params: &NodeParams) {
     if !rule.enabled {
         return log::warn!("reject_unknown is false: every result is known: true, however far its best match");
     }
-    let (mut listed, mut names, mut nominal) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut listed, mut names) = (Vec::new(), Vec::new());
     for c in engine.configurations() {
         match engine.threshold(c, &rule, evidence) {
             Some(t) => listed.push(format!("{} {t:.3}", c.name())),
             None => names.push(c.name()),
         }
-        let stored = engine.bundles().stored_threshold(c, evidence, rule.profile.as_deref());
-        if rule.profile.is_some() && rule.distance.is_none() && matches!(stored, Some(crate::bundle::StoredThreshold::Nominal(_))) {
-            nominal.push(c.name());
-        }
     }
+    // an unknown_threshold override stands for every configuration, profile or not
+    let nominal = match (&rule.profile, rule.distance) {
+        (Some(p), None) => engine.bundles().lacking_profile(p, evidence),
+        _ => Vec::new(),
+    };
     log::info!("unknown objects ({evidence}, sensing profile {}): best match farther than {}", params.sensing_profile, listed.join(", "));
     if !nominal.is_empty() {
         log::warn!("sensing profile {}: no {evidence} threshold for {}: their nominal ones apply", params.sensing_profile, nominal.join(", "));
