@@ -13,6 +13,7 @@
 #   onnx/protocol_v2.sh widest ["SEEDS"] # amendment 12: 2,550 objects x 10 samples, supcon_patch3_widest at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
+#   onnx/protocol_v2.sh widest20bal ["SEEDS"] # amendment 19: 2,550 objects x 20 samples in balanced batches, supcon_patch3_widest20_bal at SEEDS (default "0 1"), 15 passes (the one budget)
 #   onnx/protocol_v2.sh wideinfonce ["SEEDS"] # amendment 17: InfoNCE at the shipped budget (510 objects x 50 samples), infonce_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
@@ -162,6 +163,18 @@ case "${1:-}" in
   widestbal)   # amendment 16: amendment 12's catalogue, class-balanced batches (64 objects x 2 samples); supcon_patch3_widest_bal
                # at SEEDS (default "0 1"), 10 passes, then 30
     PASS_ARGS="--balanced 2" thirty_then_val graded_train_seed0_widest supcon_patch3_widest_bal "amendment 16" ${2:-0 1}; exit ;;
+  widest20bal)   # amendment 19: 2,550 objects x 20 samples (51,000: the one budget is 15 passes), nominal, class-balanced
+                 # batches (64 objects x 2 samples); supcon_patch3_widest20_bal_e15 at SEEDS (default "0 1"), then validation
+    gen graded_train_seed0_widest20 --world graded --object-seed 0 --objects 2550 --train 51000 --val 0 --test 0
+    gen_val graded_val_seed11
+    cache_tensors graded_train_seed0_widest20 graded_val_seed11
+    stamp "amendment 19 catalogues done"
+    PASS_ARGS="--balanced 2" passes 15 graded_train_seed0_widest20 supcon_patch3_widest20_bal_e15 ${2:-0 1}
+    stamp "amendment 19 at 15 passes done"
+    gen_train150
+    gen_val graded_val_seed11_robot --conditions robot
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
   wideinfonce)   # amendment 17: InfoNCE (label-free) at the shipped bundles' budget: amendment 7's catalogue rendered again,
                  # infonce_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30; then the validation results
     gen_wide

@@ -494,3 +494,23 @@ def test_the_shipped_rows_read_the_bundles_vat_cmr_v2_models_names(tmp_path, mon
     monkeypatch.setenv("VAT_CMR_V2_MODELS", str(tmp_path))
     config.load()
     assert v2.models() == tmp_path and v2.trained_on() == "ab" * 32 and not v2.holds(v2.SHIPPED)
+
+
+def test_the_fifteen_pass_run_is_finished_at_its_fifteenth_pass_and_keeps_the_one_budget(tmp_path, monkeypatch):
+    # amendment 19: 2,550 objects x 20 samples, 15 passes: the samples seen of 30 passes over 25,500
+    import torch
+    from types import SimpleNamespace
+    m = "supcon_patch3_widest20_bal_e15"
+    assert m in v2.STUDY and v2.AGAINST[m] == "shipped_wide_e30" and m not in v2.NOT_SHIPPED and v2.ROBUST != m
+    assert v2.CATALOGUES[v2.TRAINED_ON[m]] == "graded_train_seed0_widest20" and v2.NEW_SAMPLES_OF[m] is None
+    assert v2.REGISTRY[m].passes * 51000 == v2.PASSES_30 * 25500
+    monkeypatch.setattr(v2, "current", lambda: SimpleNamespace(runs=tmp_path))
+    for seed, epoch in ((0, 14), (1, 15)):
+        (tmp_path / f"v2_{m}_seed{seed}").mkdir()
+        torch.save({"done": True, "epoch": epoch, "history": [{"val_objects_map5": 0.5}] * epoch},
+                   tmp_path / f"v2_{m}_seed{seed}" / "infonce.pt")
+    assert v2.finished(m, 0) is None and v2.finished(m, 1) is not None
+    assert not v2.ruled(m)
+    torch.save({"done": True, "epoch": 15, "history": [{"val_objects_map5": 0.5}] * 15},
+               tmp_path / f"v2_{m}_seed0" / "infonce.pt")
+    assert v2.ruled(m) and len(v2.curve(m)) == 15

@@ -22,6 +22,7 @@ V2_CATALOGUES = {"train": "graded_train_seed0", "val": "graded_val_seed11", "val
                  "train_robot50": "graded_train_seed0_robot50", "train_wide": "graded_train_seed0_wide",
                  "train_wider": "graded_train_seed0_wider", "train_wider_robot50": "graded_train_seed0_wider_robot50",
                  "train_widest": "graded_train_seed0_widest", "train_widest_robot50": "graded_train_seed0_widest_robot50",
+                 "train_widest20": "graded_train_seed0_widest20",
                  "test": "graded_test_seed12",
                  "test_robot": "graded_test_seed12_robot", "test_harsh": "graded_test_seed12_harsh"}
 V2_TAG = "graded"

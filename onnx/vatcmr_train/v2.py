@@ -38,6 +38,10 @@ from .open_world import NovelView, ReferenceView, load_results, novel_results, r
 from .oracle import oracles
 from .protocol import LEVEL, N_RESAMPLES
 
+# amendment 6: the one budget, as passes over 25,500 samples
+PASSES_30 = 30
+
+
 @dataclasses.dataclass(frozen=True)
 class Method:
     """One v2 method, registered once: what the report calls it, and how each stage treats it."""
@@ -49,13 +53,14 @@ class Method:
     # amendment 7: the catalogue whose test split holds new samples of its own training objects;
     # None (amendment 10): a catalogue without test samples, so only the 150 shared objects' row
     new_samples: str | None = "train"
-    # amendments 4, 6: a 30-pass run, finished only at its 30th pass (a copied 10-pass state is not)
-    passes_30: bool = False
+    # amendments 4, 6: a study run, finished only at this pass (30: a copied 10-pass state is not finished;
+    # amendment 19: 15 passes of 51,000 samples, the one budget); 0: finished when its run says so
+    passes: int = 0
 
 
-def _more_objects(label, catalogue, passes_30=True, new_samples="own", against="shipped_wide_e30") -> Method:
-    """A run of supcon_patch3's schedule on a larger training catalogue (amendments 7-14)."""
-    return Method(label, catalogue, against, catalogue if new_samples == "own" else new_samples, passes_30)
+def _more_objects(label, catalogue, passes=30, new_samples="own", against="shipped_wide_e30") -> Method:
+    """A run of supcon_patch3's schedule on a larger training catalogue (amendments 7-19)."""
+    return Method(label, catalogue, against, catalogue if new_samples == "own" else new_samples, passes)
 
 
 # amendments 7 and 8's runs (against=None) came before amendment 9's bundle rows: paired against their own references
@@ -64,14 +69,14 @@ REGISTRY = {
     "supcon_attr": Method("supcon_patch3 + attribute heads (kind, material, grade; each sense what it perceives)"),
     "supcon_attr_bal": Method("supcon_attr with class-balanced batches (32 objects x 4 samples)"),
     "supcon_attr_bal_agree": Method("supcon_attr_bal's encoders ranked with attribute agreement (amendment 2)"),
-    "supcon_patch3_e30": Method("supcon_patch3 at 30 passes (amendments 4, 6)", passes_30=True),
-    "supcon_attr_bal_e30": Method("supcon_attr_bal at 30 passes (amendments 4, 6)", passes_30=True),
+    "supcon_patch3_e30": Method("supcon_patch3 at 30 passes (amendments 4, 6)", passes=PASSES_30),
+    "supcon_attr_bal_e30": Method("supcon_attr_bal at 30 passes (amendments 4, 6)", passes=PASSES_30),
     "supcon_patch3_aug": Method("supcon_patch3 trained on half-robot samples (amendment 5)", "train_robot50"),
     "supcon_patch3_wide": _more_objects("supcon_patch3 on 510 training objects x 50 samples (amendment 7), 10 passes: a screen",
-                                        "train_wide", passes_30=False, against=None),
+                                        "train_wide", passes=0, against=None),
     "supcon_patch3_wide_e30": _more_objects("supcon_patch3_wide at 30 passes (amendment 7)", "train_wide", against=None),
     "supcon_patch3_wider": _more_objects("supcon_patch3 on 1,020 training objects x 25 samples (amendment 8), 10 passes: a screen",
-                                         "train_wider", passes_30=False, against=None),
+                                         "train_wider", passes=0, against=None),
     "supcon_patch3_wider_e30": _more_objects("supcon_patch3_wider at 30 passes (amendment 9)", "train_wider"),
     "supcon_patch3_wider_aug_e30": _more_objects("supcon_patch3 on half-robot samples of the 1,020 objects, 30 passes (amendment 10)",
                                                  "train_wider_robot50", new_samples=None),
@@ -81,6 +86,9 @@ REGISTRY = {
                                                   "train_widest_robot50", new_samples=None),
     "supcon_patch3_widest_bal_e30": _more_objects("supcon_patch3 on the 2,550 objects in batches of 64 objects x 2 samples, "
                                                   "30 passes (amendment 16)", "train_widest", new_samples=None),
+    "supcon_patch3_widest20_bal_e15": _more_objects("supcon_patch3 on 2,550 objects x 20 samples in batches of 64 objects x "
+                                                    "2 samples, 15 passes: the one budget (amendment 19)", "train_widest20",
+                                                    passes=15, new_samples=None),
     "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
     "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
@@ -94,7 +102,7 @@ METHODS = {n: m.label for n, m in REGISTRY.items()}
 AGAINST = {n: m.against for n, m in REGISTRY.items() if m.against}
 TRAINED_ON = {n: m.trained_on for n, m in REGISTRY.items() if m.trained_on != "train"}
 NEW_SAMPLES_OF = {n: m.new_samples for n, m in REGISTRY.items() if m.new_samples != "train"}
-STUDY = tuple(n for n, m in REGISTRY.items() if m.passes_30)
+STUDY = tuple(n for n, m in REGISTRY.items() if m.passes)
 # amendment 11 to v2: the baselines at v2's frozen budget, each paired against the incumbent (no rule, never shipped)
 BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
 # amendment 17: baselines at the shipped bundles' budget, each paired against its AGAINST row (no rule, never
@@ -114,7 +122,6 @@ BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
 # every-sense ranking and the demo fell with it), amendment 12's (amendment 10's gates, read again under
 # amendment 13's calibration) and amendment 16's (the same gates)
 NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_bal_e30")
-PASSES_30 = 30
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
 # amendment 6: at 30 passes the rules apply (against this incumbent) once a method has two seeds there
@@ -144,7 +151,7 @@ def finished(method, seed):
     if not ckpt.is_file():
         return None
     st = torch.load(ckpt, map_location="cpu", weights_only=False)
-    if method in STUDY and st.get("epoch", 0) < PASSES_30:
+    if st.get("epoch", 0) < REGISTRY[method].passes:
         return None
     return st if st.get("done") else None
 
@@ -576,7 +583,8 @@ def build_report() -> dict:
                                    for b in SHIPPED_BUDGET_BASELINES}
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
-    rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]}
+    rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]
+                                 if m.endswith("_e30")}   # amendment 19's 15-pass runs have no 10-pass state
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     return rep
 
