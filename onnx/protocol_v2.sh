@@ -89,6 +89,20 @@ two_view() {   # two_view MODELS OUT [ARGS]: amendment 13's calibration of MODEL
                # validation objects and their robot view, the threshold on the nominal view, or as ARGS say), its results to OUT
   score "$1" graded_val_seed11 "$2" "--calibrate --calibrate-also $D/graded_val_seed11_robot ${3:-}"
 }
+robot_profile() {   # robot_profile OUT: amendment 18: in OUT, a staging copy of onnx/models with the robot sensing profile (thresholds read on the robot
+                    # view of the validation objects, under the stored weights), and what the nominal thresholds and the profile
+                    # decide on the robot views of the validation and test objects; then onnx/models takes the copy's bundle.json files
+  local out="$1"; rm -rf "$out"; mkdir -p "$out/models"
+  cp -a "$MODELS"/robot_* "$out/models/"
+  score "$out/models" graded_val_seed11_robot "$out/calibrate_robot.json" "--calibrate --profile robot"
+  for c in graded_val_seed11_robot graded_test_seed12_robot; do
+    score "$out/models" $c "$out/nominal_$c.json"
+    score "$out/models" $c "$out/robot_profile_$c.json" "--profile robot"
+  done
+  $V verdicts --dir "$out" --rankings all,cross_modal
+  for b in "$out"/models/robot_*; do cp "$b/bundle.json" "$MODELS/$(basename "$b")/bundle.json"; done
+  stamp "amendment 18's robot sensing profile in $MODELS"
+}
 # the catalogues several stages render, each from one argument list
 gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
   gen "$1" --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 "${@:2}"
@@ -207,7 +221,7 @@ case "${1:-}" in
   ship)   # amendment 3's shipping rule, amendment 10's gates, amendment 13's calibration: the passing v2 method's best
           # validation seed and a copy of the shipped bundles, each calibrated on both validation views in a staging
           # directory; the candidate replaces onnx/models if it passes the gates, else the recalibrated copy does;
-          # then what onnx/models holds, once on the test objects
+          # then what onnx/models holds, once on the test objects (a shipped candidate with amendment 18's robot profile)
     choice="$($V ship-choice)"   # an assignment, so that set -e stops here where none passes (read would not)
     read -r M S RUN CAT <<<"$choice"
     stage="$RUNS/v2/candidate/$M"; now="$RUNS/v2/recalibrated"; gates="$RUNS/v2/gates/${M}_two_view"
@@ -222,6 +236,7 @@ case "${1:-}" in
     if $V gates --dir "$gates"; then
       rm -rf "$MODELS"/robot_*; cp -a "$stage"/robot_* "$MODELS/"
       stamp "shipped $M seed $S ($RUN) to $MODELS, calibrated on both validation views"
+      robot_profile "$gates/robot_profile"   # amendment 18: new encoders, so the robot profile is read again (the recalibrated copy keeps its own)
     else
       rm -rf "$MODELS"/robot_*; cp -a "$now"/robot_* "$MODELS/"
       stamp "$M seed $S ($RUN) did not pass amendment 10's gates: $MODELS keeps its encoders, calibrated on both validation views"
@@ -243,19 +258,8 @@ case "${1:-}" in
     $PY -m vatcmr_train v2 verdicts --dir "$out"
     stamp "amendment 15's thresholds measured"
     exit ;;
-  profile)   # amendment 18: a staging copy of onnx/models with the robot sensing profile (thresholds read on the robot view
-             # of the validation objects, under the stored weights), and what the nominal thresholds and the profile decide on the
-             # robot views of the validation and test objects; then onnx/models takes the copy's bundle.json files
-    out="$RUNS/v2/robot_profile"; rm -rf "$out"; mkdir -p "$out/models"
-    cp -a "$MODELS"/robot_* "$out/models/"
-    score "$out/models" graded_val_seed11_robot "$out/calibrate_robot.json" "--calibrate --profile robot"
-    for c in graded_val_seed11_robot graded_test_seed12_robot; do
-      score "$out/models" $c "$out/nominal_$c.json"
-      score "$out/models" $c "$out/robot_profile_$c.json" "--profile robot"
-    done
-    $V verdicts --dir "$out" --rankings all,cross_modal
-    for b in "$out"/models/robot_*; do cp "$b/bundle.json" "$MODELS/$(basename "$b")/bundle.json"; done
-    stamp "amendment 18's robot sensing profile in $MODELS"
+  profile)   # amendment 18: onnx/models' robot sensing profile (robot_profile above)
+    robot_profile "$RUNS/v2/robot_profile"
     exit ;;
   robust)   # amendment 10's robust set: the candidate that did not ship (v2.ROBUST), where it beats the method that set
             # holds (v2.ROBUST_NOW) on both validation views, to onnx/models/robust, calibrated on their robot view
