@@ -4,6 +4,7 @@
 //! `--unknown-objects U` also the open set (the last U objects by id held out
 //! as unknowns). Prints a table and writes JSON keyed by configuration name.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -12,7 +13,7 @@ use clap::Args;
 use vat_cmr::bundle::BundleSet;
 use vat_cmr::bundle::manifest::{check_profile_name, RejectionScore, UnknownRejection, NOMINAL_PROFILE};
 use vat_cmr::eval::{evaluate, EvalReport, Ranking};
-use vat_cmr::evidence::Evidence;
+use vat_cmr::evidence::{Evidence, StoredFusion};
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -274,12 +275,23 @@ fn write_calibration(bundles: &BundleSet, report: &EvalReport, a: &EvalArgs) -> 
         }
         let path = vat_cmr::bundle::manifest::manifest_path(&b.dir);
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        // a nominal every-sense fit that changes a configuration's weights voids the profiles' thresholds read under them
+        let stale = if (report.evidence, profile) == (Evidence::All, None) { stale_profile_thresholds(b, &rules) } else { BTreeMap::new() };
         let set = [(rules_key, serde_json::Value::Object(rules)), (provenance_key, provenance.clone())];
         let out = match profile {
-            None => with_keys(&text, &set),
+            None => with_keys(&text, &set).and_then(|t| without_profile_thresholds(&t, &stale)),
             Some(p) => with_profile_keys(&text, p, &set),
         };
         let out = out.with_context(|| format!("{} is not a JSON object", path.display()))?;
+        for (p, configs) in &stale {
+            eprintln!(
+                "warning: {}: sensing profile {p}'s every-sense thresholds of {} were read under the weights this calibration replaced; \
+                 removed, so these configurations judge by their nominal thresholds under that profile until it is read again \
+                 (vat-cmr eval --calibrate --evidence all --profile {p} --data DIR_SENSED_THAT_WAY)",
+                b.name(),
+                configs.join(", ")
+            );
+        }
         std::fs::write(&path, out).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
@@ -356,6 +368,51 @@ fn bundle_rules(bundles: &BundleSet, b: &vat_cmr::bundle::Bundle, report: &EvalR
     Ok(rules)
 }
 
+/// The every-sense thresholds of bundle `b`'s sensing profiles, by profile,
+/// that were read under other weights than `rules` (the `evidence` entries
+/// about to be written): a threshold on a fused score holds only for the
+/// weights and aggregation it was read under. A configuration `rules` does
+/// not hold is not written, so its thresholds stay.
+fn stale_profile_thresholds(b: &vat_cmr::bundle::Bundle, rules: &serde_json::Map<String, serde_json::Value>) -> BTreeMap<String, Vec<String>> {
+    let replaced = |c: &String| {
+        let new = rules.get(c).and_then(|v| serde_json::from_value::<StoredFusion>(v.clone()).ok());
+        match (b.manifest.evidence.get(c), new) {
+            (_, None) => false,
+            (None, Some(_)) => true,
+            (Some(old), Some(new)) => old.weights != new.weights || old.aggregate != new.aggregate,
+        }
+    };
+    let stale = b.manifest.sensing_profiles.iter().map(|(p, prof)| (p.clone(), prof.evidence_threshold.keys().filter(|c| replaced(c)).cloned().collect::<Vec<_>>()));
+    stale.filter(|(_, configs)| !configs.is_empty()).collect()
+}
+
+/// `text` without the profiles' every-sense thresholds named in `stale`; a
+/// profile left with none loses its `evidence_calibration`, and one left
+/// with nothing at all is removed (as is `sensing_profiles` when empty).
+fn without_profile_thresholds(text: &str, stale: &BTreeMap<String, Vec<String>>) -> anyhow::Result<String> {
+    if stale.is_empty() {
+        return Ok(text.to_string());
+    }
+    let manifest: serde_json::Value = serde_json::from_str(text)?;
+    let mut profiles = manifest.get("sensing_profiles").cloned().context("no sensing_profiles")?;
+    let all = profiles.as_object_mut().context("sensing_profiles is not a JSON object")?;
+    for (p, configs) in stale {
+        let Some(entry) = all.get_mut(p).and_then(|e| e.as_object_mut()) else { continue };
+        if let Some(thresholds) = entry.get_mut("evidence_threshold").and_then(|t| t.as_object_mut()) {
+            configs.iter().for_each(|c| drop(thresholds.remove(c)));
+            if thresholds.is_empty() {
+                entry.remove("evidence_threshold");
+                entry.remove("evidence_calibration");
+            }
+        }
+        if entry.is_empty() {
+            all.remove(p);
+        }
+    }
+    let profiles = if all.is_empty() { serde_json::Value::Null } else { profiles };
+    with_keys(text, &[("sensing_profiles", profiles)])
+}
+
 /// `text` with the keys of `set` replaced or appended inside
 /// `sensing_profiles.<profile>` (both made where absent), the profile's other
 /// keys, the other profiles and every top-level key kept.
@@ -394,9 +451,12 @@ impl<'de> serde::Deserialize<'de> for OrderedObject {
 }
 
 /// `text` (a pretty-printed JSON object, as bundle.json is) with the keys of
-/// `set` replaced in place or appended, in the file's indentation.
+/// `set` replaced in place or appended, in the file's indentation; a null
+/// value removes its key.
 fn with_keys(text: &str, set: &[(&str, serde_json::Value)]) -> anyhow::Result<String> {
     let OrderedObject(mut entries) = serde_json::from_str(text)?;
+    entries.retain(|(k, _)| !set.iter().any(|(key, v)| key == k && v.is_null()));
+    let set: Vec<_> = set.iter().filter(|(_, v)| !v.is_null()).collect();
     // the indentation of the first key's line (json.dump(indent=1) writes one space)
     let after_brace = text.trim_start().strip_prefix('{').unwrap_or_default();
     let indent: String = after_brace.trim_start_matches(['\n', '\r']).chars().take_while(|c| *c == ' ').collect();
@@ -415,4 +475,32 @@ fn with_keys(text: &str, set: &[(&str, serde_json::Value)]) -> anyhow::Result<St
     let body: Vec<String> = entries.iter().map(|(k, v)| format!("{indent}{}: {}", serde_json::Value::from(k.as_str()), v.get())).collect();
     let end = if text.ends_with('\n') { "\n" } else { "" };
     Ok(format!("{{\n{}\n}}{end}", body.join(",\n")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BUNDLE: &str = "{\n \"name\": \"robot_vt\",\n \"sensing_profiles\": {\"robot\": {\"evidence_threshold\": {\"vision->touch\": 0.5, \"touch->vision\": 0.25}, \
+                          \"evidence_calibration\": {\"k\": 5}}, \"dark\": {\"evidence_threshold\": {\"vision->touch\": 0.125}}},\n \"opset\": 17\n}\n";
+
+    fn profiles(text: &str) -> serde_json::Value {
+        serde_json::from_str::<serde_json::Value>(text).unwrap()["sensing_profiles"].clone()
+    }
+
+    #[test]
+    fn stale_profile_thresholds_are_removed_and_what_is_left_empty_goes_with_them() {
+        let stale = |pairs: &[(&str, &[&str])]| pairs.iter().map(|(p, c)| (p.to_string(), c.iter().map(|s| s.to_string()).collect())).collect();
+        // nothing stale: the text as it was, byte for byte
+        assert_eq!(without_profile_thresholds(BUNDLE, &BTreeMap::new()).unwrap(), BUNDLE);
+        // one threshold of one profile: the rest kept, the calibration kept while a threshold is left
+        let one = without_profile_thresholds(BUNDLE, &stale(&[("robot", &["vision->touch"])])).unwrap();
+        assert_eq!(profiles(&one)["robot"], serde_json::json!({"evidence_threshold": {"touch->vision": 0.25}, "evidence_calibration": {"k": 5}}));
+        assert_eq!(profiles(&one)["dark"], profiles(BUNDLE)["dark"]);
+        // a profile left with nothing is removed; with no profile left, so is the key, and the other keys stay in order
+        let all = without_profile_thresholds(BUNDLE, &stale(&[("robot", &["vision->touch", "touch->vision"]), ("dark", &["vision->touch"])])).unwrap();
+        assert_eq!(all, "{\n \"name\": \"robot_vt\",\n \"opset\": 17\n}\n");
+        let robot = without_profile_thresholds(BUNDLE, &stale(&[("robot", &["vision->touch", "touch->vision"])])).unwrap();
+        assert_eq!(profiles(&robot), serde_json::json!({"dark": {"evidence_threshold": {"vision->touch": 0.125}}}));
+    }
 }

@@ -683,6 +683,49 @@ fn cli_eval_profile_writes_only_its_thresholds_and_eval_judges_by_them() {
 }
 
 #[test]
+fn a_nominal_calibration_that_changes_weights_removes_the_profile_thresholds_read_under_them() {
+    let t = tempfile::tempdir().unwrap();
+    let (data, robot) = (t.path().join("data"), t.path().join("robot"));
+    crate::util::write_dataset(&data, 5, 3);
+    crate::util::write_dataset(&robot, 4, 3);
+    let models = t.path().join("models");
+    copied_bundles(&models);
+    let run = |on: &std::path::Path, extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--evidence".as_ref(), "both".as_ref()];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        let o = eval_cli(on, &models, &args);
+        assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    run(&data, &["--calibrate"]);
+    run(&robot, &["--calibrate", "--profile", "robot"]);
+    let bundles = BundleSet::load(&models).unwrap();
+    let edited = bundles.configurations()[0];
+    let serving = models.join(bundles.for_configuration(edited).unwrap().name());
+    let before = std::fs::read_to_string(serving.join("bundle.json")).unwrap();
+    // the same fit again changes no weight: every byte stays, and nothing is said
+    let same = run(&data, &["--calibrate"]);
+    assert_eq!(std::fs::read_to_string(serving.join("bundle.json")).unwrap(), before);
+    assert!(!same.contains("sensing profile"), "{same}");
+    // weights the fit will replace (as if fitted on other data): that configuration's profile threshold goes, and eval says so
+    crate::util::edit_manifest(&serving, |v| v["evidence"][edited.name()]["weights"] = serde_json::json!({edited.name(): 3.0}));
+    let said = run(&data, &["--calibrate"]);
+    assert!(said.contains(&format!("sensing profile robot's every-sense thresholds of {} were read under the weights", edited.name())), "{said}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(serving.join("bundle.json")).unwrap()).unwrap();
+    let old: serde_json::Value = serde_json::from_str(&before).unwrap();
+    let profile = &v["sensing_profiles"]["robot"];
+    assert!(profile["evidence_threshold"].get(edited.name()).is_none(), "{profile}");
+    let mut kept = old["sensing_profiles"]["robot"]["evidence_threshold"].clone();
+    kept.as_object_mut().unwrap().remove(&edited.name());
+    assert_eq!(profile["evidence_threshold"], kept, "the bundle's other configurations keep theirs");
+    // the cross-modal profile (no weights in it) and the refitted weights as the first fit wrote them
+    assert_eq!(profile["unknown_rejection"], old["sensing_profiles"]["robot"]["unknown_rejection"]);
+    assert_eq!(v["evidence"], old["evidence"]);
+    let reloaded = BundleSet::load(&models).unwrap();
+    assert_eq!(reloaded.lacking_profile("robot", vat_cmr::evidence::Evidence::All), vec![edited.name()]);
+}
+
+#[test]
 fn the_engine_judges_by_the_sensing_profile_the_parameter_names() {
     let t = tempfile::tempdir().unwrap();
     let models = t.path().join("models");
