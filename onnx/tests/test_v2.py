@@ -514,3 +514,12 @@ def test_the_fifteen_pass_run_is_finished_at_its_fifteenth_pass_and_keeps_the_on
     torch.save({"done": True, "epoch": 15, "history": [{"val_objects_map5": 0.5}] * 15},
                tmp_path / f"v2_{m}_seed0" / "infonce.pt")
     assert v2.ruled(m) and len(v2.curve(m)) == 15
+
+
+def test_a_training_catalogue_is_loaded_only_when_a_result_needs_it():
+    # evaluate's image statistics of a method's own catalogue: a method whose results are all saved never loads it
+    calls = []
+    lazy = v2._Lazy(lambda: calls.append(1) or {"train": "tensors"})
+    assert calls == []
+    assert lazy["train"] == "tensors" and lazy["train"] == "tensors" and lazy.get("x") is None
+    assert calls == [1]

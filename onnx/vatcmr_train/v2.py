@@ -177,7 +177,7 @@ def evaluate(split: str):
             embed = _embedder(m, s, preset)
             if embed is None:
                 continue
-            norm = load_tensors(data(TRAINED_ON[m]), preset) if m in TRAINED_ON else train
+            norm = _Lazy(lambda m=m: load_tensors(data(TRAINED_ON[m]), preset)) if m in TRAINED_ON else train
             save_novel(m, s, cats, _Joint, lambda j, t: {sp: embed(norm, t[sp]) for sp in ("train", "test")})
             out = result_path(m, s, "train_new_samples")
             # amendment 3: not the bundles' training objects; amendment 10: no test samples of its own objects
@@ -190,6 +190,24 @@ def evaluate(split: str):
             if split == "val" and m in NEW_SAMPLES_OF and not out.is_file():   # the addendum: the 150 shared objects
                 view = ReferenceView(train, K)
                 save_results(out, reference_results(_Joint, embed(norm, train["test"]), view), view)
+
+
+class _Lazy:
+    """A catalogue's tensors, loaded on first use: a method whose results are all saved needs no training
+    catalogue (amendment 19 deleted some to make room)."""
+    def __init__(self, load):
+        self._load, self._tensors = load, None
+
+    def _get(self):
+        if self._tensors is None:
+            self._tensors = self._load()
+        return self._tensors
+
+    def __getattr__(self, name):
+        return getattr(self._get(), name)
+
+    def __getitem__(self, key):
+        return self._get()[key]
 
 
 def result_path(method, seed, job) -> Path:
