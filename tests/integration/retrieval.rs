@@ -487,14 +487,22 @@ fn copied_bundles(models: &std::path::Path) -> BTreeMap<std::path::PathBuf, Stri
     before
 }
 
+/// Two catalogues under `dir` (5 and 4 objects, 3 samples each: the one to
+/// calibrate on and a second view) and a copy of the test bundles: (first,
+/// second, models, each copied bundle's bundle.json text).
+fn two_catalogues_and_copied_bundles(dir: &std::path::Path, second: &str) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf, BTreeMap<std::path::PathBuf, String>) {
+    let (data, other) = (dir.join("data"), dir.join(second));
+    crate::util::write_dataset(&data, 5, 3);
+    crate::util::write_dataset(&other, 4, 3);
+    let models = dir.join("models");
+    let copied = copied_bundles(&models);
+    (data, other, models, copied)
+}
+
 #[test]
 fn cli_eval_calibrate_also_fits_the_weights_on_both_catalogues_and_pools_the_threshold_when_asked() {
     let t = tempfile::tempdir().unwrap();
-    let (data, other) = (t.path().join("data"), t.path().join("other"));
-    crate::util::write_dataset(&data, 5, 3);
-    crate::util::write_dataset(&other, 4, 3);
-    let models = t.path().join("models");
-    copied_bundles(&models);
+    let (data, other, models, _) = two_catalogues_and_copied_bundles(t.path(), "other");
     let out = t.path().join("results.json");
     let run = |extra: &[&str]| {
         let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--calibrate-also".as_ref(), other.as_os_str(), "--out".as_ref(), out.as_os_str()];
@@ -609,11 +617,7 @@ fn without_profiles(text: &str) -> serde_json::Value {
 #[test]
 fn cli_eval_profile_writes_only_its_thresholds_and_eval_judges_by_them() {
     let t = tempfile::tempdir().unwrap();
-    let (data, robot) = (t.path().join("data"), t.path().join("robot"));
-    crate::util::write_dataset(&data, 5, 3);
-    crate::util::write_dataset(&robot, 4, 3);
-    let models = t.path().join("models");
-    let copied = copied_bundles(&models);
+    let (data, robot, models, copied) = two_catalogues_and_copied_bundles(t.path(), "robot");
     let out = t.path().join("results.json");
     let run = |on: &std::path::Path, extra: &[&str]| {
         let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--evidence".as_ref(), "both".as_ref(), "--out".as_ref(), out.as_os_str()];
@@ -685,11 +689,7 @@ fn cli_eval_profile_writes_only_its_thresholds_and_eval_judges_by_them() {
 #[test]
 fn a_nominal_calibration_that_changes_weights_removes_the_profile_thresholds_read_under_them() {
     let t = tempfile::tempdir().unwrap();
-    let (data, robot) = (t.path().join("data"), t.path().join("robot"));
-    crate::util::write_dataset(&data, 5, 3);
-    crate::util::write_dataset(&robot, 4, 3);
-    let models = t.path().join("models");
-    copied_bundles(&models);
+    let (data, robot, models, _) = two_catalogues_and_copied_bundles(t.path(), "robot");
     let run = |on: &std::path::Path, extra: &[&str]| {
         let mut args: Vec<&std::ffi::OsStr> = vec!["--unknown-objects".as_ref(), "1".as_ref(), "--evidence".as_ref(), "both".as_ref()];
         args.extend(extra.iter().map(std::ffi::OsStr::new));
