@@ -14,6 +14,7 @@
 #   onnx/protocol_v2.sh widestaug ["SEEDS"] # amendment 14: half-robot samples of the 2,550 objects, supcon_patch3_widest_aug at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widest20bal ["SEEDS"] # amendment 19: 2,550 objects x 20 samples in balanced batches, supcon_patch3_widest20_bal at SEEDS (default "0 1"), 15 passes (the one budget)
+#   onnx/protocol_v2.sh widest20infonce ["SEEDS"] # amendment 20: InfoNCE at amendment 19's budget (2,550 objects x 20 samples), infonce_patch3_widest20_e15 at SEEDS (default "0 1"), 15 passes
 #   onnx/protocol_v2.sh wideinfonce ["SEEDS"] # amendment 17: InfoNCE at the shipped budget (510 objects x 50 samples), infonce_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
@@ -185,6 +186,18 @@ case "${1:-}" in
     stamp "amendment 19 catalogues done"
     PASS_ARGS="--balanced 2" passes 15 graded_train_seed0_widest20 supcon_patch3_widest20_bal_e15 ${2:-0 1}
     stamp "amendment 19 at 15 passes done"
+    gen_train150
+    gen_val graded_val_seed11_robot --conditions robot
+    $V evaluate --split val --threads 2
+    $V report; exit ;;
+  widest20infonce)   # amendment 20: InfoNCE (label-free, random batches) at amendment 19's budget: its catalogue, 15 passes,
+                     # infonce_patch3_widest20_e15 at SEEDS (default "0 1"); then the validation results
+    gen graded_train_seed0_widest20 --world graded --object-seed 0 --objects 2550 --train 51000 --val 0 --test 0
+    gen_val graded_val_seed11
+    cache_tensors graded_train_seed0_widest20 graded_val_seed11
+    stamp "amendment 20 catalogues done"
+    LABELS= passes 15 graded_train_seed0_widest20 infonce_patch3_widest20_e15 ${2:-0 1}
+    stamp "amendment 20 at 15 passes done"
     gen_train150
     gen_val graded_val_seed11_robot --conditions robot
     $V evaluate --split val --threads 2

@@ -94,6 +94,9 @@ REGISTRY = {
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
     "infonce_patch3_wide_e30": _more_objects("Baseline: InfoNCE, label-free, on the 510 objects x 50 samples, 30 passes: "
                                              "the shipped bundles' budget (amendment 17)", "train_wide"),
+    "infonce_patch3_widest20_e15": _more_objects("Baseline: InfoNCE, label-free, on the 2,550 objects x 20 samples, 15 "
+                                                 "passes: amendment 19's budget (amendment 20)", "train_widest20",
+                                                 passes=15, new_samples=None, against=None),
     "vatcmr": Method("Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)"),
     "objectfolder": Method("Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)"),
 }
@@ -108,7 +111,10 @@ BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
 # amendment 17: baselines at the shipped bundles' budget, each paired against its AGAINST row (no rule, never
 # shipped), and the frozen-budget baseline each stands for in issue 29's target
 SHIPPED_BUDGET_BASELINES = {"infonce_patch3_wide_e30": "infonce_patch3"}
-ALL_BASELINES = BASELINES + tuple(SHIPPED_BUDGET_BASELINES)
+# amendment 20: baselines at a shipped method's budget, each paired against that method (both seeds of each
+# side), and the frozen-budget baseline each stands for in issue 29's target
+METHOD_BUDGET_BASELINES = {"infonce_patch3_widest20_e15": ("supcon_patch3_widest20_bal_e15", "infonce_patch3")}
+ALL_BASELINES = BASELINES + tuple(SHIPPED_BUDGET_BASELINES) + tuple(METHOD_BUDGET_BASELINES)
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
 # amendment 3 to v2: onnx/models' encoders as a row (scored, never trained here)
