@@ -21,6 +21,7 @@
 #   onnx/protocol_v2.sh pooled         # amendment 15: onnx/models' thresholds on the nominal view and pooled over both, in copies, and their verdicts
 #   onnx/protocol_v2.sh profile        # amendment 18: onnx/models' robot sensing profile, read on the robot view of the validation objects, and its verdicts
 #   onnx/protocol_v2.sh robust         # amendment 10: a candidate that did not ship, to onnx/models/robust where it beats that set
+#   onnx/protocol_v2.sh demogate A DIR_A B DIR_B # amendment 20: the demo gate, model set A (in DIR_A, the candidate) against B, `vat-cmr demo` on ten groups of validation objects
 #   onnx/protocol_v2.sh report         # only onnx/results/protocol_v2.{md,json}, from the saved results
 # VAT_CMR_V2_MODELS=DIR puts DIR (a copy of onnx/models) where ship and robust read and replace the bundles.
 # Stage times go to $RUNS/protocol_v2.times.
@@ -231,6 +232,26 @@ case "${1:-}" in
     stamp "amendment 11 heads done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
+  demogate)   # amendment 20: `vat-cmr demo` as a user runs it on ten groups of ten validation objects (seed 11, objects 0-99)
+              # and once on the demo's own seed 9 (reported only), by model sets A (DIR_A, the candidate) and B, interleaved
+              # by group; the transcripts in $RUNS/v2/demo_gate/NAME/, then the gate (exit 1 where it fails)
+    [ $# -eq 5 ] || { echo "usage: onnx/protocol_v2.sh demogate A DIR_A B DIR_B" >&2; exit 2; }
+    out="$RUNS/v2/demo_gate"
+    # one binary for every run, copied out of the build folder that later builds replace
+    (cd "$here/.." && cargo build --release -q) && mkdir -p "$out/bin"
+    cp "${CARGO_TARGET_DIR:-$here/../target}/release/vat-cmr" "$out/bin/vat-cmr"
+    demo() {   # demo NAME DIR SEED FIRST: one demo's transcript, once
+      local f="$out/$1/seed${3}_first$4.txt"; mkdir -p "$out/$1"
+      [ -f "$f" ] || { (cd "$here/.." && "$out/bin/vat-cmr" demo --models "$2" --object-seed $3 --first $4) > "$f.part" \
+                       && mv "$f.part" "$f"; }
+    }
+    for g in 0 1 2 3 4 5 6 7 8 9; do
+      if [ $((g % 2)) = 0 ]; then demo "$2" "$3" 11 $((10 * g)); demo "$4" "$5" 11 $((10 * g))
+      else demo "$4" "$5" 11 $((10 * g)); demo "$2" "$3" 11 $((10 * g)); fi
+      stamp "amendment 20's demo gate, group $g done"
+    done
+    demo "$2" "$3" 9 0; demo "$4" "$5" 9 0
+    $V demo-gate --dir "$out" --candidate "$2" --incumbent "$4"; exit ;;
   ship)   # amendment 3's shipping rule, amendment 10's gates, amendment 13's calibration: the passing v2 method's best
           # validation seed and a copy of the shipped bundles, each calibrated on both validation views in a staging
           # directory; the candidate replaces onnx/models if it passes the gates, else the recalibrated copy does;

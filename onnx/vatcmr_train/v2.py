@@ -33,6 +33,7 @@ import torch
 from vatcmr.constants import CONFIGURATIONS, MODALITIES, PRESETS
 
 from .common import set_threads
+from . import demo_gate
 from .config import V2_CATALOGUES, V2_TAG, current
 from .open_world import NovelView, ReferenceView, load_results, novel_results, reference_results, save_results
 from .oracle import oracles
@@ -605,11 +606,16 @@ def build_report() -> dict:
     # amendment 17: the shipped bundles minus each baseline trained at their budget (its AGAINST row)
     rep["shipped_vs_baselines"] = {b: {j: negated(versus_shipped(b, j)) for j in ("val_k5_novel", "test_k5_novel")}
                                    for b in SHIPPED_BUDGET_BASELINES}
+    # amendment 20: a method minus each baseline trained at its budget, both seeds of each side
+    rep["method_vs_baselines"] = {b: {j: paired(m, b, j) for j in ("val_k5_novel", "test_k5_novel")}
+                                  for b, (m, _) in METHOD_BUDGET_BASELINES.items()}
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]
                                  if m.endswith("_e30")}   # amendment 19's 15-pass runs have no 10-pass state
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
+    # amendment 20: each demo gate read, from demogate's summaries
+    rep["demo_gates"] = {p.stem: json.loads(p.read_text()) for p in sorted((results_dir() / "demo_gate").glob("*_vs_*.json"))}
     return rep
 
 
@@ -915,6 +921,13 @@ def markdown(rep) -> str:
                 "objects is made (`onnx/protocol_v2.sh test`).", ""]
     out += baseline_lines(rep)
     out += shipped_budget_lines(rep)
+    out += method_budget_lines(rep)
+    for name, g in rep.get("demo_gates", {}).items():
+        out += [f"## The demo gate: {name.replace('_vs_', ' against ')} (amendment 20)", "",
+                "`vat-cmr demo` as a user runs it (8 objects enrolled through /enroll, 5 observations each, 2 never "
+                "enrolled, nominal sensing, every sense), on ten groups of ten validation objects (object seed 11) and "
+                "once on the demo's own objects (seed 9, not read by the rule); shares of the queries:", "",
+                *demo_gate.lines(g), ""]
     return "\n".join(out)
 
 
@@ -973,11 +986,38 @@ def shipped_budget_lines(rep) -> list:
     return out + [""]
 
 
+def method_budget_lines(rep) -> list:
+    """Amendment 20: a method minus each baseline trained at its budget, and issue 29's target for that method
+    read with it (the baseline it stands for replaced, the others at v2's frozen budget)."""
+    rows = {b: d for b, d in rep.get("method_vs_baselines", {}).items() if d and d.get("val_k5_novel")}
+    out = []
+    for b, d in rows.items():
+        m, stands_for = METHOD_BUDGET_BASELINES[b]
+        out += [f"## A baseline at {m}'s budget (amendment 20)", "",
+                f"{m} (both seeds) minus {b}, trained on `{CATALOGUES[REGISTRY[b].trained_on]}` for "
+                f"{REGISTRY[b].passes} passes; mean MAP@5 over configurations, paired, objects and the seeds both have "
+                "resampled:", "", *baseline_table({b: d})]
+        frozen = rep.get("incumbent_vs_baselines", {})
+        read = {b: (d.get("test_k5_novel"), f"{m}'s budget")}
+        read.update({o: ((frozen.get(o) or {}).get("test_k5_novel"), "v2's frozen budget") for o in BASELINES if o != stands_for})
+        if all(t is not None for t, _ in read.values()):
+            below = [f"{o} {signed(t)} ({where})" for o, (t, where) in read.items() if t["lo"] <= 0]
+            out += ["", f"Issue 29's target for {m}, above every baseline on the test objects with an interval that "
+                    "excludes 0, each baseline at the largest budget it was run at: " +
+                    ("**met**." if not below else f"**not met**: {'; '.join(below)}.")]
+        out.append("")
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m vatcmr_train v2", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice", "verdicts"])
-    p.add_argument("--dir", type=Path, help="gates, verdicts: the folder of onnx/protocol_v2.sh ship's (pooled's, profile's) eval files")
+    p.add_argument("stage", choices=["evaluate", "report", "oracles", "ship-choice", "gates", "robust-choice", "verdicts",
+                                     "demo-gate"])
+    p.add_argument("--dir", type=Path, help="gates, verdicts: the folder of onnx/protocol_v2.sh ship's (pooled's, profile's) "
+                   "eval files; demo-gate: of demogate's transcripts")
+    p.add_argument("--candidate", help="demo-gate: the candidate model set's name (a folder under --dir)")
+    p.add_argument("--incumbent", help="demo-gate: the incumbent model set's name")
     p.add_argument("--rankings", default="all", help="verdicts: the rankings read, comma-separated (all, cross_modal)")
     p.add_argument("--split", choices=["val", "test"], default="val")
     p.add_argument("--threads", type=int, default=None)
@@ -1004,6 +1044,14 @@ def main(argv=None):
                   f"{r['unknown_rejected']:.3f} |" for r in rows]
         (a.dir / "verdicts.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
+    elif a.stage == "demo-gate":   # onnx/protocol_v2.sh demogate: amendment 20's gate, beside the transcripts
+        if not (a.dir and a.candidate and a.incumbent):
+            raise SystemExit("demo-gate needs --dir, --candidate and --incumbent")
+        s = demo_gate.summary(a.dir, a.candidate, a.incumbent)
+        (a.dir / f"{a.candidate}_vs_{a.incumbent}.json").write_text(json.dumps(s, indent=1) + "\n")
+        print("\n".join(demo_gate.lines(s)))
+        if not s["rule"]["holds"]:
+            raise SystemExit(f"amendment 20: the candidate gives fewer right answers than the incumbent in the demo gate")
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
     elif a.stage == "robust-choice":   # onnx/protocol_v2.sh robust: the same answer, for onnx/models/robust

@@ -38,6 +38,14 @@ pub struct DemoArgs {
     pub enrol: usize,
     #[arg(long, default_value_t = 2)]
     pub unknown: usize,
+    /// The world's object seed the objects come from (--catalogue world; the
+    /// default is one no protocol split uses).
+    #[arg(long, default_value_t = SHOWCASE_OBJECT_SEED)]
+    pub object_seed: u64,
+    /// The index of the first object shown (--catalogue world): objects
+    /// FIRST.. of the seed, so that demos of one seed can show disjoint groups.
+    #[arg(long, default_value_t = 0)]
+    pub first: usize,
     /// Observations per enrolled object (one /enroll call carries them all).
     #[arg(long, default_value_t = 5)]
     pub observations: u64,
@@ -130,12 +138,15 @@ fn paper_show(a: &DemoArgs) -> anyhow::Result<Show> {
 fn world_show(a: &DemoArgs, p: &mut peer::Peer, world: Option<&str>) -> anyhow::Result<Show> {
     let world = world.and_then(World::by_name).context("the models name no world they were trained in (bundle.json `world`): use --catalogue paper")?;
     anyhow::ensure!(a.enrol > 0 && a.observations > 0, "--enrol and --observations must be positive");
-    let objects: Vec<Object> = world.catalogue(SHOWCASE_OBJECT_SEED).objects(a.enrol + a.unknown)?;
+    let shown = a.enrol + a.unknown;
+    let last = a.first.checked_add(shown).context("--first is too large")?;
+    let objects: Vec<Object> = world.catalogue(a.object_seed).objects(last)?.split_off(a.first);
     let mut render = world.render_options()?;
     render.conditions = a.sensing.conditions_in(&world)?;
     let enroll = p.enroll_client(peer::mapping(false))?;
     anyhow::ensure!(p.wait_for_service(&enroll, Duration::from_secs(30)), "the node's /enroll did not come up");
-    println!("enrolling {} objects of world `{}` (object seed {SHOWCASE_OBJECT_SEED}), {} observations each, through /enroll:", a.enrol, world.name, a.observations);
+    let from = if a.first > 0 { format!(", objects {}-{}", a.first, last - 1) } else { String::new() };
+    println!("enrolling {} objects of world `{}` (object seed {}{from}), {} observations each, through /enroll:", a.enrol, world.name, a.object_seed, a.observations);
     for o in &objects[..a.enrol] {
         let samples: Vec<_> = (0..a.observations).map(|i| generator_sample(o, 0, Split::Train, i, &render)).collect();
         let r = peer::call(&enroll, enroll_request(&o.id, &samples), Duration::from_secs(60)).context("/enroll did not answer")?;
