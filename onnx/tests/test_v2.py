@@ -523,3 +523,26 @@ def test_a_training_catalogue_is_loaded_only_when_a_result_needs_it():
     assert calls == []
     assert lazy["train"] == "tensors" and lazy["train"] == "tensors" and lazy.get("x") is None
     assert calls == [1]
+
+
+def test_amendment_20_reads_infonce_at_amendment_19s_budget_against_that_method_and_the_others_at_the_frozen_one():
+    b = "infonce_patch3_widest20_e15"
+    m, stands_for = v2.METHOD_BUDGET_BASELINES[b]
+    # the same catalogue and samples seen as the method it is paired with; never a candidate
+    assert v2.TRAINED_ON[b] == v2.TRAINED_ON[m] and v2.REGISTRY[b].passes == v2.REGISTRY[m].passes
+    assert b in v2.ALL_BASELINES and b not in v2.AGAINST and stands_for in v2.BASELINES and m in v2.REGISTRY
+    iv = lambda lo: {"value": lo + 0.02, "lo": lo, "hi": lo + 0.04, "seeds": [0, 1]}
+    rep = {"incumbent_vs_baselines": {o: {"val_k5_novel": iv(0.01), "test_k5_novel": iv(0.01)} for o in v2.BASELINES},
+           "method_vs_baselines": {b: {"val_k5_novel": iv(0.01), "test_k5_novel": iv(-0.01)}}}
+    text = lambda: "\n".join(v2.method_budget_lines(rep))
+    assert f"**not met**: {b} +0.010 [-0.010, +0.030] ({m}'s budget)." in text()
+    # the frozen-budget InfoNCE row it stands for is not read again; a loss elsewhere is named with its budget
+    rep["incumbent_vs_baselines"][stands_for]["test_k5_novel"] = iv(-0.05)
+    rep["method_vs_baselines"][b]["test_k5_novel"] = iv(0.02)
+    assert "**met**." in text()
+    rep["incumbent_vs_baselines"]["vatcmr"]["test_k5_novel"] = iv(-0.02)
+    assert "**not met**: vatcmr +0.000 [-0.020, +0.020] (v2's frozen budget)." in text()
+    rep["method_vs_baselines"][b]["test_k5_novel"] = None   # not on the test objects yet: no verdict
+    assert "Issue 29's target" not in text() and f"| {b} | 0, 1 |" in text()
+    rep["method_vs_baselines"] = {b: {"val_k5_novel": None, "test_k5_novel": None}}
+    assert v2.method_budget_lines(rep) == []

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use vat_cmr::dataset::world::{World, SHOWCASE_OBJECT_SEED};
-use vat_cmr::dataset::{Object, Split};
+use vat_cmr::dataset::{Object, RenderOptions, Split};
 use vat_cmr::live::truth::Truth;
 use vat_cmr::live::{NodeParams, RosArgs};
 use vat_cmr::ros::{self, netns, peer, simulate};
@@ -104,6 +104,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     }
     params.sensing_profile = a.sensing_profile.clone();
     let engine = super::node::engine(&params)?;
+    let world = if paper { None } else { Some(world_objects(&a, engine.bundles().world())?) };
     let stop = Arc::new(AtomicBool::new(false));
     let node = {
         let (args, params, stop, engine) = (args.clone(), params.clone(), stop.clone(), engine.clone());
@@ -111,7 +112,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<()> {
     };
     let mut p = peer::Peer::new("vat_cmr_demo", args.clone())?;
     let outcome = (|| {
-        let show = if paper { paper_show(&a)? } else { world_show(&a, &mut p, engine.bundles().world())? };
+        let show = match world { Some(w) => world_show(&a, &mut p, w)?, None => paper_show(&a)? };
         present(&a, &mut p, &args, show, &stop)
     })();
     stop.store(true, Ordering::Relaxed);
@@ -133,16 +134,22 @@ fn paper_show(a: &DemoArgs) -> anyhow::Result<Show> {
     Ok(Show { options, enrolled: objects.into_iter().collect(), duration_s })
 }
 
-/// Enrols `a.enrol` objects of the models' world through /enroll, and shows
-/// them with `a.unknown` more that it never enrols.
-fn world_show(a: &DemoArgs, p: &mut peer::Peer, world: Option<&str>) -> anyhow::Result<Show> {
+/// The objects the demo shows (`a.enrol` to enrol, then `a.unknown` never
+/// enrolled) and how they are sensed, checked before the node starts.
+fn world_objects(a: &DemoArgs, world: Option<&str>) -> anyhow::Result<(World, Vec<Object>, RenderOptions)> {
     let world = world.and_then(World::by_name).context("the models name no world they were trained in (bundle.json `world`): use --catalogue paper")?;
     anyhow::ensure!(a.enrol > 0 && a.observations > 0, "--enrol and --observations must be positive");
-    let shown = a.enrol + a.unknown;
-    let last = a.first.checked_add(shown).context("--first is too large")?;
-    let objects: Vec<Object> = world.catalogue(a.object_seed).objects(last)?.split_off(a.first);
+    let last = a.enrol.checked_add(a.unknown).and_then(|n| n.checked_add(a.first)).context("--first, --enrol and --unknown add up to more objects than there are")?;
+    let objects = world.catalogue(a.object_seed).objects(last).with_context(|| format!("--first {} and {} objects after it", a.first, last - a.first))?.split_off(a.first);
     let mut render = world.render_options()?;
     render.conditions = a.sensing.conditions_in(&world)?;
+    Ok((world, objects, render))
+}
+
+/// Enrols the first `a.enrol` of `objects` through /enroll, and shows them
+/// with the rest, which it never enrols.
+fn world_show(a: &DemoArgs, p: &mut peer::Peer, (world, objects, render): (World, Vec<Object>, RenderOptions)) -> anyhow::Result<Show> {
+    let last = a.first + objects.len();
     let enroll = p.enroll_client(peer::mapping(false))?;
     anyhow::ensure!(p.wait_for_service(&enroll, Duration::from_secs(30)), "the node's /enroll did not come up");
     let from = if a.first > 0 { format!(", objects {}-{}", a.first, last - 1) } else { String::new() };

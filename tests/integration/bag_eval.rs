@@ -173,6 +173,23 @@ fn simulated_sensors_sense_under_condition_knobs_and_refuse_a_bad_one() {
     assert!(!Path::new(&out).exists(), "nothing is recorded for a bad knob");
 }
 
+/// `demo --object-seed/--first` (amendment 20's demo gate shows disjoint
+/// groups of one seed's objects): objects past the catalogue's end, or
+/// counts that overflow, are refused with a clear error before the node starts.
+#[test]
+fn the_demo_refuses_objects_past_the_catalogues_end() {
+    for (args, want) in [
+        (vec!["--first", "18446744073709551615"], "add up to more objects than there are"),
+        (vec!["--first", "100000000", "--object-seed", "11"], "--first 100000000 and 10 objects after it"),
+        (vec!["--enrol", "0"], "must be positive"),
+    ] {
+        let o = vat_cmr().arg("demo").args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked") && !String::from_utf8_lossy(&o.stdout).contains("enrolling"), "{args:?}: {err}");
+    }
+}
+
 /// `bag record-sim --world`: objects of the default models' world, sensed
 /// under its conditions; `bag eval` of it on the default models and their
 /// default gallery (the same world's object seed 9) queries each press and its
