@@ -105,6 +105,26 @@ robot_profile() {   # robot_profile OUT: amendment 18: in OUT, a staging copy of
   for b in "$out"/models/robot_*; do cp "$b/bundle.json" "$MODELS/$(basename "$b")/bundle.json"; done
   stamp "amendment 18's robot sensing profile in $MODELS"
 }
+demo_gate() {   # demo_gate OUT A DIR_A B DIR_B: amendment 20: `vat-cmr demo` as a user runs it on ten groups of ten validation
+               # objects (seed 11, objects 0-99) and once on the demo's own seed 9 (reported only), by model sets A (DIR_A,
+               # the candidate) and B, interleaved by group; the transcripts in OUT/NAME/, then the gate (fails where it does)
+  # (called in `if`, where set -e does not stop: each step returns its failure itself)
+  local out="$1" g
+  # one binary for every run, copied out of the build folder that later builds replace
+  (cd "$here/.." && cargo build --release -q) && mkdir -p "$out/bin" \
+    && cp "${CARGO_TARGET_DIR:-$here/../target}/release/vat-cmr" "$out/bin/vat-cmr" || return 1
+  demo() {   # demo NAME DIR SEED FIRST: one demo's transcript, once
+    local f="$out/$1/seed${3}_first$4.txt"; mkdir -p "$out/$1"
+    [ -f "$f" ] || { (cd "$here/.." && "$out/bin/vat-cmr" demo --models "$2" --object-seed $3 --first $4) > "$f.part" \
+                     && mv "$f.part" "$f"; } || { echo "amendment 20: the demo of $1 failed ($f.part)" >&2; return 1; }
+  }
+  for g in 0 1 2 3 4 5 6 7 8 9; do
+    if [ $((g % 2)) = 0 ]; then demo "$2" "$3" 11 $((10 * g)) && demo "$4" "$5" 11 $((10 * g)) || return 1
+    else demo "$4" "$5" 11 $((10 * g)) && demo "$2" "$3" 11 $((10 * g)) || return 1; fi
+    stamp "amendment 20's demo gate ($2 against $4), group $g done"
+  done
+  demo "$2" "$3" 9 0 && demo "$4" "$5" 9 0 && $V demo-gate --dir "$out" --candidate "$2" --incumbent "$4"
+}
 # the catalogues several stages render, each from one argument list
 gen_val() {   # gen_val NAME ARGS...: the validation objects (object seed 11), nominal or under ARGS' conditions
   gen "$1" --world graded --object-seed 11 --objects 50 --train 250 --val 0 --test 2250 "${@:2}"
@@ -232,29 +252,13 @@ case "${1:-}" in
     stamp "amendment 11 heads done"
     $V evaluate --split val --threads 2
     $V report; exit ;;
-  demogate)   # amendment 20: `vat-cmr demo` as a user runs it on ten groups of ten validation objects (seed 11, objects 0-99)
-              # and once on the demo's own seed 9 (reported only), by model sets A (DIR_A, the candidate) and B, interleaved
-              # by group; the transcripts in $RUNS/v2/demo_gate/NAME/, then the gate (exit 1 where it fails)
+  demogate)   # amendment 20: the demo gate of model set A (DIR_A, the candidate) against B, transcripts in $RUNS/v2/demo_gate
     [ $# -eq 5 ] || { echo "usage: onnx/protocol_v2.sh demogate A DIR_A B DIR_B" >&2; exit 2; }
-    out="$RUNS/v2/demo_gate"
-    # one binary for every run, copied out of the build folder that later builds replace
-    (cd "$here/.." && cargo build --release -q) && mkdir -p "$out/bin"
-    cp "${CARGO_TARGET_DIR:-$here/../target}/release/vat-cmr" "$out/bin/vat-cmr"
-    demo() {   # demo NAME DIR SEED FIRST: one demo's transcript, once
-      local f="$out/$1/seed${3}_first$4.txt"; mkdir -p "$out/$1"
-      [ -f "$f" ] || { (cd "$here/.." && "$out/bin/vat-cmr" demo --models "$2" --object-seed $3 --first $4) > "$f.part" \
-                       && mv "$f.part" "$f"; }
-    }
-    for g in 0 1 2 3 4 5 6 7 8 9; do
-      if [ $((g % 2)) = 0 ]; then demo "$2" "$3" 11 $((10 * g)); demo "$4" "$5" 11 $((10 * g))
-      else demo "$4" "$5" 11 $((10 * g)); demo "$2" "$3" 11 $((10 * g)); fi
-      stamp "amendment 20's demo gate, group $g done"
-    done
-    demo "$2" "$3" 9 0; demo "$4" "$5" 9 0
-    $V demo-gate --dir "$out" --candidate "$2" --incumbent "$4"; exit ;;
+    demo_gate "$RUNS/v2/demo_gate" "$2" "$3" "$4" "$5"; exit ;;
   ship)   # amendment 3's shipping rule, amendment 10's gates, amendment 13's calibration: the passing v2 method's best
           # validation seed and a copy of the shipped bundles, each calibrated on both validation views in a staging
-          # directory; the candidate replaces onnx/models if it passes the gates, else the recalibrated copy does;
+          # directory; the candidate replaces onnx/models if it passes the gates and amendment 20's demo gate, else the
+          # recalibrated copy does;
           # then what onnx/models holds, once on the test objects (a shipped candidate with amendment 18's robot profile)
     choice="$($V ship-choice)"   # an assignment, so that set -e stops here where none passes (read would not)
     read -r M S RUN CAT <<<"$choice"
@@ -267,13 +271,14 @@ case "${1:-}" in
       two_view "$dir" "$gates/calibrate_$who.json"
       for c in graded_val_seed11 graded_val_seed11_robot; do score "$dir" $c "$gates/${who}_$c.json"; done
     done
-    if $V gates --dir "$gates"; then
+    # amendment 20: the demo gate, read only where amendment 10's gates pass
+    if $V gates --dir "$gates" && demo_gate "$gates/demo_gate" candidate "$stage" shipped "$now"; then
       rm -rf "$MODELS"/robot_*; cp -a "$stage"/robot_* "$MODELS/"
       stamp "shipped $M seed $S ($RUN) to $MODELS, calibrated on both validation views"
       robot_profile "$gates/robot_profile"   # amendment 18: new encoders, so the robot profile is read again (the recalibrated copy keeps its own)
     else
       rm -rf "$MODELS"/robot_*; cp -a "$now"/robot_* "$MODELS/"
-      stamp "$M seed $S ($RUN) did not pass amendment 10's gates: $MODELS keeps its encoders, calibrated on both validation views"
+      stamp "$M seed $S ($RUN) did not pass amendment 10's gates or amendment 20's demo gate: $MODELS keeps its encoders, calibrated on both validation views"
     fi
     for c in graded_test_seed12 graded_test_seed12_robot; do score "$MODELS" $c "$gates/onnx_models_$c.json"; done
     stamp "onnx/models on the test objects"
