@@ -100,7 +100,7 @@ def lines(s) -> list:
     """A markdown table of a summary."""
     r = s["rule"]
     c, i = r["candidate"], r["incumbent"]
-    out = [f"| object seed | groups | model set | queries | right | enrolled called known | never enrolled called unknown |",
+    out = ["| object seed | groups | model set | queries | right | enrolled called known | never enrolled called unknown |",
            "|---|---|---|---|---|---|---|"]
     for g in [r] + ([s["demo_seed"]] if "demo_seed" in s else []):
         for who in (c, i):

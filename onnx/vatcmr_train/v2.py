@@ -1051,7 +1051,7 @@ def main(argv=None):
         (a.dir / f"{a.candidate}_vs_{a.incumbent}.json").write_text(json.dumps(s, indent=1) + "\n")
         print("\n".join(demo_gate.lines(s)))
         if not s["rule"]["holds"]:
-            raise SystemExit(f"amendment 20: the candidate gives fewer right answers than the incumbent in the demo gate")
+            raise SystemExit("amendment 20: the candidate gives fewer right answers than the incumbent in the demo gate")
     elif a.stage == "ship-choice":   # onnx/protocol_v2.sh ship: "METHOD SEED RUN CATALOGUE"
         print(*ship_choice(build_report()))
     elif a.stage == "robust-choice":   # onnx/protocol_v2.sh robust: the same answer, for onnx/models/robust
