@@ -271,7 +271,8 @@ case "${1:-}" in
       two_view "$dir" "$gates/calibrate_$who.json"
       for c in graded_val_seed11 graded_val_seed11_robot; do score "$dir" $c "$gates/${who}_$c.json"; done
     done
-    # amendment 20: the demo gate, read only where amendment 10's gates pass
+    # amendment 20: the demo gate, read only where amendment 10's gates pass (its transcripts are of these bundles only)
+    rm -rf "$gates/demo_gate"
     if $V gates --dir "$gates" && demo_gate "$gates/demo_gate" candidate "$stage" shipped "$now"; then
       rm -rf "$MODELS"/robot_*; cp -a "$stage"/robot_* "$MODELS/"
       stamp "shipped $M seed $S ($RUN) to $MODELS, calibrated on both validation views"
