@@ -71,13 +71,27 @@ ten_then_thirty() {   # ten_then_thirty CATALOGUE RUN NAME SEEDS...: amendment 7
   stamp "$name at 30 passes done"
 }
 thirty_then_val() {   # thirty_then_val CATALOGUE RUN NAME SEEDS...: a rendered training catalogue's 30-pass run, then
-                      # the validation results (with what evaluate reads beside them: the 150 objects' new samples,
-                      # the robot view of the validation objects) and the report
+                      # the validation results and the report (val_results)
   local cat=$1 run=$2 name=$3; shift 3
   gen_val graded_val_seed11
   cache_tensors $cat graded_val_seed11
   stamp "$name catalogues done"
   ten_then_thirty $cat $run "$name" "$@"
+  val_results
+}
+fifteen_then_val() {   # fifteen_then_val RUN NAME SEEDS...: amendment 19's catalogue (2,550 objects x 20 samples), RUN's 15 passes
+                       # (the one budget), then the validation results and the report
+  local run=$1 name=$2; shift 2
+  gen graded_train_seed0_widest20 --world graded --object-seed 0 --objects 2550 --train 51000 --val 0 --test 0
+  gen_val graded_val_seed11
+  cache_tensors graded_train_seed0_widest20 graded_val_seed11
+  stamp "$name catalogues done"
+  passes 15 graded_train_seed0_widest20 $run "$@"
+  stamp "$name at 15 passes done"
+  val_results
+}
+val_results() {   # the validation results (with what evaluate reads beside them: the 150 objects' new samples, the robot
+                  # view of the validation objects) and the report
   gen_train150
   gen_val graded_val_seed11_robot --conditions robot
   $V evaluate --split val --threads 2
@@ -201,28 +215,10 @@ case "${1:-}" in
     PASS_ARGS="--balanced 2" thirty_then_val graded_train_seed0_widest supcon_patch3_widest_bal "amendment 16" ${2:-0 1}; exit ;;
   widest20bal)   # amendment 19: 2,550 objects x 20 samples (51,000: the one budget is 15 passes), nominal, class-balanced
                  # batches (64 objects x 2 samples); supcon_patch3_widest20_bal_e15 at SEEDS (default "0 1"), then validation
-    gen graded_train_seed0_widest20 --world graded --object-seed 0 --objects 2550 --train 51000 --val 0 --test 0
-    gen_val graded_val_seed11
-    cache_tensors graded_train_seed0_widest20 graded_val_seed11
-    stamp "amendment 19 catalogues done"
-    PASS_ARGS="--balanced 2" passes 15 graded_train_seed0_widest20 supcon_patch3_widest20_bal_e15 ${2:-0 1}
-    stamp "amendment 19 at 15 passes done"
-    gen_train150
-    gen_val graded_val_seed11_robot --conditions robot
-    $V evaluate --split val --threads 2
-    $V report; exit ;;
+    PASS_ARGS="--balanced 2" fifteen_then_val supcon_patch3_widest20_bal_e15 "amendment 19" ${2:-0 1}; exit ;;
   widest20infonce)   # amendment 20: InfoNCE (label-free, random batches) at amendment 19's budget: its catalogue, 15 passes,
                      # infonce_patch3_widest20_e15 at SEEDS (default "0 1"); then the validation results
-    gen graded_train_seed0_widest20 --world graded --object-seed 0 --objects 2550 --train 51000 --val 0 --test 0
-    gen_val graded_val_seed11
-    cache_tensors graded_train_seed0_widest20 graded_val_seed11
-    stamp "amendment 20 catalogues done"
-    LABELS= passes 15 graded_train_seed0_widest20 infonce_patch3_widest20_e15 ${2:-0 1}
-    stamp "amendment 20 at 15 passes done"
-    gen_train150
-    gen_val graded_val_seed11_robot --conditions robot
-    $V evaluate --split val --threads 2
-    $V report; exit ;;
+    LABELS= fifteen_then_val infonce_patch3_widest20_e15 "amendment 20" ${2:-0 1}; exit ;;
   wideinfonce)   # amendment 17: InfoNCE (label-free) at the shipped bundles' budget: amendment 7's catalogue rendered again,
                  # infonce_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30; then the validation results
     gen_wide

@@ -974,16 +974,23 @@ def shipped_budget_lines(rep) -> list:
            f"trained on `{CATALOGUES['train_wide']}` (510 objects x 50 samples) for 30 passes; mean MAP@5 over "
            "configurations, paired, objects and the baseline's seeds resampled:", "",
            *baseline_table(rows)]
-    frozen = rep.get("incumbent_vs_baselines", {})
     read = {b: (d.get("test_k5_novel"), "the shipped budget") for b, d in rows.items()}
-    stood_for = {SHIPPED_BUDGET_BASELINES[b] for b in rows}
-    read.update({b: ((frozen.get(b) or {}).get("test_k5_novel"), "v2's frozen budget") for b in BASELINES if b not in stood_for})
-    if all(t is not None for t, _ in read.values()):
-        below = [f"{b} {signed(t)} ({where})" for b, (t, where) in read.items() if t["lo"] <= 0]
-        out += ["", "Issue 29's target, the shipped method above every baseline on the test objects with an interval "
-                "that excludes 0, each baseline at the largest budget it was run at: " +
-                ("**met**." if not below else f"**not met**: {'; '.join(below)}.")]
-    return out + [""]
+    return out + budget_target(rep, read, {SHIPPED_BUDGET_BASELINES[b] for b in rows}, "the shipped method") + [""]
+
+
+def budget_target(rep, read, stood_for, who) -> list:
+    """Issue 29's "above every baseline" for `who`: the baselines of `read` ({baseline: (test difference, the budget
+    it was run at)}) and v2's frozen-budget baselines (amendment 11) that none of them stands for; no line until
+    every difference is on the test objects."""
+    frozen = rep.get("incumbent_vs_baselines", {})
+    read = dict(read, **{b: ((frozen.get(b) or {}).get("test_k5_novel"), "v2's frozen budget")
+                         for b in BASELINES if b not in stood_for})
+    if not all(t is not None for t, _ in read.values()):
+        return []
+    below = [f"{b} {signed(t)} ({where})" for b, (t, where) in read.items() if t["lo"] <= 0]
+    return ["", f"Issue 29's target, {who} above every baseline on the test objects with an interval that excludes 0, "
+            "each baseline at the largest budget it was run at: " +
+            ("**met**." if not below else f"**not met**: {'; '.join(below)}.")]
 
 
 def method_budget_lines(rep) -> list:
@@ -997,15 +1004,7 @@ def method_budget_lines(rep) -> list:
                 f"{m} (both seeds) minus {b}, trained on `{CATALOGUES[REGISTRY[b].trained_on]}` for "
                 f"{REGISTRY[b].passes} passes; mean MAP@5 over configurations, paired, objects and the seeds both have "
                 "resampled:", "", *baseline_table({b: d})]
-        frozen = rep.get("incumbent_vs_baselines", {})
-        read = {b: (d.get("test_k5_novel"), f"{m}'s budget")}
-        read.update({o: ((frozen.get(o) or {}).get("test_k5_novel"), "v2's frozen budget") for o in BASELINES if o != stands_for})
-        if all(t is not None for t, _ in read.values()):
-            below = [f"{o} {signed(t)} ({where})" for o, (t, where) in read.items() if t["lo"] <= 0]
-            out += ["", f"Issue 29's target for {m}, above every baseline on the test objects with an interval that "
-                    "excludes 0, each baseline at the largest budget it was run at: " +
-                    ("**met**." if not below else f"**not met**: {'; '.join(below)}.")]
-        out.append("")
+        out += budget_target(rep, {b: (d.get("test_k5_novel"), f"{m}'s budget")}, {stands_for}, m) + [""]
     return out
 
 
