@@ -15,6 +15,7 @@
 #   onnx/protocol_v2.sh widestbal ["SEEDS"] # amendment 16: amendment 12's catalogue in batches of 64 objects x 2 samples, supcon_patch3_widest_bal at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh widest20bal ["SEEDS"] # amendment 19: 2,550 objects x 20 samples in balanced batches, supcon_patch3_widest20_bal at SEEDS (default "0 1"), 15 passes (the one budget)
 #   onnx/protocol_v2.sh widest20infonce ["SEEDS"] # amendment 20: InfoNCE at amendment 19's budget (2,550 objects x 20 samples), infonce_patch3_widest20_e15 at SEEDS (default "0 1"), 15 passes
+#   onnx/protocol_v2.sh widest20e30 ["SEEDS"] # amendment 21: amendments 19 and 20's runs at SEEDS (default "0 1") continued to 30 passes (twice the one budget), the candidate's pair first
 #   onnx/protocol_v2.sh wideinfonce ["SEEDS"] # amendment 17: InfoNCE at the shipped budget (510 objects x 50 samples), infonce_patch3_wide at SEEDS (default "0 1"), 10 then 30 passes
 #   onnx/protocol_v2.sh baselines ["SEEDS"] # amendment 11: supcon_patch3 and the baselines at v2's frozen budget, SEEDS (default "0 1"), then validation
 #   onnx/protocol_v2.sh ship           # amendments 3, 10, 13: the passing run, calibrated on both validation views, to onnx/models if it passes the gates
@@ -89,6 +90,14 @@ fifteen_then_val() {   # fifteen_then_val RUN NAME SEEDS...: amendment 19's cata
   passes 15 graded_train_seed0_widest20 $run "$@"
   stamp "$name at 15 passes done"
   val_results
+}
+continue_to_30() {   # continue_to_30 RUN SEEDS...: amendment 21: v2_RUN_e15_seedS's state copied, once, as v2_RUN_e30_seedS
+                     # (passes 30 then resumes it from its last pass)
+  local run=$1; shift
+  for s in "$@"; do
+    local to="$RUNS/v2_${run}_e30_seed$s"
+    [ -d "$to" ] || { cp -a "$RUNS/v2_${run}_e15_seed$s" "$to.tmp" && mv "$to.tmp" "$to"; }
+  done
 }
 val_results() {   # the validation results (with what evaluate reads beside them: the 150 objects' new samples, the robot
                   # view of the validation objects) and the report
@@ -219,6 +228,17 @@ case "${1:-}" in
   widest20infonce)   # amendment 20: InfoNCE (label-free, random batches) at amendment 19's budget: its catalogue, 15 passes,
                      # infonce_patch3_widest20_e15 at SEEDS (default "0 1"); then the validation results
     LABELS= fifteen_then_val infonce_patch3_widest20_e15 "amendment 20" ${2:-0 1}; exit ;;
+  widest20e30)   # amendment 21: the candidate supcon_patch3_widest20_bal_e30 (amendment 19's runs) and the baseline
+                 # infonce_patch3_widest20_e30 (amendment 20's) at SEEDS (default "0 1"), each pair continued to 30 passes
+                 # side by side, the candidate's first; then the validation results
+    cache_tensors graded_train_seed0_widest20 graded_val_seed11
+    continue_to_30 supcon_patch3_widest20_bal ${2:-0 1}
+    continue_to_30 infonce_patch3_widest20 ${2:-0 1}
+    PASS_ARGS="--balanced 2" passes 30 graded_train_seed0_widest20 supcon_patch3_widest20_bal ${2:-0 1}
+    stamp "amendment 21 candidate at 30 passes done"
+    LABELS= passes 30 graded_train_seed0_widest20 infonce_patch3_widest20 ${2:-0 1}
+    stamp "amendment 21 baseline at 30 passes done"
+    val_results; exit ;;
   wideinfonce)   # amendment 17: InfoNCE (label-free) at the shipped bundles' budget: amendment 7's catalogue rendered again,
                  # infonce_patch3_wide at SEEDS (default "0 1"), 10 passes, then 30; then the validation results
     gen_wide

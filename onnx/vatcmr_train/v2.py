@@ -90,6 +90,9 @@ REGISTRY = {
     "supcon_patch3_widest20_bal_e15": _more_objects("supcon_patch3 on 2,550 objects x 20 samples in batches of 64 objects x "
                                                     "2 samples, 15 passes: the one budget (amendment 19)", "train_widest20",
                                                     passes=15, new_samples=None),
+    "supcon_patch3_widest20_bal_e30": _more_objects("supcon_patch3_widest20_bal_e15 continued to 30 passes: twice the one "
+                                                    "budget (amendment 21)", "train_widest20", new_samples=None,
+                                                    against="shipped_widest20"),
     "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
     "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
@@ -98,6 +101,9 @@ REGISTRY = {
     "infonce_patch3_widest20_e15": _more_objects("Baseline: InfoNCE, label-free, on the 2,550 objects x 20 samples, 15 "
                                                  "passes: amendment 19's budget (amendment 20)", "train_widest20",
                                                  passes=15, new_samples=None, against=None),
+    "infonce_patch3_widest20_e30": _more_objects("Baseline: infonce_patch3_widest20_e15 continued to 30 passes: "
+                                                 "amendment 21's budget", "train_widest20", new_samples=None, against=None),
+    "shipped_widest20": Method("the bundles shipped in session 28 (supcon_patch3_widest20_bal_e15 seed 1; amendment 21's reference)"),
     "vatcmr": Method("Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)"),
     "objectfolder": Method("Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)"),
 }
@@ -114,7 +120,8 @@ BASELINES = ("infonce_patch3", "vatcmr", "objectfolder")
 SHIPPED_BUDGET_BASELINES = {"infonce_patch3_wide_e30": "infonce_patch3"}
 # amendment 20: baselines at a shipped method's budget, each paired against that method (both seeds of each
 # side), and the frozen-budget baseline each stands for in issue 29's target
-METHOD_BUDGET_BASELINES = {"infonce_patch3_widest20_e15": ("supcon_patch3_widest20_bal_e15", "infonce_patch3")}
+METHOD_BUDGET_BASELINES = {"infonce_patch3_widest20_e15": ("supcon_patch3_widest20_bal_e15", "infonce_patch3"),
+                           "infonce_patch3_widest20_e30": ("supcon_patch3_widest20_bal_e30", "infonce_patch3")}
 ALL_BASELINES = BASELINES + tuple(SHIPPED_BUDGET_BASELINES) + tuple(METHOD_BUDGET_BASELINES)
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
@@ -124,7 +131,8 @@ SHIPPED = "shipped"
 SHIPPED_TRAINED_ON = "b827b28912b0e2d1185778d895f471141edc4c13c66bf2091406da29fdd6fe93"
 # amendment 9: rows of bundles onnx/models held, each by its training catalogue's manifest (scored while it holds them)
 BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
-               "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d"}
+               "shipped_wide_e30": "fca049fe25bfff39e2216a635411d3c54235ce3d6a9db213500338cba8a6a46d",
+               "shipped_widest20": "0933f988778c41dff4fbf1ad115f87ceeade882a360698e687629a25900920e4"}
 # methods that passed the rule and are not shipped: amendment 9's (the decision after its status: the node's
 # every-sense ranking and the demo fell with it), amendment 12's (amendment 10's gates, read again under
 # amendment 13's calibration) and amendment 16's (the same gates)
