@@ -546,3 +546,22 @@ def test_amendment_20_reads_infonce_at_amendment_19s_budget_against_that_method_
     assert "Issue 29's target" not in text() and f"| {b} | 0, 1 |" in text()
     rep["method_vs_baselines"] = {b: {"val_k5_novel": None, "test_k5_novel": None}}
     assert v2.method_budget_lines(rep) == []
+
+
+def test_amendment_21_continues_both_fifteen_pass_runs_to_thirty_and_reads_each_against_its_own():
+    cand, base = "supcon_patch3_widest20_bal_e30", "infonce_patch3_widest20_e30"
+    for m, before in ((cand, "supcon_patch3_widest20_bal_e15"), (base, "infonce_patch3_widest20_e15")):
+        r = v2.REGISTRY[m]
+        # the same catalogue as the run it continues, twice its passes, finished only at the 30th
+        assert r.continues == before and r.trained_on == v2.REGISTRY[before].trained_on
+        assert r.passes == 2 * v2.REGISTRY[before].passes == 30 and m in v2.STUDY
+    # the candidate's rule reads the bundle row of what onnx/models held when amendment 21 was written
+    assert v2.AGAINST[cand] == "shipped_widest20" and "shipped_widest20" in v2.BUNDLE_ROWS
+    assert v2.METHOD_BUDGET_BASELINES[base] == (cand, "infonce_patch3") and base not in v2.AGAINST
+    assert v2.BUDGET_AMENDMENT[base] == 21
+    iv = {"value": 0.03, "lo": 0.01, "hi": 0.05, "seeds": [0, 1]}
+    lines = v2.curve_lines({cand: [0.5, 0.7, 0.6]}, {}, {cand: iv, base: None})
+    assert f"| {cand} | 0.500 | 0.700 | 0.600 | pass 2: 0.700 |" in lines
+    assert f"| {cand} | supcon_patch3_widest20_bal_e15 | +0.030 [+0.010, +0.050] |" in lines
+    assert not any(base in l for l in lines)   # no difference yet: no row
+    assert not any("15-pass run it continues" in l for l in v2.curve_lines({cand: [0.5]}, {}, {cand: None}))

@@ -57,11 +57,13 @@ class Method:
     # amendments 4, 6: a study run, finished only at this pass (30: a copied 10-pass state is not finished;
     # amendment 19: 15 passes of 51,000 samples, the one budget); 0: finished when its run says so
     passes: int = 0
+    # amendment 21: the finished method whose last state this run continues (read against it, paired)
+    continues: str | None = None
 
 
-def _more_objects(label, catalogue, passes=30, new_samples="own", against="shipped_wide_e30") -> Method:
-    """A run of supcon_patch3's schedule on a larger training catalogue (amendments 7-19)."""
-    return Method(label, catalogue, against, catalogue if new_samples == "own" else new_samples, passes)
+def _more_objects(label, catalogue, passes=30, new_samples="own", against="shipped_wide_e30", continues=None) -> Method:
+    """A run of supcon_patch3's schedule on a larger training catalogue (amendments 7-21)."""
+    return Method(label, catalogue, against, catalogue if new_samples == "own" else new_samples, passes, continues)
 
 
 # amendments 7 and 8's runs (against=None) came before amendment 9's bundle rows: paired against their own references
@@ -92,7 +94,7 @@ REGISTRY = {
                                                     passes=15, new_samples=None),
     "supcon_patch3_widest20_bal_e30": _more_objects("supcon_patch3_widest20_bal_e15 continued to 30 passes: twice the one "
                                                     "budget (amendment 21)", "train_widest20", new_samples=None,
-                                                    against="shipped_widest20"),
+                                                    against="shipped_widest20", continues="supcon_patch3_widest20_bal_e15"),
     "shipped": Method("the bundles shipped until session 20 (v1's supcon_patch3 seed 2, catalogue gc150; amendment 3)"),
     "shipped_wide_e30": Method("the bundles shipped in session 20 (supcon_patch3_wide_e30 seed 0; amendment 9's reference)"),
     "infonce_patch3": Method("Baseline: InfoNCE, label-free, patch3 encoders, one space (amendment 11)"),
@@ -102,7 +104,8 @@ REGISTRY = {
                                                  "passes: amendment 19's budget (amendment 20)", "train_widest20",
                                                  passes=15, new_samples=None, against=None),
     "infonce_patch3_widest20_e30": _more_objects("Baseline: infonce_patch3_widest20_e15 continued to 30 passes: "
-                                                 "amendment 21's budget", "train_widest20", new_samples=None, against=None),
+                                                 "amendment 21's budget", "train_widest20", new_samples=None, against=None,
+                                                 continues="infonce_patch3_widest20_e15"),
     "shipped_widest20": Method("the bundles shipped in session 28 (supcon_patch3_widest20_bal_e15 seed 1; amendment 21's reference)"),
     "vatcmr": Method("Baseline: the paper-literal VAT-CMR (per-sense CE encoders, single-token attention triplet heads; amendment 11)"),
     "objectfolder": Method("Baseline: the ObjectFolder-style model (DSCMR on the per-sense CE encoders; amendment 11)"),
@@ -122,6 +125,8 @@ SHIPPED_BUDGET_BASELINES = {"infonce_patch3_wide_e30": "infonce_patch3"}
 # side), and the frozen-budget baseline each stands for in issue 29's target
 METHOD_BUDGET_BASELINES = {"infonce_patch3_widest20_e15": ("supcon_patch3_widest20_bal_e15", "infonce_patch3"),
                            "infonce_patch3_widest20_e30": ("supcon_patch3_widest20_bal_e30", "infonce_patch3")}
+# the amendment that ran each of them
+BUDGET_AMENDMENT = {"infonce_patch3_widest20_e15": 20, "infonce_patch3_widest20_e30": 21}
 ALL_BASELINES = BASELINES + tuple(SHIPPED_BUDGET_BASELINES) + tuple(METHOD_BUDGET_BASELINES)
 # those that v1's open-world benchmark trains on v2's catalogues (tag "graded", preset robot-patch3): its method names
 BENCH = {"vatcmr": "vatcmr_single", "objectfolder": "objectfolder_own"}
@@ -620,7 +625,10 @@ def build_report() -> dict:
     curves = {m: curve(m) for m in STUDY}   # each reads its checkpoint once
     rep["study_curves"] = {m: c for m, c in curves.items() if c is not None}
     rep["study_vs_10_passes"] = {m: paired(m, m.removesuffix("_e30"), "val_k5_novel") for m in rep["study_curves"]
-                                 if m.endswith("_e30")}   # amendment 19's 15-pass runs have no 10-pass state
+                                 if m.endswith("_e30") and not REGISTRY[m].continues}   # 15-pass runs have no 10-pass state
+    # amendment 21: each continued run minus the run it continues (both seeds, paired)
+    rep["study_vs_15_passes"] = {m: paired(m, REGISTRY[m].continues, "val_k5_novel") for m in rep["study_curves"]
+                                 if REGISTRY[m].continues}
     rep["rust_check"] = {j: rust_check(j) for j in ("val", "test")}
     # amendment 20: each demo gate read, from demogate's summaries
     rep["demo_gates"] = {p.stem: json.loads(p.read_text()) for p in sorted((results_dir() / "demo_gate").glob("*_vs_*.json"))}
@@ -838,8 +846,9 @@ def rust_lines(rep, job) -> list:
             f"0.005: {'holds' if r['holds'] else 'FAILS'}).", ""]
 
 
-def curve_lines(curves, versus=None) -> list:
-    """Amendment 4's validation curves, pass by pass, and each run minus its 10-pass state (paired)."""
+def curve_lines(curves, versus=None, versus_15=None) -> list:
+    """Amendment 4's validation curves, pass by pass, each run minus its 10-pass state (paired), and
+    amendment 21's continued runs minus their 15-pass runs (both seeds, paired)."""
     if not curves:
         return []
     out = ["Amendment 4's budget study: validation mean MAP@5 after each pass (seed 0; the first 10 passes are "
@@ -853,6 +862,12 @@ def curve_lines(curves, versus=None) -> list:
         out += ["", "Each 30-pass run minus its 10-pass state (the kept pass of each), validation objects, paired, "
                 "objects resampled (one seed):", "", "| run | difference [95% CI] |", "|---|---|"]
         out += [f"| {m} | {signed(d)} |" for m, d in rows]
+    rows = [(m, d) for m, d in (versus_15 or {}).items() if d is not None]
+    if rows:
+        out += ["", "Each continued run minus the 15-pass run it continues (the kept pass of each), validation "
+                "objects, paired, objects and seeds resampled (amendment 21; not a rule):", "",
+                "| run | minus | difference [95% CI] |", "|---|---|---|"]
+        out += [f"| {m} | {REGISTRY[m].continues} | {signed(d)} |" for m, d in rows]
     return out + [""]
 
 
@@ -905,7 +920,7 @@ def markdown(rep) -> str:
     out += method_lines(rep, "val_k5_novel", "Validation objects (seed 11)")
     out += paired_lines(rep, "val_k5_novel", "validation objects")
     out += grid_lines(rep.get("agree_choice"))
-    out += curve_lines(rep.get("study_curves", {}), rep.get("study_vs_10_passes", {}))
+    out += curve_lines(rep.get("study_curves", {}), rep.get("study_vs_10_passes", {}), rep.get("study_vs_15_passes", {}))
     out += shipped_lines(rep)
     out += targets(rep, "val_k5_novel")
     out += method_lines(rep, "val_robot_k5_novel", "Validation objects under `robot` sensing (amendment 5)")
@@ -1008,7 +1023,7 @@ def method_budget_lines(rep) -> list:
     out = []
     for b, d in rows.items():
         m, stands_for = METHOD_BUDGET_BASELINES[b]
-        out += [f"## A baseline at {m}'s budget (amendment 20)", "",
+        out += [f"## A baseline at {m}'s budget (amendment {BUDGET_AMENDMENT[b]})", "",
                 f"{m} (both seeds) minus {b}, trained on `{CATALOGUES[REGISTRY[b].trained_on]}` for "
                 f"{REGISTRY[b].passes} passes; mean MAP@5 over configurations, paired, objects and the seeds both have "
                 "resampled:", "", *baseline_table({b: d})]
