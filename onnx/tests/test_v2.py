@@ -557,6 +557,7 @@ def test_amendment_21_continues_both_fifteen_pass_runs_to_thirty_and_reads_each_
         assert r.passes == 2 * v2.REGISTRY[before].passes == 30 and m in v2.STUDY
     # the candidate's rule reads the bundle row of what onnx/models held when amendment 21 was written
     assert v2.AGAINST[cand] == "shipped_widest20" and "shipped_widest20" in v2.BUNDLE_ROWS
+    assert cand in v2.NOT_SHIPPED   # it fell on amendment 10's nominal every-sense gate: ship does not pick it again
     assert v2.METHOD_BUDGET_BASELINES[base] == (cand, "infonce_patch3") and base not in v2.AGAINST
     assert v2.BUDGET_AMENDMENT[base] == 21
     iv = {"value": 0.03, "lo": 0.01, "hi": 0.05, "seeds": [0, 1]}

@@ -140,8 +140,9 @@ BUNDLE_ROWS = {SHIPPED: SHIPPED_TRAINED_ON,
                "shipped_widest20": "0933f988778c41dff4fbf1ad115f87ceeade882a360698e687629a25900920e4"}
 # methods that passed the rule and are not shipped: amendment 9's (the decision after its status: the node's
 # every-sense ranking and the demo fell with it), amendment 12's (amendment 10's gates, read again under
-# amendment 13's calibration) and amendment 16's (the same gates)
-NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_bal_e30")
+# amendment 13's calibration), amendment 16's and amendment 21's (the same gates)
+NOT_SHIPPED = ("supcon_patch3_wider_e30", "supcon_patch3_widest_e30", "supcon_patch3_widest_bal_e30",
+               "supcon_patch3_widest20_bal_e30")
 # amendments 7, 8: 10-pass screens, each paired against its own reference on validation objects only (no rule, no test)
 SCREEN = {"supcon_patch3_wide": "supcon_patch3", "supcon_patch3_wider": "supcon_patch3_wide"}
 # amendment 6: at 30 passes the rules apply (against this incumbent) once a method has two seeds there
