@@ -47,13 +47,17 @@ cache_tensors() {   # cache_tensors CATALOGUE...: their tensor caches, once, bef
     $PY -c "import sys; from vatcmr.constants import PRESETS; from vatcmr_train.tensors import load_tensors; load_tensors(sys.argv[1], PRESETS['robot-patch3'])" "$D/$c"
   done
 }
-passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEEDS side by side; N = 30 continues v2_RUN_seedS's 10-pass state as v2_RUN_e30_seedS
+passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEEDS side by side; N = 30 continues v2_RUN${FROM}_seedS's
+             # state (FROM unset: the 10-pass run; amendment 21's _e15: the 15-pass run), copied once, as v2_RUN_e30_seedS
              # (PASS_ARGS: further arguments of every run, e.g. amendment 16's --balanced 2;
              # LABELS: the supervision, --supervised unless set, empty for amendment 17's label-free InfoNCE)
   local n=$1 cat=$2 run=v2_$3; shift 3
   for s in "$@"; do
     local r=${run}_seed$s
-    if [ "$n" = 30 ]; then r=${run}_e30_seed$s; [ -d "$RUNS/$r" ] || cp -a "$RUNS/${run}_seed$s" "$RUNS/$r"; fi
+    if [ "$n" = 30 ]; then
+      r=${run}_e30_seed$s
+      [ -d "$RUNS/$r" ] || { cp -a "$RUNS/${run}${FROM:-}_seed$s" "$RUNS/$r.tmp" && mv "$RUNS/$r.tmp" "$RUNS/$r"; }
+    fi
     $PY -m vatcmr_train infonce --preset robot-patch3 ${LABELS---supervised} --data $D/$cat --select-on $D/graded_val_seed11 \
       --batch 128 --threads 1 --epochs $n --run $r --seed $s ${PASS_ARGS:-} &
   done
@@ -90,14 +94,6 @@ fifteen_then_val() {   # fifteen_then_val RUN NAME SEEDS...: amendment 19's cata
   passes 15 graded_train_seed0_widest20 $run "$@"
   stamp "$name at 15 passes done"
   val_results
-}
-continue_to_30() {   # continue_to_30 RUN SEEDS...: amendment 21: v2_RUN_e15_seedS's state copied, once, as v2_RUN_e30_seedS
-                     # (passes 30 then resumes it from its last pass)
-  local run=$1; shift
-  for s in "$@"; do
-    local to="$RUNS/v2_${run}_e30_seed$s"
-    [ -d "$to" ] || { cp -a "$RUNS/v2_${run}_e15_seed$s" "$to.tmp" && mv "$to.tmp" "$to"; }
-  done
 }
 val_results() {   # the validation results (with what evaluate reads beside them: the 150 objects' new samples, the robot
                   # view of the validation objects) and the report
@@ -232,11 +228,9 @@ case "${1:-}" in
                  # infonce_patch3_widest20_e30 (amendment 20's) at SEEDS (default "0 1"), each pair continued to 30 passes
                  # side by side, the candidate's first; then the validation results
     cache_tensors graded_train_seed0_widest20 graded_val_seed11
-    continue_to_30 supcon_patch3_widest20_bal ${2:-0 1}
-    continue_to_30 infonce_patch3_widest20 ${2:-0 1}
-    PASS_ARGS="--balanced 2" passes 30 graded_train_seed0_widest20 supcon_patch3_widest20_bal ${2:-0 1}
+    FROM=_e15 PASS_ARGS="--balanced 2" passes 30 graded_train_seed0_widest20 supcon_patch3_widest20_bal ${2:-0 1}
     stamp "amendment 21 candidate at 30 passes done"
-    LABELS= passes 30 graded_train_seed0_widest20 infonce_patch3_widest20 ${2:-0 1}
+    FROM=_e15 LABELS= passes 30 graded_train_seed0_widest20 infonce_patch3_widest20 ${2:-0 1}
     stamp "amendment 21 baseline at 30 passes done"
     val_results; exit ;;
   wideinfonce)   # amendment 17: InfoNCE (label-free) at the shipped bundles' budget: amendment 7's catalogue rendered again,
