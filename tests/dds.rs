@@ -853,6 +853,11 @@ fn sim_time_stamps_results_from_clock() {
     let diag = p.subscription::<DiagnosticArray>("/diagnostics", topics::diagnostics_type(), vat_cmr::ros::qos::diagnostics_qos()).unwrap();
     let (ok, a) = diagnostics_until(&diag, |a| count(status(a, "sensors"), "received audio_info") > 0);
     assert!(ok, "the latched /audio_info did not arrive: {:?}", status(&a, "sensors").values);
+    // Every participant here declares /clock as rosgraph_msgs/Clock, ros2-client's spinners
+    // too (the vendored patch; 0.12.1's said builtin_interfaces/Time): no type conflict, which
+    // the node logged, and sent to /rosout, as an error.
+    let conflicts = node.logged("Inconsistent topic");
+    assert!(conflicts.is_empty(), "{conflicts:?}");
 }
 
 /// `bag play --clock` into a node with `use_sim_time`: every result is stamped
@@ -1022,6 +1027,47 @@ fn parameters_over_ros2_param_services() {
         assert_eq!((d.name.as_str(), d.description.as_str(), d.read_only), (want.name, want.description, want.startup_only));
     }
     assert!(got.iter().any(|d| d.name == "models" && d.read_only) && got.iter().any(|d| d.name == "top_k" && !d.read_only));
+}
+
+/// A wait for a service ends once the service is matched, even where the
+/// waiter's spinner dropped the match's events: its status channel holds 8
+/// events, and while the waiter is slow to run (a loaded CPU) the rest are
+/// dropped. Before the vendored ros2-client patch the wait re-checked only on
+/// an event of the endpoint kind it waits for, so with the channel full of
+/// others it lasted until its timeout (`vat-cmr call` on a loaded machine:
+/// "no /gallery/remove server within 60s"). Here the channel is filled on
+/// purpose: the waiter is polled once, a third participant then makes 20
+/// discovery announcements, and only after that does the server appear.
+fn service_wait_survives_a_full_event_channel() {
+    use ros2_client::{Context, Name, Node, NodeName, NodeOptions};
+    let node = |ctx: &Context, name: &str| ctx.new_node(NodeName::new("/", name).unwrap(), NodeOptions::new().enable_rosout(false)).unwrap();
+    let (ca, cb, cs) = (Context::new().unwrap(), Context::new().unwrap(), Context::new().unwrap());
+    let (mut waiter, mut chatty, mut server): (Node, Node, Node) = (node(&ca, "waiter"), node(&cb, "chatty"), node(&cs, "server"));
+    let spinner = waiter.spinner().unwrap();
+    std::thread::spawn(move || smol::block_on(spinner.spin()));
+    std::thread::sleep(Duration::from_secs(3)); // the three participants discover each other
+    let (m, qos) = (peer::mapping(false), vat_cmr::ros::qos::reliable_qos());
+    let name = Name::new("/chaos", "list").unwrap();
+    let client = waiter
+        .create_client::<GalleryListRequest, vat_cmr::wire::GalleryListResponse>(m, &name, &topics::gallery_list_type(), qos.clone(), qos.clone())
+        .unwrap();
+    let mut wait = Box::pin(client.wait_for_service(&waiter));
+    assert!(smol::block_on(smol::future::poll_once(&mut wait)).is_none(), "no server yet");
+    // 20 publishers on topics the waiter does not use: 20 announcements, 20 events for its channel of 8
+    let mut publishers = Vec::new();
+    for i in 0..20 {
+        let t = chatty.create_topic(&Name::new("/chaos", &format!("chatter_{i}")).unwrap(), topics::result_type(), &qos).unwrap();
+        publishers.push(chatty.create_publisher::<RetrievalResult>(&t, None).unwrap());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let _server = server
+        .create_server::<GalleryListRequest, vat_cmr::wire::GalleryListResponse>(m, &name, &topics::gallery_list_type(), qos.clone(), qos)
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3)); // matched while nobody polls the wait
+    let t0 = Instant::now();
+    assert!(peer::with_timeout(wait, Duration::from_secs(10)).is_some(), "the wait missed a matched server");
+    assert!(t0.elapsed() < Duration::from_secs(2), "the matched server took {:?} to be seen", t0.elapsed());
 }
 
 /// Namespace and remaps: the node under /robot with its camera remapped.
@@ -1526,7 +1572,7 @@ fn main() {
     // Every participant here and in the node children joins ROS_DOMAIN_ID's
     // domain: the tests set it where they mean to, never from the caller's shell.
     std::env::remove_var("ROS_DOMAIN_ID");
-    let tests: [(&str, fn()); 26] = [
+    let tests: [(&str, fn()); 27] = [
         ("sensors_to_results_and_retrieve", sensors_to_results_and_retrieve),
         ("two_tactile_topics", two_tactile_topics),
         ("unknown_rejection_through_the_node", unknown_rejection_through_the_node),
@@ -1542,6 +1588,7 @@ fn main() {
         ("diagnostics_and_retrieval_image", diagnostics_and_retrieval_image),
         ("four_k_frame_is_answered_or_warned", four_k_frame_is_answered_or_warned),
         ("gallery_services_and_bad_input", gallery_services_and_bad_input),
+        ("service_wait_survives_a_full_event_channel", service_wait_survives_a_full_event_channel),
         ("namespace_and_remap", namespace_and_remap),
         ("ros_domain_id_separates_nodes", ros_domain_id_separates_nodes),
         ("bad_ros_domain_id_is_refused", bad_ros_domain_id_is_refused),
