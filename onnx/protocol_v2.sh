@@ -56,7 +56,11 @@ passes() {   # passes N CATALOGUE RUN SEEDS...: supcon_patch3's schedule at SEED
     local r=${run}_seed$s
     if [ "$n" = 30 ]; then
       r=${run}_e30_seed$s
-      [ -d "$RUNS/$r" ] || { cp -a "$RUNS/${run}${FROM:-}_seed$s" "$RUNS/$r.tmp" && mv "$RUNS/$r.tmp" "$RUNS/$r"; }
+      if [ ! -d "$RUNS/$r" ]; then
+        local from="$RUNS/${run}${FROM:-}_seed$s"
+        [ -d "$from" ] || { echo "protocol_v2.sh: $r continues $from, which is absent (a fresh runs root?): run the stage that trains it first" >&2; return 1; }
+        cp -a "$from" "$RUNS/$r.tmp" && mv "$RUNS/$r.tmp" "$RUNS/$r"
+      fi
     fi
     $PY -m vatcmr_train infonce --preset robot-patch3 ${LABELS---supervised} --data $D/$cat --select-on $D/graded_val_seed11 \
       --batch 128 --threads 1 --epochs $n --run $r --seed $s ${PASS_ARGS:-} &
