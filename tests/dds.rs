@@ -855,7 +855,7 @@ fn sim_time_stamps_results_from_clock() {
     assert!(ok, "the latched /audio_info did not arrive: {:?}", status(&a, "sensors").values);
     // Every participant here declares /clock as rosgraph_msgs/Clock, ros2-client's spinners
     // too (the vendored patch; 0.12.1's said builtin_interfaces/Time): no type conflict, which
-    // the node logged, and sent to /rosout, as an error.
+    // the node logged on stderr as an error.
     let conflicts = node.logged("Inconsistent topic");
     assert!(conflicts.is_empty(), "{conflicts:?}");
 }
